@@ -1,0 +1,1 @@
+"""Per-vehicle autopilot: the document's control laws (``autopilot.control``) and, later, the vehicle process."""

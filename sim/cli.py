@@ -1,0 +1,87 @@
+"""``sitl`` command line: run the document's scenarios (and, later, start swarms)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _cmd_scenario(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from .runner import Runner, ScenarioRefused, write_outputs
+    from .scenario import ScenarioError, builtin_names, load_scenario
+
+    console = Console(stderr=False)
+    if args.list:
+        for n in builtin_names():
+            console.print(n)
+        return 0
+    if not args.name:
+        console.print("[red]error:[/] give a scenario name or file (see --list)")
+        return 2
+    try:
+        scn = load_scenario(args.name)
+        runner = Runner(scn, check=not args.unchecked)
+    except (ScenarioError, ScenarioRefused) as e:
+        console.print(f"[red]refused:[/] {e}")
+        return 2
+    out = Path(args.out) if args.out else Path("runs") / scn.name
+    duration = args.duration if args.duration is not None else scn.duration_s
+    if duration <= 0:
+        console.print("[red]error:[/] --duration must be > 0")
+        return 2
+    console.print(f"[bold]{scn.name}[/]: {scn.description}")
+    console.print(f"law {scn.law.name} {scn.law.equations}, {scn.n} vehicle(s), {duration:g} s simulated, "
+                  f"control {scn.control_rate_hz:g} Hz ({'matched' if scn.matched_damping else 'ZOH'} damping), "
+                  f"physics RK4 {scn.physics_rate_hz:g} Hz")
+    try:
+        res = runner.run(duration, progress=not args.quiet)
+    except FloatingPointError as e:
+        console.print(f"[red]diverged:[/] {e}")
+        return 1
+    files = write_outputs(res, out, plots=not args.no_plots)
+    s = res.summary
+    table = Table(title=f"{scn.name} summary", show_header=False)
+    rows = [
+        ("final formation error (m)" if s["final_formation_error_m"] is not None else "final tracking error (m)",
+         f"{(s['final_formation_error_m'] if s['final_formation_error_m'] is not None else s['final_tracking_error_m']):.3e}"),
+        ("final velocity error (m/s)", f"{s['final_velocity_error_m_s']:.3e}"),
+        ("time to 1 cm (s)", "not reached" if s["time_to_formation_1cm_s"] is None else f"{s['time_to_formation_1cm_s']:.2f}"),
+        ("max thrust (N)", f"{s['max_thrust_n']:.2f}"),
+        ("a-priori thrust bound (N)", f"{s['thrust_bound_n']:.2f}"),
+        ("min extraction margin gamma2 (m/s^2)", f"{s['min_extraction_margin_m_s2']:.3f}"),
+        ("conditions", "all pass" if s["conditions_passed"] else "FAILED (run with --unchecked)"),
+        ("wall time (s) / real-time factor", f"{s['wall_time_s']:.2f} / {s['real_time_factor']:.1f}x"),
+    ]
+    for k, v in s["checkpoints"].items():
+        rows.append((f"formation error at {k} (m)", f"{v['formation_error_m']:.3e}"))
+    for a, b in rows:
+        table.add_row(a, b)
+    console.print(table)
+    console.print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="sitl", description="VTOL formation SITL")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sc = sub.add_parser("scenario", help="run a scenario in one process (built-in name or YAML file)")
+    sc.add_argument("name", nargs="?", help="built-in name (thesis-5.1, ...) or a scenario YAML file")
+    sc.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    sc.add_argument("--out", help="output directory (default: runs/NAME)")
+    sc.add_argument("--list", action="store_true", help="list the built-in scenarios")
+    sc.add_argument("--unchecked", action="store_true", help="run even if a condition of the theorem fails")
+    sc.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    sc.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    if args.command == "scenario":
+        return _cmd_scenario(args)
+    parser.error(f"unknown command {args.command}")
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,167 @@
+"""Compiled inner loop of the single-process runner: all vehicles' laws and physics for one period.
+
+One control period of length ``dt_ctrl`` = ``n_sub`` physics steps: every vehicle evaluates its law
+once on its estimate (zero-order hold), integrates the law's auxiliary states (explicit Euler at
+the control rate, as the vehicle process does), then the physics advances ``n_sub`` RK4 steps with
+the held command, through the optional rotor model and ground plane.
+
+Neighbour data arrive as a CSR table grouped by receiver: rows ``nb_ptr[i]:nb_ptr[i+1]`` of
+``nb_weight``, ``nb_offset`` and ``nb_msg`` are what vehicle i received (already delayed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.control._jit import njit
+from autopilot.control.laws import evaluate, exchange
+from autopilot.control.types import AuxState, Estimate, Gains, Neighbours, Reference
+
+from .rotors import rotor_step
+from .vehicle import rk4_step
+from .world import ground_contact
+
+# Column order of a packed gains row (see pack_gains).
+GAIN_COLUMNS = (
+    "mass_kg", "gravity_m_s2", "k_p", "k_d", "k_v", "k_q", "k_omega", "k_beta", "k_psi", "k_r",
+    "l_p", "l_d", "l_v", "l_psi", "lam",
+)
+AUX_ROWS = 8  # rows of a packed AuxState (theta, theta_dot, alpha, alpha_dot, psi, xi_hat, nu, memo)
+
+
+def pack_gains(g: Gains) -> np.ndarray:
+    """Gains scalars as one float row in :data:`GAIN_COLUMNS` order."""
+    return np.array([float(getattr(g, c)) for c in GAIN_COLUMNS])
+
+
+def pack_aux(a: AuxState) -> np.ndarray:
+    """AuxState as an (8, 3) array."""
+    return np.stack([np.asarray(v, float) for v in a])
+
+
+@njit
+def _gains(row: np.ndarray, inertia: np.ndarray, k_omega_axis: np.ndarray) -> Gains:
+    return Gains(
+        row[0], inertia, row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8], row[9],
+        row[10], row[11], row[12], row[13], row[14], k_omega_axis,
+    )
+
+
+@njit
+def _aux(a: np.ndarray) -> AuxState:
+    return AuxState(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7])
+
+
+@njit
+def _est(x: np.ndarray) -> Estimate:
+    return Estimate(x[0:3], x[3:6], x[6:10], x[10:13])
+
+
+@njit
+def _ref(r: np.ndarray) -> Reference:
+    return Reference(r[0], r[1], r[2], r[3], r[4])
+
+
+@njit
+def exchange_all(
+    law_id: int,
+    aux: np.ndarray,
+    est: np.ndarray,
+    ref: np.ndarray,
+    gain_rows: np.ndarray,
+    inertia: np.ndarray,
+    k_omega_axis: np.ndarray,
+    msg_dim: int,
+) -> np.ndarray:
+    """Every vehicle's published variables, (N, msg_dim)."""
+    n = est.shape[0]
+    out = np.zeros((n, msg_dim))
+    r = _ref(ref)
+    for i in range(n):
+        g = _gains(gain_rows[i], inertia[i], k_omega_axis[i])
+        m = exchange(law_id, _aux(aux[i]), _est(est[i]), r, g)
+        out[i, :] = m
+    return out
+
+
+@njit
+def control_period(
+    law_id: int,
+    aux: np.ndarray,
+    x: np.ndarray,
+    est: np.ndarray,
+    ref: np.ndarray,
+    gain_rows: np.ndarray,
+    inertia: np.ndarray,
+    inertia_inv: np.ndarray,
+    k_omega_axis: np.ndarray,
+    nb_ptr: np.ndarray,
+    nb_weight: np.ndarray,
+    nb_offset: np.ndarray,
+    nb_msg: np.ndarray,
+    force_ext: np.ndarray,
+    dt_ctrl: float,
+    n_sub: int,
+    rotors_on: bool,
+    rotor_thrust: np.ndarray,
+    alloc: np.ndarray,
+    alloc_inv: np.ndarray,
+    rotor_max_n: float,
+    rotor_lag: float,
+    ground_on: bool,
+    ground_down_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Advance every vehicle one control period. Shapes: aux (N, 8, 3), x/est (N, 13), ref (5, 3).
+
+    Returns (x_new, aux_new, cmd (N, 4) = commanded [T, Gx, Gy, Gz], applied (N, 4) = what the
+    rotors delivered at the end of the period, margin (N,) = extraction gamma2, flags (N, 2) =
+    [rotor saturation seen, landed]).
+    """
+    n = x.shape[0]
+    r = _ref(ref)
+    x_new = np.empty_like(x)
+    aux_new = aux.copy()
+    cmd = np.zeros((n, 4))
+    applied = np.zeros((n, 4))
+    margin = np.zeros(n)
+    flags = np.zeros((n, 2))
+    dt_phys = dt_ctrl / n_sub
+    for i in range(n):
+        g = _gains(gain_rows[i], inertia[i], k_omega_axis[i])
+        a0 = nb_ptr[i]
+        a1 = nb_ptr[i + 1]
+        nb = Neighbours(nb_weight[a0:a1], nb_offset[a0:a1], nb_msg[a0:a1])
+        out = evaluate(law_id, _aux(aux[i]), _est(est[i]), r, nb, g)
+        rate = out.aux_rate
+        aux_new[i, 0] += dt_ctrl * rate.theta
+        aux_new[i, 1] += dt_ctrl * rate.theta_dot
+        aux_new[i, 2] += dt_ctrl * rate.alpha
+        aux_new[i, 3] += dt_ctrl * rate.alpha_dot
+        aux_new[i, 4] += dt_ctrl * rate.psi
+        aux_new[i, 5] += dt_ctrl * rate.xi_hat
+        aux_new[i, 6] += dt_ctrl * rate.nu
+        aux_new[i, 7] = rate.memo
+        margin[i] = out.extraction_margin
+        cmd[i, 0] = out.thrust_n
+        cmd[i, 1:] = out.torque_frd_nm
+        xi = x[i].copy()
+        thrust = out.thrust_n
+        torque = out.torque_frd_nm.copy()
+        weight = g.mass_kg * g.gravity_m_s2
+        for _ in range(n_sub):
+            if rotors_on:
+                f, thrust, torque, sat = rotor_step(
+                    rotor_thrust[i], out.thrust_n, out.torque_frd_nm, alloc, alloc_inv, rotor_max_n, rotor_lag
+                )
+                rotor_thrust[i, :] = f
+                if sat:
+                    flags[i, 0] = 1.0
+            xi = rk4_step(xi, dt_phys, thrust, torque, force_ext[i], g.mass_kg, inertia[i], inertia_inv[i],
+                          g.gravity_m_s2)
+            if ground_on:
+                xi, landed = ground_contact(xi, ground_down_m, thrust, weight)
+                flags[i, 1] = landed
+        x_new[i, :] = xi
+        applied[i, 0] = thrust
+        applied[i, 1:] = torque
+    return x_new, aux_new, cmd, applied, margin, flags

@@ -1,0 +1,308 @@
+"""Single-process scenario runner: all vehicles, the same law code as the vehicle process.
+
+Each control period: every vehicle publishes its exchanged variables (computed from its own state
+at t), the runner delivers them through one :class:`DelayLine` per directed link (or directly when
+the link has no delay), then :func:`sim.engine.control_period` evaluates the laws and advances the
+physics under a zero-order hold.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.control.delay_line import DelayLine
+from autopilot.control.quaternion import xyzw_to_wxyz
+
+from . import engine
+from .scenario import Scenario, failed
+from .world import Sensors, Wind
+
+TRAJ_COLUMNS = (
+    "t,vehicle,pos_n,pos_e,pos_d,vel_n,vel_e,vel_d,qw,qx,qy,qz,rate_x,rate_y,rate_z,"
+    "thrust_n,torque_x,torque_y,torque_z"
+).split(",")
+
+
+class ScenarioRefused(RuntimeError):
+    """The scenario fails a condition of its theorem; the message lists each failure."""
+
+
+@dataclass
+class RunResult:
+    """Logged trajectories and the summary of one run."""
+
+    t: np.ndarray  # (K,)
+    x: np.ndarray  # (K, N, 13)
+    applied: np.ndarray  # (K, N, 4) thrust and torque acting on the body
+    ref: np.ndarray  # (K, 5, 3)
+    formation_error_m: np.ndarray  # (K,) max over pairs, or the tracking error for one vehicle
+    velocity_error_m_s: np.ndarray  # (K,) max over vehicles of |v_i - v_d|
+    summary: dict
+    wall_s: float
+
+
+class Runner:
+    """Holds the state of one scenario run; :meth:`run` advances it to the end."""
+
+    def __init__(self, scn: Scenario, check: bool = True) -> None:
+        bad = failed(scn.verdicts)
+        if check and bad:
+            raise ScenarioRefused(
+                f"scenario {scn.name!r} refused, it breaks its theorem's conditions:\n"
+                + "\n".join(f"  - {v.equation}: {v.detail}" for v in bad)
+            )
+        self.scn = scn
+        n = scn.n
+        self.n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
+        self.dt_ctrl = 1.0 / scn.control_rate_hz
+        self.x = np.stack([v.x0 for v in scn.vehicles]).astype(float)
+        self.aux = np.stack([v.aux0 for v in scn.vehicles]).astype(float)
+        self.gain_rows = np.stack([engine.pack_gains(v.gains) for v in scn.vehicles])
+        self.inertia = np.stack([v.body.inertia_kg_m2 for v in scn.vehicles])
+        self.inertia_inv = np.stack([v.body.inertia_inv for v in scn.vehicles])
+        self.k_omega_axis = np.stack([np.asarray(v.gains.k_omega_axis, float) for v in scn.vehicles])
+        self.slots = np.stack([v.slot_ned_m for v in scn.vehicles])
+        # receiver-grouped CSR of directed links: row r = (receiver i, sender j)
+        rows: list[tuple[int, int, float, object]] = []
+        for lk in scn.links:
+            rows.append((lk.i, lk.j, lk.weight, lk.delay_ij))
+            rows.append((lk.j, lk.i, lk.weight, lk.delay_ji))
+        rows.sort(key=lambda r: r[0])
+        self.nb_dst = np.array([r[0] for r in rows], dtype=np.int64)
+        self.nb_src = np.array([r[1] for r in rows], dtype=np.int64)
+        self.nb_weight = np.array([r[2] for r in rows], dtype=float)
+        self.nb_delay = [r[3] for r in rows]
+        self.nb_offset = (self.slots[self.nb_dst] - self.slots[self.nb_src]) if rows else np.zeros((0, 3))
+        self.nb_ptr = np.zeros(n + 1, dtype=np.int64)
+        for d in self.nb_dst:
+            self.nb_ptr[d + 1] += 1
+        self.nb_ptr = np.cumsum(self.nb_ptr)
+        self.msg_dim = scn.law.msg_dim
+        self.delayed = scn.has_delays
+        horizon = scn.delay_bound_s + 4 * self.dt_ctrl + 0.1
+        self.lines = [DelayLine(self.msg_dim, horizon) for _ in rows] if self.delayed else []
+        rz = scn.realism
+        rng = np.random.default_rng(rz.seed)
+        self.sensors = [Sensors(rz.sensor_noise, rng) for _ in range(n)] if rz.sensor_noise else None
+        self.winds = [Wind(rz.wind, rng) for _ in range(n)] if rz.wind else None
+        if rz.rotors:
+            self.alloc = rz.rotors.allocation()
+            self.alloc_inv = np.linalg.inv(self.alloc)
+            tau = rz.rotors.motor_time_constant_s
+            self.rotor_lag = math.exp(-self.dt_ctrl / self.n_sub / tau) if tau > 0 else 0.0
+            hover = np.array([v.body.mass_kg * v.body.gravity_m_s2 / 4 for v in scn.vehicles])
+            self.rotor_thrust = np.repeat(hover[:, None], 4, axis=1)
+            self.rotor_max = rz.rotors.max_thrust_per_rotor_n
+        else:
+            self.alloc = np.eye(4)
+            self.alloc_inv = np.eye(4)
+            self.rotor_lag = 0.0
+            self.rotor_thrust = np.zeros((n, 4))
+            self.rotor_max = math.inf
+        self.force_ext = np.zeros((n, 3))
+        self.t = 0.0
+        self.step_index = 0
+        self.max_thrust_cmd = 0.0
+        self.min_margin = math.inf
+        self.rotor_saturated = np.zeros(n, dtype=bool)
+        self.cmd = np.zeros((n, 4))
+        self.applied = np.zeros((n, 4))
+
+    # ------------------------------------------------------------------------------ one period
+    def step(self) -> None:
+        scn = self.scn
+        t = self.step_index * self.dt_ctrl
+        ref = scn.reference.array(t)
+        est = self.x if self.sensors is None else np.stack([s.measure(xi) for s, xi in zip(self.sensors, self.x,
+                                                                                          strict=True)])
+        msgs = engine.exchange_all(scn.law.law_id, self.aux, est, ref, self.gain_rows, self.inertia,
+                                   self.k_omega_axis, self.msg_dim)
+        if self.delayed:
+            nb_msg = np.empty((len(self.lines), self.msg_dim))
+            for r, line in enumerate(self.lines):
+                line.push(t, msgs[self.nb_src[r]])
+                nb_msg[r] = line.delayed(t, self.nb_delay[r])
+        else:
+            nb_msg = msgs[self.nb_src] if self.nb_src.size else np.zeros((0, self.msg_dim))
+        if self.winds is not None:
+            for i, w in enumerate(self.winds):
+                self.force_ext[i] = w.drag_force_ned_n(self.x[i, 3:6], w.step(self.dt_ctrl))
+        rz = scn.realism
+        self.x, self.aux, self.cmd, self.applied, margin, flags = engine.control_period(
+            scn.law.law_id, self.aux, self.x, est, ref, self.gain_rows, self.inertia, self.inertia_inv,
+            self.k_omega_axis, self.nb_ptr, self.nb_weight, self.nb_offset, nb_msg, self.force_ext,
+            self.dt_ctrl, self.n_sub, rz.rotors is not None, self.rotor_thrust, self.alloc, self.alloc_inv,
+            self.rotor_max, self.rotor_lag, rz.ground_down_m is not None,
+            0.0 if rz.ground_down_m is None else rz.ground_down_m,
+        )
+        self.max_thrust_cmd = max(self.max_thrust_cmd, float(self.cmd[:, 0].max()))
+        self.min_margin = min(self.min_margin, float(margin.min()))
+        self.rotor_saturated |= flags[:, 0] > 0
+        self.step_index += 1
+        self.t = self.step_index * self.dt_ctrl
+
+    # ------------------------------------------------------------------------------ whole run
+    def run(self, duration_s: float | None = None, progress: bool = False) -> RunResult:
+        scn = self.scn
+        duration = scn.duration_s if duration_s is None else duration_s
+        n_steps = int(round(duration / self.dt_ctrl))
+        log_every = max(1, int(round(scn.control_rate_hz / scn.log_rate_hz)))
+        n_log = n_steps // log_every + 1
+        n = scn.n
+        t_log = np.empty(n_log)
+        x_log = np.empty((n_log, n, 13))
+        a_log = np.empty((n_log, n, 4))
+        r_log = np.empty((n_log, 5, 3))
+        k_log = 0
+        bar = None
+        if progress:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            bar = Progress(TextColumn(f"[bold]{scn.name}"), BarColumn(), TextColumn("{task.fields[simt]}"),
+                           TimeRemainingColumn(), transient=False)
+            task = bar.add_task("run", total=n_steps, simt="t=0.0 s")
+            bar.start()
+        wall0 = time.perf_counter()
+        try:
+            for k in range(n_steps + 1):
+                if k % log_every == 0 and k_log < n_log:
+                    t_log[k_log] = self.t
+                    x_log[k_log] = self.x
+                    a_log[k_log] = self.applied if k else self._initial_applied()
+                    r_log[k_log] = scn.reference.array(self.t)
+                    k_log += 1
+                if k == n_steps:
+                    break
+                self.step()
+                if not np.all(np.isfinite(self.x)):
+                    raise FloatingPointError(f"state became non-finite at t = {self.t:.4f} s")
+                if bar is not None and (k % 500 == 0):
+                    bar.update(task, completed=k, simt=f"t={self.t:.1f} s")
+        finally:
+            if bar is not None:
+                bar.update(task, completed=n_steps, simt=f"t={self.t:.1f} s")
+                bar.stop()
+        wall = time.perf_counter() - wall0
+        t_log, x_log, a_log, r_log = t_log[:k_log], x_log[:k_log], a_log[:k_log], r_log[:k_log]
+        fe, ve = self._errors(x_log, r_log)
+        summary = self._summary(t_log, fe, ve, a_log, wall, duration)
+        return RunResult(t_log, x_log, a_log, r_log, fe, ve, summary, wall)
+
+    def _initial_applied(self) -> np.ndarray:
+        out = np.zeros((self.scn.n, 4))
+        out[:, 0] = [v.body.mass_kg * v.body.gravity_m_s2 for v in self.scn.vehicles]
+        return out
+
+    def _errors(self, x_log: np.ndarray, r_log: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pos = x_log[:, :, 0:3]
+        vel = x_log[:, :, 3:6]
+        ve = np.linalg.norm(vel - r_log[:, None, 1, :], axis=2).max(axis=1)
+        if self.scn.n == 1:
+            fe = np.linalg.norm(pos[:, 0] - r_log[:, 0, :], axis=1)
+            return fe, ve
+        rel = pos[:, :, None, :] - pos[:, None, :, :] - (self.slots[:, None, :] - self.slots[None, :, :])
+        fe = np.linalg.norm(rel, axis=3).max(axis=(1, 2))
+        return fe, ve
+
+    def _summary(self, t: np.ndarray, fe: np.ndarray, ve: np.ndarray, a_log: np.ndarray, wall: float,
+                 duration: float) -> dict:
+        scn = self.scn
+        from autopilot.control import conditions as cond
+
+        acc = scn.reference.acc_sup_norm()
+        weight_sum = np.zeros(scn.n)
+        for lk in scn.links:
+            weight_sum[lk.i] += lk.weight
+            weight_sum[lk.j] += lk.weight
+        bounds = [
+            cond.thrust_bound_n(v.gains.mass_kg, v.gains.gravity_m_s2, acc,
+                                cond.saturated_gain_sum(scn.law.name, v.gains.k_p, v.gains.k_d, v.gains.k_v,
+                                                        weight_sum[k]))
+            for k, v in enumerate(scn.vehicles)
+        ]
+
+        def time_below(err: np.ndarray, tol: float) -> float | None:
+            above = np.flatnonzero(err >= tol)
+            if above.size == 0:
+                return 0.0
+            if above[-1] == err.size - 1:
+                return None
+            return float(t[above[-1] + 1])
+
+        checkpoints = {}
+        for tc in (5, 10, 15, 20, 30, 40, 60):
+            if tc <= t[-1] + 1e-9:
+                k = int(np.argmin(np.abs(t - tc)))
+                checkpoints[f"{tc}s"] = {"formation_error_m": float(fe[k]), "velocity_error_m_s": float(ve[k])}
+        single = scn.n == 1
+        return {
+            "scenario": scn.name,
+            "law": scn.law.name,
+            "equations": scn.law.equations,
+            "vehicles": scn.n,
+            "vehicle_ids": [v.vid for v in scn.vehicles],
+            "duration_s": float(duration),
+            "control_rate_hz": scn.control_rate_hz,
+            "physics_rate_hz": scn.physics_rate_hz,
+            "damping": "matched" if scn.matched_damping else "zoh",
+            "final_formation_error_m": None if single else float(fe[-1]),
+            "final_tracking_error_m": float(fe[-1]) if single else None,
+            "initial_formation_error_m": float(fe[0]),
+            "final_velocity_error_m_s": float(ve[-1]),
+            "max_thrust_n": float(self.max_thrust_cmd),
+            "thrust_bound_n": float(max(bounds)),
+            "thrust_within_bound": bool(self.max_thrust_cmd <= max(bounds) + 1e-9),
+            "min_extraction_margin_m_s2": float(self.min_margin),
+            "time_to_formation_1cm_s": time_below(fe, 0.01),
+            "time_to_formation_1mm_s": time_below(fe, 0.001),
+            "checkpoints": checkpoints,
+            "non_finite": bool(not np.all(np.isfinite(self.x))),
+            "rotor_saturation": [bool(s) for s in self.rotor_saturated],
+            "conditions": [v.as_dict() for v in scn.verdicts],
+            "conditions_passed": all(v.passed for v in scn.verdicts),
+            "wall_time_s": wall,
+            "real_time_factor": float(duration / wall) if wall > 0 else None,
+        }
+
+
+# ------------------------------------------------------------------------------------ outputs
+def write_outputs(res: RunResult, out_dir: Path, plots: bool = True) -> list[Path]:
+    """trajectory.csv, summary.json and PNG plots into out_dir; returns the written paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    traj = out_dir / "trajectory.csv"
+    tmp = traj.with_suffix(".csv.tmp")
+    k, n = res.x.shape[0], res.x.shape[1]
+    with tmp.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(TRAJ_COLUMNS)
+        q_wxyz = xyzw_to_wxyz(res.x[:, :, 6:10])
+        ids = res.summary.get("vehicle_ids") or list(range(1, n + 1))
+        for a in range(k):
+            for i in range(n):
+                xi = res.x[a, i]
+                row = [f"{res.t[a]:.6f}", ids[i]]
+                row += [f"{v:.9g}" for v in xi[0:6]]
+                row += [f"{v:.9g}" for v in q_wxyz[a, i]]
+                row += [f"{v:.9g}" for v in xi[10:13]]
+                row += [f"{v:.9g}" for v in res.applied[a, i]]
+                w.writerow(row)
+    tmp.replace(traj)
+    written.append(traj)
+    summ = out_dir / "summary.json"
+    tmp = summ.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(res.summary, indent=2))
+    tmp.replace(summ)
+    written.append(summ)
+    if plots:
+        from .plots import plot_run
+
+        written += plot_run(res, out_dir)
+    return written

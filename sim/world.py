@@ -1,0 +1,144 @@
+"""Environment layers: ground plane, wind (constant plus gusts), sensor noise. All seeded.
+
+The document's scenarios fly in free space with perfect measurements; each layer here is off there
+and is switched on for flights by configuration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from autopilot.control._jit import njit
+
+
+@njit
+def ground_contact(x: np.ndarray, ground_down_m: float, thrust_n: float, weight_n: float) -> tuple[np.ndarray, int]:
+    """Enforce the ground plane ``pos_d <= ground_down_m`` (NED: down positive).
+
+    A vehicle at or below the plane is put on it; downward velocity is removed; while the thrust
+    cannot lift the weight it is landed: velocity and body rate are zeroed and roll/pitch are
+    levelled (a landed multirotor sits on its legs), yaw is kept. Returns (x, landed flag).
+    """
+    if x[2] < ground_down_m:
+        return x, 0
+    out = x.copy()
+    out[2] = ground_down_m
+    if out[5] > 0.0:
+        out[5] = 0.0
+    if thrust_n < weight_n:
+        out[3] = 0.0
+        out[4] = 0.0
+        out[5] = 0.0
+        out[10] = 0.0
+        out[11] = 0.0
+        out[12] = 0.0
+        # keep only the yaw part of the attitude
+        qx, qy, qz, qw = out[6], out[7], out[8], out[9]
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        out[6] = 0.0
+        out[7] = 0.0
+        out[8] = math.sin(0.5 * yaw)
+        out[9] = math.cos(0.5 * yaw)
+        return out, 1
+    return out, 0
+
+
+@dataclass
+class WindParams:
+    """Mean wind (NED, m/s), gust intensity (m/s, 1-sigma per axis), gust correlation time (s),
+    and the linear drag coefficient (N per m/s of airspeed)."""
+
+    mean_ned_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    gust_sigma_m_s: float = 0.0
+    gust_time_s: float = 2.0
+    drag_n_per_m_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.mean_ned_m_s = np.asarray(self.mean_ned_m_s, dtype=float).reshape(3)
+        if not np.all(np.isfinite(self.mean_ned_m_s)):
+            raise ValueError("wind.mean_ned_m_s must be finite")
+        for name in ("gust_sigma_m_s", "drag_n_per_m_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"wind.{name} must be finite and >= 0, got {v}")
+        if not (math.isfinite(self.gust_time_s) and self.gust_time_s > 0):
+            raise ValueError("wind.gust_time_s must be finite and > 0")
+
+
+class Wind:
+    """Mean wind plus first-order Gauss-Markov gusts per axis (a discrete Dryden-like process)."""
+
+    def __init__(self, params: WindParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self.rng = rng
+        self.gust_ned_m_s = np.zeros(3)
+
+    def step(self, dt_s: float) -> np.ndarray:
+        """Advance the gust state by dt and return the wind velocity (NED, m/s)."""
+        p = self.params
+        if p.gust_sigma_m_s > 0.0:
+            a = math.exp(-dt_s / p.gust_time_s)
+            self.gust_ned_m_s = a * self.gust_ned_m_s + p.gust_sigma_m_s * math.sqrt(1 - a * a) * (
+                self.rng.standard_normal(3)
+            )
+        return p.mean_ned_m_s + self.gust_ned_m_s
+
+    def drag_force_ned_n(self, vel_ned_m_s: np.ndarray, wind_ned_m_s: np.ndarray) -> np.ndarray:
+        """Linear aerodynamic drag on the airspeed, NED newtons."""
+        return -self.params.drag_n_per_m_s * (vel_ned_m_s - wind_ned_m_s)
+
+
+@dataclass
+class SensorNoiseParams:
+    """1-sigma white noise on each estimate channel (position m, velocity m/s, attitude rad as a
+    small rotation, body rate rad/s) and a constant gyro bias (rad/s, per axis, drawn once)."""
+
+    pos_m: float = 0.0
+    vel_m_s: float = 0.0
+    att_rad: float = 0.0
+    rate_rad_s: float = 0.0
+    gyro_bias_rad_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("pos_m", "vel_m_s", "att_rad", "rate_rad_s", "gyro_bias_rad_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"sensor_noise.{name} must be finite and >= 0, got {v}")
+
+    @property
+    def enabled(self) -> bool:
+        return any(getattr(self, n) > 0 for n in ("pos_m", "vel_m_s", "att_rad", "rate_rad_s", "gyro_bias_rad_s"))
+
+
+class Sensors:
+    """Turns the true 13-state into the estimate a vehicle's laws see."""
+
+    def __init__(self, params: SensorNoiseParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self.rng = rng
+        self.gyro_bias = params.gyro_bias_rad_s * rng.standard_normal(3)
+
+    def measure(self, x: np.ndarray) -> np.ndarray:
+        """Noisy copy of x (13,), quaternion kept unit."""
+        p = self.params
+        if not p.enabled:
+            return x
+        r = self.rng.standard_normal(12)
+        out = x.copy()
+        out[0:3] += p.pos_m * r[0:3]
+        out[3:6] += p.vel_m_s * r[3:6]
+        out[10:13] += p.rate_rad_s * r[9:12] + self.gyro_bias
+        if p.att_rad > 0:
+            # right-multiply by a small body rotation exp(dtheta/2)
+            d = 0.5 * p.att_rad * r[6:9]
+            qx, qy, qz, qw = x[6], x[7], x[8], x[9]
+            dq = np.array([d[0], d[1], d[2], 1.0])
+            out[6] = qw * dq[0] + dq[3] * qx + (qy * dq[2] - qz * dq[1])
+            out[7] = qw * dq[1] + dq[3] * qy + (qz * dq[0] - qx * dq[2])
+            out[8] = qw * dq[2] + dq[3] * qz + (qx * dq[1] - qy * dq[0])
+            out[9] = qw * dq[3] - (qx * dq[0] + qy * dq[1] + qz * dq[2])
+            out[6:10] /= np.linalg.norm(out[6:10])
+        return out
