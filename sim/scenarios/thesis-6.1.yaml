@@ -2,7 +2,7 @@
 # sample vehicle i receives is tau_i old; (6.14) checked with the text's bound tau = 0.3 s.
 name: thesis-6.1
 description: 'Section 6.6, Theorem 6.1: constant delays of Table 6.1, gains of Table 6.2, formation at rest'
-duration_s: 40
+duration_s: 60
 sim: {control_rate_hz: 1000, physics_rate_hz: 1000, damping: matched, log_rate_hz: 100}
 vehicle:
   mass_kg: 3.0

@@ -2,7 +2,7 @@
 # k_Omega = 80 with J_z = 0.04 is marginal at 1 kHz under a plain zero-order hold; damping: matched.
 name: thesis-6.2
 description: 'Section 6.6, Theorem 6.2: time-varying delays tau_i |sin 0.5t|, gains of Table 6.2'
-duration_s: 40
+duration_s: 60
 sim: {control_rate_hz: 1000, physics_rate_hz: 1000, damping: matched, log_rate_hz: 100}
 vehicle:
   mass_kg: 3.0
