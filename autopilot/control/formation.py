@@ -101,7 +101,7 @@ def thm5_1(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
         err, r_err, rate_err, rate_d, rate_d_dot, beta, beta_dot,
     )
     rate = AuxState(theta_dot, theta_ddot, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), aux.memo)
-    return LawOutput(thrust, torque, force, quat_d, rate_d, rate, margin)
+    return LawOutput(thrust, torque, force, quat_d, rate_d, rate_err - beta, rate, margin)
 
 
 # --------------------------------------------------------------------------------------------- 5.2
@@ -177,7 +177,7 @@ def thm5_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
         err, r_err, rate_err, rate_d, rate_d_dot_est, beta, beta_dot,
     )  # (5.35)
     rate = AuxState(theta_dot, theta_ddot, np.zeros(3), np.zeros(3), psi_rate, z_hat, nu_dot, ups_omega)
-    return LawOutput(thrust, torque, force, quat_d, rate_d, rate, margin)
+    return LawOutput(thrust, torque, force, quat_d, rate_d, rate_err - beta, rate, margin)
 
 
 # ------------------------------------------------------------------ second auxiliary system core
@@ -228,7 +228,7 @@ def second_aux_law(
         err, r_err, rate_err, rate_d, rate_d_dot, beta, beta_dot,
     )
     rate = AuxState(theta_dot, theta_ddot, aux.alpha_dot, alpha_ddot, psi_rate, np.zeros(3), np.zeros(3), aux.memo)
-    return LawOutput(thrust, torque, force, quat_d, rate_d, rate, margin)
+    return LawOutput(thrust, torque, force, quat_d, rate_d, rate_err - beta, rate, margin)
 
 
 # --------------------------------------------------------------------------------------------- 5.3
@@ -305,5 +305,5 @@ def classical(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gain
         err, r_err, rate_err, rate_d, rate_d_dot, beta, beta_dot,
     )
     rate = AuxState(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), acc)
-    return LawOutput(thrust, torque, force, quat_d, rate_d, rate, margin)
+    return LawOutput(thrust, torque, force, quat_d, rate_d, rate_err - beta, rate, margin)
 

@@ -66,7 +66,7 @@ def thm4_1(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
         err, r_err, rate_err, rate_d, rate_d_dot, beta, beta_dot,
     )
     rate = AuxState(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), aux.memo)
-    return LawOutput(thrust, torque, force, quat_d, rate_d, rate, margin)
+    return LawOutput(thrust, torque, force, quat_d, rate_d, rate_err - beta, rate, margin)
 
 
 @njit
@@ -114,4 +114,4 @@ def thm4_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
         err, r_err, rate_err, rate_d, rate_d_dot_est, beta, beta_dot,
     )  # (4.40)
     rate = AuxState(theta_dot, theta_ddot, np.zeros(3), np.zeros(3), psi_rate, z_hat, nu_dot, aux.memo)
-    return LawOutput(thrust, torque, force, quat_d, rate_d, rate, margin)
+    return LawOutput(thrust, torque, force, quat_d, rate_d, rate_err - beta, rate, margin)

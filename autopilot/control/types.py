@@ -97,6 +97,7 @@ class LawOutput(NamedTuple):
     force_ned_m_s2: np.ndarray  # (3,) intermediary input F
     quat_d_xyzw: np.ndarray  # (4,) extracted desired attitude
     rate_d_frd_rad_s: np.ndarray  # (3,) omega_d
+    omega_aux_frd_rad_s: np.ndarray  # (3,) Omega = omega~ - beta of (4.18); -> 0 in closed loop
     aux_rate: AuxState  # d/dt of the integrated AuxState fields (memo field: its new value)
     extraction_margin: float  # gamma2 of (4.10); must stay > 0
 
