@@ -1,0 +1,1 @@
+../sim/scenarios/thesis-4.1.yaml

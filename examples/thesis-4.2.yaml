@@ -1,0 +1,1 @@
+../sim/scenarios/thesis-4.2.yaml

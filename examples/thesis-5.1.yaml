@@ -1,0 +1,1 @@
+../sim/scenarios/thesis-5.1.yaml

@@ -1,0 +1,1 @@
+../sim/scenarios/thesis-6.4.yaml

@@ -1,0 +1,133 @@
+"""Scenario files: every built-in loads and passes its checks; bad files are refused before running
+with a message that names the field and the violated condition."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sim.runner import Runner, ScenarioRefused
+from sim.scenario import ScenarioError, builtin_names, load_scenario, parse_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILTINS = ["thesis-4.1", "thesis-4.2", "thesis-5.1", "thesis-5.2", "thesis-5.3",
+            "thesis-6.1", "thesis-6.2", "thesis-6.3", "thesis-6.4"]
+
+
+def _data(name: str) -> dict:
+    return yaml.safe_load((ROOT / "sim" / "scenarios" / f"{name}.yaml").read_text())
+
+
+def test_builtins_listed_and_mirrored_in_examples():
+    assert set(BUILTINS) <= set(builtin_names())
+    for n in BUILTINS:
+        ex = ROOT / "examples" / f"{n}.yaml"
+        assert ex.is_file(), f"examples/{n}.yaml missing"
+        assert ex.read_text() == (ROOT / "sim" / "scenarios" / f"{n}.yaml").read_text()
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_builtin_passes_its_conditions(name):
+    scn = load_scenario(name)
+    bad = [v for v in scn.verdicts if not v.passed]
+    assert not bad, [v.detail for v in bad]
+    Runner(scn)  # constructs without refusal
+
+
+def _refused(data: dict, field_part: str, text: str) -> None:
+    with pytest.raises((ScenarioError, ScenarioRefused)) as e:
+        Runner(parse_scenario(data))
+    msg = str(e.value)
+    assert field_part in msg and text in msg, msg
+
+
+def test_disconnected_graph_refused():
+    d = _data("thesis-5.1")
+    d["formation"]["links"] = [{"between": [1, 2], "weight": 2}, {"between": [3, 4], "weight": 2}]
+    _refused(d, "Section 2.5", "2 components")
+
+
+def test_inconsistent_offsets_refused():
+    d = _data("thesis-5.1")
+    d["formation"]["offsets"] = [
+        {"pair": [1, 2], "delta_ned_m": [4, 0, 0]}, {"pair": [2, 3], "delta_ned_m": [0, 4, 0]},
+        {"pair": [1, 3], "delta_ned_m": [4, 4.5, 0]}, {"pair": [2, 4], "delta_ned_m": [-4, 4, 0]},
+    ]
+    _refused(d, "formation.offsets", "sum to 0.5000 m, not 0")
+    d["formation"]["offsets"][2]["delta_ned_m"] = [4, 4, 0]
+    scn = parse_scenario(d)  # consistent: accepted, slots from the offsets
+    assert abs((scn.vehicles[0].slot_ned_m - scn.vehicles[2].slot_ned_m)[1] - 4) < 1e-12
+    d["formation"]["offsets"].append({"pair": [2, 1], "delta_ned_m": [4, 0, 0]})
+    _refused(d, "formation.offsets", "delta_ij must equal -delta_ji")
+
+
+def test_gains_breaking_assumption_4_1_refused():
+    d = _data("thesis-5.1")
+    d["formation"]["gains"].update(k_p=5, k_d=5)
+    _refused(d, "Assumption 4.1", "no case holds")
+
+
+def test_non_finite_value_refused():
+    d = _data("thesis-5.1")
+    d["initial"]["vehicles"][2]["pos_ned_m"][1] = float("nan")
+    _refused(d, "initial.vehicles[2].pos_ned_m[1]", "finite")
+    d = _data("thesis-5.1")
+    d["formation"]["gains"]["k_q"] = float("inf")
+    _refused(d, "formation.gains.k_q", "finite")
+
+
+def test_rate_where_gains_cannot_be_stable_refused():
+    d = _data("thesis-6.2")
+    d["sim"]["damping"] = "zoh"
+    _refused(d, "discrete time", "k_Omega dt / J_z = 2.000")
+    d["sim"]["control_rate_hz"] = 4000
+    d["sim"]["physics_rate_hz"] = 4000
+    Runner(parse_scenario(d))  # fast enough: accepted
+
+
+def test_delay_above_6_14_refused():
+    d = _data("thesis-6.1")
+    d["formation"]["latency"]["bound_s"] = 2.5
+    _refused(d, "(6.14)", "k_z")
+
+
+def test_observer_condition_5_38_refused():
+    d = _data("thesis-5.2")
+    d["formation"]["gains"].update(l_p=1.0, l_v=0.95)
+    _refused(d, "(5.38)", "k_q k_beta")
+
+
+def test_other_malformed_entries():
+    d = _data("thesis-5.1")
+    d["formation"]["law"] = "thm9.9"
+    _refused(d, "formation.law", "unknown law")
+    d = _data("thesis-5.1")
+    d["formation"]["links"][0]["between"] = [1, 7]
+    _refused(d, "formation.links[0].between", "two different vehicles")
+    d = _data("thesis-5.1")
+    d["formation"]["gains"]["k_x"] = 1
+    _refused(d, "formation.gains.k_x", "unknown key")
+    d = _data("thesis-5.1")
+    d["initial"]["vehicles"][0]["quat_xyzw"] = [0, 0, 0, 2]
+    _refused(d, "quat_xyzw", "unit quaternion")
+    d = _data("thesis-6.1")
+    d["formation"]["latency"]["per_receiver"][1] = {"kind": "abs_sine", "tau_s": 0.1}
+    _refused(d, "(6.2)-(6.12)", "assumes constant delays")
+    d = _data("thesis-5.1")
+    d["formation"]["latency"] = {"default": 0.1}
+    _refused(d, "(5.4)-(5.16)", "undelayed communication")
+    d = _data("thesis-5.1")
+    d["vehicle"]["max_thrust_n"] = 40
+    _refused(d, "(5.26)", "max thrust 40.00 N")
+    with pytest.raises(ScenarioError, match="neither a built-in"):
+        load_scenario("no-such-scenario")
+
+
+def test_unchecked_runs_anyway():
+    d = copy.deepcopy(_data("thesis-5.1"))
+    d["vehicle"]["max_thrust_n"] = 40
+    scn = parse_scenario(d)
+    Runner(scn, check=False)
