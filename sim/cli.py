@@ -45,11 +45,14 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     files = write_outputs(res, out, plots=not args.no_plots)
     s = res.summary
     table = Table(title=f"{scn.name} summary", show_header=False)
+    single = s["final_formation_error_m"] is None
+    err_name = "tracking" if single else "formation"
+    final_err = s["final_tracking_error_m"] if single else s["final_formation_error_m"]
+    t1cm = s["time_to_formation_1cm_s"]
     rows = [
-        ("final formation error (m)" if s["final_formation_error_m"] is not None else "final tracking error (m)",
-         f"{(s['final_formation_error_m'] if s['final_formation_error_m'] is not None else s['final_tracking_error_m']):.3e}"),
+        (f"final {err_name} error (m)", f"{final_err:.3e}"),
         ("final velocity error (m/s)", f"{s['final_velocity_error_m_s']:.3e}"),
-        ("time to 1 cm (s)", "not reached" if s["time_to_formation_1cm_s"] is None else f"{s['time_to_formation_1cm_s']:.2f}"),
+        ("time to 1 cm (s)", "not reached" if t1cm is None else f"{t1cm:.2f}"),
         ("max thrust (N)", f"{s['max_thrust_n']:.2f}"),
         ("a-priori thrust bound (N)", f"{s['thrust_bound_n']:.2f}"),
         ("min extraction margin gamma2 (m/s^2)", f"{s['min_extraction_margin_m_s2']:.3f}"),
@@ -57,7 +60,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         ("wall time (s) / real-time factor", f"{s['wall_time_s']:.2f} / {s['real_time_factor']:.1f}x"),
     ]
     for k, v in s["checkpoints"].items():
-        rows.append((f"formation error at {k} (m)", f"{v['formation_error_m']:.3e}"))
+        rows.append((f"{err_name} error at {k} (m)", f"{v['formation_error_m']:.3e}"))
     for a, b in rows:
         table.add_row(a, b)
     console.print(table)

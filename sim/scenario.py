@@ -294,7 +294,8 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         for gname, gv in g.items():
             if isinstance(gv, bool) or not isinstance(gv, int | float) or gv < 0:
                 raise ScenarioError(f"{path}.gains.{gname}", f"must be a number >= 0, got {gv!r}")
-        mass = _num(v, "mass_kg", path, _num(veh, "mass_kg", "vehicle", 3.0, lo=0, strict_lo=True), lo=0, strict_lo=True)
+        default_mass = _num(veh, "mass_kg", "vehicle", 3.0, lo=0, strict_lo=True)
+        mass = _num(v, "mass_kg", path, default_mass, lo=0, strict_lo=True)
         inertia_raw = veh.get("inertia_kg_m2", [0.13, 0.13, 0.04])
         try:
             inertia = np.asarray(inertia_raw, dtype=float)
@@ -321,7 +322,8 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         if q.shape != (4,) or abs(np.linalg.norm(q) - 1) > 1e-6:
             raise ScenarioError(f"{ipath}.quat_xyzw", f"must be a unit quaternion (x, y, z, w), got {qv!r}")
         x0[6:10] = q
-        x0[10:13] = _vec3(iv.get("rate_frd_rad_s", init_def.get("rate_frd_rad_s", [0, 0, 0])), f"{ipath}.rate_frd_rad_s")
+        rate0 = iv.get("rate_frd_rad_s", init_def.get("rate_frd_rad_s", [0, 0, 0]))
+        x0[10:13] = _vec3(rate0, f"{ipath}.rate_frd_rad_s")
         aux0 = np.zeros((8, 3))
         auxd = dict(init_def.get("aux", {}) or {})
         auxd.update(iv.get("aux", {}) or {})

@@ -82,7 +82,9 @@ def check_assumption_4_1(
     )
 
 
-def thrust_bound_n(mass_kg: float, gravity: float, acc_sup: float, sat_sum: float, sigma_b: float = SIGMA_BOUND) -> float:
+def thrust_bound_n(
+    mass_kg: float, gravity: float, acc_sup: float, sat_sum: float, sigma_b: float = SIGMA_BOUND
+) -> float:
     """T_b of (4.14)/(5.26)/(6.7): m (g + delta_d + sqrt(3) sigma_b S), newtons."""
     return mass_kg * (gravity + acc_sup + SQRT3 * sigma_b * sat_sum)
 
@@ -91,10 +93,12 @@ def check_thrust_bound(t_bound_n: float, max_thrust_n: float | None) -> Verdict:
     """The a-priori thrust bound against what the vehicle can produce (None: no limit declared)."""
     values = {"thrust_bound_n": t_bound_n, "max_thrust_n": max_thrust_n if max_thrust_n is not None else "none"}
     if max_thrust_n is None:
-        return Verdict("thrust_bound", "(5.26)/(6.7)", True, f"T_b = {t_bound_n:.2f} N (no max thrust declared)", values)
+        return Verdict("thrust_bound", "(5.26)/(6.7)", True, f"T_b = {t_bound_n:.2f} N (no max thrust declared)",
+                       values)
     ok = t_bound_n <= max_thrust_n
     rel = "<=" if ok else ">"
-    return Verdict("thrust_bound", "(5.26)/(6.7)", ok, f"T_b = {t_bound_n:.2f} N {rel} max thrust {max_thrust_n:.2f} N", values)
+    return Verdict("thrust_bound", "(5.26)/(6.7)", ok,
+                   f"T_b = {t_bound_n:.2f} N {rel} max thrust {max_thrust_n:.2f} N", values)
 
 
 def check_6_13(k_p: float, k_d: float, gravity: float, sigma_b: float = SIGMA_BOUND) -> Verdict:

@@ -36,7 +36,6 @@ from .saturation import chi, h_diag, h_dot_diag
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 
 
-
 @njit
 def _coupling(xi: np.ndarray, nb: Neighbours, col: int) -> np.ndarray:
     """sum_j k_ij (xi_i - x_j - delta_ij) over received rows, x_j = msg[:, col:col+3]."""

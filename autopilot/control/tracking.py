@@ -23,7 +23,6 @@ from .saturation import chi, h_diag, h_dot_diag
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 
 
-
 @njit
 def exchange_none(aux: AuxState, est: Estimate, ref: Reference, gains: Gains) -> np.ndarray:
     """Single-vehicle laws exchange nothing."""

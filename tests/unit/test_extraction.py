@@ -71,7 +71,7 @@ def test_xi_dot_and_omega_d_dot(rng):
         xi_num = (xi_matrix(f(t + h), G) - xi_matrix(f(t - h), G)) / (2 * h)
         np.testing.assert_allclose(xi_matrix_dot(f(t), fd(t), G), xi_num, atol=1e-7)
 
-        def wd(s):
+        def wd(s, f=f, fd=fd):
             return xi_matrix(f(s), G) @ fd(s)
 
         wdd_num = (wd(t + h) - wd(t - h)) / (2 * h)

@@ -1,0 +1,62 @@
+"""The ``sitl scenario`` command as a user runs it: a real subprocess, its files, its refusals."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from sim.runner import TRAJ_COLUMNS
+
+
+def _sitl(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    proc = subprocess.Popen([sys.executable, "-m", "sim.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(10)
+        raise
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, "")
+
+
+def test_scenario_run_writes_trajectory_summary_and_plots(tmp_path: Path):
+    out = tmp_path / "run"
+    r = _sitl("scenario", "thesis-5.1", "--duration", "3", "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stdout
+    assert "final formation error" in r.stdout
+    with (out / "trajectory.csv").open() as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == TRAJ_COLUMNS
+    data = rows[1:]
+    assert {row[1] for row in data} == {"1", "2", "3", "4"}
+    times = sorted({float(row[0]) for row in data})
+    assert times[1] - times[0] <= 0.02 + 1e-9  # 50 Hz or faster
+    assert abs(times[-1] - 3.0) < 1e-9
+    first = data[0]
+    assert [float(v) for v in first[2:5]] == [14.0, 0.0, 2.0]  # vehicle 1 starts at p_1(0) of Section 5.6
+    assert float(first[8]) == 1.0  # qw first: level attitude
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("final_formation_error_m", "final_velocity_error_m_s", "max_thrust_n", "thrust_bound_n",
+                "time_to_formation_1cm_s", "conditions"):
+        assert key in s
+    assert s["conditions_passed"] and s["initial_formation_error_m"] > 7.5
+    for png in ("trajectories_3d.png", "velocity_error.png", "formation_error.png"):
+        assert (out / png).stat().st_size > 10_000
+
+
+def test_refused_scenario_exits_2_with_the_reason(tmp_path: Path):
+    d = yaml.safe_load(Path("sim/scenarios/thesis-5.1.yaml").read_text())
+    d["formation"]["links"] = [{"between": [1, 2]}, {"between": [3, 4]}]
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(d))
+    r = _sitl("scenario", str(f), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "refused" in r.stdout and "2 components" in r.stdout
+    assert not (tmp_path / "o").exists()
+    r = _sitl("scenario", "--list")
+    assert r.returncode == 0 and "thesis-6.4" in r.stdout
