@@ -26,9 +26,9 @@ def plot_run(res: RunResult, out_dir: Path) -> list[Path]:
     ax = fig.add_subplot(projection="3d")
     for i, vid in enumerate(ids):
         p = res.x[:, i, 0:3]
-        ax.plot(p[:, 0], p[:, 1], -p[:, 2], label=f"vehicle {vid}")
-        ax.scatter(p[0, 0], p[0, 1], -p[0, 2], marker="o", s=12)
-        ax.scatter(p[-1, 0], p[-1, 1], -p[-1, 2], marker="s", s=12)
+        (line,) = ax.plot(p[:, 0], p[:, 1], -p[:, 2], label=f"vehicle {vid}")
+        ax.scatter(p[0, 0], p[0, 1], -p[0, 2], marker="o", s=14, color=line.get_color())  # start
+        ax.scatter(p[-1, 0], p[-1, 1], -p[-1, 2], marker="s", s=14, color=line.get_color())  # end
     if res.x.shape[1] == 1:
         ax.plot(res.ref[:, 0, 0], res.ref[:, 0, 1], -res.ref[:, 0, 2], "k--", label="reference")
     ax.set_xlabel("north (m)")

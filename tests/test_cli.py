@@ -60,3 +60,23 @@ def test_refused_scenario_exits_2_with_the_reason(tmp_path: Path):
     assert not (tmp_path / "o").exists()
     r = _sitl("scenario", "--list")
     assert r.returncode == 0 and "thesis-6.4" in r.stdout
+
+
+def _gcs(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "gcs.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_gcs_formation_check(tmp_path: Path):
+    r = _gcs("formation", "check", "examples/thesis-6.1.yaml", "--json")
+    assert r.returncode == 0, r.stdout + r.stderr
+    verdicts = json.loads(r.stdout)["conditions"]
+    assert {v["name"] for v in verdicts} >= {"graph_connected", "delay_condition", "loop_rate", "extraction_6_13"}
+    d = yaml.safe_load(Path("examples/thesis-6.1.yaml").read_text())
+    d["formation"]["latency"]["bound_s"] = 2.5  # above what (6.14) allows for k_v = 3, sum k_ij = 1.5
+    f = tmp_path / "late.yaml"
+    f.write_text(yaml.safe_dump(d))
+    r = _gcs("formation", "check", str(f))
+    assert r.returncode == 1 and "FAIL" in r.stdout and "(6.14)" in r.stdout
+    f.write_text("formation: {law: thm7}\n")
+    r = _gcs("formation", "check", str(f))
+    assert r.returncode == 2 and "unknown law" in r.stdout
