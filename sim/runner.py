@@ -115,6 +115,25 @@ class Runner:
         self.cmd = np.zeros((n, 4))
         self.applied = np.zeros((n, 4))
 
+    def warm_up(self) -> None:
+        """Compile (or load from the disk cache) the kernels on copies of the state, so that a first
+        run's compile time is not counted as simulation time. Changes nothing."""
+        ref = self.scn.reference.array(0.0)
+        msgs = engine.exchange_all(self.scn.law.law_id, self.aux.copy(), self.x.copy(), ref, self.gain_rows,
+                                   self.inertia, self.k_omega_axis, self.msg_dim)
+        nb_msg = msgs[self.nb_src] if self.nb_src.size else np.zeros((0, self.msg_dim))
+        self._control(self.aux.copy(), self.x.copy(), self.x.copy(), ref, nb_msg, self.rotor_thrust.copy())
+
+    def _control(self, aux, x, est, ref, nb_msg, rotor_thrust):
+        rz = self.scn.realism
+        return engine.control_period(
+            self.scn.law.law_id, aux, x, est, ref, self.gain_rows, self.inertia, self.inertia_inv,
+            self.k_omega_axis, self.nb_ptr, self.nb_weight, self.nb_offset, nb_msg, self.force_ext,
+            self.dt_ctrl, self.n_sub, rz.rotors is not None, rotor_thrust, self.alloc, self.alloc_inv,
+            self.rotor_max, self.rotor_lag, rz.ground_down_m is not None,
+            0.0 if rz.ground_down_m is None else rz.ground_down_m,
+        )
+
     # ------------------------------------------------------------------------------ one period
     def step(self) -> None:
         scn = self.scn
@@ -134,13 +153,8 @@ class Runner:
         if self.winds is not None:
             for i, w in enumerate(self.winds):
                 self.force_ext[i] = w.drag_force_ned_n(self.x[i, 3:6], w.step(self.dt_ctrl))
-        rz = scn.realism
-        self.x, self.aux, self.cmd, self.applied, margin, flags = engine.control_period(
-            scn.law.law_id, self.aux, self.x, est, ref, self.gain_rows, self.inertia, self.inertia_inv,
-            self.k_omega_axis, self.nb_ptr, self.nb_weight, self.nb_offset, nb_msg, self.force_ext,
-            self.dt_ctrl, self.n_sub, rz.rotors is not None, self.rotor_thrust, self.alloc, self.alloc_inv,
-            self.rotor_max, self.rotor_lag, rz.ground_down_m is not None,
-            0.0 if rz.ground_down_m is None else rz.ground_down_m,
+        self.x, self.aux, self.cmd, self.applied, margin, flags = self._control(
+            self.aux, self.x, est, ref, nb_msg, self.rotor_thrust
         )
         self.max_thrust_cmd = max(self.max_thrust_cmd, float(self.cmd[:, 0].max()))
         self.min_margin = min(self.min_margin, float(margin.min()))
@@ -169,6 +183,7 @@ class Runner:
                            TimeRemainingColumn(), transient=False)
             task = bar.add_task("run", total=n_steps, simt="t=0.0 s")
             bar.start()
+        self.warm_up()
         wall0 = time.perf_counter()
         try:
             for k in range(n_steps + 1):
