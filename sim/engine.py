@@ -85,6 +85,50 @@ def exchange_all(
 
 
 @njit
+def physics_period(
+    x: np.ndarray,
+    thrust_cmd_n: float,
+    torque_cmd_frd_nm: np.ndarray,
+    force_ext_ned_n: np.ndarray,
+    mass_kg: float,
+    inertia: np.ndarray,
+    inertia_inv: np.ndarray,
+    gravity: float,
+    dt_phys: float,
+    n_sub: int,
+    rotors_on: bool,
+    rotor_thrust: np.ndarray,
+    alloc: np.ndarray,
+    alloc_inv: np.ndarray,
+    rotor_max_n: float,
+    rotor_lag: float,
+    ground_on: bool,
+    ground_down_m: float,
+) -> tuple[np.ndarray, float, np.ndarray, int, int]:
+    """``n_sub`` RK4 steps of one vehicle with a held command, through the rotor model (which
+    updates ``rotor_thrust`` (4,) in place) and the ground plane. Returns (x, applied thrust,
+    applied torque, rotor saturation seen, landed)."""
+    xi = x.copy()
+    thrust = thrust_cmd_n
+    torque = torque_cmd_frd_nm.copy()
+    weight = mass_kg * gravity
+    sat_seen = 0
+    landed = 0
+    for _ in range(n_sub):
+        if rotors_on:
+            f, thrust, torque, sat = rotor_step(
+                rotor_thrust, thrust_cmd_n, torque_cmd_frd_nm, alloc, alloc_inv, rotor_max_n, rotor_lag
+            )
+            rotor_thrust[:] = f
+            if sat:
+                sat_seen = 1
+        xi = rk4_step(xi, dt_phys, thrust, torque, force_ext_ned_n, mass_kg, inertia, inertia_inv, gravity)
+        if ground_on:
+            xi, landed = ground_contact(xi, ground_down_m, thrust, weight)
+    return xi, thrust, torque, sat_seen, landed
+
+
+@njit
 def control_period(
     law_id: int,
     aux: np.ndarray,
@@ -144,23 +188,13 @@ def control_period(
         margin[i] = out.extraction_margin
         cmd[i, 0] = out.thrust_n
         cmd[i, 1:] = out.torque_frd_nm
-        xi = x[i].copy()
-        thrust = out.thrust_n
-        torque = out.torque_frd_nm.copy()
-        weight = g.mass_kg * g.gravity_m_s2
-        for _ in range(n_sub):
-            if rotors_on:
-                f, thrust, torque, sat = rotor_step(
-                    rotor_thrust[i], out.thrust_n, out.torque_frd_nm, alloc, alloc_inv, rotor_max_n, rotor_lag
-                )
-                rotor_thrust[i, :] = f
-                if sat:
-                    flags[i, 0] = 1.0
-            xi = rk4_step(xi, dt_phys, thrust, torque, force_ext[i], g.mass_kg, inertia[i], inertia_inv[i],
-                          g.gravity_m_s2)
-            if ground_on:
-                xi, landed = ground_contact(xi, ground_down_m, thrust, weight)
-                flags[i, 1] = landed
+        xi, thrust, torque, sat, landed = physics_period(
+            x[i], out.thrust_n, out.torque_frd_nm, force_ext[i], g.mass_kg, inertia[i], inertia_inv[i],
+            g.gravity_m_s2, dt_phys, n_sub, rotors_on, rotor_thrust[i], alloc, alloc_inv, rotor_max_n,
+            rotor_lag, ground_on, ground_down_m,
+        )
+        flags[i, 0] = sat
+        flags[i, 1] = landed
         x_new[i, :] = xi
         applied[i, 0] = thrust
         applied[i, 1:] = torque

@@ -1,0 +1,818 @@
+"""The vehicle process: one simulated VTOL behind a MAVLink interface.
+
+Owns the loop. Each control period (``CTL_RATE_HZ``, sim time) it measures the physics through the
+sensor model, runs the flight-mode logic and the reference generator, evaluates the tracking law
+(Theorem 4.1 or 4.2, the same compiled kernel the scenario runner uses) and advances the physics
+(RK4 at about 1 kHz, rotors, ground, wind) under a zero-order hold. Between batches of periods it
+sleeps in ``select`` on its MAVLink sockets, so commands are handled within one batch (4 ms).
+
+    autopilot --instance N [--sysid S] [--gcs-url URL] [--api-url URL] [--home LAT,LON,ALT] [--speed K]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import math
+import os
+import select
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import common as m
+
+from autopilot.control import conditions as cond
+from autopilot.control.quaternion import euler_from_quat
+from autopilot.control.types import make_gains
+from sim import engine
+from sim.rotors import QuadXParams
+from sim.vehicle import RigidBodyParams, initial_state
+from sim.world import SensorNoiseParams, Sensors, Wind, WindParams
+
+from .mavlink_link import Home, MavLink, mode_from_px4, px4_custom_mode
+from .mission import MissionServer
+from .modes import FlightModes, Limits, MissionItem, Mode, RefState, step_reference
+from .params import ParamStore
+
+FORCE_DISARM_MAGIC = 21196
+WAKE_PERIOD_S = 0.004  # wall-clock batching of control periods
+PHYSICS_RATE_HZ = 1000.0
+VERSION = (0, 1, 0)
+
+# default stream intervals (s); 0 -> TEL_RATE_HZ
+DEFAULT_STREAMS = {
+    m.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    m.MAVLINK_MSG_ID_SYS_STATUS: 0.5,
+    m.MAVLINK_MSG_ID_ATTITUDE: 0.0,
+    m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,
+    m.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.0,
+    m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.0,
+    m.MAVLINK_MSG_ID_GPS_RAW_INT: 0.2,
+    m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2,
+    m.MAVLINK_MSG_ID_VFR_HUD: 0.1,
+    m.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
+    m.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
+    m.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+}
+
+SENSORS_BITS = (
+    m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL | m.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | m.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | m.MAV_SYS_STATUS_SENSOR_GPS
+    | m.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | m.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | m.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | m.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+)
+CAPABILITIES = (
+    m.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | m.MAV_PROTOCOL_CAPABILITY_MISSION_INT | m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | m.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | m.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+)
+
+
+@dataclass
+class LoopStats:
+    """Wall-clock behaviour of the loop, for telemetry and the benchmark."""
+
+    wakes: int = 0
+    periods: int = 0
+    slips: int = 0  # batches that could not catch up with the wall clock
+    busy_s: float = 0.0
+    lateness_ms: list[float] | None = None  # wake lateness samples (bounded ring)
+
+    def add_lateness(self, ms: float) -> None:
+        if self.lateness_ms is None:
+            self.lateness_ms = []
+        if len(self.lateness_ms) >= 20000:
+            del self.lateness_ms[:10000]
+        self.lateness_ms.append(ms)
+
+
+class Vehicle:
+    """One simulated VTOL and its autopilot."""
+
+    def __init__(
+        self, instance: int, sysid: int | None = None, gcs_url: str | None = None, api_url: str | None = None,
+        home: Home | None = None, speed: float = 1.0, state_dir: Path | None = None,
+        param_overrides: dict[str, float] | None = None, log: bool = True,
+    ) -> None:
+        if not (speed > 0 and math.isfinite(speed)):
+            raise ValueError(f"--speed must be > 0, got {speed}")
+        self.instance = instance
+        self.sysid = sysid if sysid is not None else instance + 1
+        if not 1 <= self.sysid <= 250:
+            raise ValueError(f"sysid must be in 1..250, got {self.sysid}")
+        self.speed = speed
+        self.state_dir = Path(state_dir or os.environ.get("SITL_STATE_DIR", "sitl_state")) / f"vehicle-{self.sysid}"
+        self.params = ParamStore(self.state_dir / "params.json", param_overrides)
+        self.home = home or Home()
+        p = self.params
+        self.body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
+        rng = np.random.default_rng(int(p["SIM_SEED"]) * 1000 + instance)
+        self.wind = Wind(WindParams(), rng)
+        self.sensors = Sensors(SensorNoiseParams(), rng)
+        self._apply_sim_params()
+        self.x = initial_state(np.zeros(3))
+        self.aux = np.zeros((1, engine.AUX_ROWS, 3))
+        self.ref = RefState.at_rest(self.x[0:3])
+        self.modes = FlightModes()
+        self.sim_t = 0.0
+        self.cmd = np.zeros(4)
+        self.applied = np.zeros(4)
+        self.margin = math.inf
+        self.rotor_saturated = False
+        self.contact_landed = True
+        self._apply_control_params()
+        self.links = [
+            MavLink("gcs", gcs_url or "udp://127.0.0.1:14550", self.sysid),
+            MavLink("api", api_url or f"udp://127.0.0.1:{14540 + instance}", self.sysid),
+        ]
+        self.mission = MissionServer(self.links[0].mav)
+        self._mission_version = -1
+        self._seq_index: dict[int, int] = {}
+        self._t_start = time.monotonic()
+        self._current_a = 0.1
+        self.stream_next: dict[tuple[str, int], float] = {}
+        self.statustexts: list[tuple[int, str]] = []
+        self.stats = LoopStats()
+        self.rejected_setpoints = 0
+        self.battery_used_mah = 0.0
+        self.running = False
+        self.uid = int.from_bytes(hashlib.sha256(f"vtol-sitl/{self.sysid}/{instance}".encode()).digest()[:8], "little")
+        self.log_path: Path | None = None
+        self._log = None
+        if log:
+            self.state_dir.mkdir(parents=True, exist_ok=True)
+            self.log_path = self.state_dir / f"flight-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.csv"
+            self._log_file = self.log_path.open("w", newline="")
+            self._log = csv.writer(self._log_file)
+            self._log.writerow(["t", "mode", "armed", "landed", "pos_n", "pos_e", "pos_d", "vel_n", "vel_e", "vel_d",
+                                "qw", "qx", "qy", "qz", "rate_x", "rate_y", "rate_z", "ref_n", "ref_e", "ref_d",
+                                "ref_vn", "ref_ve", "ref_vd", "thrust_cmd_n", "torque_cmd_x", "torque_cmd_y",
+                                "torque_cmd_z", "thrust_n", "margin"])
+        self._log_next = 0.0
+        for e in self.params.load_errors:
+            self.say(m.MAV_SEVERITY_WARNING, e)
+
+    # ------------------------------------------------------------------------------ parameters
+    def _apply_sim_params(self) -> None:
+        p = self.params
+        noise = p["SIM_NOISE"]
+        self.sensors.params = SensorNoiseParams(0.02 * noise, 0.01 * noise, 0.002 * noise, 0.002 * noise, 0.0)
+        self.wind.params = WindParams(np.array([p["SIM_WIND_N"], p["SIM_WIND_E"], 0.0]), p["SIM_GUST"], 2.0,
+                                      p["SIM_DRAG"])
+        self.rotors = QuadXParams(max_thrust_per_rotor_n=p["SIM_ROTOR_FMAX"], motor_time_constant_s=p["SIM_MOTOR_TAU"])
+        self.alloc = self.rotors.allocation()
+        self.alloc_inv = np.linalg.inv(self.alloc)
+        if not hasattr(self, "rotor_thrust"):
+            self.rotor_thrust = np.zeros((1, 4))
+
+    def _apply_control_params(self) -> None:
+        p = self.params
+        self.ctrl_rate = p["CTL_RATE_HZ"]
+        self.dt_ctrl = 1.0 / self.ctrl_rate
+        self.n_sub = max(1, int(round(PHYSICS_RATE_HZ / self.ctrl_rate)))
+        self.law_id = 0 if int(p["CTL_LAW"]) == 1 else 1
+        j = np.diag(self.body.inertia_kg_m2)
+        axis = (cond.matched_rate_gain(p["CTL_KOMEGA"], j, self.dt_ctrl) if p["CTL_DAMP_MATCH"] else
+                np.full(3, p["CTL_KOMEGA"]))
+        self.gains = make_gains(
+            self.body.mass_kg, self.body.inertia_kg_m2, self.body.gravity_m_s2, axis, k_p=p["CTL_KP"], k_d=p["CTL_KD"],
+            k_q=p["CTL_KQ"], k_omega=p["CTL_KOMEGA"], k_beta=p["CTL_KBETA"], k_r=p["CTL_KR"], k_v=p["CTL_KV"],
+            k_psi=p["CTL_KPSI"], l_p=p["CTL_LP"], l_v=p["CTL_LV"],
+        )
+        self.gain_row = engine.pack_gains(self.gains)[None, :]
+        self.k_axis = np.asarray(self.gains.k_omega_axis, float)[None, :]
+        self.limits = Limits(p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_ACC_MAX"],
+                             p["MPC_JERK_MAX"])
+        self.rotor_lag = math.exp(-self.dt_ctrl / self.n_sub / self.rotors.motor_time_constant_s) if (
+            self.rotors.motor_time_constant_s > 0) else 0.0
+
+    def check_params(self, values: dict[str, float]) -> list[cond.Verdict]:
+        """The conditions the tracking law needs, for a candidate set of parameter values."""
+        g = self.body.gravity_m_s2
+        kp, kd = values["CTL_KP"], values["CTL_KD"]
+        acc = values["MPC_ACC_MAX"]
+        out = []
+        s = kp + kd
+        ok = math.sqrt(3) * s <= g - acc
+        out.append(cond.Verdict("assumption_4_1", "Assumption 4.1 (d)", ok,
+                                f"sqrt3 (CTL_KP + CTL_KD) = {math.sqrt(3) * s:.2f} {'<=' if ok else '>'} "
+                                f"g - MPC_ACC_MAX = {g - acc:.2f}"))
+        j = np.diag(self.body.inertia_kg_m2)  # the inertia in use (VEH_J* take effect at restart)
+        out.append(cond.check_loop_rate(values["CTL_KQ"], values["CTL_KOMEGA"], values["CTL_KBETA"], j,
+                                        values["CTL_RATE_HZ"], bool(values["CTL_DAMP_MATCH"])))
+        if int(values["CTL_LAW"]) == 2:
+            c = g + math.sqrt(3) * acc + math.sqrt(3) * s
+            out.append(cond.check_observer_gains(values["CTL_LP"], values["CTL_LV"], values["CTL_KQ"],
+                                                 values["CTL_KBETA"], c, "(4.42)"))
+        t_b = self.body.mass_kg * (g + math.sqrt(3) * acc + math.sqrt(3) * s)
+        out.append(cond.check_thrust_bound(t_b, 4 * values["SIM_ROTOR_FMAX"] if values["SIM_ROTORS"] else None))
+        return out
+
+    def _extra_param_check(self, name: str, value: float) -> str | None:
+        cand = dict(self.params.values)
+        cand[name] = value
+        bad = [v for v in self.check_params(cand) if not v.passed]
+        if bad:
+            return f"{name}={value:g} refused: {bad[0].equation}: {bad[0].detail}"
+        if self.modes.armed and name in ("CTL_LAW", "CTL_RATE_HZ", "VEH_MASS"):
+            return f"{name} cannot change while armed"
+        return None
+
+    def pre_arm_ok(self) -> tuple[bool, str]:
+        bad = [v for v in self.check_params(self.params.values) if not v.passed]
+        if bad:
+            return False, f"{bad[0].equation}: {bad[0].detail}"
+        return True, ""
+
+    # ------------------------------------------------------------------------------ events
+    def say(self, severity: int, text: str) -> None:
+        self.statustexts.append((severity, text[:50]))
+
+    # ------------------------------------------------------------------------------ the loop
+    def estimate(self) -> np.ndarray:
+        return self.sensors.measure(self.x)
+
+    def control_period(self) -> None:
+        """One control period: estimate, modes, reference, law, physics."""
+        est = self.estimate()
+        fm = self.modes
+        p = self.params
+        if fm.flying:
+            for e in fm.update(self.sim_t, est[0:3], est[3:6], p["MPC_LAND_SPEED"], p["NAV_ACC_RAD"],
+                               p["COM_DISARM_LAND"]):
+                self._mode_event(e)
+        elif fm.armed and fm.touchdown_t is not None:
+            for e in fm.update(self.sim_t, est[0:3], est[3:6], p["MPC_LAND_SPEED"], p["NAV_ACC_RAD"],
+                               p["COM_DISARM_LAND"]):
+                self._mode_event(e)
+        wind = self.wind.step(self.dt_ctrl)
+        force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)[None, :]
+        if fm.flying:
+            self.ref = step_reference(self.ref, self.dt_ctrl, self.limits, fm.target_pos, fm.target_vel)
+            x, aux, cmd, applied, margin, flags = engine.control_period(
+                self.law_id, self.aux, self.x[None, :], est[None, :], self.ref.array(), self.gain_row,
+                self.body.inertia_kg_m2[None], self.body.inertia_inv[None], self.k_axis, _EMPTY_PTR, _EMPTY_W,
+                _EMPTY_OFF, _EMPTY_MSG, force_ext, self.dt_ctrl, self.n_sub, bool(p["SIM_ROTORS"]),
+                self.rotor_thrust, self.alloc, self.alloc_inv, p["SIM_ROTOR_FMAX"], self.rotor_lag, True, 0.0,
+            )
+            self.x, self.aux, self.cmd, self.applied = x[0], aux, cmd[0], applied[0]
+            self.margin = float(margin[0])
+            self.rotor_saturated = bool(flags[0, 0])
+            self.contact_landed = bool(flags[0, 1])
+            if not np.all(np.isfinite(self.x)):
+                self._crash("state became non-finite")
+        else:
+            idle = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
+            self.cmd = np.array([idle, 0.0, 0.0, 0.0])
+            xi, thrust, torque, sat, landed = engine.physics_period(
+                self.x, idle, np.zeros(3), force_ext[0], self.body.mass_kg, self.body.inertia_kg_m2,
+                self.body.inertia_inv, self.body.gravity_m_s2, self.dt_ctrl / self.n_sub, self.n_sub,
+                bool(p["SIM_ROTORS"]), self.rotor_thrust[0], self.alloc, self.alloc_inv, p["SIM_ROTOR_FMAX"],
+                self.rotor_lag, True, 0.0,
+            )
+            self.x = xi
+            self.applied = np.array([thrust, *torque])
+            self.contact_landed = bool(landed)
+            self.ref = RefState.at_rest(est[0:3])
+            self.aux[:] = 0.0
+        self._battery(self.dt_ctrl)
+        self.sim_t += self.dt_ctrl
+        self.stats.periods += 1
+        if self._log is not None and self.sim_t >= self._log_next:
+            self._log_next = self.sim_t + 0.02
+            q = self.x[6:10]
+            self._log.writerow([f"{self.sim_t:.4f}", fm.mode.value, int(fm.armed), int(fm.landed),
+                                *(f"{v:.5g}" for v in self.x[0:6]), *(f"{v:.6g}" for v in (q[3], q[0], q[1], q[2])),
+                                *(f"{v:.5g}" for v in self.x[10:13]), *(f"{v:.5g}" for v in self.ref.p),
+                                *(f"{v:.5g}" for v in self.ref.v), *(f"{v:.5g}" for v in self.cmd),
+                                f"{self.applied[0]:.5g}", f"{self.margin:.4g}"])
+
+    def _crash(self, why: str) -> None:
+        self.say(m.MAV_SEVERITY_CRITICAL, f"crash: {why}; vehicle reset to home")
+        self.x = initial_state(np.zeros(3))
+        self.modes = FlightModes()
+        self.aux[:] = 0.0
+
+    def _battery(self, dt: float) -> None:
+        # power ~ k T^1.5 (momentum theory); a 3 kg hover draws about 20 A at 15 V
+        thrust = max(0.0, float(self.applied[0]))
+        current_a = 0.25 + 20.0 * (thrust / 29.4) ** 1.5 if self.modes.armed else 0.1
+        self._current_a = current_a
+        self.battery_used_mah += current_a * dt / 3.6
+
+    def battery_state(self) -> tuple[float, float, int]:
+        cap = self.params["BAT_CAPACITY"]
+        remaining = max(0.0, 1.0 - self.battery_used_mah / cap)
+        volts = self.params["BAT_N_CELLS"] * (3.5 + 0.7 * remaining)
+        return volts, self._current_a, int(round(100 * remaining))
+
+    def _mode_event(self, e) -> None:
+        if e.kind == "item_reached":
+            for link in self.links:
+                link.send(link.mav.mission_item_reached_encode(e.seq))
+        elif e.kind == "mission_current":
+            self.mission.current = e.seq
+            for link in self.links:
+                self._send_mission_current(link)
+        elif e.text:
+            self.say(m.MAV_SEVERITY_INFO, e.text)
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Real-time loop at ``speed``; returns after duration_s of wall time or on stop()."""
+        self.running = True
+        engine.physics_period(self.x, 0.0, np.zeros(3), np.zeros(3), self.body.mass_kg, self.body.inertia_kg_m2,
+                              self.body.inertia_inv, 9.8, 0.001, 1, False, np.zeros(4), self.alloc, self.alloc_inv,
+                              1.0, 0.0, True, 0.0)  # compile before the clock starts
+        wall0 = time.monotonic()
+        sim0 = self.sim_t
+        end = None if duration_s is None else wall0 + duration_s
+        batch = max(1, int(round(WAKE_PERIOD_S * self.speed / self.dt_ctrl)))
+        next_wake = wall0
+        slip_reported = -math.inf
+        fds = [ln.sock for ln in self.links]
+        while self.running:
+            now = time.monotonic()
+            self.stats.wakes += 1
+            self.stats.add_lateness(max(0.0, (now - next_wake) * 1000.0))
+            busy0 = now
+            for link in self.links:
+                for msg in link.receive(now):
+                    try:
+                        self.handle(msg, link, now)
+                    except Exception as e:  # a message must never stop the vehicle
+                        link.stats.rx_handler_errors += 1
+                        self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
+            target = sim0 + (now - wall0) * self.speed
+            n = 0
+            while self.sim_t + 0.5 * self.dt_ctrl < target and n < 4 * batch:
+                self.control_period()
+                n += 1
+            if target - self.sim_t > 0.05 * self.speed:
+                self.stats.slips += 1
+                # do not spiral: drop the backlog and report it
+                sim0 = self.sim_t
+                wall0 = now
+                if now - slip_reported > 5.0:
+                    slip_reported = now
+                    self.say(m.MAV_SEVERITY_WARNING, f"loop slipping: {self.ctrl_rate:g} Hz not held in real time")
+            for tick_note in self.mission.tick(now):
+                self.say(m.MAV_SEVERITY_WARNING, tick_note)
+            self._sync_mission()
+            self.send_streams()
+            self.stats.busy_s += time.monotonic() - busy0
+            if end is not None and now >= end:
+                break
+            next_wake = wall0 + (self.sim_t - sim0 + batch * self.dt_ctrl) / self.speed
+            timeout = max(0.0, next_wake - time.monotonic())
+            try:
+                select.select(fds, [], [], timeout)
+            except InterruptedError:
+                pass
+        self.close()
+
+    def stop(self, *_: object) -> None:
+        self.running = False
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()
+        if self._log is not None:
+            self._log_file.close()
+            self._log = None
+        self.params.save()
+
+    # ------------------------------------------------------------------------------ telemetry
+    def _interval(self, link: MavLink, msg_id: int) -> float:
+        if msg_id in link.intervals_s:
+            return link.intervals_s[msg_id]
+        d = DEFAULT_STREAMS.get(msg_id, -1.0)
+        return (1.0 / self.params["TEL_RATE_HZ"]) if d == 0.0 else d
+
+    def send_streams(self) -> None:
+        t = self.sim_t
+        while self.statustexts:
+            sev, text = self.statustexts.pop(0)
+            for ln in self.links:
+                ln.send(ln.mav.statustext_encode(sev, text.encode()))
+        for link in self.links:
+            ids = set(DEFAULT_STREAMS) | set(link.intervals_s)
+            for msg_id in ids:
+                iv = self._interval(link, msg_id)
+                if iv < 0:
+                    continue
+                key = (link.name, msg_id)
+                nxt = self.stream_next.get(key, 0.0)
+                if t + 1e-9 >= nxt:
+                    # intervals are wall-clock intervals (sim time advances `speed` times faster)
+                    self.stream_next[key] = max(nxt + iv * self.speed, t)
+                    msg = self.encode(link, msg_id)
+                    if msg is not None:
+                        link.send(msg)
+
+    def time_boot_ms(self) -> int:
+        return int(self.sim_t * 1000) & 0xFFFFFFFF
+
+    def encode(self, link: MavLink, msg_id: int):
+        mav = link.mav
+        x = self.x
+        fm = self.modes
+        if msg_id == m.MAVLINK_MSG_ID_HEARTBEAT:
+            base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_AUTO_ENABLED | m.MAV_MODE_FLAG_GUIDED_ENABLED
+            base |= m.MAV_MODE_FLAG_STABILIZE_ENABLED
+            if fm.armed:
+                base |= m.MAV_MODE_FLAG_SAFETY_ARMED
+            state = m.MAV_STATE_ACTIVE if fm.armed else m.MAV_STATE_STANDBY
+            return mav.heartbeat_encode(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4, base, px4_custom_mode(fm.mode),
+                                        state)
+        if msg_id == m.MAVLINK_MSG_ID_SYS_STATUS:
+            ok, _ = self.pre_arm_ok()
+            health = SENSORS_BITS | (m.MAV_SYS_STATUS_PREARM_CHECK if ok else 0)
+            volts, amps, pct = self.battery_state()
+            load = int(min(1000, 1000 * self.stats.busy_s / max(1e-9, time.monotonic() - self._t_start)))
+            bad = sum(ln.stats.rx_bad + ln.stats.rx_unknown for ln in self.links)
+            return mav.sys_status_encode(SENSORS_BITS | m.MAV_SYS_STATUS_PREARM_CHECK,
+                                         SENSORS_BITS | m.MAV_SYS_STATUS_PREARM_CHECK, health, load,
+                                         int(volts * 1000), int(amps * 100), pct, 0, min(bad, 65535),
+                                         min(self.stats.slips, 65535), 0, 0, 0)
+        if msg_id == m.MAVLINK_MSG_ID_ATTITUDE:
+            r, pch, y = euler_from_quat(x[6:10])
+            return mav.attitude_encode(self.time_boot_ms(), r, pch, y, x[10], x[11], x[12])
+        if msg_id == m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            q = x[6:10]
+            return mav.attitude_quaternion_encode(self.time_boot_ms(), q[3], q[0], q[1], q[2], x[10], x[11], x[12])
+        if msg_id == m.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            return mav.local_position_ned_encode(self.time_boot_ms(), *x[0:6])
+        if msg_id == m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            lat, lon, alt = self.home.to_geodetic(*x[0:3])
+            hdg = math.degrees(euler_from_quat(x[6:10])[2]) % 360.0
+            return mav.global_position_int_encode(self.time_boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                                  int(round(alt * 1000)), int(round(-x[2] * 1000)),
+                                                  int(round(x[3] * 100)), int(round(x[4] * 100)),
+                                                  int(round(x[5] * 100)), int(round(hdg * 100)) % 36000)
+        if msg_id == m.MAVLINK_MSG_ID_GPS_RAW_INT:
+            lat, lon, alt = self.home.to_geodetic(*x[0:3])
+            vg = math.hypot(x[3], x[4])
+            cog = math.degrees(math.atan2(x[4], x[3])) % 360.0
+            return mav.gps_raw_int_encode(int(self.sim_t * 1e6), m.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
+                                          int(round(lon * 1e7)), int(round(alt * 1000)), 80, 120,
+                                          int(round(vg * 100)), int(round(cog * 100)), 12)
+        if msg_id == m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            if fm.landed:
+                ls = m.MAV_LANDED_STATE_ON_GROUND
+            elif fm.mode == Mode.TAKEOFF:
+                ls = m.MAV_LANDED_STATE_TAKEOFF
+            elif fm.mode == Mode.LAND or (fm.mode == Mode.RTL and fm.rtl_phase == 2):
+                ls = m.MAV_LANDED_STATE_LANDING
+            else:
+                ls = m.MAV_LANDED_STATE_IN_AIR
+            return mav.extended_sys_state_encode(m.MAV_VTOL_STATE_UNDEFINED, ls)
+        if msg_id == m.MAVLINK_MSG_ID_VFR_HUD:
+            lat, lon, alt = self.home.to_geodetic(*x[0:3])
+            hdg = int(math.degrees(euler_from_quat(x[6:10])[2]) % 360.0)
+            thr = int(min(100, max(0, 100 * self.applied[0] / max(1e-6, 4 * self.params["SIM_ROTOR_FMAX"]))))
+            vg = math.hypot(x[3], x[4])
+            air = float(np.linalg.norm(x[3:6] - self.wind.params.mean_ned_m_s))
+            return mav.vfr_hud_encode(air, vg, hdg, thr, alt, -x[5])
+        if msg_id == m.MAVLINK_MSG_ID_BATTERY_STATUS:
+            volts, amps, pct = self.battery_state()
+            cells = [int(volts * 1000)] + [65535] * 9
+            return mav.battery_status_encode(0, m.MAV_BATTERY_FUNCTION_ALL, m.MAV_BATTERY_TYPE_LIPO, 32767, cells,
+                                             int(amps * 100), int(self.battery_used_mah), -1, pct)
+        if msg_id == m.MAVLINK_MSG_ID_HOME_POSITION:
+            h = self.home
+            return mav.home_position_encode(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
+                                            int(round(h.alt_m * 1000)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+                                            0.0, 0.0, 0.0, int(self.sim_t * 1e6))
+        if msg_id == m.MAVLINK_MSG_ID_MISSION_CURRENT:
+            return mav.mission_current_encode(self.mission.current)
+        if msg_id == m.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            sw = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8)
+            return mav.autopilot_version_encode(CAPABILITIES, sw,
+                                                0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.uid,
+                                                list(self.uid.to_bytes(8, "little")) + [self.sysid] + [0] * 9)
+        if msg_id == m.MAVLINK_MSG_ID_TIMESYNC:
+            return None
+        return None
+
+    def _send_mission_current(self, link: MavLink) -> None:
+        link.send(link.mav.mission_current_encode(self.mission.current))
+
+    # ------------------------------------------------------------------------------ commands
+    def ack(self, link: MavLink, msg, command: int, result: int, text: str = "") -> None:
+        link.send(link.mav.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+        if text:
+            sev = m.MAV_SEVERITY_INFO if result == m.MAV_RESULT_ACCEPTED else m.MAV_SEVERITY_WARNING
+            self.say(sev, text)
+
+    def handle(self, msg, link: MavLink, now: float) -> None:
+        t = msg.get_type()
+        target_sys = getattr(msg, "target_system", None)
+        if target_sys not in (None, 0, self.sysid):
+            return
+        if t in ("COMMAND_LONG", "COMMAND_INT"):
+            self._command(msg, link, t == "COMMAND_INT")
+        elif t == "PARAM_REQUEST_LIST":
+            for i, name in enumerate(self.params.values):
+                link.send(self._param_value(link, name, i))
+        elif t == "PARAM_REQUEST_READ":
+            names = list(self.params.values)
+            name = msg.param_id if msg.param_index < 0 else (names[msg.param_index] if msg.param_index < len(names)
+                                                               else None)
+            if name in self.params.values:
+                link.send(self._param_value(link, name, names.index(name)))
+        elif t == "PARAM_SET":
+            self._param_set(msg, link)
+        elif t.startswith("MISSION_"):
+            for note in self.mission.handle(msg, link, now):
+                self.say(m.MAV_SEVERITY_INFO, note)
+            self._sync_mission()
+        elif t == "SET_POSITION_TARGET_LOCAL_NED":
+            self._setpoint(msg)
+        elif t == "SET_MODE":
+            main = (msg.custom_mode >> 16) & 0xFF
+            sub = (msg.custom_mode >> 24) & 0xFF
+            self._set_mode(main, sub)
+        elif t == "TIMESYNC":
+            if msg.tc1 == 0:
+                link.send(link.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
+        elif t == "HEARTBEAT":
+            pass
+
+    def _param_value(self, link: MavLink, name: str, index: int):
+        return link.mav.param_value_encode(name.encode(), float(self.params[name]), m.MAV_PARAM_TYPE_REAL32,
+                                           len(self.params.values), index)
+
+    def _param_set(self, msg, link: MavLink) -> None:
+        name = msg.param_id
+        if name not in self.params.values:
+            self.say(m.MAV_SEVERITY_WARNING, f"unknown parameter {name}")
+            return
+        ok, kept, reason = self.params.set(name, float(msg.param_value), self._extra_param_check)
+        if not ok:
+            self.say(m.MAV_SEVERITY_WARNING, reason)
+        else:
+            if name.startswith(("CTL_", "MPC_", "VEH_")):
+                self._apply_control_params()
+            if name.startswith("SIM_"):
+                self._apply_sim_params()
+                self._apply_control_params()
+        link.send(self._param_value(link, name, self.params.index(name)))
+        for other in self.links:
+            if other is not link:
+                other.send(self._param_value(other, name, self.params.index(name)))
+
+    def _set_mode(self, main: int, sub: int) -> tuple[int, str]:
+        mode = mode_from_px4(main, sub)
+        est = self.x[0:3]
+        fm = self.modes
+        if mode is None:
+            return m.MAV_RESULT_DENIED, f"mode {main}/{sub} not supported"
+        if mode == fm.mode:
+            return m.MAV_RESULT_ACCEPTED, ""
+        if mode == Mode.HOLD:
+            ok, why = fm.hold(est, self._stop_point())
+        elif mode == Mode.LAND:
+            ok, why = fm.land(est)
+        elif mode == Mode.RTL:
+            ok, why = fm.rtl(est, self.params["RTL_RETURN_ALT"])
+        elif mode == Mode.TAKEOFF:
+            ok, why = fm.takeoff(est, self.params["MIS_TAKEOFF_ALT"])
+        elif mode == Mode.MISSION:
+            was_landed = fm.landed
+            ok, why = fm.start_mission(est)
+            if ok and was_landed:
+                self.ref = RefState.at_rest(est)
+        elif mode == Mode.OFFBOARD:
+            was_landed = fm.landed
+            ok, why = fm.start_offboard(self.sim_t)
+            if ok and was_landed:
+                self.ref = RefState.at_rest(est)
+        elif mode == Mode.READY:
+            ok, why = (fm.landed, "ready" if fm.landed else "READY only on the ground")
+        else:
+            ok, why = False, "unsupported"
+        return (m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED), why
+
+    def _stop_point(self) -> np.ndarray:
+        """Where the reference comes to rest if braked now (keeps hold entry smooth)."""
+        v = self.ref.v
+        a = max(0.5, self.limits.acc)
+        return self.ref.p + v * np.linalg.norm(v) / (2 * a)
+
+    def _command(self, msg, link: MavLink, is_int: bool) -> None:
+        cmd = msg.command
+        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        if is_int:
+            p += [msg.x, msg.y, msg.z]  # degE7, degE7, m
+        else:
+            p += [msg.param5, msg.param6, msg.param7]
+        fm = self.modes
+        est = self.x[0:3]
+        if cmd == m.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not math.isfinite(p[0]) or p[0] not in (0.0, 1.0):
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "arm: param1 must be 0 or 1")
+            if p[0] == 1.0:
+                pre_ok, why = self.pre_arm_ok()
+                ok, text = fm.arm(pre_ok)
+                if not pre_ok:
+                    text = f"arm refused: {why}"
+            else:
+                ok, text = fm.disarm(force=p[1] == FORCE_DISARM_MAGIC)
+                if ok and not fm.landed:
+                    fm.landed = True  # forced: the motors stop, it falls
+            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
+        if cmd == m.MAV_CMD_NAV_TAKEOFF:
+            alt_amsl = p[6]
+            if math.isnan(alt_amsl):
+                alt = self.params["MIS_TAKEOFF_ALT"]
+            elif not math.isfinite(alt_amsl):
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "takeoff: altitude not finite")
+            else:
+                alt = alt_amsl - self.home.alt_m
+            if not (0.5 <= alt <= 1000):
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, f"takeoff: altitude {alt:.1f} m out of range")
+            was_landed = fm.landed
+            ok, text = fm.takeoff(est, alt)
+            if ok and was_landed:
+                self.ref = RefState.at_rest(est)
+            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
+        if cmd == m.MAV_CMD_NAV_LAND:
+            ok, text = fm.land(est)
+            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
+        if cmd == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            ok, text = fm.rtl(est, self.params["RTL_RETURN_ALT"])
+            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
+        if cmd == m.MAV_CMD_DO_SET_MODE:
+            if not all(math.isfinite(v) for v in p[:3]):
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "set mode: non-finite parameter")
+            result, text = self._set_mode(int(p[1]), int(p[2]))
+            return self.ack(link, msg, cmd, result, text)
+        if cmd == m.MAV_CMD_DO_REPOSITION:
+            lat, lon, alt = p[4], p[5], p[6]
+            if is_int:
+                lat, lon = lat / 1e7, lon / 1e7
+            if not all(math.isfinite(v) for v in (lat, lon, alt)) or abs(lat) > 90 or abs(lon) > 180:
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "reposition: position not finite")
+            n, e, d = self.home.to_ned(lat, lon, alt)
+            if math.hypot(n, e) > 10000 or not (-1000 < d < 0.5):
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "reposition: target out of range")
+            ok, text = fm.goto(np.array([n, e, d]))
+            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
+        if cmd == m.MAV_CMD_MISSION_START:
+            was_landed = fm.landed
+            ok, text = fm.start_mission(est)
+            if ok and was_landed:
+                self.ref = RefState.at_rest(est)
+            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
+        if cmd == m.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msg_id, interval_us = p[0], p[1]
+            if not (math.isfinite(msg_id) and math.isfinite(interval_us)) or int(msg_id) not in m.mavlink_map:
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "")
+            mid = int(msg_id)
+            if interval_us == 0:
+                link.intervals_s.pop(mid, None)
+            elif interval_us < 0:
+                link.intervals_s[mid] = -1.0
+            else:
+                link.intervals_s[mid] = max(interval_us * 1e-6, 1.0 / 250.0)
+            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED)
+        if cmd in (m.MAV_CMD_REQUEST_MESSAGE, m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            mid = m.MAVLINK_MSG_ID_AUTOPILOT_VERSION if cmd != m.MAV_CMD_REQUEST_MESSAGE else (
+                int(p[0]) if math.isfinite(p[0]) else -1)
+            out = self.encode(link, mid) if mid >= 0 else None
+            if out is None:
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED)
+            self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED)
+            link.send(out)
+            return None
+        if cmd == m.MAV_CMD_DO_SET_MISSION_CURRENT:
+            seq = int(p[0]) if math.isfinite(p[0]) else -1
+            if not (0 <= seq < len(self.mission.items)):
+                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED)
+            self.mission.current = seq
+            self._sync_mission(force=True)
+            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED)
+        return self.ack(link, msg, cmd, m.MAV_RESULT_UNSUPPORTED)
+
+    def _setpoint(self, msg) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED: position and/or velocity in LOCAL_NED; bad ones are dropped."""
+        mask = msg.type_mask
+        if msg.coordinate_frame != m.MAV_FRAME_LOCAL_NED:
+            self.rejected_setpoints += 1
+            return
+        pos = None if mask & 0b111 == 0b111 else np.array([msg.x, msg.y, msg.z], float)
+        vel = None if mask & 0b111000 == 0b111000 else np.array([msg.vx, msg.vy, msg.vz], float)
+        if pos is not None:
+            pos[[mask & 1 != 0, mask & 2 != 0, mask & 4 != 0]] = np.nan
+        if vel is not None:
+            vel[[mask & 8 != 0, mask & 16 != 0, mask & 32 != 0]] = 0.0
+        bad = (pos is not None and (np.any(np.isinf(pos)) or np.nanmax(np.abs(pos)) > 10000 or pos[2] > 0.5)) or (
+            vel is not None and (not np.all(np.isfinite(vel)) or np.max(np.abs(vel)) > 30)
+        )
+        if bad or (pos is None and vel is None):
+            self.rejected_setpoints += 1
+            if self.rejected_setpoints in (1, 10, 100, 1000):
+                self.say(m.MAV_SEVERITY_WARNING, f"setpoint rejected ({self.rejected_setpoints} so far)")
+            return
+        self.modes.offboard_setpoint(self.sim_t, pos, vel)
+
+    def _sync_mission(self, force: bool = False) -> None:
+        """Turn the stored MAVLink items into the mode machine's local-NED mission."""
+        if self.mission.version == self._mission_version and not force:
+            return
+        self._mission_version = self.mission.version
+        items = []
+        self._seq_index = {}
+        last_alt = -self.params["MIS_TAKEOFF_ALT"]
+        for it in self.mission.items:
+            if it.command == m.MAV_CMD_DO_CHANGE_SPEED:
+                continue
+            if it.frame == m.MAV_FRAME_LOCAL_NED:
+                n, e, d = it.x / 1e4, it.y / 1e4, it.z
+            elif it.x == 0 and it.y == 0:
+                n, e = (self.modes.home_ned_m[0], self.modes.home_ned_m[1])
+                d = -it.z if it.frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else (
+                    self.home.alt_m - it.z)
+            else:
+                alt = it.z + self.home.alt_m if it.frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                                              m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else it.z
+                n, e, d = self.home.to_ned(it.x / 1e7, it.y / 1e7, alt)
+            kind = {m.MAV_CMD_NAV_TAKEOFF: "takeoff", m.MAV_CMD_NAV_LAND: "land",
+                    m.MAV_CMD_NAV_RETURN_TO_LAUNCH: "land"}.get(it.command, "waypoint")
+            if kind == "takeoff":
+                n, e = self.modes.home_ned_m[0], self.modes.home_ned_m[1]
+            if kind == "land" and it.command == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                n, e = self.modes.home_ned_m[0], self.modes.home_ned_m[1]
+            if not math.isfinite(d) or kind == "land":
+                d = last_alt if kind != "land" else 0.0
+            last_alt = d
+            self._seq_index[it.seq] = len(items)
+            items.append(MissionItem(kind, np.array([n, e, d]), it.seq))
+        self.modes.mission = items
+        if self.mission.current in self._seq_index:
+            self.modes.mission_seq = self._seq_index[self.mission.current]
+
+
+_EMPTY_PTR = np.zeros(2, dtype=np.int64)
+_EMPTY_W = np.zeros(0)
+_EMPTY_OFF = np.zeros((0, 3))
+_EMPTY_MSG = np.zeros((0, 0))
+
+
+def _parse_home(s: str) -> Home:
+    try:
+        lat, lon, alt = (float(v) for v in s.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--home must be LAT,LON,ALT, got {s!r}") from None
+    if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(alt)):
+        raise argparse.ArgumentTypeError(f"--home out of range: {s}")
+    return Home(lat, lon, alt)
+
+
+def _parse_param(s: str) -> tuple[str, float]:
+    name, _, value = s.partition("=")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param must be NAME=VALUE, got {s!r}") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="autopilot", description="one simulated VTOL behind MAVLink (PX4-style SITL)")
+    ap.add_argument("--instance", type=int, default=0, help="instance N: API port 14540+N, sysid N+1")
+    ap.add_argument("--sysid", type=int, help="MAVLink system id (default N+1)")
+    ap.add_argument("--gcs-url", default="udp://127.0.0.1:14550", help="ground-station link (default %(default)s)")
+    ap.add_argument("--api-url", help="API link for MAVSDK-style clients (default udp://127.0.0.1:14540+N)")
+    ap.add_argument("--home", type=_parse_home, default=Home(), help="home LAT,LON,ALT (deg, deg, m AMSL)")
+    ap.add_argument("--speed", type=float, default=1.0, help="simulation speed factor K")
+    ap.add_argument("--state-dir", type=Path, help="parameters and flight logs (default ./sitl_state)")
+    ap.add_argument("--param", type=_parse_param, action="append", default=[], help="NAME=VALUE at start")
+    ap.add_argument("--duration", type=float, help="stop after this many wall seconds")
+    ap.add_argument("--no-log", action="store_true", help="no flight log")
+    args = ap.parse_args(argv)
+    if args.instance < 0 or args.instance > 249:
+        ap.error("--instance must be in 0..249")
+    try:
+        v = Vehicle(args.instance, args.sysid, args.gcs_url, args.api_url, args.home, args.speed, args.state_dir,
+                    dict(args.param), log=not args.no_log)
+    except (ValueError, OSError) as e:
+        print(f"autopilot: {e}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, v.stop)
+    signal.signal(signal.SIGINT, v.stop)
+    gcs, api = v.links
+    print(f"autopilot instance {v.instance} sysid {v.sysid}: gcs link 127.0.0.1:{gcs.local_port} -> "
+          f"{gcs.remote[0]}:{gcs.remote[1]}, api link 127.0.0.1:{api.local_port} -> {api.remote[0]}:{api.remote[1]}, "
+          f"speed {v.speed:g}x, log {v.log_path}", flush=True)
+    v.run(args.duration)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

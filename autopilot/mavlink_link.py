@@ -1,0 +1,206 @@
+"""MAVLink 2 over UDP for one vehicle: links, framing, counters, PX4 mode encoding, geodesy.
+
+Links behave like PX4 SITL's: the vehicle binds a local loopback port and sends to a remote port
+(``udp://127.0.0.1:14550`` for ground stations, ``udp://127.0.0.1:14540+N`` for MAVSDK-style API
+clients), and answers every peer that writes to it. ``udpin://HOST:PORT`` instead binds that port
+and waits for peers.
+
+Every datagram is parsed on its own (a frame never spans datagrams on UDP): bad CRCs, truncated or
+garbage frames and unknown message ids are counted and dropped, never acted upon.
+
+Heartbeats carry PX4's custom-mode encoding (``MAV_AUTOPILOT_PX4``, main mode in bits 16-23, sub
+mode in 24-31) because MAVSDK and QGroundControl decode flight modes per autopilot family and PX4's
+is the family whose modes (takeoff, hold, mission, RTL, land, offboard) match this vehicle's; a
+generic autopilot would leave every client showing an unknown mode.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+from dataclasses import dataclass, field
+from urllib.parse import urlparse
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from .modes import Mode
+
+# PX4 main modes and AUTO sub modes (px4_custom_mode.h)
+PX4_MAIN_MANUAL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 1, 3, 4, 6
+PX4_SUB_READY, PX4_SUB_TAKEOFF, PX4_SUB_LOITER, PX4_SUB_MISSION, PX4_SUB_RTL, PX4_SUB_LAND = 1, 2, 3, 4, 5, 6
+PX4_MODES: dict[Mode, tuple[int, int]] = {
+    Mode.READY: (PX4_MAIN_AUTO, PX4_SUB_READY),
+    Mode.TAKEOFF: (PX4_MAIN_AUTO, PX4_SUB_TAKEOFF),
+    Mode.HOLD: (PX4_MAIN_AUTO, PX4_SUB_LOITER),
+    Mode.MISSION: (PX4_MAIN_AUTO, PX4_SUB_MISSION),
+    Mode.RTL: (PX4_MAIN_AUTO, PX4_SUB_RTL),
+    Mode.LAND: (PX4_MAIN_AUTO, PX4_SUB_LAND),
+    Mode.OFFBOARD: (PX4_MAIN_OFFBOARD, 0),
+}
+
+
+def px4_custom_mode(mode: Mode) -> int:
+    main, sub = PX4_MODES[mode]
+    return (main << 16) | (sub << 24)
+
+
+def mode_from_px4(main: int, sub: int) -> Mode | None:
+    """The mode a DO_SET_MODE / SET_MODE asks for; POSCTL (the joystick mode) maps to HOLD."""
+    if main == PX4_MAIN_POSCTL:
+        return Mode.HOLD
+    for mode, (m, s) in PX4_MODES.items():
+        if m == main and (s == sub or main == PX4_MAIN_OFFBOARD):
+            return mode
+    return None
+
+
+# ----------------------------------------------------------------------------------- geodesy
+EARTH_RADIUS_M = 6_371_000.0
+
+
+@dataclass(frozen=True)
+class Home:
+    """Geodetic origin of the local NED frame: degrees, degrees, metres AMSL."""
+
+    lat_deg: float = 47.397742
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0
+
+    def to_geodetic(self, n: float, e: float, d: float) -> tuple[float, float, float]:
+        """Azimuthal-equidistant projection about home (PX4's map projection), good to mm over km."""
+        lat0 = math.radians(self.lat_deg)
+        lon0 = math.radians(self.lon_deg)
+        x = n / EARTH_RADIUS_M
+        y = e / EARTH_RADIUS_M
+        c = math.hypot(x, y)
+        if c == 0.0:
+            return self.lat_deg, self.lon_deg, self.alt_m - d
+        sin_c, cos_c = math.sin(c), math.cos(c)
+        lat = math.asin(cos_c * math.sin(lat0) + x * sin_c * math.cos(lat0) / c)
+        lon = lon0 + math.atan2(y * sin_c, c * math.cos(lat0) * cos_c - x * math.sin(lat0) * sin_c)
+        return math.degrees(lat), math.degrees(lon), self.alt_m - d
+
+    def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+        lat0 = math.radians(self.lat_deg)
+        lat = math.radians(lat_deg)
+        dlon = math.radians(lon_deg - self.lon_deg)
+        cos_c = math.sin(lat0) * math.sin(lat) + math.cos(lat0) * math.cos(lat) * math.cos(dlon)
+        c = math.acos(max(-1.0, min(1.0, cos_c)))
+        k = c / math.sin(c) if c > 0 else 1.0
+        n = k * (math.cos(lat0) * math.sin(lat) - math.sin(lat0) * math.cos(lat) * math.cos(dlon)) * EARTH_RADIUS_M
+        e = k * math.cos(lat) * math.sin(dlon) * EARTH_RADIUS_M
+        return n, e, self.alt_m - alt_m
+
+
+# ----------------------------------------------------------------------------------- links
+def parse_url(url: str) -> tuple[str, tuple[str, int]]:
+    """``udp://h:p`` / ``udpout://h:p`` -> ("out", (h, p)); ``udpin://h:p`` -> ("in", (h, p))."""
+    u = urlparse(url)
+    if u.scheme not in ("udp", "udpout", "udpin") or not u.hostname or not u.port:
+        raise ValueError(f"MAVLink URL must be udp://HOST:PORT, udpout://HOST:PORT or udpin://HOST:PORT; got {url!r}")
+    return ("in" if u.scheme == "udpin" else "out"), (u.hostname, u.port)
+
+
+class _Sender:
+    """File-like object pymavlink writes packed frames to: one sendto per known peer."""
+
+    def __init__(self, link: MavLink) -> None:
+        self.link = link
+
+    def write(self, buf: bytes) -> None:
+        for peer in list(self.link.peers):
+            try:
+                self.link.sock.sendto(buf, peer)
+                self.link.tx_bytes += len(buf)
+            except OSError:
+                self.link.tx_errors += 1
+
+
+@dataclass
+class LinkStats:
+    rx_packets: int = 0
+    rx_bad: int = 0  # bad CRC, truncated, garbage
+    rx_unknown: int = 0  # valid frame, unknown message id
+    rx_handler_errors: int = 0  # a decoded message whose handling raised (bug guard)
+
+
+class MavLink:
+    """One UDP MAVLink endpoint of a vehicle."""
+
+    def __init__(self, name: str, url: str, sysid: int, compid: int = mavlink2.MAV_COMP_ID_AUTOPILOT1) -> None:
+        self.name = name
+        self.url = url
+        direction, addr = parse_url(url)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if direction == "in":
+            self.sock.bind(addr)
+            self.peers: set[tuple[str, int]] = set()
+        else:
+            self.sock.bind(("127.0.0.1", 0))
+            self.peers = {addr}
+        self.sock.setblocking(False)
+        self.local_port = self.sock.getsockname()[1]
+        self.remote = addr
+        self.mav = mavlink2.MAVLink(_Sender(self), srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.stats = LinkStats()
+        self.tx_bytes = 0
+        self.tx_errors = 0
+        self.intervals_s: dict[int, float] = {}  # per-link SET_MESSAGE_INTERVAL overrides (<0: off)
+        self.last_rx_wall: float = -math.inf
+        self.peer_sysids: set[int] = set()
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def receive(self, now_wall: float, max_datagrams: int = 256) -> list[mavlink2.MAVLink_message]:
+        """Drain the socket; returns the valid decoded messages, counting and dropping the rest."""
+        out = []
+        for _ in range(max_datagrams):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                break
+            self.peers.add(addr)
+            self.last_rx_wall = now_wall
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception:  # a parser exception is one more malformed datagram
+                msgs = []
+                self.stats.rx_bad += 1
+            if len(self.mav.buf) - self.mav.buf_index > 0:
+                self.stats.rx_bad += 1  # a truncated frame at the end of the datagram
+            self.mav.buf = bytearray()
+            self.mav.buf_index = 0
+            self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+            for m in msgs:
+                t = m.get_type()
+                if t == "BAD_DATA":
+                    self.stats.rx_bad += 1
+                elif t == "UNKNOWN" or m.get_msgId() < 0:
+                    self.stats.rx_unknown += 1
+                else:
+                    self.stats.rx_packets += 1
+                    self.peer_sysids.add(m.get_srcSystem())
+                    m._link_addr = addr  # noqa: SLF001 - reply-to address
+                    out.append(m)
+        return out
+
+    def send(self, msg: mavlink2.MAVLink_message) -> None:
+        self.mav.send(msg)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@dataclass
+class StreamSpec:
+    """A periodic telemetry stream: message id and default interval (s)."""
+
+    msg_id: int
+    interval_s: float
+    next_t: float = 0.0
+    per_link_next: dict[str, float] = field(default_factory=dict)

@@ -1,0 +1,324 @@
+"""Flight modes and the reference generator. Pure: the caller passes the time and the estimate.
+
+The reference generator turns a target (a position, or a velocity) into a reference trajectory
+``p_d, v_d, dv_d/dt, d2v_d/dt2, d3v_d/dt3`` for the tracking law (Theorem 4.1 or 4.2): a cascade
+of saturated first-order loops position -> velocity -> acceleration -> jerk -> snap, so that every
+derivative the law uses is continuous and bounded by a parameter: |v| by the speed limits, each
+component of dv_d/dt by ``MPC_ACC_MAX`` (hence Assumption 4.1 (d) holds whenever
+sqrt(3) (k_p + k_d) <= g - MPC_ACC_MAX, which the parameter checks enforce), the jerk by
+``MPC_JERK_MAX`` and the snap by a multiple of it.
+
+Modes follow PX4's so that MAVSDK and QGroundControl name them correctly (see ``mavlink_link``).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class Mode(enum.Enum):
+    """Navigation modes (PX4 main/sub modes in ``mavlink_link.PX4_MODES``)."""
+
+    READY = "READY"  # on the ground (armed idle or disarmed)
+    TAKEOFF = "TAKEOFF"
+    HOLD = "HOLD"  # PX4 AUTO.LOITER
+    MISSION = "MISSION"
+    RTL = "RTL"
+    LAND = "LAND"
+    OFFBOARD = "OFFBOARD"
+
+
+@dataclass
+class Limits:
+    """Reference limits (from the parameters): speeds m/s, acceleration m/s^2, jerk m/s^3."""
+
+    vel_xy: float = 5.0
+    vel_up: float = 2.0
+    vel_down: float = 1.5
+    acc: float = 2.5
+    jerk: float = 6.0
+
+
+# loop gains of the cascade (1/s); each loop is about 2.5x faster than the one around it
+K_POS, K_VEL, K_ACC, K_JERK = 0.9, 2.4, 6.0, 15.0
+
+
+@dataclass
+class RefState:
+    """Reference trajectory state; (5, 3) as ``array()``: p, v, a, j, s in NED."""
+
+    p: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    v: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    a: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    j: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def array(self) -> np.ndarray:
+        return np.stack([self.p, self.v, self.a, self.j, self.s])
+
+    @classmethod
+    def at_rest(cls, pos_ned_m: np.ndarray) -> RefState:
+        return cls(p=np.array(pos_ned_m, dtype=float))
+
+
+def _clip_velocity(v: np.ndarray, lim: Limits) -> np.ndarray:
+    out = v.copy()
+    h = math.hypot(out[0], out[1])
+    if h > lim.vel_xy:
+        out[:2] *= lim.vel_xy / h
+    out[2] = min(max(out[2], -lim.vel_up), lim.vel_down)  # NED: climbing is negative
+    return out
+
+
+def step_reference(
+    ref: RefState, dt: float, lim: Limits, target_pos: np.ndarray | None = None, target_vel: np.ndarray | None = None
+) -> RefState:
+    """Advance the reference by dt toward a position target (or a velocity target).
+
+    With both given, the velocity is a feed-forward added to the position loop. A NaN component of
+    the position target leaves that axis to the velocity target alone.
+    """
+    v_cmd = np.zeros(3)
+    if target_pos is not None:
+        err = np.asarray(target_pos, float) - ref.p
+        v_cmd = K_POS * np.where(np.isfinite(err), err, 0.0)
+    if target_vel is not None:
+        v_cmd = v_cmd + np.asarray(target_vel, float)
+    v_cmd = _clip_velocity(v_cmd, lim)
+    a_cmd = np.clip(K_VEL * (v_cmd - ref.v), -lim.acc, lim.acc)
+    j_cmd = np.clip(K_ACC * (a_cmd - ref.a), -lim.jerk, lim.jerk)
+    s = np.clip(K_JERK * (j_cmd - ref.j), -4.0 * lim.jerk * K_JERK, 4.0 * lim.jerk * K_JERK)
+    # semi-implicit Euler from the highest derivative down keeps the chain consistent
+    j = ref.j + dt * s
+    a = ref.a + dt * j
+    v = ref.v + dt * a
+    p = ref.p + dt * v
+    return RefState(p, v, a, j, s)
+
+
+@dataclass
+class MissionItem:
+    """One mission item in local NED about home. kind: "takeoff" | "waypoint" | "land"."""
+
+    kind: str
+    pos_ned_m: np.ndarray
+    seq: int = 0
+
+
+@dataclass
+class ModeEvent:
+    """Something the vehicle process should report (STATUSTEXT, MISSION_ITEM_REACHED)."""
+
+    kind: str  # "statustext" | "item_reached" | "mission_current" | "landed" | "disarm"
+    text: str = ""
+    seq: int = -1
+
+
+class FlightModes:
+    """The state machine: armed state, mode, targets, the mission. Time comes in as ``t_s``.
+
+    ``update`` returns the target for the reference generator and any events; the caller owns the
+    reference generator and the law.
+    """
+
+    def __init__(self, home_ned_m: np.ndarray | None = None) -> None:
+        self.armed = False
+        self.mode = Mode.READY
+        self.landed = True
+        self.home_ned_m = np.zeros(3) if home_ned_m is None else np.asarray(home_ned_m, float)
+        self.target_pos: np.ndarray | None = None
+        self.target_vel: np.ndarray | None = None
+        self.mission: list[MissionItem] = []
+        self.mission_seq = 0
+        self.offboard_last_t = -math.inf
+        self.touchdown_t: float | None = None
+        self.rtl_phase = 0
+        self.takeoff_alt_m = 2.5
+        self._land_xy: np.ndarray | None = None
+        self._rtl_alt = 0.0
+        self._offboard_pos: np.ndarray | None = None
+        self._offboard_vel: np.ndarray | None = None
+
+    # ------------------------------------------------------------------------------ commands
+    def arm(self, pre_arm_ok: bool) -> tuple[bool, str]:
+        if self.armed:
+            return True, "already armed"
+        if not pre_arm_ok:
+            return False, "pre-arm checks fail"
+        if not self.landed:
+            return False, "not on the ground"
+        self.armed = True
+        self.mode = Mode.READY if self.mode in (Mode.READY, Mode.LAND, Mode.RTL, Mode.TAKEOFF) else self.mode
+        return True, "armed"
+
+    def disarm(self, force: bool = False) -> tuple[bool, str]:
+        if not self.armed:
+            return True, "already disarmed"
+        if not self.landed and not force:
+            return False, "in the air: disarm refused (force with param2 = 21196)"
+        self.armed = False
+        self.mode = Mode.READY
+        self.target_pos = None
+        self.target_vel = None
+        return True, "disarmed"
+
+    def takeoff(self, est_pos: np.ndarray, alt_m: float) -> tuple[bool, str]:
+        if not self.armed:
+            return False, "takeoff refused: disarmed"
+        if not (math.isfinite(alt_m) and alt_m > 0):
+            return False, f"takeoff refused: altitude {alt_m}"
+        self.takeoff_alt_m = alt_m
+        base = self.home_ned_m if self.landed else est_pos
+        self.target_pos = np.array([base[0], base[1], self.home_ned_m[2] - alt_m])
+        self.target_vel = None
+        self.mode = Mode.TAKEOFF
+        self.landed = False
+        self.touchdown_t = None
+        return True, f"takeoff to {alt_m:.1f} m"
+
+    def hold(self, est_pos: np.ndarray, ref_stop: np.ndarray) -> tuple[bool, str]:
+        if self.landed:
+            return False, "hold refused: on the ground"
+        self.mode = Mode.HOLD
+        self.target_pos = np.array(ref_stop, float)
+        self.target_vel = None
+        return True, "hold"
+
+    def land(self, est_pos: np.ndarray) -> tuple[bool, str]:
+        if self.landed:
+            return False, "land refused: on the ground"
+        self.mode = Mode.LAND
+        self.target_pos = None
+        self.target_vel = None
+        self._land_xy = np.array(est_pos[:2], float)
+        return True, "landing"
+
+    def rtl(self, est_pos: np.ndarray, return_alt_m: float) -> tuple[bool, str]:
+        if self.landed:
+            return False, "RTL refused: on the ground"
+        self.mode = Mode.RTL
+        self.rtl_phase = 0
+        self._rtl_alt = min(est_pos[2], self.home_ned_m[2] - return_alt_m)
+        self.target_pos = np.array([est_pos[0], est_pos[1], self._rtl_alt])
+        self.target_vel = None
+        return True, "returning to launch"
+
+    def goto(self, pos_ned_m: np.ndarray) -> tuple[bool, str]:
+        if self.landed or not self.armed:
+            return False, "reposition refused: not flying"
+        self.mode = Mode.HOLD
+        self.target_pos = np.array(pos_ned_m, float)
+        self.target_vel = None
+        return True, "reposition"
+
+    def start_mission(self, est_pos: np.ndarray) -> tuple[bool, str]:
+        if not self.mission:
+            return False, "no mission"
+        if not self.armed:
+            return False, "mission refused: disarmed"
+        if self.mission_seq >= len(self.mission):
+            self.mission_seq = 0
+        self.mode = Mode.MISSION
+        if self.landed and self.mission[self.mission_seq].kind != "takeoff":
+            # a mission started on the ground takes off first, to the first item's altitude
+            self.landed = False
+        self._mission_target(est_pos)
+        return True, "mission started"
+
+    def start_offboard(self, t_s: float) -> tuple[bool, str]:
+        if t_s - self.offboard_last_t > 0.5:
+            return False, "offboard refused: no setpoint stream"
+        if not self.armed:
+            return False, "offboard refused: disarmed"
+        self.mode = Mode.OFFBOARD
+        self.landed = False
+        return True, "offboard"
+
+    def offboard_setpoint(self, t_s: float, pos: np.ndarray | None, vel: np.ndarray | None) -> None:
+        self.offboard_last_t = t_s
+        self._offboard_pos = None if pos is None else np.array(pos, float)
+        self._offboard_vel = None if vel is None else np.array(vel, float)
+
+    # ------------------------------------------------------------------------------ the loop
+    def _mission_target(self, est_pos: np.ndarray) -> None:
+        item = self.mission[self.mission_seq]
+        if item.kind == "land":
+            self.target_pos = None
+            self._land_xy = np.array(item.pos_ned_m[:2], float)
+        else:
+            self.target_pos = np.array(item.pos_ned_m, float)
+        self.target_vel = None
+
+    def update(
+        self, t_s: float, est_pos: np.ndarray, est_vel: np.ndarray, land_speed: float, accept_radius: float,
+        disarm_delay: float,
+    ) -> list[ModeEvent]:
+        """Advance the mode logic; sets target_pos / target_vel for the reference generator."""
+        ev: list[ModeEvent] = []
+        if not self.armed:
+            return ev
+        if self.mode == Mode.TAKEOFF and self.target_pos is not None:
+            if np.linalg.norm(est_pos - self.target_pos) < accept_radius and np.linalg.norm(est_vel) < 0.3:
+                self.mode = Mode.HOLD
+                ev.append(ModeEvent("statustext", "takeoff complete, holding"))
+        elif self.mode == Mode.OFFBOARD:
+            if t_s - self.offboard_last_t > 0.5:
+                self.mode = Mode.HOLD
+                self.target_pos = est_pos.copy()
+                self.target_vel = None
+                ev.append(ModeEvent("statustext", "offboard setpoints lost: holding"))
+            else:
+                self.target_pos = self._offboard_pos
+                self.target_vel = self._offboard_vel
+        elif self.mode == Mode.RTL:
+            if self.rtl_phase == 0 and abs(est_pos[2] - self._rtl_alt) < accept_radius:
+                self.rtl_phase = 1
+                self.target_pos = np.array([self.home_ned_m[0], self.home_ned_m[1], self._rtl_alt])
+            elif self.rtl_phase == 1 and np.linalg.norm(est_pos[:2] - self.home_ned_m[:2]) < accept_radius:
+                self.rtl_phase = 2
+                self.land(est_pos)
+                self.mode = Mode.RTL
+                self._land_xy = self.home_ned_m[:2].copy()
+        elif self.mode == Mode.MISSION and self.mission[self.mission_seq].kind != "land":
+            if np.linalg.norm(est_pos - self.target_pos) < accept_radius:
+                ev.append(ModeEvent("item_reached", seq=self.mission[self.mission_seq].seq))
+                if self.mission_seq + 1 < len(self.mission):
+                    self.mission_seq += 1
+                    ev.append(ModeEvent("mission_current", seq=self.mission[self.mission_seq].seq))
+                    self._mission_target(est_pos)
+                else:
+                    self.mode = Mode.HOLD
+                    ev.append(ModeEvent("statustext", "mission complete, holding"))
+        landing = self.mode == Mode.LAND or (self.mode == Mode.RTL and self.rtl_phase == 2) or (
+            self.mode == Mode.MISSION and self.mission[self.mission_seq].kind == "land"
+        )
+        if landing and not self.landed:
+            xy = self._land_xy if self._land_xy is not None else est_pos[:2]
+            self.target_pos = np.array([xy[0], xy[1], np.nan])
+            self.target_vel = np.array([0.0, 0.0, land_speed])
+            on_ground = est_pos[2] > self.home_ned_m[2] - 0.08 and abs(est_vel[2]) < 0.15
+            if on_ground:
+                if self.touchdown_t is None:
+                    self.touchdown_t = t_s
+                elif t_s - self.touchdown_t > 0.5:
+                    self.landed = True
+                    ev.append(ModeEvent("landed", "landed"))
+                    if self.mode == Mode.MISSION:
+                        ev.append(ModeEvent("item_reached", seq=self.mission[self.mission_seq].seq))
+                    self.mode = Mode.READY
+            else:
+                self.touchdown_t = None
+        if self.landed and self.armed and self.touchdown_t is not None and disarm_delay > 0:
+            if t_s - self.touchdown_t > disarm_delay + 0.5:
+                self.disarm()
+                self.touchdown_t = None
+                ev.append(ModeEvent("disarm", "disarmed after landing"))
+        return ev
+
+    @property
+    def flying(self) -> bool:
+        return self.armed and not self.landed

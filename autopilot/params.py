@@ -1,0 +1,162 @@
+"""The vehicle's parameters, declared once: name, default, min, max, unit, description.
+
+Exposed as MAVLink parameters (all as MAV_PARAM_TYPE_REAL32, names <= 16 characters; PX4 names
+where a client such as MAVSDK asks for them, e.g. MIS_TAKEOFF_ALT), validated on load and on
+PARAM_SET, and persisted per vehicle atomically (temp file, fsync, rename). A set that fails
+validation is refused and the kept value is reported back.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class ParamDef:
+    name: str
+    default: float
+    min: float
+    max: float
+    unit: str
+    description: str
+    integer: bool = False
+
+    def check(self, value: float) -> str | None:
+        """None if ``value`` is acceptable, else the reason."""
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            return f"{self.name}: not a number"
+        if not math.isfinite(value):
+            return f"{self.name}: {value} is not finite"
+        if value < self.min or value > self.max:
+            return f"{self.name}: {value:g} outside [{self.min:g}, {self.max:g}] {self.unit}"
+        if self.integer and value != int(value):
+            return f"{self.name}: must be an integer"
+        return None
+
+
+P = ParamDef
+TABLE: tuple[ParamDef, ...] = (
+    # identity
+    P("MAV_SYS_ID", 1, 1, 250, "", "MAVLink system id (takes effect at restart)", True),
+    # flight behaviour
+    P("MIS_TAKEOFF_ALT", 2.5, 0.5, 100, "m", "takeoff altitude above home"),
+    P("MPC_XY_VEL_MAX", 5.0, 0.5, 20, "m/s", "horizontal speed limit of the reference generator"),
+    P("MPC_Z_VEL_MAX_UP", 2.0, 0.2, 8, "m/s", "climb speed limit"),
+    P("MPC_Z_VEL_MAX_DN", 1.5, 0.2, 5, "m/s", "descent speed limit"),
+    P("MPC_ACC_MAX", 2.5, 0.2, 6, "m/s^2", "acceleration limit (per axis) of the reference, |a_d| in Assumption 4.1"),
+    P("MPC_JERK_MAX", 6.0, 0.5, 50, "m/s^3", "jerk limit of the reference"),
+    P("MPC_LAND_SPEED", 0.7, 0.2, 3, "m/s", "final descent speed in LAND"),
+    P("RTL_RETURN_ALT", 10.0, 1, 150, "m", "return altitude above home in RTL"),
+    P("NAV_ACC_RAD", 0.5, 0.05, 10, "m", "waypoint acceptance radius"),
+    P("COM_DISARM_LAND", 2.0, 0, 20, "s", "disarm this long after touchdown (0: never)"),
+    # the tracking law (Theorem 4.1 / 4.2)
+    P("CTL_LAW", 1, 1, 2, "", "1: Theorem 4.1 (full state), 2: Theorem 4.2 (no linear velocity)", True),
+    P("CTL_RATE_HZ", 500, 50, 2000, "Hz", "control (law) rate; checked against the gains"),
+    P("CTL_DAMP_MATCH", 1, 0, 1, "", "1: matched discretisation of k_Omega, 0: plain zero-order hold", True),
+    P("CTL_KP", 1.2, 0.01, 20, "1/s^2", "k_p of (4.12)/(4.28)"),
+    P("CTL_KD", 1.8, 0.01, 20, "1/s", "k_d of (4.12)/(4.28)"),
+    P("CTL_KQ", 6.0, 0.01, 500, "N m", "k_q of (4.19)"),
+    P("CTL_KOMEGA", 1.5, 0.01, 500, "N m s", "k_Omega of (4.19)"),
+    P("CTL_KBETA", 6.0, 0.01, 500, "1/s", "k_beta of (4.21)/(4.41)"),
+    P("CTL_KR", 0.3, 0.01, 20, "1/s^2", "k_r of (4.31) (Theorem 4.2)"),
+    P("CTL_KV", 0.5, 0.01, 20, "1/s^2", "k_v of (4.31) (Theorem 4.2)"),
+    P("CTL_KPSI", 1.0, 0.01, 20, "1/s", "k_psi of (4.32) (Theorem 4.2)"),
+    P("CTL_LP", 4.0, 0.01, 50, "1/s", "observer L_p of (4.39) (Theorem 4.2)"),
+    P("CTL_LV", 2.0, 0.01, 50, "1/s", "observer L_v of (4.39) (Theorem 4.2)"),
+    # vehicle model (the document's aircraft, Section 4.6)
+    P("VEH_MASS", 3.0, 0.1, 50, "kg", "mass m (takes effect at restart)"),
+    P("VEH_JXX", 0.13, 0.001, 10, "kg m^2", "inertia J_f[0,0] (restart)"),
+    P("VEH_JYY", 0.13, 0.001, 10, "kg m^2", "inertia J_f[1,1] (restart)"),
+    P("VEH_JZZ", 0.04, 0.001, 10, "kg m^2", "inertia J_f[2,2] (restart)"),
+    # simulation realism (on by default in flights)
+    P("SIM_ROTORS", 1, 0, 1, "", "quad-X rotor model with thrust limits and motor lag", True),
+    P("SIM_ROTOR_FMAX", 15.0, 1, 200, "N", "maximum thrust per rotor"),
+    P("SIM_MOTOR_TAU", 0.02, 0, 0.5, "s", "motor time constant"),
+    P("SIM_WIND_N", 0.0, -30, 30, "m/s", "mean wind, north component"),
+    P("SIM_WIND_E", 0.0, -30, 30, "m/s", "mean wind, east component"),
+    P("SIM_GUST", 0.3, 0, 10, "m/s", "gust intensity (1 sigma per axis)"),
+    P("SIM_DRAG", 0.3, 0, 10, "N s/m", "linear drag coefficient"),
+    P("SIM_NOISE", 1.0, 0, 10, "", "sensor noise scale (0: perfect sensors)"),
+    P("SIM_SEED", 0, 0, 1e6, "", "seed of wind and sensor noise (restart)", True),
+    # battery
+    P("BAT_CAPACITY", 5000, 100, 100000, "mAh", "battery capacity"),
+    P("BAT_N_CELLS", 4, 1, 14, "", "cells in series", True),
+    # telemetry
+    P("TEL_RATE_HZ", 50, 1, 200, "Hz", "default rate of the fast telemetry streams"),
+)
+
+BY_NAME: dict[str, ParamDef] = {p.name: p for p in TABLE}
+assert all(len(p.name) <= 16 for p in TABLE)
+
+
+class ParamStore:
+    """Current values, with validation and atomic persistence to ``path`` (JSON)."""
+
+    def __init__(self, path: Path | None = None, overrides: dict[str, float] | None = None) -> None:
+        self.path = path
+        self.values: dict[str, float] = {p.name: float(p.default) for p in TABLE}
+        self.load_errors: list[str] = []
+        if path is not None and path.is_file():
+            try:
+                stored = json.loads(path.read_text())
+            except (OSError, ValueError) as e:
+                self.load_errors.append(f"{path}: unreadable ({e}); using defaults")
+                stored = {}
+            for name, value in stored.items() if isinstance(stored, dict) else []:
+                err = self._reason(name, value)
+                if err:
+                    self.load_errors.append(f"{path}: {err}; kept {self.values.get(name)}")
+                else:
+                    self.values[name] = float(value)
+        for name, value in (overrides or {}).items():
+            err = self._reason(name, value)
+            if err:
+                raise ValueError(err)
+            self.values[name] = float(value)
+
+    @staticmethod
+    def _reason(name: str, value: object) -> str | None:
+        d = BY_NAME.get(name)
+        if d is None:
+            return f"unknown parameter {name!r}"
+        return d.check(value)  # type: ignore[arg-type]
+
+    def __getitem__(self, name: str) -> float:
+        return self.values[name]
+
+    def index(self, name: str) -> int:
+        return list(BY_NAME).index(name)
+
+    def set(self, name: str, value: float, validate_extra=None) -> tuple[bool, float, str]:
+        """Try to set; returns (accepted, value now kept, reason if refused). ``validate_extra`` may
+        veto a value that is in range but inconsistent with the others (returns a reason or None)."""
+        err = self._reason(name, value)
+        if err is None and validate_extra is not None:
+            err = validate_extra(name, float(value))
+        if err is not None:
+            return False, self.values.get(name, float("nan")), err
+        self.values[name] = float(value)
+        self.save()
+        return True, self.values[name], ""
+
+    def save(self) -> None:
+        """Atomic write: a crash leaves either the old file or the new one, never a torn file."""
+        if self.path is None:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=self.path.name + ".", dir=self.path.parent)
+        try:
+            with os.fdopen(fd, "w") as f:
+                json.dump(self.values, f, indent=1, sort_keys=True)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
