@@ -223,9 +223,10 @@ class FlightModes:
         if self.mission_seq >= len(self.mission):
             self.mission_seq = 0
         self.mode = Mode.MISSION
-        if self.landed and self.mission[self.mission_seq].kind != "takeoff":
-            # a mission started on the ground takes off first, to the first item's altitude
-            self.landed = False
+        # started on the ground, the vehicle lifts off toward the current item (a takeoff item, or
+        # straight to the first waypoint)
+        self.landed = False
+        self.touchdown_t = None
         self._mission_target(est_pos)
         return True, "mission started"
 

@@ -1,0 +1,127 @@
+"""Start and stop real ``autopilot`` processes for the tests, and talk to them with pymavlink.
+
+Every process is started by the test, on ports chosen free on 127.0.0.1, and stopped by pid with a
+timeout (SIGTERM, then SIGKILL).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from pymavlink import mavutil
+
+M = mavutil.mavlink
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class AutopilotProcess:
+    """One ``autopilot`` subprocess with its own ground-station and API ports."""
+
+    def __init__(self, state_dir: Path, instance: int = 0, extra: list[str] | None = None,
+                 gcs_port: int | None = None, api_port: int | None = None) -> None:
+        self.instance = instance
+        self.sysid = instance + 1
+        self.gcs_port = gcs_port or free_udp_port()
+        self.api_port = api_port or free_udp_port()
+        self.state_dir = state_dir
+        cmd = [sys.executable, "-m", "autopilot.main", "--instance", str(instance), "--state-dir", str(state_dir),
+               "--gcs-url", f"udp://127.0.0.1:{self.gcs_port}", "--api-url", f"udp://127.0.0.1:{self.api_port}",
+               *(extra or [])]
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        self.banner = self.proc.stdout.readline().strip()
+        if not self.banner.startswith("autopilot instance"):
+            self.stop()
+            raise RuntimeError(f"autopilot did not start: {self.banner}")
+
+    def stop(self, timeout: float = 10.0) -> int | None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout)
+        if self.proc.stdout:
+            self.proc.stdout.close()
+        return self.proc.returncode
+
+    def __enter__(self) -> AutopilotProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+class Client:
+    """A pymavlink ground station listening where the vehicle sends (udpin)."""
+
+    def __init__(self, port: int, sysid: int = 255) -> None:
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=sysid, source_component=190)
+        self.target = 1
+
+    def wait_heartbeat(self, timeout: float = 30.0):
+        hb = self.conn.wait_heartbeat(timeout=timeout)
+        if hb is None:
+            raise TimeoutError("no heartbeat")
+        self.target = hb.get_srcSystem()
+        return hb
+
+    def recv(self, kind: str | list[str], timeout: float = 5.0, cond=None):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            msg = self.conn.recv_match(type=kind, blocking=True, timeout=max(0.01, end - time.monotonic()))
+            if msg is not None and (cond is None or cond(msg)):
+                return msg
+        return None
+
+    def latest(self, kind: str, timeout: float = 3.0):
+        """The freshest message of a kind: drain what is queued, then wait for a new one."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
+        return self.recv(kind, timeout)
+
+    def command(self, command: int, *params: float, timeout: float = 5.0, retries: int = 3) -> int | None:
+        p = list(params) + [0.0] * (7 - len(params))
+        for attempt in range(retries):
+            self.conn.mav.command_long_send(self.target, 1, command, attempt, *p)
+            ack = self.recv("COMMAND_ACK", timeout / retries, cond=lambda a: a.command == command)
+            if ack is not None:
+                return ack.result
+        return None
+
+    def wait_for(self, pred, timeout: float, kind: str = "LOCAL_POSITION_NED"):
+        """First message of `kind` for which pred(msg) holds, within timeout."""
+        end = time.monotonic() + timeout
+        last = None
+        while time.monotonic() < end:
+            msg = self.recv(kind, max(0.05, end - time.monotonic()))
+            if msg is None:
+                continue
+            last = msg
+            if pred(msg):
+                return msg
+        raise TimeoutError(f"condition not met within {timeout} s; last {kind}: {last}")
+
+    def set_mode_px4(self, main: int, sub: int = 0) -> int | None:
+        return self.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub)
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+NAN = math.nan
