@@ -326,9 +326,7 @@ class Vehicle:
     def run(self, duration_s: float | None = None) -> None:
         """Real-time loop at ``speed``; returns after duration_s of wall time or on stop()."""
         self.running = True
-        engine.physics_period(self.x, 0.0, np.zeros(3), np.zeros(3), self.body.mass_kg, self.body.inertia_kg_m2,
-                              self.body.inertia_inv, 9.8, 0.001, 1, False, np.zeros(4), self.alloc, self.alloc_inv,
-                              1.0, 0.0, True, 0.0)  # compile before the clock starts
+        self._warm_up()
         wall0 = time.monotonic()
         sim0 = self.sim_t
         end = None if duration_s is None else wall0 + duration_s
@@ -375,6 +373,19 @@ class Vehicle:
             except InterruptedError:
                 pass
         self.close()
+
+    def _warm_up(self) -> None:
+        """Load the compiled kernels (from the disk cache) before the clock starts, on copies."""
+        p = self.params
+        engine.physics_period(self.x.copy(), 0.0, np.zeros(3), np.zeros(3), self.body.mass_kg,
+                              self.body.inertia_kg_m2, self.body.inertia_inv, 9.8, 0.001, 1, False, np.zeros(4),
+                              self.alloc, self.alloc_inv, 1.0, 0.0, True, 0.0)
+        engine.control_period(
+            self.law_id, self.aux.copy(), self.x[None, :].copy(), self.x[None, :].copy(), self.ref.array(),
+            self.gain_row, self.body.inertia_kg_m2[None], self.body.inertia_inv[None], self.k_axis, _EMPTY_PTR,
+            _EMPTY_W, _EMPTY_OFF, _EMPTY_MSG, np.zeros((1, 3)), self.dt_ctrl, self.n_sub, bool(p["SIM_ROTORS"]),
+            self.rotor_thrust.copy(), self.alloc, self.alloc_inv, p["SIM_ROTOR_FMAX"], self.rotor_lag, True, 0.0,
+        )
 
     def stop(self, *_: object) -> None:
         self.running = False
@@ -633,6 +644,8 @@ class Vehicle:
                 alt = self.params["MIS_TAKEOFF_ALT"]
             elif not math.isfinite(alt_amsl):
                 return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "takeoff: altitude not finite")
+            elif alt_amsl < self.home.alt_m:
+                alt = alt_amsl  # below home as AMSL: a height above home, as ArduPilot/MAVProxy send it
             else:
                 alt = alt_amsl - self.home.alt_m
             if not (0.5 <= alt <= 1000):

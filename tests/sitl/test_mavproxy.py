@@ -1,0 +1,86 @@
+"""MAVProxy (headless, driven on its stdin as a person types) flies a real autopilot process:
+connect with --master, arm, take off, change mode, land.
+
+MAVProxy 1.8's ``mode NAME`` fails for every PX4-type vehicle (it hands pymavlink's px4_map tuple to
+set_mode: "required argument is not a float"), so modes are changed with MAVProxy's own ``long
+DO_SET_MODE`` command, the way its users do for PX4.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from tests.sitl.harness import M, AutopilotProcess, Client
+
+
+def _mavproxy_cmd() -> list[str]:
+    exe = shutil.which("mavproxy.py")
+    if exe is None:
+        pytest.fail("MAVProxy is a test dependency: pip install -e '.[test]'")
+    return [sys.executable, exe]
+
+
+class MavProxy:
+    def __init__(self, master_port: int, cwd) -> None:
+        self.proc = subprocess.Popen([*_mavproxy_cmd(), f"--master=udpin:127.0.0.1:{master_port}", "--no-state"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, cwd=cwd)
+        self.lines: list[str] = []
+        self._t = threading.Thread(target=self._read, daemon=True)
+        self._t.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip())
+
+    def send(self, line: str) -> None:
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+
+    def wait_output(self, text: str, timeout: float) -> str:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            for ln in self.lines:
+                if text in ln:
+                    return ln
+            time.sleep(0.1)
+        raise TimeoutError(f"MAVProxy never printed {text!r}; last lines: {self.lines[-15:]}")
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self.send("exit")
+            except OSError:
+                pass
+            self.proc.kill()
+        self.proc.wait(10)
+
+
+def test_mavproxy_arm_takeoff_mode_land(tmp_path):
+    with AutopilotProcess(tmp_path / "state") as ap:
+        watcher = Client(ap.api_port)
+        watcher.wait_heartbeat()
+        mp = MavProxy(ap.gcs_port, tmp_path)
+        try:
+            mp.wait_output("Detected vehicle 1:1", 30)
+            mp.send("arm throttle")
+            mp.wait_output("COMPONENT_ARM_DISARM: ACCEPTED", 15)
+            mp.send("takeoff 3")
+            mp.wait_output("NAV_TAKEOFF: ACCEPTED", 15)
+            watcher.wait_for(lambda p: abs(p.z + 3) < 0.2, 30)
+            mp.send("long DO_SET_MODE 1 4 3")  # AUTO.LOITER
+            mp.wait_output("Mode LOITER", 15)
+            mp.send("long DO_SET_MODE 1 4 6")  # AUTO.LAND
+            mp.wait_output("Mode LAND", 15)
+            watcher.wait_for(lambda h: not (h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED), 40, "HEARTBEAT")
+            mp.wait_output("DISARMED", 15)
+            assert watcher.latest("LOCAL_POSITION_NED").z > -0.1
+        finally:
+            mp.stop()
+            watcher.close()
