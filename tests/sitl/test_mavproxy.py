@@ -16,7 +16,7 @@ import time
 
 import pytest
 
-from tests.sitl.harness import M, AutopilotProcess, Client
+from tests.sitl.harness import AutopilotProcess, Client, M
 
 
 def _mavproxy_cmd() -> list[str]:

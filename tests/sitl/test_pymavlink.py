@@ -12,7 +12,7 @@ import time
 import pytest
 
 from autopilot.mavlink_link import Home
-from tests.sitl.harness import NAN, M, AutopilotProcess, Client
+from tests.sitl.harness import NAN, AutopilotProcess, Client, M
 
 PX4_AUTO, PX4_OFFBOARD = 4, 6
 LOITER, MISSION, RTL = 3, 4, 5
