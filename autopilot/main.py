@@ -4,18 +4,24 @@ Owns the loop. Each control period (``CTL_RATE_HZ``, sim time) it measures the p
 sensor model, runs the flight-mode logic and the reference generator, evaluates the tracking law
 (Theorem 4.1 or 4.2, the same compiled kernel the scenario runner uses) and advances the physics
 (RK4 at about 1 kHz, rotors, ground, wind) under a zero-order hold. Between batches of periods it
-sleeps in ``select`` on its MAVLink sockets, so commands are handled within one batch (4 ms).
+sleeps in ``select`` on its MAVLink sockets, so commands are handled within one batch (10 ms).
 
     autopilot --instance N [--sysid S] [--gcs-url URL] [--api-url URL] [--home LAT,LON,ALT] [--speed K]
 """
 
 from __future__ import annotations
 
+import os
+
+# The kernels multiply 3x3 matrices: a BLAS thread pool only spins. Must precede the numpy import.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 import argparse
 import csv
 import hashlib
+import json
 import math
-import os
 import select
 import signal
 import sys
@@ -36,11 +42,11 @@ from sim.world import SensorNoiseParams, Sensors, Wind, WindParams
 
 from .mavlink_link import Home, MavLink, mode_from_px4, px4_custom_mode
 from .mission import MissionServer
-from .modes import FlightModes, Limits, MissionItem, Mode, RefState, step_reference
+from .modes import FlightModes, Limits, MissionItem, Mode, target_arrays
 from .params import ParamStore
 
 FORCE_DISARM_MAGIC = 21196
-WAKE_PERIOD_S = 0.004  # wall-clock batching of control periods
+WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
 PHYSICS_RATE_HZ = 1000.0
 VERSION = (0, 1, 0)
 
@@ -117,8 +123,10 @@ class Vehicle:
         self.sensors = Sensors(SensorNoiseParams(), rng)
         self._apply_sim_params()
         self.x = initial_state(np.zeros(3))
-        self.aux = np.zeros((1, engine.AUX_ROWS, 3))
-        self.ref = RefState.at_rest(self.x[0:3])
+        self.est = self.x.copy()  # the last estimate the loop produced
+        self.aux = np.zeros((engine.AUX_ROWS, 3))
+        self.ref = np.zeros((5, 3))
+        self.rng = rng
         self.modes = FlightModes()
         self.sim_t = 0.0
         self.cmd = np.zeros(4)
@@ -137,6 +145,7 @@ class Vehicle:
         self._t_start = time.monotonic()
         self._current_a = 0.1
         self.stream_next: dict[tuple[str, int], float] = {}
+        self._reschedule()
         self.statustexts: list[tuple[int, str]] = []
         self.stats = LoopStats()
         self.rejected_setpoints = 0
@@ -169,7 +178,7 @@ class Vehicle:
         self.alloc = self.rotors.allocation()
         self.alloc_inv = np.linalg.inv(self.alloc)
         if not hasattr(self, "rotor_thrust"):
-            self.rotor_thrust = np.zeros((1, 4))
+            self.rotor_thrust = np.zeros(4)
 
     def _apply_control_params(self) -> None:
         p = self.params
@@ -185,10 +194,12 @@ class Vehicle:
             k_q=p["CTL_KQ"], k_omega=p["CTL_KOMEGA"], k_beta=p["CTL_KBETA"], k_r=p["CTL_KR"], k_v=p["CTL_KV"],
             k_psi=p["CTL_KPSI"], l_p=p["CTL_LP"], l_v=p["CTL_LV"],
         )
-        self.gain_row = engine.pack_gains(self.gains)[None, :]
-        self.k_axis = np.asarray(self.gains.k_omega_axis, float)[None, :]
+        self.gain_row = engine.pack_gains(self.gains)
+        self.k_axis = np.asarray(self.gains.k_omega_axis, float)
         self.limits = Limits(p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_ACC_MAX"],
                              p["MPC_JERK_MAX"])
+        lim = self.limits
+        self.limits_arr = np.array([lim.vel_xy, lim.vel_up, lim.vel_down, lim.acc, lim.jerk])
         self.rotor_lag = math.exp(-self.dt_ctrl / self.n_sub / self.rotors.motor_time_constant_s) if (
             self.rotors.motor_time_constant_s > 0) else 0.0
 
@@ -238,66 +249,61 @@ class Vehicle:
     def estimate(self) -> np.ndarray:
         return self.sensors.measure(self.x)
 
-    def control_period(self) -> None:
-        """One control period: estimate, modes, reference, law, physics."""
-        est = self.estimate()
+    def control_batch(self, n: int) -> None:
+        """``n`` control periods: the mode logic once, then sensors, reference, law and physics n
+        times in one compiled call (the target is held over the batch, at most a few ms)."""
+        if n <= 0:
+            return
         fm = self.modes
         p = self.params
-        if fm.flying:
+        if fm.flying or (fm.armed and fm.touchdown_t is not None):
+            est = self.est
             for e in fm.update(self.sim_t, est[0:3], est[3:6], p["MPC_LAND_SPEED"], p["NAV_ACC_RAD"],
                                p["COM_DISARM_LAND"]):
                 self._mode_event(e)
-        elif fm.armed and fm.touchdown_t is not None:
-            for e in fm.update(self.sim_t, est[0:3], est[3:6], p["MPC_LAND_SPEED"], p["NAV_ACC_RAD"],
-                               p["COM_DISARM_LAND"]):
-                self._mode_event(e)
-        wind = self.wind.step(self.dt_ctrl)
-        force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)[None, :]
-        if fm.flying:
-            self.ref = step_reference(self.ref, self.dt_ctrl, self.limits, fm.target_pos, fm.target_vel)
-            x, aux, cmd, applied, margin, flags = engine.control_period(
-                self.law_id, self.aux, self.x[None, :], est[None, :], self.ref.array(), self.gain_row,
-                self.body.inertia_kg_m2[None], self.body.inertia_inv[None], self.k_axis, _EMPTY_PTR, _EMPTY_W,
-                _EMPTY_OFF, _EMPTY_MSG, force_ext, self.dt_ctrl, self.n_sub, bool(p["SIM_ROTORS"]),
-                self.rotor_thrust, self.alloc, self.alloc_inv, p["SIM_ROTOR_FMAX"], self.rotor_lag, True, 0.0,
-            )
-            self.x, self.aux, self.cmd, self.applied = x[0], aux, cmd[0], applied[0]
-            self.margin = float(margin[0])
-            self.rotor_saturated = bool(flags[0, 0])
-            self.contact_landed = bool(flags[0, 1])
-            if not np.all(np.isfinite(self.x)):
-                self._crash("state became non-finite")
-        else:
-            idle = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
-            self.cmd = np.array([idle, 0.0, 0.0, 0.0])
-            xi, thrust, torque, sat, landed = engine.physics_period(
-                self.x, idle, np.zeros(3), force_ext[0], self.body.mass_kg, self.body.inertia_kg_m2,
-                self.body.inertia_inv, self.body.gravity_m_s2, self.dt_ctrl / self.n_sub, self.n_sub,
-                bool(p["SIM_ROTORS"]), self.rotor_thrust[0], self.alloc, self.alloc_inv, p["SIM_ROTOR_FMAX"],
-                self.rotor_lag, True, 0.0,
-            )
-            self.x = xi
-            self.applied = np.array([thrust, *torque])
-            self.contact_landed = bool(landed)
-            self.ref = RefState.at_rest(est[0:3])
-            self.aux[:] = 0.0
-        self._battery(self.dt_ctrl)
-        self.sim_t += self.dt_ctrl
-        self.stats.periods += 1
+        wind = self.wind.step(n * self.dt_ctrl)
+        force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)
+        noise = self.rng.standard_normal((n, 12)) if self.sensors.params.enabled else np.zeros((n, 12))
+        tp, tv = target_arrays(fm.target_pos, fm.target_vel)
+        flying = fm.flying
+        idle = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
+        x, aux, ref, cmd, applied, margin, sat, landed, self.est = engine.vehicle_periods(
+            n, self.law_id, flying, idle, self.aux, self.x, self.ref, tp, tv, self.limits_arr, self.gain_row,
+            self.body.inertia_kg_m2, self.body.inertia_inv, self.k_axis, force_ext, self.dt_ctrl, self.n_sub,
+            bool(p["SIM_ROTORS"]), self.rotor_thrust, self.alloc, self.alloc_inv, p["SIM_ROTOR_FMAX"],
+            self.rotor_lag, noise, self.sensors.scales(), self.sensors.gyro_bias,
+        )
+        self.x, self.aux, self.ref, self.cmd, self.applied = x, aux, ref, cmd, applied
+        if flying:
+            self.margin = margin
+        self.rotor_saturated = bool(sat)
+        self.contact_landed = bool(landed)
+        if not np.all(np.isfinite(self.x)):
+            self._crash("state became non-finite")
+        self._battery(n * self.dt_ctrl)
+        self.sim_t += n * self.dt_ctrl
+        self.stats.periods += n
         if self._log is not None and self.sim_t >= self._log_next:
             self._log_next = self.sim_t + 0.02
             q = self.x[6:10]
+            r = self.ref
             self._log.writerow([f"{self.sim_t:.4f}", fm.mode.value, int(fm.armed), int(fm.landed),
                                 *(f"{v:.5g}" for v in self.x[0:6]), *(f"{v:.6g}" for v in (q[3], q[0], q[1], q[2])),
-                                *(f"{v:.5g}" for v in self.x[10:13]), *(f"{v:.5g}" for v in self.ref.p),
-                                *(f"{v:.5g}" for v in self.ref.v), *(f"{v:.5g}" for v in self.cmd),
+                                *(f"{v:.5g}" for v in self.x[10:13]), *(f"{v:.5g}" for v in r[0]),
+                                *(f"{v:.5g}" for v in r[1]), *(f"{v:.5g}" for v in self.cmd),
                                 f"{self.applied[0]:.5g}", f"{self.margin:.4g}"])
+
+    def begin_flight(self) -> None:
+        """Lift-off: the reference starts at rest where the vehicle is, the law's states at zero."""
+        self.ref = np.zeros((5, 3))
+        self.ref[0] = self.x[0:3]
+        self.aux[:] = 0.0
 
     def _crash(self, why: str) -> None:
         self.say(m.MAV_SEVERITY_CRITICAL, f"crash: {why}; vehicle reset to home")
         self.x = initial_state(np.zeros(3))
         self.modes = FlightModes()
-        self.aux[:] = 0.0
+        self.begin_flight()
 
     def _battery(self, dt: float) -> None:
         # power ~ k T^1.5 (momentum theory); a 3 kg hover draws about 20 A at 15 V
@@ -333,13 +339,13 @@ class Vehicle:
         batch = max(1, int(round(WAKE_PERIOD_S * self.speed / self.dt_ctrl)))
         next_wake = wall0
         slip_reported = -math.inf
-        fds = [ln.sock for ln in self.links]
+        readable: list[MavLink] = []
         while self.running:
             now = time.monotonic()
             self.stats.wakes += 1
             self.stats.add_lateness(max(0.0, (now - next_wake) * 1000.0))
             busy0 = now
-            for link in self.links:
+            for link in readable:
                 for msg in link.receive(now):
                     try:
                         self.handle(msg, link, now)
@@ -347,10 +353,8 @@ class Vehicle:
                         link.stats.rx_handler_errors += 1
                         self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
             target = sim0 + (now - wall0) * self.speed
-            n = 0
-            while self.sim_t + 0.5 * self.dt_ctrl < target and n < 4 * batch:
-                self.control_period()
-                n += 1
+            due = int((target - self.sim_t) / self.dt_ctrl + 0.5)
+            self.control_batch(min(max(due, 0), 4 * batch))
             if target - self.sim_t > 0.05 * self.speed:
                 self.stats.slips += 1
                 # do not spiral: drop the backlog and report it
@@ -369,28 +373,51 @@ class Vehicle:
             next_wake = wall0 + (self.sim_t - sim0 + batch * self.dt_ctrl) / self.speed
             timeout = max(0.0, next_wake - time.monotonic())
             try:
-                select.select(fds, [], [], timeout)
+                readable = select.select(self.links, [], [], timeout)[0]
             except InterruptedError:
-                pass
+                readable = []
         self.close()
 
     def _warm_up(self) -> None:
-        """Load the compiled kernels (from the disk cache) before the clock starts, on copies."""
+        """Load the compiled kernel (from the disk cache) before the clock starts, on copies."""
         p = self.params
-        engine.physics_period(self.x.copy(), 0.0, np.zeros(3), np.zeros(3), self.body.mass_kg,
-                              self.body.inertia_kg_m2, self.body.inertia_inv, 9.8, 0.001, 1, False, np.zeros(4),
-                              self.alloc, self.alloc_inv, 1.0, 0.0, True, 0.0)
-        engine.control_period(
-            self.law_id, self.aux.copy(), self.x[None, :].copy(), self.x[None, :].copy(), self.ref.array(),
-            self.gain_row, self.body.inertia_kg_m2[None], self.body.inertia_inv[None], self.k_axis, _EMPTY_PTR,
-            _EMPTY_W, _EMPTY_OFF, _EMPTY_MSG, np.zeros((1, 3)), self.dt_ctrl, self.n_sub, bool(p["SIM_ROTORS"]),
-            self.rotor_thrust.copy(), self.alloc, self.alloc_inv, p["SIM_ROTOR_FMAX"], self.rotor_lag, True, 0.0,
-        )
+        tp, tv = target_arrays(None, None)
+        for flying in (False, True):
+            engine.vehicle_periods(
+                1, self.law_id, flying, 0.0, self.aux.copy(), self.x.copy(), self.ref.copy(), tp, tv,
+                self.limits_arr, self.gain_row, self.body.inertia_kg_m2, self.body.inertia_inv, self.k_axis,
+                np.zeros(3), self.dt_ctrl, self.n_sub, bool(p["SIM_ROTORS"]), self.rotor_thrust.copy(), self.alloc,
+                self.alloc_inv, p["SIM_ROTOR_FMAX"], self.rotor_lag, np.zeros((1, 12)), self.sensors.scales(),
+                self.sensors.gyro_bias,
+            )
 
     def stop(self, *_: object) -> None:
         self.running = False
 
+    def loop_report(self) -> dict:
+        """Wall-clock behaviour of the loop so far (for the benchmark and the log directory)."""
+        lat = np.array(self.stats.lateness_ms or [0.0])
+        wall = max(1e-9, time.monotonic() - self._t_start)
+        return {
+            "sysid": self.sysid, "control_rate_hz": self.ctrl_rate, "speed": self.speed, "sim_time_s": self.sim_t,
+            "wall_time_s": wall, "wakes": self.stats.wakes, "periods": self.stats.periods, "slips": self.stats.slips,
+            "wake_lateness_ms_p50": float(np.percentile(lat, 50)),
+            "wake_lateness_ms_p99": float(np.percentile(lat, 99)),
+            "wake_lateness_ms_max": float(lat.max()), "busy_fraction": self.stats.busy_s / wall,
+            "rx_bad": sum(ln.stats.rx_bad for ln in self.links),
+            "rx_unknown": sum(ln.stats.rx_unknown for ln in self.links),
+            "rejected_setpoints": self.rejected_setpoints,
+        }
+
     def close(self) -> None:
+        report = self.loop_report()
+        try:
+            self.state_dir.mkdir(parents=True, exist_ok=True)
+            tmp = self.state_dir / "loop_stats.json.tmp"
+            tmp.write_text(json.dumps(report, indent=1))
+            tmp.replace(self.state_dir / "loop_stats.json")
+        except OSError:
+            pass
         for link in self.links:
             link.close()
         if self._log is not None:
@@ -405,26 +432,37 @@ class Vehicle:
         d = DEFAULT_STREAMS.get(msg_id, -1.0)
         return (1.0 / self.params["TEL_RATE_HZ"]) if d == 0.0 else d
 
+    def _reschedule(self) -> None:
+        """Recompute every link's (message id, interval) list after a rate change."""
+        self._schedule = {
+            link.name: [(mid, iv) for mid in sorted(set(DEFAULT_STREAMS) | set(link.intervals_s))
+                        if (iv := self._interval(link, mid)) >= 0]
+            for link in self.links
+        }
+        self._next_due = 0.0
+
     def send_streams(self) -> None:
         t = self.sim_t
         while self.statustexts:
             sev, text = self.statustexts.pop(0)
             for ln in self.links:
                 ln.send(ln.mav.statustext_encode(sev, text.encode()))
+        if t + 1e-9 < self._next_due:
+            return
+        soonest = math.inf
         for link in self.links:
-            ids = set(DEFAULT_STREAMS) | set(link.intervals_s)
-            for msg_id in ids:
-                iv = self._interval(link, msg_id)
-                if iv < 0:
-                    continue
+            for msg_id, iv in self._schedule[link.name]:
                 key = (link.name, msg_id)
                 nxt = self.stream_next.get(key, 0.0)
                 if t + 1e-9 >= nxt:
                     # intervals are wall-clock intervals (sim time advances `speed` times faster)
-                    self.stream_next[key] = max(nxt + iv * self.speed, t)
+                    nxt = max(nxt + iv * self.speed, t)
+                    self.stream_next[key] = nxt
                     msg = self.encode(link, msg_id)
                     if msg is not None:
                         link.send(msg)
+                soonest = min(soonest, nxt)
+        self._next_due = soonest
 
     def time_boot_ms(self) -> int:
         return int(self.sim_t * 1000) & 0xFFFFFFFF
@@ -573,6 +611,8 @@ class Vehicle:
             if name.startswith("SIM_"):
                 self._apply_sim_params()
                 self._apply_control_params()
+            if name == "TEL_RATE_HZ":
+                self._reschedule()
         link.send(self._param_value(link, name, self.params.index(name)))
         for other in self.links:
             if other is not link:
@@ -598,12 +638,12 @@ class Vehicle:
             was_landed = fm.landed
             ok, why = fm.start_mission(est)
             if ok and was_landed:
-                self.ref = RefState.at_rest(est)
+                self.begin_flight()
         elif mode == Mode.OFFBOARD:
             was_landed = fm.landed
             ok, why = fm.start_offboard(self.sim_t)
             if ok and was_landed:
-                self.ref = RefState.at_rest(est)
+                self.begin_flight()
         elif mode == Mode.READY:
             ok, why = (fm.landed, "ready" if fm.landed else "READY only on the ground")
         else:
@@ -612,9 +652,9 @@ class Vehicle:
 
     def _stop_point(self) -> np.ndarray:
         """Where the reference comes to rest if braked now (keeps hold entry smooth)."""
-        v = self.ref.v
+        v = self.ref[1]
         a = max(0.5, self.limits.acc)
-        return self.ref.p + v * np.linalg.norm(v) / (2 * a)
+        return self.ref[0] + v * np.linalg.norm(v) / (2 * a)
 
     def _command(self, msg, link: MavLink, is_int: bool) -> None:
         cmd = msg.command
@@ -653,7 +693,7 @@ class Vehicle:
             was_landed = fm.landed
             ok, text = fm.takeoff(est, alt)
             if ok and was_landed:
-                self.ref = RefState.at_rest(est)
+                self.begin_flight()
             return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
         if cmd == m.MAV_CMD_NAV_LAND:
             ok, text = fm.land(est)
@@ -681,7 +721,7 @@ class Vehicle:
             was_landed = fm.landed
             ok, text = fm.start_mission(est)
             if ok and was_landed:
-                self.ref = RefState.at_rest(est)
+                self.begin_flight()
             return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
         if cmd == m.MAV_CMD_SET_MESSAGE_INTERVAL:
             msg_id, interval_us = p[0], p[1]
@@ -694,6 +734,7 @@ class Vehicle:
                 link.intervals_s[mid] = -1.0
             else:
                 link.intervals_s[mid] = max(interval_us * 1e-6, 1.0 / 250.0)
+            self._reschedule()
             return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED)
         if cmd in (m.MAV_CMD_REQUEST_MESSAGE, m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
             mid = m.MAVLINK_MSG_ID_AUTOPILOT_VERSION if cmd != m.MAV_CMD_REQUEST_MESSAGE else (
@@ -772,10 +813,6 @@ class Vehicle:
             self.modes.mission_seq = self._seq_index[self.mission.current]
 
 
-_EMPTY_PTR = np.zeros(2, dtype=np.int64)
-_EMPTY_W = np.zeros(0)
-_EMPTY_OFF = np.zeros((0, 3))
-_EMPTY_MSG = np.zeros((0, 0))
 
 
 def _parse_home(s: str) -> Home:

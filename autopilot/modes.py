@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .control.reference import generator_step
+
 
 class Mode(enum.Enum):
     """Navigation modes (PX4 main/sub modes in ``mavlink_link.PX4_MODES``)."""
@@ -43,10 +45,6 @@ class Limits:
     jerk: float = 6.0
 
 
-# loop gains of the cascade (1/s); each loop is about 2.5x faster than the one around it
-K_POS, K_VEL, K_ACC, K_JERK = 0.9, 2.4, 6.0, 15.0
-
-
 @dataclass
 class RefState:
     """Reference trajectory state; (5, 3) as ``array()``: p, v, a, j, s in NED."""
@@ -61,43 +59,28 @@ class RefState:
         return np.stack([self.p, self.v, self.a, self.j, self.s])
 
     @classmethod
+    def from_array(cls, r: np.ndarray) -> RefState:
+        return cls(*(np.array(r[k]) for k in range(5)))
+
+    @classmethod
     def at_rest(cls, pos_ned_m: np.ndarray) -> RefState:
         return cls(p=np.array(pos_ned_m, dtype=float))
 
 
-def _clip_velocity(v: np.ndarray, lim: Limits) -> np.ndarray:
-    out = v.copy()
-    h = math.hypot(out[0], out[1])
-    if h > lim.vel_xy:
-        out[:2] *= lim.vel_xy / h
-    out[2] = min(max(out[2], -lim.vel_up), lim.vel_down)  # NED: climbing is negative
-    return out
+def target_arrays(target_pos: np.ndarray | None, target_vel: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Targets as the generator kernel takes them: NaN position = none, zero velocity = none."""
+    tp = np.full(3, np.nan) if target_pos is None else np.asarray(target_pos, float)
+    tv = np.zeros(3) if target_vel is None else np.asarray(target_vel, float)
+    return tp, tv
 
 
 def step_reference(
     ref: RefState, dt: float, lim: Limits, target_pos: np.ndarray | None = None, target_vel: np.ndarray | None = None
 ) -> RefState:
-    """Advance the reference by dt toward a position target (or a velocity target).
-
-    With both given, the velocity is a feed-forward added to the position loop. A NaN component of
-    the position target leaves that axis to the velocity target alone.
-    """
-    v_cmd = np.zeros(3)
-    if target_pos is not None:
-        err = np.asarray(target_pos, float) - ref.p
-        v_cmd = K_POS * np.where(np.isfinite(err), err, 0.0)
-    if target_vel is not None:
-        v_cmd = v_cmd + np.asarray(target_vel, float)
-    v_cmd = _clip_velocity(v_cmd, lim)
-    a_cmd = np.clip(K_VEL * (v_cmd - ref.v), -lim.acc, lim.acc)
-    j_cmd = np.clip(K_ACC * (a_cmd - ref.a), -lim.jerk, lim.jerk)
-    s = np.clip(K_JERK * (j_cmd - ref.j), -4.0 * lim.jerk * K_JERK, 4.0 * lim.jerk * K_JERK)
-    # semi-implicit Euler from the highest derivative down keeps the chain consistent
-    j = ref.j + dt * s
-    a = ref.a + dt * j
-    v = ref.v + dt * a
-    p = ref.p + dt * v
-    return RefState(p, v, a, j, s)
+    """One generator step (see ``autopilot.control.reference.generator_step``)."""
+    tp, tv = target_arrays(target_pos, target_vel)
+    out = generator_step(ref.array(), dt, lim.vel_xy, lim.vel_up, lim.vel_down, lim.acc, lim.jerk, tp, tv)
+    return RefState.from_array(out)
 
 
 @dataclass

@@ -15,11 +15,12 @@ import numpy as np
 
 from autopilot.control._jit import njit
 from autopilot.control.laws import evaluate, exchange
+from autopilot.control.reference import generator_step
 from autopilot.control.types import AuxState, Estimate, Gains, Neighbours, Reference
 
 from .rotors import rotor_step
 from .vehicle import rk4_step
-from .world import ground_contact
+from .world import apply_noise, ground_contact
 
 # Column order of a packed gains row (see pack_gains).
 GAIN_COLUMNS = (
@@ -199,3 +200,88 @@ def control_period(
         applied[i, 0] = thrust
         applied[i, 1:] = torque
     return x_new, aux_new, cmd, applied, margin, flags
+
+
+@njit
+def vehicle_periods(
+    n: int,
+    law_id: int,
+    flying: bool,
+    idle_thrust_n: float,
+    aux: np.ndarray,
+    x: np.ndarray,
+    ref: np.ndarray,
+    target_pos: np.ndarray,
+    target_vel: np.ndarray,
+    limits: np.ndarray,
+    gain_row: np.ndarray,
+    inertia: np.ndarray,
+    inertia_inv: np.ndarray,
+    k_omega_axis: np.ndarray,
+    force_ext: np.ndarray,
+    dt_ctrl: float,
+    n_sub: int,
+    rotors_on: bool,
+    rotor_thrust: np.ndarray,
+    alloc: np.ndarray,
+    alloc_inv: np.ndarray,
+    rotor_max_n: float,
+    rotor_lag: float,
+    noise: np.ndarray,
+    noise_scales: np.ndarray,
+    gyro_bias: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, int, int, np.ndarray]:
+    """``n`` control periods of one vehicle in one call (the vehicle process's inner loop).
+
+    Each period: sensors (noise rows ``noise[k]``, 12 standard normals), then, when flying, the
+    reference generator toward the held target, the law ``law_id`` (tracking) on the estimate, Euler
+    on its auxiliary states; otherwise the idle thrust with the reference kept at the estimate;
+    then the physics under a zero-order hold with rotors and the ground. ``limits`` =
+    (vel_xy, vel_up, vel_down, acc, jerk). ``rotor_thrust`` (4,) is updated in place.
+    Returns (x, aux, ref, cmd (4,), applied (4,), min margin, rotor saturation seen, landed,
+    the last estimate (13,)).
+    """
+    g = _gains(gain_row, inertia, k_omega_axis)
+    nb = Neighbours(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 0)))
+    cmd = np.zeros(4)
+    applied = np.zeros(4)
+    margin = np.inf
+    sat_seen = 0
+    landed = 0
+    dt_phys = dt_ctrl / n_sub
+    aux = aux.copy()
+    est = x
+    for k in range(n):
+        est = apply_noise(x, noise[k], noise_scales, gyro_bias)
+        if flying:
+            ref = generator_step(ref, dt_ctrl, limits[0], limits[1], limits[2], limits[3], limits[4],
+                                 target_pos, target_vel)
+            out = evaluate(law_id, _aux(aux), _est(est), _ref(ref), nb, g)
+            rate = out.aux_rate
+            aux[0] += dt_ctrl * rate.theta
+            aux[1] += dt_ctrl * rate.theta_dot
+            aux[2] += dt_ctrl * rate.alpha
+            aux[3] += dt_ctrl * rate.alpha_dot
+            aux[4] += dt_ctrl * rate.psi
+            aux[5] += dt_ctrl * rate.xi_hat
+            aux[6] += dt_ctrl * rate.nu
+            aux[7] = rate.memo
+            cmd[0] = out.thrust_n
+            cmd[1:] = out.torque_frd_nm
+            if out.extraction_margin < margin:
+                margin = out.extraction_margin
+        else:
+            cmd[:] = 0.0
+            cmd[0] = idle_thrust_n
+            ref = np.zeros((5, 3))
+            ref[0] = est[0:3]
+            aux[:] = 0.0
+        x, thrust, torque, sat, landed = physics_period(
+            x, cmd[0], cmd[1:].copy(), force_ext, g.mass_kg, inertia, inertia_inv, g.gravity_m_s2, dt_phys, n_sub,
+            rotors_on, rotor_thrust, alloc, alloc_inv, rotor_max_n, rotor_lag, True, 0.0,
+        )
+        if sat:
+            sat_seen = 1
+        applied[0] = thrust
+        applied[1:] = torque
+    return x, aux, ref, cmd, applied, margin, sat_seen, landed, est

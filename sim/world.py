@@ -121,24 +121,40 @@ class Sensors:
         self.rng = rng
         self.gyro_bias = params.gyro_bias_rad_s * rng.standard_normal(3)
 
+    def scales(self) -> np.ndarray:
+        """(pos, vel, att, rate) 1-sigma values as the kernel takes them."""
+        p = self.params
+        return np.array([p.pos_m, p.vel_m_s, p.att_rad, p.rate_rad_s])
+
     def measure(self, x: np.ndarray) -> np.ndarray:
         """Noisy copy of x (13,), quaternion kept unit."""
-        p = self.params
-        if not p.enabled:
+        if not self.params.enabled:
             return x
-        r = self.rng.standard_normal(12)
-        out = x.copy()
-        out[0:3] += p.pos_m * r[0:3]
-        out[3:6] += p.vel_m_s * r[3:6]
-        out[10:13] += p.rate_rad_s * r[9:12] + self.gyro_bias
-        if p.att_rad > 0:
-            # right-multiply by a small body rotation exp(dtheta/2)
-            d = 0.5 * p.att_rad * r[6:9]
-            qx, qy, qz, qw = x[6], x[7], x[8], x[9]
-            dq = np.array([d[0], d[1], d[2], 1.0])
-            out[6] = qw * dq[0] + dq[3] * qx + (qy * dq[2] - qz * dq[1])
-            out[7] = qw * dq[1] + dq[3] * qy + (qz * dq[0] - qx * dq[2])
-            out[8] = qw * dq[2] + dq[3] * qz + (qx * dq[1] - qy * dq[0])
-            out[9] = qw * dq[3] - (qx * dq[0] + qy * dq[1] + qz * dq[2])
-            out[6:10] /= np.linalg.norm(out[6:10])
-        return out
+        return apply_noise(x, self.rng.standard_normal(12), self.scales(), self.gyro_bias)
+
+
+@njit
+def apply_noise(x: np.ndarray, r: np.ndarray, scales: np.ndarray, gyro_bias: np.ndarray) -> np.ndarray:
+    """x (13,) plus white noise from the standard normals r (12,): position, velocity, a small
+    body rotation of the attitude, body rate plus bias. ``scales`` = (pos m, vel m/s, att rad, rate rad/s)."""
+    out = x.copy()
+    for k in range(3):
+        out[k] += scales[0] * r[k]
+        out[3 + k] += scales[1] * r[3 + k]
+        out[10 + k] += scales[3] * r[9 + k] + gyro_bias[k]
+    if scales[2] > 0.0:
+        dx = 0.5 * scales[2] * r[6]
+        dy = 0.5 * scales[2] * r[7]
+        dz = 0.5 * scales[2] * r[8]
+        qx, qy, qz, qw = x[6], x[7], x[8], x[9]
+        # Q (.) (d, 1): right-multiplication by a small body rotation
+        nx = qw * dx + qx + (qy * dz - qz * dy)
+        ny = qw * dy + qy + (qz * dx - qx * dz)
+        nz = qw * dz + qz + (qx * dy - qy * dx)
+        nw = qw - (qx * dx + qy * dy + qz * dz)
+        n = math.sqrt(nx * nx + ny * ny + nz * nz + nw * nw)
+        out[6] = nx / n
+        out[7] = ny / n
+        out[8] = nz / n
+        out[9] = nw / n
+    return out

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._jit import njit
 from .types import Reference
 
 
@@ -125,3 +126,65 @@ class HarmonicReference:
     def acc_sup_inf_norm(self) -> float:
         """sup_t ||dv_d/dt||_inf, the delta-bar of Assumption 4.1 (d)."""
         return float(np.max(self.acc_sup_abs()))
+
+
+# ---------------------------------------------------------------------------- reference generator
+# Loop gains (1/s) of the cascade position -> velocity -> acceleration -> jerk -> snap; each loop
+# is about 2.5x faster than the one around it, so the chain is well damped.
+K_POS, K_VEL, K_ACC, K_JERK = 0.9, 2.4, 6.0, 15.0
+
+
+@njit
+def _clip(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else (hi if v > hi else v)
+
+
+@njit
+def generator_step(
+    ref: np.ndarray,
+    dt: float,
+    vel_xy: float,
+    vel_up: float,
+    vel_down: float,
+    acc_max: float,
+    jerk_max: float,
+    target_pos: np.ndarray,
+    target_vel: np.ndarray,
+) -> np.ndarray:
+    """Advance a reference (5, 3) = (p, v, dv/dt, d2v/dt2, d3v/dt3) by dt toward a target.
+
+    ``target_pos`` components that are NaN leave that axis to ``target_vel`` alone (a velocity
+    feed-forward, zero for a pure position target). The commanded velocity is limited to
+    ``vel_xy`` horizontally and to ``vel_up``/``vel_down`` vertically (NED: up is negative), each
+    acceleration component to ``acc_max``, each jerk component to ``jerk_max``, the snap to
+    ``4 K_JERK jerk_max``; so every derivative the tracking law needs is continuous and bounded.
+    """
+    p = ref[0]
+    v = ref[1]
+    a = ref[2]
+    j = ref[3]
+    vc = np.empty(3)
+    for k in range(3):
+        e = target_pos[k] - p[k]
+        vc[k] = (K_POS * e if e == e else 0.0) + target_vel[k]
+    h = math.sqrt(vc[0] * vc[0] + vc[1] * vc[1])
+    if h > vel_xy:
+        vc[0] *= vel_xy / h
+        vc[1] *= vel_xy / h
+    vc[2] = _clip(vc[2], -vel_up, vel_down)
+    out = np.empty((5, 3))
+    s_max = 4.0 * jerk_max * K_JERK
+    for k in range(3):
+        ac = _clip(K_VEL * (vc[k] - v[k]), -acc_max, acc_max)
+        jc = _clip(K_ACC * (ac - a[k]), -jerk_max, jerk_max)
+        s = _clip(K_JERK * (jc - j[k]), -s_max, s_max)
+        # semi-implicit Euler from the highest derivative down keeps the chain consistent
+        jn = j[k] + dt * s
+        an = a[k] + dt * jn
+        vn = v[k] + dt * an
+        out[0, k] = p[k] + dt * vn
+        out[1, k] = vn
+        out[2, k] = an
+        out[3, k] = jn
+        out[4, k] = s
+    return out
