@@ -244,3 +244,49 @@ def test_three_vehicles_reachable_and_distinct(tmp_path):
     finally:
         for ap in procs:
             ap.stop()
+
+
+def test_message_interval_request_message_timesync_and_flight_log(vehicle):
+    ap, c = vehicle
+    # SET_MESSAGE_INTERVAL: ATTITUDE at 5 Hz on this link
+    assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 200_000) == M.MAV_RESULT_ACCEPTED
+    time.sleep(0.5)
+    c.latest("HEARTBEAT")
+    n = 0
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        if c.recv("ATTITUDE", 0.3) is not None:
+            n += 1
+    assert 6 <= n <= 14, n  # about 10 in 2 s
+    assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 999999, 1000) == M.MAV_RESULT_DENIED
+    # REQUEST_MESSAGE answers with the message
+    assert c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION) == M.MAV_RESULT_ACCEPTED
+    assert c.recv("HOME_POSITION", 3) is not None
+    # TIMESYNC request is answered with our ts1 echoed
+    c.conn.mav.timesync_send(0, 123456789)
+    ts = c.recv("TIMESYNC", 3, cond=lambda t: t.ts1 == 123456789)
+    assert ts is not None and ts.tc1 > 0
+    _takeoff(c)
+    ap.stop()
+    logs = list((ap.state_dir / "vehicle-1").glob("flight-*.csv"))
+    assert len(logs) == 1
+    rows = logs[0].read_text().splitlines()
+    header = rows[0].split(",")
+    assert header[:5] == ["t", "mode", "armed", "landed", "pos_n"] and "thrust_cmd_n" in header
+    body = [r.split(",") for r in rows[1:]]
+    modes = {r[1] for r in body}
+    assert {"READY", "TAKEOFF", "HOLD"} <= modes
+    assert min(float(r[header.index("pos_d")]) for r in body) < -2.3
+
+
+def test_a_vehicle_that_cannot_keep_its_rate_says_so(tmp_path):
+    # 2 kHz control at 200x real time asks for 400000 law evaluations per second: impossible here
+    with AutopilotProcess(tmp_path / "state", extra=["--speed", "200", "--param", "CTL_RATE_HZ=2000"]) as ap:
+        c = Client(ap.gcs_port)
+        c.wait_heartbeat()
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN) == M.MAV_RESULT_ACCEPTED
+        st = c.recv("STATUSTEXT", 15, cond=lambda s: "loop slipping" in s.text)
+        assert st is not None and st.severity == M.MAV_SEVERITY_WARNING
+        assert c.latest("SYS_STATUS").errors_count1 > 0  # slips are reported in telemetry too
+        c.close()
