@@ -34,6 +34,7 @@ from pymavlink.dialects.v20 import common as m
 
 from autopilot.control import conditions as cond
 from autopilot.control.quaternion import euler_from_quat
+from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from sim import engine
 from sim.rotors import QuadXParams
@@ -207,13 +208,13 @@ class Vehicle:
         """The conditions the tracking law needs, for a candidate set of parameter values."""
         g = self.body.gravity_m_s2
         kp, kd = values["CTL_KP"], values["CTL_KD"]
-        acc = values["MPC_ACC_MAX"]
+        acc = REF_OVERSHOOT * values["MPC_ACC_MAX"]  # |a_d| per axis, the generator's true bound
         out = []
         s = kp + kd
         ok = math.sqrt(3) * s <= g - acc
         out.append(cond.Verdict("assumption_4_1", "Assumption 4.1 (d)", ok,
                                 f"sqrt3 (CTL_KP + CTL_KD) = {math.sqrt(3) * s:.2f} {'<=' if ok else '>'} "
-                                f"g - MPC_ACC_MAX = {g - acc:.2f}"))
+                                f"g - {REF_OVERSHOOT:g} MPC_ACC_MAX = {g - acc:.2f}"))
         j = np.diag(self.body.inertia_kg_m2)  # the inertia in use (VEH_J* take effect at restart)
         out.append(cond.check_loop_rate(values["CTL_KQ"], values["CTL_KOMEGA"], values["CTL_KBETA"], j,
                                         values["CTL_RATE_HZ"], bool(values["CTL_DAMP_MATCH"])))
@@ -246,9 +247,6 @@ class Vehicle:
         self.statustexts.append((severity, text[:50]))
 
     # ------------------------------------------------------------------------------ the loop
-    def estimate(self) -> np.ndarray:
-        return self.sensors.measure(self.x)
-
     def control_batch(self, n: int) -> None:
         """``n`` control periods: the mode logic once, then sensors, reference, law and physics n
         times in one compiled call (the target is held over the batch, at most a few ms)."""

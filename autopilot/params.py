@@ -41,8 +41,6 @@ class ParamDef:
 
 P = ParamDef
 TABLE: tuple[ParamDef, ...] = (
-    # identity
-    P("MAV_SYS_ID", 1, 1, 250, "", "MAVLink system id (takes effect at restart)", True),
     # flight behaviour
     P("MIS_TAKEOFF_ALT", 2.5, 0.5, 100, "m", "takeoff altitude above home"),
     P("MPC_XY_VEL_MAX", 5.0, 0.5, 20, "m/s", "horizontal speed limit of the reference generator"),

@@ -132,6 +132,9 @@ class HarmonicReference:
 # Loop gains (1/s) of the cascade position -> velocity -> acceleration -> jerk -> snap; each loop
 # is about 2.5x faster than the one around it, so the chain is well damped.
 K_POS, K_VEL, K_ACC, K_JERK = 0.9, 2.4, 6.0, 15.0
+# The limits act on the commands of each loop; the state can pass a limit by the lag of the loop
+# inside it (about 1 % here). Bounds claimed for the law's conditions use this margin.
+REF_OVERSHOOT = 1.05
 
 
 @njit
@@ -155,9 +158,10 @@ def generator_step(
 
     ``target_pos`` components that are NaN leave that axis to ``target_vel`` alone (a velocity
     feed-forward, zero for a pure position target). The commanded velocity is limited to
-    ``vel_xy`` horizontally and to ``vel_up``/``vel_down`` vertically (NED: up is negative), each
-    acceleration component to ``acc_max``, each jerk component to ``jerk_max``, the snap to
-    ``4 K_JERK jerk_max``; so every derivative the tracking law needs is continuous and bounded.
+    ``vel_xy`` horizontally and to ``vel_up``/``vel_down`` vertically (NED: up is negative), the
+    commanded acceleration per component to ``acc_max``, the commanded jerk to ``jerk_max``, the
+    snap to ``4 K_JERK jerk_max``; the states stay within ``REF_OVERSHOOT`` times those limits, so
+    every derivative the tracking law needs is continuous and bounded.
     """
     p = ref[0]
     v = ref[1]

@@ -57,7 +57,11 @@ def test_accelerating_north_reports_negative_pitch(vehicle):
     ap, c = vehicle
     _takeoff(c)
     target = Home().to_geodetic(15.0, 0.0, -2.5)
-    assert c.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, target[0], target[1], target[2]) == M.MAV_RESULT_ACCEPTED
+    # DO_REPOSITION as COMMAND_INT (lat/lon in degE7), the way MAVSDK's goto_location sends it
+    c.conn.mav.command_int_send(ap.sysid, 1, M.MAV_FRAME_GLOBAL, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, NAN,
+                                int(target[0] * 1e7), int(target[1] * 1e7), target[2])
+    ack = c.recv("COMMAND_ACK", 5, cond=lambda a: a.command == M.MAV_CMD_DO_REPOSITION)
+    assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
     min_pitch = 0.0
     end = time.monotonic() + 4
     while time.monotonic() < end:
@@ -186,6 +190,21 @@ def test_mission_upload_download_fly_and_reached(vehicle):
         it = c.recv("MISSION_ITEM_INT", 5, cond=lambda i, s=seq: i.seq == s)
         assert it.command == wps[seq][0] and it.x == items[seq].x
     c.conn.mav.mission_ack_send(ap.sysid, 1, M.MAV_MISSION_ACCEPTED, 0)
+    # set current, then back to the start
+    c.conn.mav.mission_set_current_send(ap.sysid, 1, 2)
+    assert c.recv("MISSION_CURRENT", 3, cond=lambda mc: mc.seq == 2) is not None
+    c.conn.mav.mission_set_current_send(ap.sysid, 1, 0)
+    assert c.recv("MISSION_CURRENT", 3, cond=lambda mc: mc.seq == 0) is not None
+    # an upload with an unsupported item is refused whole and the stored mission kept
+    c.conn.mav.mission_count_send(ap.sysid, 1, 2, 0)
+    req = c.recv("MISSION_REQUEST_INT", 5)
+    assert req.seq == 0
+    c.conn.mav.mission_item_int_send(ap.sysid, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_WINCH, 0, 1,
+                                     0, 0, 0, 0, 0, 0, 5.0, 0)
+    ack = c.recv("MISSION_ACK", 5)
+    assert ack.type == M.MAV_MISSION_UNSUPPORTED
+    c.conn.mav.mission_request_list_send(ap.sysid, 1, 0)
+    assert c.recv("MISSION_COUNT", 5).count == 4
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
     assert c.set_mode_px4(PX4_AUTO, MISSION) == M.MAV_RESULT_ACCEPTED
     reached = set()
@@ -198,6 +217,11 @@ def test_mission_upload_download_fly_and_reached(vehicle):
     c.wait_for(lambda h: not (h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED), 15, "HEARTBEAT")
     lp = c.latest("LOCAL_POSITION_NED")
     assert abs(lp.x - 6) < 0.5 and abs(lp.y - 4) < 0.5 and lp.z > -0.1
+    # clear it
+    c.conn.mav.mission_clear_all_send(ap.sysid, 1, 0)
+    assert c.recv("MISSION_ACK", 5).type == M.MAV_MISSION_ACCEPTED
+    c.conn.mav.mission_request_list_send(ap.sysid, 1, 0)
+    assert c.recv("MISSION_COUNT", 5).count == 0
 
 
 def test_offboard_velocity_and_rtl(vehicle):
