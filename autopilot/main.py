@@ -47,7 +47,10 @@ from .modes import FlightModes, Limits, MissionItem, Mode, target_arrays
 from .params import ParamStore
 
 FORCE_DISARM_MAGIC = 21196
+SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
 WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
+# in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
+FORMATION_WAKE_PERIOD_S = 0.002
 PHYSICS_RATE_HZ = 1000.0
 VERSION = (0, 1, 0)
 
@@ -152,6 +155,9 @@ class Vehicle:
         self.rejected_setpoints = 0
         self.battery_used_mah = 0.0
         self.running = False
+        self.scn = None
+        self.bus = None
+        self.epoch: float | None = None
         self.uid = int.from_bytes(hashlib.sha256(f"vtol-sitl/{self.sysid}/{instance}".encode()).digest()[:8], "little")
         self.log_path: Path | None = None
         self._log = None
@@ -281,15 +287,126 @@ class Vehicle:
         self._battery(n * self.dt_ctrl)
         self.sim_t += n * self.dt_ctrl
         self.stats.periods += n
-        if self._log is not None and self.sim_t >= self._log_next:
-            self._log_next = self.sim_t + 0.02
-            q = self.x[6:10]
-            r = self.ref
-            self._log.writerow([f"{self.sim_t:.4f}", fm.mode.value, int(fm.armed), int(fm.landed),
-                                *(f"{v:.5g}" for v in self.x[0:6]), *(f"{v:.6g}" for v in (q[3], q[0], q[1], q[2])),
-                                *(f"{v:.5g}" for v in self.x[10:13]), *(f"{v:.5g}" for v in r[0]),
-                                *(f"{v:.5g}" for v in r[1]), *(f"{v:.5g}" for v in self.cmd),
-                                f"{self.applied[0]:.5g}", f"{self.margin:.4g}"])
+        self._write_log_row()
+
+    def _write_log_row(self) -> None:
+        if self._log is None or self.sim_t < self._log_next:
+            return
+        fm = self.modes
+        self._log_next = self.sim_t + 0.02
+        q = self.x[6:10]
+        r = self.ref
+        self._log.writerow([f"{self.sim_t:.4f}", fm.mode.value, int(fm.armed), int(fm.landed),
+                            *(f"{v:.7g}" for v in self.x[0:6]), *(f"{v:.6g}" for v in (q[3], q[0], q[1], q[2])),
+                            *(f"{v:.5g}" for v in self.x[10:13]), *(f"{v:.5g}" for v in r[0]),
+                            *(f"{v:.5g}" for v in r[1]), *(f"{v:.5g}" for v in self.cmd),
+                            f"{self.applied[0]:.5g}", f"{self.margin:.4g}"])
+
+    # ------------------------------------------------------------------------------ formation
+    def setup_formation(self, scn, vehicle_id: int, listen: list[str], connect: list[str], swarm: str = "default",
+                        epoch: float | None = None) -> None:
+        """Fly vehicle ``vehicle_id`` of scenario ``scn`` with the document's formation law, its
+        neighbours over the Zenoh bus: initial state, gains, rates and realism from the scenario,
+        the sim clock started at the wall-clock ``epoch`` shared by the whole swarm."""
+        from .bus import FormationBus, LinkEmulation
+
+        index = next((k for k, v in enumerate(scn.vehicles) if v.vid == vehicle_id), None)
+        if index is None:
+            raise ValueError(f"vehicle id {vehicle_id} is not in scenario {scn.name}")
+        if not scn.law.formation:
+            raise ValueError(f"law {scn.law.name} is not a formation law")
+        me = scn.vehicles[index]
+        self.scn = scn
+        self.body = me.body
+        self.x = me.x0.copy()
+        self.est = self.x.copy()
+        self.aux = me.aux0.copy()
+        self.law_id = scn.law.law_id
+        self.msg_dim = scn.law.msg_dim
+        self.gains = me.gains
+        self.gain_row = engine.pack_gains(me.gains)
+        self.k_axis = np.asarray(me.gains.k_omega_axis, float)
+        self.ctrl_rate = scn.control_rate_hz
+        self.dt_ctrl = 1.0 / scn.control_rate_hz
+        self.n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
+        rz = scn.realism
+        self.form_rotors = rz.rotors is not None
+        self.form_ground = rz.ground_down_m is not None
+        if rz.rotors is not None:
+            self.rotors = rz.rotors
+            self.alloc = rz.rotors.allocation()
+            self.alloc_inv = np.linalg.inv(self.alloc)
+            self.rotor_thrust = np.full(4, me.body.mass_kg * me.body.gravity_m_s2 / 4)
+            tau = rz.rotors.motor_time_constant_s
+            self.rotor_lag = math.exp(-self.dt_ctrl / self.n_sub / tau) if tau > 0 else 0.0
+        self.wind.params = rz.wind if rz.wind is not None else WindParams()
+        self.sensors.params = rz.sensor_noise if rz.sensor_noise is not None else SensorNoiseParams()
+        rows, emus = [], {}
+        for lk in scn.links:
+            if index in (lk.i, lk.j):
+                other = lk.j if lk.i == index else lk.i
+                delay = lk.delay_ij if lk.i == index else lk.delay_ji
+                vid = scn.vehicles[other].vid
+                rows.append((vid, lk.weight, me.slot_ned_m - scn.vehicles[other].slot_ned_m))
+                emus[vid] = LinkEmulation(delay)
+        self.nb_sysids = [r[0] for r in rows]
+        self.nb_weight = np.array([r[1] for r in rows], float)
+        self.nb_offset = np.array([r[2] for r in rows], float).reshape(-1, 3)
+        horizon = scn.delay_bound_s + 1.0
+        self.bus = FormationBus(swarm, scn.name, vehicle_id, self.law_id, self.msg_dim, emus, listen, connect,
+                                horizon, seed=scn.realism.seed)
+        self.epoch = epoch
+        self.modes.armed = True
+        self.modes.landed = False
+        self.modes.mode = Mode.FORMATION
+        self._silent_reported: set[int] = set()
+
+    def _form_exchange_now(self) -> np.ndarray:
+        msgs = engine.exchange_all(self.law_id, self.aux[None], self.x[None], self.scn.reference.array(0.0),
+                                   self.gain_row[None], self.body.inertia_kg_m2[None], self.k_axis[None], self.msg_dim)
+        return msgs[0]
+
+    def formation_batch(self, n: int) -> None:
+        """n periods of the formation law; neighbours' data from the bus, delayed per link."""
+        if n <= 0:
+            return
+        self.bus.drain(self.speed)
+        ts = self.sim_t + self.dt_ctrl * np.arange(n)
+        refs = np.stack([self.scn.reference.array(t) for t in ts])
+        L = len(self.nb_sysids)
+        nb_msgs = np.zeros((n, L, self.msg_dim))
+        weight = self.nb_weight.copy()
+        for r, j in enumerate(self.nb_sysids):
+            nbr = self.bus.neighbours[j]
+            for k in range(n):
+                v = nbr.delayed(float(ts[k]))
+                if v is None:
+                    weight[r] = 0.0  # nothing received yet: the link is not used
+                else:
+                    nb_msgs[k, r] = v
+        noise = self.rng.standard_normal((n, 12)) if self.sensors.params.enabled else np.zeros((n, 12))
+        wind = self.wind.step(n * self.dt_ctrl)
+        force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)
+        x, aux, cmd, applied, margin, msgs = engine.formation_periods(
+            n, self.law_id, self.aux, self.x, refs, weight, self.nb_offset, nb_msgs, self.gain_row,
+            self.body.inertia_kg_m2, self.body.inertia_inv, self.k_axis, force_ext, self.dt_ctrl, self.n_sub,
+            self.msg_dim, self.form_rotors, self.rotor_thrust, self.alloc, self.alloc_inv,
+            self.rotors.max_thrust_per_rotor_n, self.rotor_lag, self.form_ground, noise, self.sensors.scales(),
+            self.sensors.gyro_bias,
+        )
+        self.bus.publish(ts, msgs)
+        self.x, self.aux, self.cmd, self.applied, self.margin = x, aux, cmd, applied, margin
+        self.est = x
+        if not np.all(np.isfinite(self.x)):
+            self._crash("state became non-finite")
+        self.sim_t += n * self.dt_ctrl
+        self.stats.periods += n
+        self._write_log_row()
+        now = time.time()
+        for j in self.bus.silent(now, SILENT_NEIGHBOUR_S):
+            if j not in self._silent_reported:
+                self._silent_reported.add(j)
+                self.say(m.MAV_SEVERITY_WARNING, f"neighbour {j} silent for {SILENT_NEIGHBOUR_S:g} s")
 
     def begin_flight(self) -> None:
         """Lift-off: the reference starts at rest where the vehicle is, the law's states at zero."""
@@ -333,8 +450,13 @@ class Vehicle:
         self._warm_up()
         wall0 = time.monotonic()
         sim0 = self.sim_t
+        formation = self.bus is not None
+        if formation and self.epoch is not None:
+            wall0 += self.epoch - time.time()  # the swarm's common sim-time origin
+        next_hello = 0.0
         end = None if duration_s is None else wall0 + duration_s
-        batch = max(1, int(round(WAKE_PERIOD_S * self.speed / self.dt_ctrl)))
+        wake = FORMATION_WAKE_PERIOD_S if self.bus is not None else WAKE_PERIOD_S
+        batch = max(1, int(round(wake * self.speed / self.dt_ctrl)))
         next_wake = wall0
         slip_reported = -math.inf
         readable: list[MavLink] = []
@@ -352,12 +474,21 @@ class Vehicle:
                         self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
             target = sim0 + (now - wall0) * self.speed
             due = int((target - self.sim_t) / self.dt_ctrl + 0.5)
-            self.control_batch(min(max(due, 0), 4 * batch))
+            if formation:
+                if target < 0.0:
+                    if now >= next_hello:  # before the start: neighbours get our initial values
+                        next_hello = now + 0.05
+                        self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
+                    self.bus.drain(self.speed)
+                else:
+                    self.formation_batch(min(max(due, 0), 4 * batch))
+            else:
+                self.control_batch(min(max(due, 0), 4 * batch))
             if target - self.sim_t > 0.05 * self.speed:
                 self.stats.slips += 1
-                # do not spiral: drop the backlog and report it
-                sim0 = self.sim_t
-                wall0 = now
+                if not formation:  # do not spiral: drop the backlog (a swarm keeps its common clock)
+                    sim0 = self.sim_t
+                    wall0 = now
                 if now - slip_reported > 5.0:
                     slip_reported = now
                     self.say(m.MAV_SEVERITY_WARNING, f"loop slipping: {self.ctrl_rate:g} Hz not held in real time")
@@ -379,6 +510,18 @@ class Vehicle:
     def _warm_up(self) -> None:
         """Load the compiled kernel (from the disk cache) before the clock starts, on copies."""
         p = self.params
+        if self.bus is not None:
+            self._form_exchange_now()
+            L = len(self.nb_sysids)
+            engine.formation_periods(
+                1, self.law_id, self.aux.copy(), self.x.copy(), self.scn.reference.array(0.0)[None],
+                np.zeros(L), self.nb_offset, np.zeros((1, L, self.msg_dim)), self.gain_row, self.body.inertia_kg_m2,
+                self.body.inertia_inv, self.k_axis, np.zeros(3), self.dt_ctrl, self.n_sub, self.msg_dim,
+                self.form_rotors, self.rotor_thrust.copy(), self.alloc, self.alloc_inv,
+                self.rotors.max_thrust_per_rotor_n, self.rotor_lag, self.form_ground, np.zeros((1, 12)),
+                self.sensors.scales(), self.sensors.gyro_bias,
+            )
+            return
         tp, tv = target_arrays(None, None)
         for flying in (False, True):
             engine.vehicle_periods(
@@ -405,6 +548,14 @@ class Vehicle:
             "rx_bad": sum(ln.stats.rx_bad for ln in self.links),
             "rx_unknown": sum(ln.stats.rx_unknown for ln in self.links),
             "rejected_setpoints": self.rejected_setpoints,
+            "bus": None if self.bus is None else {
+                "rx_bad": self.bus.rx_bad, "rx_foreign": self.bus.rx_foreign, "rx_invalid": self.bus.rx_invalid,
+                "latency": self.bus.latency_percentiles(),
+                "neighbours": {str(j): {"received": nb.stats.received, "late": nb.stats.late,
+                                        "lost_emulated": nb.stats.lost_emulated, "starved": nb.line.starved}
+                               for j, nb in self.bus.neighbours.items()},
+                "silent_reported": sorted(self._silent_reported),
+            },
         }
 
     def close(self) -> None:
@@ -418,6 +569,8 @@ class Vehicle:
             pass
         for link in self.links:
             link.close()
+        if self.bus is not None:
+            self.bus.close()
         if self._log is not None:
             self._log_file.close()
             self._log = None
@@ -843,6 +996,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--param", type=_parse_param, action="append", default=[], help="NAME=VALUE at start")
     ap.add_argument("--duration", type=float, help="stop after this many wall seconds")
     ap.add_argument("--no-log", action="store_true", help="no flight log")
+    ap.add_argument("--scenario", help="fly this vehicle of a scenario (built-in name or YAML) in formation mode")
+    ap.add_argument("--vehicle-id", type=int, help="the scenario's vehicle id this process flies (default: sysid)")
+    ap.add_argument("--epoch", type=float, help="wall-clock time (time.time()) at which the swarm's sim time is 0")
+    ap.add_argument("--bus-listen", default="", help="zenoh endpoints to listen on, comma separated")
+    ap.add_argument("--bus-connect", default="", help="zenoh endpoints to connect to, comma separated")
+    ap.add_argument("--swarm", default="default", help="swarm name in the bus key space")
     args = ap.parse_args(argv)
     if args.instance < 0 or args.instance > 249:
         ap.error("--instance must be in 0..249")
@@ -852,6 +1011,22 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         print(f"autopilot: {e}", file=sys.stderr)
         return 2
+    if args.scenario:
+        from sim.scenario import ScenarioError, load_scenario
+
+        try:
+            scn = load_scenario(args.scenario)
+            bad = [x for x in scn.verdicts if not x.passed]
+            if bad:
+                raise ValueError(f"scenario refused: {bad[0].equation}: {bad[0].detail}")
+            listen = [e for e in args.bus_listen.split(",") if e]
+            connect = [e for e in args.bus_connect.split(",") if e]
+            v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, listen, connect,
+                              args.swarm, args.epoch)
+        except (ScenarioError, ValueError) as e:
+            print(f"autopilot: {e}", file=sys.stderr)
+            v.close()
+            return 2
     signal.signal(signal.SIGTERM, v.stop)
     signal.signal(signal.SIGINT, v.stop)
     gcs, api = v.links

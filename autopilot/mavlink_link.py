@@ -28,6 +28,7 @@ from .modes import Mode
 # PX4 main modes and AUTO sub modes (px4_custom_mode.h)
 PX4_MAIN_MANUAL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 1, 3, 4, 6
 PX4_SUB_READY, PX4_SUB_TAKEOFF, PX4_SUB_LOITER, PX4_SUB_MISSION, PX4_SUB_RTL, PX4_SUB_LAND = 1, 2, 3, 4, 5, 6
+PX4_SUB_FORMATION = 20  # ours: an AUTO sub mode PX4 does not use
 PX4_MODES: dict[Mode, tuple[int, int]] = {
     Mode.READY: (PX4_MAIN_AUTO, PX4_SUB_READY),
     Mode.TAKEOFF: (PX4_MAIN_AUTO, PX4_SUB_TAKEOFF),
@@ -36,6 +37,7 @@ PX4_MODES: dict[Mode, tuple[int, int]] = {
     Mode.RTL: (PX4_MAIN_AUTO, PX4_SUB_RTL),
     Mode.LAND: (PX4_MAIN_AUTO, PX4_SUB_LAND),
     Mode.OFFBOARD: (PX4_MAIN_OFFBOARD, 0),
+    Mode.FORMATION: (PX4_MAIN_AUTO, PX4_SUB_FORMATION),
 }
 
 

@@ -32,6 +32,7 @@ class Mode(enum.Enum):
     RTL = "RTL"
     LAND = "LAND"
     OFFBOARD = "OFFBOARD"
+    FORMATION = "FORMATION"  # the document's formation law with the neighbours over the bus
 
 
 @dataclass

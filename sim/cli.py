@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import time
 from pathlib import Path
 
 
@@ -68,6 +70,49 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_up(args: argparse.Namespace) -> int:
+    from .launcher import print_table, start_swarm, stop_pids
+
+    state = Path(args.state_dir)
+    try:
+        members, procs, epoch = start_swarm(args.n, state, args.formation, args.speed, args.swarm,
+                                            log=not args.no_log)
+    except (ValueError, OSError) as e:
+        print(f"sitl up: {e}", file=sys.stderr)
+        return 2
+    print_table(members, epoch)
+    if args.detach:
+        print(f"running in the background; stop with: sitl down --state-dir {state}")
+        return 0
+    stop = {"flag": False}
+
+    def on_signal(*_):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    end = None if args.duration is None else time.monotonic() + args.duration
+    try:
+        while not stop["flag"] and (end is None or time.monotonic() < end):
+            if all(p.poll() is not None for p in procs):
+                break
+            time.sleep(0.2)
+    finally:
+        stop_pids([p.pid for p in procs])
+        (state / "swarm.json").unlink(missing_ok=True)
+    codes = [p.poll() for p in procs]
+    print(f"stopped {len(procs)} vehicles (exit codes {codes})")
+    return 0
+
+
+def _cmd_down(args: argparse.Namespace) -> int:
+    from .launcher import stop_swarm
+
+    pids = stop_swarm(Path(args.state_dir))
+    print(f"stopped {len(pids)} vehicle process(es)" if pids else "no swarm running here")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sitl", description="VTOL formation SITL")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -79,9 +124,24 @@ def main(argv: list[str] | None = None) -> int:
     sc.add_argument("--unchecked", action="store_true", help="run even if a condition of the theorem fails")
     sc.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     sc.add_argument("--quiet", action="store_true", help="no progress bar")
+    up = sub.add_parser("up", help="start a swarm of vehicle processes")
+    up.add_argument("-n", type=int, help="number of vehicles (default: the formation's)")
+    up.add_argument("--formation", help="fly this scenario's formation over the bus (built-in name or YAML)")
+    up.add_argument("--speed", type=float, default=1.0, help="simulation speed factor")
+    up.add_argument("--state-dir", default="sitl_state", help="parameters, logs and swarm.json")
+    up.add_argument("--swarm", default="default")
+    up.add_argument("--duration", type=float, help="stop the swarm after this many wall seconds")
+    up.add_argument("--detach", action="store_true", help="leave the swarm running; stop with sitl down")
+    up.add_argument("--no-log", action="store_true")
+    down = sub.add_parser("down", help="stop the swarm started with sitl up")
+    down.add_argument("--state-dir", default="sitl_state")
     args = parser.parse_args(argv)
     if args.command == "scenario":
         return _cmd_scenario(args)
+    if args.command == "up":
+        return _cmd_up(args)
+    if args.command == "down":
+        return _cmd_down(args)
     parser.error(f"unknown command {args.command}")
     return 2
 

@@ -285,3 +285,77 @@ def vehicle_periods(
         applied[0] = thrust
         applied[1:] = torque
     return x, aux, ref, cmd, applied, margin, sat_seen, landed, est
+
+
+@njit
+def formation_periods(
+    n: int,
+    law_id: int,
+    aux: np.ndarray,
+    x: np.ndarray,
+    refs: np.ndarray,
+    nb_weight: np.ndarray,
+    nb_offset: np.ndarray,
+    nb_msgs: np.ndarray,
+    gain_row: np.ndarray,
+    inertia: np.ndarray,
+    inertia_inv: np.ndarray,
+    k_omega_axis: np.ndarray,
+    force_ext: np.ndarray,
+    dt_ctrl: float,
+    n_sub: int,
+    msg_dim: int,
+    rotors_on: bool,
+    rotor_thrust: np.ndarray,
+    alloc: np.ndarray,
+    alloc_inv: np.ndarray,
+    rotor_max_n: float,
+    rotor_lag: float,
+    ground_on: bool,
+    noise: np.ndarray,
+    noise_scales: np.ndarray,
+    gyro_bias: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+    """``n`` control periods of one vehicle flying formation law ``law_id``.
+
+    ``refs`` (n, 5, 3) is the formation reference at each period's start, ``nb_msgs`` (n, L, d)
+    what the vehicle holds of its L neighbours for each period (already delayed), ``nb_weight``
+    (L,) and ``nb_offset`` (L, 3) the links. Period k publishes the exchange computed from the
+    estimate at its start, as the single-process runner does. Returns (x, aux, cmd (4,),
+    applied (4,), min extraction margin, exchanged (n, d)).
+    """
+    g = _gains(gain_row, inertia, k_omega_axis)
+    cmd = np.zeros(4)
+    applied = np.zeros(4)
+    margin = np.inf
+    out_msgs = np.zeros((n, msg_dim))
+    dt_phys = dt_ctrl / n_sub
+    aux = aux.copy()
+    for k in range(n):
+        est = apply_noise(x, noise[k], noise_scales, gyro_bias)
+        r = _ref(refs[k])
+        a = _aux(aux)
+        e = _est(est)
+        out_msgs[k, :] = exchange(law_id, a, e, r, g)
+        nb = Neighbours(nb_weight, nb_offset, nb_msgs[k])
+        out = evaluate(law_id, a, e, r, nb, g)
+        rate = out.aux_rate
+        aux[0] += dt_ctrl * rate.theta
+        aux[1] += dt_ctrl * rate.theta_dot
+        aux[2] += dt_ctrl * rate.alpha
+        aux[3] += dt_ctrl * rate.alpha_dot
+        aux[4] += dt_ctrl * rate.psi
+        aux[5] += dt_ctrl * rate.xi_hat
+        aux[6] += dt_ctrl * rate.nu
+        aux[7] = rate.memo
+        cmd[0] = out.thrust_n
+        cmd[1:] = out.torque_frd_nm
+        if out.extraction_margin < margin:
+            margin = out.extraction_margin
+        x, thrust, torque, sat, landed = physics_period(
+            x, cmd[0], cmd[1:].copy(), force_ext, g.mass_kg, inertia, inertia_inv, g.gravity_m_s2, dt_phys, n_sub,
+            rotors_on, rotor_thrust, alloc, alloc_inv, rotor_max_n, rotor_lag, ground_on, 0.0,
+        )
+        applied[0] = thrust
+        applied[1:] = torque
+    return x, aux, cmd, applied, margin, out_msgs

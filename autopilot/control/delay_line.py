@@ -4,8 +4,9 @@ The document's delays (Chapter 6) act on a continuous signal; what a vehicle has
 time-stamped samples. :class:`DelayLine` keeps the received samples of one link in stamp order and
 returns the value at ``t - tau(t)`` by linear interpolation between the two samples around it.
 Before the first sample it holds the first sample (the document's constant initial function);
-past the newest sample it holds the newest and counts the query as *starved* (the data needed
-has not arrived yet; a transport slower than the target delay shows up here).
+past the newest sample it holds the newest (or, if ``extrapolate_s`` > 0, predicts linearly from
+the last two samples for that long) and counts the query as *starved* (the data needed has not
+arrived yet; a transport slower than the target delay shows up here).
 
 :class:`DelaySpec` describes tau_ij(t): constant, the document's ``tau~ |sin(w t)|`` (Theorem 6.2,
 w = 0.5), or a general periodic ``offset + sum_k a_k sin(w_k t + phi_k)`` clipped at zero. It is
@@ -74,11 +75,14 @@ class DelayLine:
     delay that will be asked for (plus one sample period).
     """
 
-    def __init__(self, dim: int, horizon_s: float) -> None:
+    def __init__(self, dim: int, horizon_s: float, extrapolate_s: float = 0.0) -> None:
         if dim < 0 or not (horizon_s > 0):
             raise ValueError("DelayLine needs dim >= 0 and horizon_s > 0")
         self.dim = dim
         self.horizon_s = float(horizon_s)
+        # past the newest sample, predict linearly from the last two for at most this long (s):
+        # a zero-delay link over a real transport is always a little behind
+        self.extrapolate_s = float(extrapolate_s)
         self._t: list[float] = []
         self._x: list[np.ndarray] = []
         self.pushed = 0
@@ -130,6 +134,10 @@ class DelayLine:
         if t_query >= ts[-1]:
             if t_query > ts[-1]:
                 self.starved += 1
+                ahead = t_query - ts[-1]
+                if self.extrapolate_s > 0 and len(ts) >= 2 and ahead <= self.extrapolate_s:
+                    slope = (self._x[-1] - self._x[-2]) / (ts[-1] - ts[-2])
+                    return self._x[-1] + ahead * slope
             return self._x[-1].copy()
         k = bisect.bisect_right(ts, t_query)
         t0, t1 = ts[k - 1], ts[k]

@@ -1,0 +1,239 @@
+"""Formation bus over Eclipse Zenoh: what each vehicle publishes for its neighbours, and the
+emulated communication delays of Chapter 6.
+
+Key space: ``sitl/{swarm}/{formation}/state/{sysid}``. Each vehicle publishes, at the formation
+rate, exactly its law's exchanged variables (``LawSpec.msg_fields``) in a compact versioned binary
+sample stamped with simulation time and a sequence number; it subscribes to its neighbours' keys
+only. Received samples go through one :class:`DelayLine` per neighbour, so the law reads
+``x_j(t - tau_ij(t))`` in simulation time whatever the transport added; the transport latency is
+measured, and a sample whose transport took longer than its target delay is counted late.
+
+Emulation per link (receiver side, seeded): a delay spec (constant, the document's abs-sine,
+periodic), jitter (an extra random delay, held per sample), and loss (independent, or bursty by a
+two-state Gilbert-Elliott chain). Bad samples (unparseable, wrong version or law, a sender outside
+the formation, non-finite or physically impossible values) are counted and dropped.
+
+Zenoh runs embedded in peer mode on loopback by default: explicit ``tcp/127.0.0.1:PORT``
+endpoints, multicast and gossip scouting off.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from autopilot.control.delay_line import DelayLine, DelaySpec
+
+SCHEMA_VERSION = 1
+# version, law id, sender sysid, seq, wall send time (s), samples k, values per sample d;
+# then k x (sim time, d values), little-endian float64
+_HEADER = struct.Struct("<BBHIdBB")
+MAX_ABS_VALUE = 1.0e5  # metres or m/s: anything larger is not a vehicle state
+BUS_BASE_PORT = 7447
+EXTRAPOLATE_S = 0.05  # longest linear prediction past the newest sample (s of sim time)
+
+
+class BusFormatError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Packet:
+    sysid: int
+    law_id: int
+    seq: int
+    wall_t: float
+    sim_t: np.ndarray  # (k,)
+    values: np.ndarray  # (k, d)
+
+
+def encode(law_id: int, sysid: int, seq: int, wall_t: float, sim_t: np.ndarray, values: np.ndarray) -> bytes:
+    """One packet of k time-stamped samples of d values (the batch a vehicle computed)."""
+    v = np.ascontiguousarray(values, dtype="<f8").reshape(len(sim_t), -1)
+    k, d = v.shape
+    body = np.empty((k, d + 1), dtype="<f8")
+    body[:, 0] = sim_t
+    body[:, 1:] = v
+    return _HEADER.pack(SCHEMA_VERSION, law_id, sysid, seq & 0xFFFFFFFF, wall_t, k, d) + body.tobytes()
+
+
+def decode(buf: bytes) -> Packet:
+    if len(buf) < _HEADER.size:
+        raise BusFormatError(f"short packet ({len(buf)} bytes)")
+    version, law_id, sysid, seq, wall_t, k, d = _HEADER.unpack_from(buf)
+    if version != SCHEMA_VERSION:
+        raise BusFormatError(f"schema version {version}, expected {SCHEMA_VERSION}")
+    if k == 0 or len(buf) != _HEADER.size + 8 * k * (d + 1):
+        raise BusFormatError(f"length {len(buf)} does not match {k} samples of {d} values")
+    body = np.frombuffer(buf, dtype="<f8", count=k * (d + 1), offset=_HEADER.size).reshape(k, d + 1)
+    return Packet(sysid, law_id, seq, wall_t, body[:, 0].astype(float), body[:, 1:].astype(float))
+
+
+def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer"):
+    """A loopback-only zenoh configuration (no multicast, no gossip)."""
+    import zenoh
+
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("listen/endpoints", json.dumps(listen))
+    c.insert_json5("connect/endpoints", json.dumps(connect))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("scouting/gossip/enabled", "false")
+    return c
+
+
+@dataclass
+class LinkEmulation:
+    """Receiver-side emulation of the link j -> i."""
+
+    delay: DelaySpec = field(default_factory=DelaySpec)
+    jitter_s: float = 0.0  # extra delay drawn uniformly in [0, jitter_s] per sample
+    loss: float = 0.0  # probability a sample is lost (independent), or of entering the bad state
+    burst_len: float = 0.0  # mean burst length in samples (0: independent losses)
+
+
+@dataclass
+class NeighbourStats:
+    received: int = 0
+    lost_emulated: int = 0
+    late: int = 0
+    dropped_bad: int = 0
+    last_rx_wall: float = -math.inf
+    latency_ms: deque = field(default_factory=lambda: deque(maxlen=5000))
+
+
+class Neighbour:
+    """One neighbour's incoming samples: emulation, delay line, statistics."""
+
+    def __init__(self, sysid: int, msg_dim: int, emu: LinkEmulation, horizon_s: float, rng: np.random.Generator):
+        self.sysid = sysid
+        self.msg_dim = msg_dim
+        self.emu = emu
+        # a link whose target delay is below what the transport can give is predicted a little
+        self.line = DelayLine(msg_dim, horizon_s, extrapolate_s=EXTRAPOLATE_S)
+        self.stats = NeighbourStats()
+        self.rng = rng
+        self._bad_state = False
+        self._jitter: dict[float, float] = {}
+
+    def accept(self, s: Packet, now_wall: float, speed: float) -> None:
+        e = self.emu
+        if e.loss > 0:
+            if e.burst_len > 1:
+                # Gilbert-Elliott: enter the bad state with probability loss/burst, leave it with 1/burst
+                if self._bad_state:
+                    self._bad_state = self.rng.random() >= 1.0 / e.burst_len
+                else:
+                    self._bad_state = self.rng.random() < e.loss / e.burst_len
+                lost = self._bad_state
+            else:
+                lost = self.rng.random() < e.loss
+            if lost:
+                self.stats.lost_emulated += 1
+                return
+        latency = max(0.0, now_wall - s.wall_t)
+        self.stats.latency_ms.append(latency * 1000.0)
+        jitter = self.rng.random() * e.jitter_s if e.jitter_s > 0 else 0.0
+        if latency * speed > e.delay(float(s.sim_t[-1])) + jitter:
+            self.stats.late += 1
+        # the jitter is applied by stamping the packet's samples later in simulation time
+        for t, v in zip(s.sim_t, s.values, strict=True):
+            self.line.push(float(t) + jitter, v)
+        self.stats.received += 1
+        self.stats.last_rx_wall = now_wall
+
+    def delayed(self, t_sim: float) -> np.ndarray | None:
+        return self.line.delayed(t_sim, self.emu.delay)
+
+
+class FormationBus:
+    """The vehicle's zenoh session: one publisher, one subscriber per neighbour.
+
+    Callbacks run on zenoh threads; they only decode and queue. The vehicle loop calls
+    :meth:`drain` to move queued samples into the delay lines (one thread touches them).
+    """
+
+    def __init__(
+        self, swarm: str, formation: str, sysid: int, law_id: int, msg_dim: int,
+        neighbours: dict[int, LinkEmulation], listen: list[str], connect: list[str], horizon_s: float,
+        seed: int = 0, mode: str = "peer",
+    ) -> None:
+        import zenoh
+
+        self.prefix = f"sitl/{swarm}/{formation}/state"
+        self.sysid = sysid
+        self.law_id = law_id
+        self.msg_dim = msg_dim
+        self.seq = 0
+        rng = np.random.default_rng(seed * 7919 + sysid)
+        self.neighbours = {j: Neighbour(j, msg_dim, emu, horizon_s, rng) for j, emu in neighbours.items()}
+        self.rx_bad = 0  # unparseable or wrong schema
+        self.rx_foreign = 0  # from a vehicle that is not our neighbour in this formation
+        self.rx_invalid = 0  # non-finite or impossible values, or the wrong law
+        self._queue: deque = deque()
+        self.session = zenoh.open(zenoh_config(listen, connect, mode))
+        self.publisher = self.session.declare_publisher(
+            f"{self.prefix}/{sysid}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
+        )
+        # keep references: an undeclared subscriber stops delivering
+        self.subscribers = [self.session.declare_subscriber(f"{self.prefix}/{j}", self._on_sample)
+                            for j in self.neighbours]
+
+    def _on_sample(self, sample) -> None:
+        # zenoh thread: keep it short
+        self._queue.append((sample.payload.to_bytes(), str(sample.key_expr), time.time()))
+
+    def inject(self, payload: bytes, key: str) -> None:
+        """Deliver a raw payload as if it had come from the bus (tests of the validation path)."""
+        self._queue.append((payload, key, time.time()))
+
+    def publish(self, sim_t: np.ndarray, values: np.ndarray) -> None:
+        """Send k samples (stamps (k,), values (k, d)) in one packet."""
+        self.seq += 1
+        self.publisher.put(encode(self.law_id, self.sysid, self.seq, time.time(), sim_t, values))
+
+    def drain(self, speed: float) -> int:
+        """Validate queued samples and push them into the delay lines; returns how many were kept."""
+        kept = 0
+        while self._queue:
+            payload, key, t_rx = self._queue.popleft()
+            try:
+                s = decode(payload)
+            except BusFormatError:
+                self.rx_bad += 1
+                continue
+            nb = self.neighbours.get(s.sysid)
+            if nb is None or not key.endswith(f"/{s.sysid}"):
+                self.rx_foreign += 1
+                continue
+            if (s.law_id != self.law_id or s.values.shape[1] != self.msg_dim or not np.all(np.isfinite(s.sim_t))
+                    or not np.all(np.isfinite(s.values)) or np.max(np.abs(s.values), initial=0.0) > MAX_ABS_VALUE):
+                self.rx_invalid += 1
+                nb.stats.dropped_bad += 1
+                continue
+            nb.accept(s, t_rx, speed)
+            kept += 1
+        return kept
+
+    def silent(self, now_wall: float, timeout_s: float) -> list[int]:
+        """Neighbours from which nothing arrived for ``timeout_s`` of wall time."""
+        return [j for j, nb in self.neighbours.items() if now_wall - nb.stats.last_rx_wall > timeout_s]
+
+    def latency_percentiles(self) -> dict[str, float]:
+        lat = [x for nb in self.neighbours.values() for x in nb.stats.latency_ms]
+        if not lat:
+            return {}
+        a = np.array(lat)
+        return {"p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)), "n": len(lat)}
+
+    def close(self) -> None:
+        try:
+            self.session.close()
+        except Exception:
+            pass

@@ -1,0 +1,166 @@
+"""``sitl up`` / ``sitl down``: start and stop a swarm of vehicle processes on this machine.
+
+Each vehicle is one ``autopilot`` process: instance i, API link to 14540+i, ground-station link to
+14550 (every vehicle, as PX4 SITL does), and for a formation a Zenoh peer listening on
+``tcp/127.0.0.1:BUS_PORT+i`` that connects to every earlier vehicle's endpoint (a full mesh with
+no scouting). The swarm's processes and ports are written to ``STATE_DIR/swarm.json`` so that
+``sitl down`` (or Ctrl-C on ``sitl up``) stops every one of them by pid.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+BUS_PORT = 7447
+
+
+@dataclass
+class Member:
+    instance: int
+    sysid: int
+    pid: int
+    api_port: int
+    gcs_port: int
+    bus_endpoint: str
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def start_swarm(
+    n: int | None, state_dir: Path, scenario: str | None = None, speed: float = 1.0, swarm: str = "default",
+    bus_port: int = BUS_PORT, gcs_port: int = 14550, api_base: int = 14540, log: bool = True,
+    start_delay_s: float | None = None,
+) -> tuple[list[Member], list[subprocess.Popen], float | None]:
+    """Start the processes; returns the members, their Popen objects and the formation epoch."""
+    vids = list(range(1, (n or 0) + 1))
+    if scenario is not None:
+        from .scenario import load_scenario
+
+        scn = load_scenario(scenario)
+        vids = [v.vid for v in scn.vehicles]
+        if n is not None and n != len(vids):
+            raise ValueError(f"scenario {scn.name} has {len(vids)} vehicles, -n says {n}")
+    if not vids:
+        raise ValueError("nothing to start: give -n N or a formation")
+    state_dir.mkdir(parents=True, exist_ok=True)
+    epoch = None
+    if scenario is not None:
+        precompile(scenario, state_dir)
+        epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
+    members: list[Member] = []
+    procs: list[subprocess.Popen] = []
+    endpoints = [f"tcp/127.0.0.1:{bus_port + i}" for i in range(len(vids))]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    for i, vid in enumerate(vids):
+        cmd = [sys.executable, "-m", "autopilot.main", "--instance", str(i), "--sysid", str(vid),
+               "--state-dir", str(state_dir), "--speed", str(speed),
+               "--gcs-url", f"udp://127.0.0.1:{gcs_port}", "--api-url", f"udp://127.0.0.1:{api_base + i}",
+               "--swarm", swarm]
+        if not log:
+            cmd.append("--no-log")
+        if scenario is not None:
+            cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--epoch", repr(epoch),
+                    "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])]
+        out = (state_dir / f"vehicle-{vid}.out").open("w")
+        # a new session: Ctrl-C reaches the launcher, which stops the vehicles in order
+        p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        out.close()
+        procs.append(p)
+        members.append(Member(i, vid, p.pid, api_base + i, gcs_port, endpoints[i] if scenario else ""))
+    _write_atomic(state_dir / "swarm.json", json.dumps(
+        {"swarm": swarm, "scenario": scenario, "epoch": epoch, "members": [m.__dict__ for m in members]}, indent=1))
+    return members, procs, epoch
+
+
+def precompile(scenario: str, state_dir: Path) -> None:
+    """Compile (or load) the vehicle kernels once here, so that every vehicle process starts from the
+    disk cache in about a second and none misses the common start time compiling."""
+    from autopilot.main import Vehicle
+
+    from .scenario import load_scenario
+
+    scn = load_scenario(scenario)
+    v = Vehicle(0, sysid=scn.vehicles[0].vid, state_dir=state_dir / "precompile", log=False,
+                gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
+    try:
+        v.setup_formation(scn, scn.vehicles[0].vid, [], [])
+        v._warm_up()
+    finally:
+        v.close()
+
+
+def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
+    """SIGTERM each pid, wait, then SIGKILL what is left."""
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    end = time.monotonic() + timeout_s
+    alive = set(pids)
+    while alive and time.monotonic() < end:
+        for pid in list(alive):
+            try:
+                done, _ = os.waitpid(pid, os.WNOHANG)
+                if done:
+                    alive.discard(pid)
+                    continue
+            except ChildProcessError:
+                pass
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                alive.discard(pid)
+        time.sleep(0.05)
+    for pid in alive:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def stop_swarm(state_dir: Path) -> list[int]:
+    """Stop the swarm recorded in STATE_DIR/swarm.json; returns the pids it signalled."""
+    f = state_dir / "swarm.json"
+    if not f.is_file():
+        return []
+    info = json.loads(f.read_text())
+    pids = []
+    for mem in info["members"]:
+        pid = mem["pid"]
+        try:
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"autopilot.main" in cmdline:  # never signal a recycled pid
+            pids.append(pid)
+    stop_pids(pids)
+    f.unlink(missing_ok=True)
+    return pids
+
+
+def print_table(members: list[Member], epoch: float | None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title="swarm")
+    for col in ("instance", "sysid", "pid", "API (MAVSDK)", "GCS", "bus"):
+        t.add_column(col)
+    for m in members:
+        t.add_row(str(m.instance), str(m.sysid), str(m.pid), f"udp 127.0.0.1:{m.api_port}",
+                  f"udp 127.0.0.1:{m.gcs_port}", m.bus_endpoint or "-")
+    console = Console()
+    console.print(t)
+    if epoch is not None:
+        console.print(f"formation starts in {max(0.0, epoch - time.time()):.1f} s")
