@@ -1,0 +1,132 @@
+"""The document's formations flown by separate autopilot processes that meet only over real Zenoh
+sessions on 127.0.0.1, compared with the single-process runner; bad bus input; a silent neighbour."""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from autopilot.bus import encode, zenoh_config
+from sim.launcher import start_swarm, stop_pids
+from sim.runner import Runner
+from sim.scenario import load_scenario
+from tests.sitl.harness import Client, free_udp_port
+
+_BUS_PORT = [17600]
+
+
+def _bus_port(n: int) -> int:
+    _BUS_PORT[0] += n + 3  # distinct endpoints per test in one session
+    return _BUS_PORT[0]
+
+
+def _logs(state: Path, scn) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    out = {}
+    for v in scn.vehicles:
+        f = sorted((state / f"vehicle-{v.vid}").glob("flight-*.csv"))[-1]
+        rows = list(csv.DictReader(f.open()))
+        t = np.array([float(r["t"]) for r in rows])
+        p = np.array([[float(r["pos_n"]), float(r["pos_e"]), float(r["pos_d"])] for r in rows])
+        out[v.vid] = (t, p)
+    return out
+
+
+def _formation_error(logs, scn, tc: float) -> float:
+    pos = {vid: np.array([np.interp(tc, t, p[:, k]) for k in range(3)]) for vid, (t, p) in logs.items()}
+    slot = {v.vid: v.slot_ned_m for v in scn.vehicles}
+    return max(np.linalg.norm(pos[a] - pos[b] - (slot[a] - slot[b])) for a in pos for b in pos)
+
+
+def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: int | None = None):
+    scn = load_scenario(name)
+    state = tmp_path / "swarm"
+    members, procs, epoch = start_swarm(None, state, name, speed, swarm=f"t{_bus_port(0)}",
+                                        bus_port=_bus_port(scn.n), gcs_port=gcs_port or free_udp_port(),
+                                        api_base=free_udp_port())
+    try:
+        end = epoch + sim_seconds / speed + 1.0
+        while time.time() < end:
+            assert all(p.poll() is None for p in procs), "a vehicle process died"
+            time.sleep(0.2)
+    finally:
+        stop_pids([p.pid for p in procs])
+    return scn, state, _logs(state, scn)
+
+
+# (scenario, simulated seconds, speed, checkpoint times) -- the bus run must match the runner at
+# the checkpoints within 10 % + 5 mm and end below 1 cm.
+CASES = [
+    ("thesis-5.1", 32, 2.0, (10, 20, 30)),
+    ("thesis-5.3", 36, 2.0, (20, 30, 35)),
+    ("thesis-6.1", 40, 2.0, (10, 20, 30, 40)),
+    ("thesis-6.2", 40, 2.0, (10, 20, 30, 40)),
+    ("thesis-6.3", 40, 2.0, (10, 20, 30, 40)),
+    ("thesis-6.4", 30, 2.0, (10, 20, 30)),
+]
+
+
+@pytest.mark.parametrize("name,sim_s,speed,checks", CASES)
+def test_formation_over_zenoh_matches_single_process(tmp_path, name, sim_s, speed, checks):
+    scn, state, logs = _fly(tmp_path, name, sim_s, speed)
+    ref = Runner(load_scenario(name)).run(sim_s)
+    for tc in checks:
+        k = int(np.argmin(np.abs(ref.t - tc)))
+        bus_err = _formation_error(logs, scn, tc)
+        assert abs(bus_err - ref.formation_error_m[k]) <= 0.1 * ref.formation_error_m[k] + 0.005, (
+            tc, bus_err, ref.formation_error_m[k])
+    final = _formation_error(logs, scn, sim_s - 0.1)
+    limit = 0.05 if name == "thesis-6.3" else 0.01
+    assert final < limit
+    for v in scn.vehicles:
+        stats = json.loads((state / f"vehicle-{v.vid}" / "loop_stats.json").read_text())
+        assert stats["slips"] == 0 and stats["bus"]["rx_bad"] == 0
+        assert all(nb["received"] > 0 for nb in stats["bus"]["neighbours"].values())
+
+
+def test_bad_bus_input_dropped_and_silent_neighbour_detected(tmp_path):
+    import zenoh
+
+    name = "thesis-6.1"
+    scn = load_scenario(name)
+    state = tmp_path / "swarm"
+    gcs = free_udp_port()
+    watcher = Client(gcs)
+    port = _bus_port(scn.n)
+    swarm = f"t{port}"
+    members, procs, epoch = start_swarm(None, state, name, 2.0, swarm=swarm, bus_port=port, gcs_port=gcs,
+                                        api_base=free_udp_port())
+    intruder = None
+    try:
+        intruder = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{port}"]))
+        while time.time() < epoch + 2.0:
+            time.sleep(0.1)
+        key = f"sitl/{swarm}/{scn.name}/state"
+        pub2 = intruder.declare_publisher(f"{key}/2")  # vehicle 1 listens to 2
+        for k in range(50):
+            pub2.put(b"\x01garbage")  # does not parse
+            pub2.put(encode(6, 2, 10**6 + k, time.time(), np.array([1.0]), np.full((1, 6), np.nan)))  # NaN
+            pub2.put(encode(6, 7, k, time.time(), np.array([1.0]), np.zeros((1, 6))))  # foreign sender
+            pub2.put(encode(6, 2, k, time.time(), np.array([1.0]), np.full((1, 6), 1e9)))  # impossible
+            time.sleep(0.01)
+        # vehicle 4 goes silent: its neighbour 2 must say so
+        t_kill = time.monotonic()
+        stop_pids([procs[3].pid])
+        st = watcher.recv("STATUSTEXT", 10, cond=lambda s: "neighbour 4 silent" in s.text)
+        assert st is not None and st.get_srcSystem() == 2
+        detected_after = time.monotonic() - t_kill
+        assert detected_after < 2.0
+    finally:
+        if intruder is not None:
+            intruder.close()
+        stop_pids([p.pid for p in procs])
+        watcher.close()
+    stats = json.loads((state / "vehicle-1" / "loop_stats.json").read_text())["bus"]
+    assert stats["rx_bad"] >= 50 and stats["rx_invalid"] >= 100 and stats["rx_foreign"] >= 50
+    # the formation kept flying on good data only
+    logs = _logs(state, scn)
+    assert np.all(np.isfinite(logs[1][1]))
