@@ -372,7 +372,7 @@ class Vehicle:
             return
         self.bus.drain(self.speed)
         ts = self.sim_t + self.dt_ctrl * np.arange(n)
-        refs = np.stack([self.scn.reference.array(t) for t in ts])
+        refs = self.scn.reference.arrays(ts)
         L = len(self.nb_sysids)
         nb_msgs = np.zeros((n, L, self.msg_dim))
         weight = self.nb_weight.copy()

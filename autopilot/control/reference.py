@@ -97,6 +97,22 @@ class HarmonicReference:
         out[4] = a * w**4 * s
         return out
 
+    def arrays(self, ts: np.ndarray) -> np.ndarray:
+        """(n, 5, 3): :meth:`array` at each of the times ts (s), vectorised."""
+        ts = np.asarray(ts, float)[:, None]
+        arg = self.omega * ts + self.phase
+        s = np.sin(arg)
+        c = np.cos(arg)
+        a = self.amp
+        w = self.omega
+        out = np.empty((ts.shape[0], 5, 3))
+        out[:, 0] = self.p0 + self.c * ts + a * s
+        out[:, 1] = self.c + a * w * c
+        out[:, 2] = -a * w**2 * s
+        out[:, 3] = -a * w**3 * c
+        out[:, 4] = a * w**4 * s
+        return out
+
     def at(self, t: float) -> Reference:
         r = self.array(t)
         return Reference(r[0], r[1], r[2], r[3], r[4])

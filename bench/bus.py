@@ -1,0 +1,116 @@
+"""Benchmark of the formation bus (issue target: one-way transport latency p99 under 2 ms for 16
+vehicles at 100 Hz).
+
+For each fleet size N it writes a Chapter 6 formation of N vehicles (Theorem 6.1 on a ring graph,
+k_ij = 0.5, constant delays 0.1 s, the law and the bus at 100 Hz), starts it with the launcher (N
+autopilot processes, one Zenoh peer each on 127.0.0.1, full mesh, no scouting), lets it fly, and
+reads back what every vehicle measured: one-way transport latency of every packet it received
+(wall clock at reception minus wall clock at sending, both CLOCK_REALTIME on this machine), late
+and starved samples, loop slips, and the CPU share of each process.
+
+    python bench/bus.py [--sizes 4,16] [--seconds 20] [--rate 100] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from sim.launcher import start_swarm, stop_pids  # noqa: E402
+
+TICK = os.sysconf("SC_CLK_TCK")
+
+
+def ring_formation(n: int, rate_hz: float) -> dict:
+    r = 2.0 * n / math.pi
+    vehicles, initial, links = [], [], []
+    rng = np.random.default_rng(n)
+    for i in range(n):
+        a = 2 * math.pi * i / n
+        slot = [round(r * math.cos(a), 3), round(r * math.sin(a), 3), 0.0]
+        vehicles.append({"id": i + 1, "slot_ned_m": slot})
+        p0 = [s + float(d) for s, d in zip(slot, rng.uniform(-2, 2, 3), strict=True)]
+        initial.append({"id": i + 1, "pos_ned_m": p0, "vel_ned_m_s": [0.0, 0.0, 0.0]})
+        links.append({"between": [i + 1, (i + 1) % n + 1], "weight": 0.5})
+    return {
+        "name": f"bench-ring-{n}", "duration_s": 60,
+        "sim": {"control_rate_hz": rate_hz, "physics_rate_hz": 1000.0 if 1000 % rate_hz == 0 else rate_hz},
+        "formation": {"law": "thm6.1", "gains": {"k_v": 3, "k_p": 1, "k_d": 1, "k_beta": 20, "k_q": 20, "k_omega": 10},
+                      "reference": {"type": "rest"}, "vehicles": vehicles, "links": links,
+                      "latency": {"default": 0.1, "bound_s": 0.1}},
+        "initial": {"vehicles": initial},
+    }
+
+
+def cpu_seconds(pid: int) -> float:
+    f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(f[11]) + int(f[12])) / TICK
+
+
+def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
+    f = tmp / f"ring{n}.yaml"
+    f.write_text(yaml.safe_dump(ring_formation(n, rate)))
+    state = tmp / f"state{n}"
+    members, procs, epoch = start_swarm(None, state, str(f), 1.0, swarm=f"bench{n}", bus_port=17800 + 40 * n,
+                                        gcs_port=19550, api_base=19600, log=False)
+    try:
+        while time.time() < epoch + 2.0:
+            time.sleep(0.1)
+        c0 = [cpu_seconds(p.pid) for p in procs]
+        w0 = time.monotonic()
+        time.sleep(seconds)
+        c1 = [cpu_seconds(p.pid) for p in procs]
+        wall = time.monotonic() - w0
+    finally:
+        stop_pids([p.pid for p in procs])
+    lat_p50, lat_p99, late, starved, slips, received = [], [], 0, 0, 0, 0
+    for m in members:
+        s = json.loads((state / f"vehicle-{m.sysid}" / "loop_stats.json").read_text())
+        slips += s["slips"]
+        b = s["bus"]
+        if b["latency"]:
+            lat_p50.append(b["latency"]["p50_ms"])
+            lat_p99.append(b["latency"]["p99_ms"])
+        for nb in b["neighbours"].values():
+            late += nb["late"]
+            starved += nb["starved"]
+            received += nb["received"]
+    cpu = [(b - a) / wall for a, b in zip(c0, c1, strict=True)]
+    return {
+        "vehicles": n, "rate_hz": rate, "packets_received": received,
+        "latency_ms_p50_median": float(np.median(lat_p50)), "latency_ms_p99_max": float(max(lat_p99)),
+        "late_samples": late, "starved_queries": starved, "loop_slips": slips,
+        "cpu_share_mean": float(np.mean(cpu)), "cpu_share_max": float(max(cpu)),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="4,16")
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--rate", type=float, default=100.0)
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (int(s) for s in args.sizes.split(",")):
+            r = run(n, args.seconds, args.rate, Path(tmp))
+            out.append(r)
+            print(json.dumps(r), flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
