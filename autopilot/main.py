@@ -455,11 +455,15 @@ class Vehicle:
             wall0 += self.epoch - time.time()  # the swarm's common sim-time origin
         next_hello = 0.0
         end = None if duration_s is None else wall0 + duration_s
-        wake = FORMATION_WAKE_PERIOD_S if self.bus is not None else WAKE_PERIOD_S
+        # formation: wake every control period (but not more often than every 2 ms wall)
+        wake = max(FORMATION_WAKE_PERIOD_S, self.dt_ctrl / self.speed) if self.bus is not None else WAKE_PERIOD_S
         batch = max(1, int(round(wake * self.speed / self.dt_ctrl)))
         next_wake = wall0
         slip_reported = -math.inf
         readable: list[MavLink] = []
+        # a swarm shares one clock: spread the vehicles' wake-ups over the period so that they do not
+        # all compete for the cores at the same instant (a packet is then read while its receiver idles)
+        phase = ((self.instance * 0.6180339887) % 1.0) * batch * self.dt_ctrl / self.speed if formation else 0.0
         while self.running:
             now = time.monotonic()
             self.stats.wakes += 1
@@ -499,7 +503,7 @@ class Vehicle:
             self.stats.busy_s += time.monotonic() - busy0
             if end is not None and now >= end:
                 break
-            next_wake = wall0 + (self.sim_t - sim0 + batch * self.dt_ctrl) / self.speed
+            next_wake = wall0 + (self.sim_t - sim0 + batch * self.dt_ctrl) / self.speed + phase
             timeout = max(0.0, next_wake - time.monotonic())
             try:
                 readable = select.select(self.links, [], [], timeout)[0]

@@ -29,4 +29,5 @@ def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Compile ``fn`` in nopython mode with an on-disk cache, or return it unchanged."""
     if not JIT_ENABLED:
         return fn
-    return _numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
+    # nogil: zenoh callbacks (other threads) run while a kernel computes
+    return _numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(fn)
