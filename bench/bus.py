@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import tempfile
 import time
@@ -26,10 +25,11 @@ import numpy as np
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _proc import cpu_seconds  # noqa: E402
 
 from sim.launcher import start_swarm, stop_pids  # noqa: E402
-
-TICK = os.sysconf("SC_CLK_TCK")
 
 
 def ring_formation(n: int, rate_hz: float) -> dict:
@@ -51,11 +51,6 @@ def ring_formation(n: int, rate_hz: float) -> dict:
                       "latency": {"default": 0.1, "bound_s": 0.1}},
         "initial": {"vehicles": initial},
     }
-
-
-def cpu_seconds(pid: int) -> float:
-    f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(f[11]) + int(f[12])) / TICK
 
 
 def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:

@@ -54,6 +54,19 @@ def _aux(a: np.ndarray) -> AuxState:
 
 
 @njit
+def _integrate_aux(aux: np.ndarray, rate: AuxState, dt: float) -> None:
+    """Explicit Euler on a packed (8, 3) AuxState in place; the memo row takes its new value."""
+    aux[0] += dt * rate.theta
+    aux[1] += dt * rate.theta_dot
+    aux[2] += dt * rate.alpha
+    aux[3] += dt * rate.alpha_dot
+    aux[4] += dt * rate.psi
+    aux[5] += dt * rate.xi_hat
+    aux[6] += dt * rate.nu
+    aux[7] = rate.memo
+
+
+@njit
 def _est(x: np.ndarray) -> Estimate:
     return Estimate(x[0:3], x[3:6], x[6:10], x[10:13])
 
@@ -177,15 +190,7 @@ def control_period(
         a1 = nb_ptr[i + 1]
         nb = Neighbours(nb_weight[a0:a1], nb_offset[a0:a1], nb_msg[a0:a1])
         out = evaluate(law_id, _aux(aux[i]), _est(est[i]), r, nb, g)
-        rate = out.aux_rate
-        aux_new[i, 0] += dt_ctrl * rate.theta
-        aux_new[i, 1] += dt_ctrl * rate.theta_dot
-        aux_new[i, 2] += dt_ctrl * rate.alpha
-        aux_new[i, 3] += dt_ctrl * rate.alpha_dot
-        aux_new[i, 4] += dt_ctrl * rate.psi
-        aux_new[i, 5] += dt_ctrl * rate.xi_hat
-        aux_new[i, 6] += dt_ctrl * rate.nu
-        aux_new[i, 7] = rate.memo
+        _integrate_aux(aux_new[i], out.aux_rate, dt_ctrl)
         margin[i] = out.extraction_margin
         cmd[i, 0] = out.thrust_n
         cmd[i, 1:] = out.torque_frd_nm
@@ -257,15 +262,7 @@ def vehicle_periods(
             ref = generator_step(ref, dt_ctrl, limits[0], limits[1], limits[2], limits[3], limits[4],
                                  target_pos, target_vel)
             out = evaluate(law_id, _aux(aux), _est(est), _ref(ref), nb, g)
-            rate = out.aux_rate
-            aux[0] += dt_ctrl * rate.theta
-            aux[1] += dt_ctrl * rate.theta_dot
-            aux[2] += dt_ctrl * rate.alpha
-            aux[3] += dt_ctrl * rate.alpha_dot
-            aux[4] += dt_ctrl * rate.psi
-            aux[5] += dt_ctrl * rate.xi_hat
-            aux[6] += dt_ctrl * rate.nu
-            aux[7] = rate.memo
+            _integrate_aux(aux, out.aux_rate, dt_ctrl)
             cmd[0] = out.thrust_n
             cmd[1:] = out.torque_frd_nm
             if out.extraction_margin < margin:
@@ -339,15 +336,7 @@ def formation_periods(
         out_msgs[k, :] = exchange(law_id, a, e, r, g)
         nb = Neighbours(nb_weight, nb_offset, nb_msgs[k])
         out = evaluate(law_id, a, e, r, nb, g)
-        rate = out.aux_rate
-        aux[0] += dt_ctrl * rate.theta
-        aux[1] += dt_ctrl * rate.theta_dot
-        aux[2] += dt_ctrl * rate.alpha
-        aux[3] += dt_ctrl * rate.alpha_dot
-        aux[4] += dt_ctrl * rate.psi
-        aux[5] += dt_ctrl * rate.xi_hat
-        aux[6] += dt_ctrl * rate.nu
-        aux[7] = rate.memo
+        _integrate_aux(aux, out.aux_rate, dt_ctrl)
         cmd[0] = out.thrust_n
         cmd[1:] = out.torque_frd_nm
         if out.extraction_margin < margin:
