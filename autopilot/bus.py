@@ -148,8 +148,12 @@ class Neighbour:
         self.stats.received += 1
         self.stats.last_rx_wall = now_wall
 
-    def delayed(self, t_sim: float) -> np.ndarray | None:
-        return self.line.delayed(t_sim, self.emu.delay)
+    def delayed(self, t_sim: float, newest_s: float = math.inf) -> np.ndarray | None:
+        return self.line.delayed(t_sim, self.emu.delay, newest_s)
+
+    @property
+    def newest(self) -> float:
+        return self.line.newest_time
 
 
 class FormationBus:

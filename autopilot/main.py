@@ -26,6 +26,7 @@ import select
 import signal
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -366,8 +367,9 @@ class Vehicle:
                                    self.gain_row[None], self.body.inertia_kg_m2[None], self.k_axis[None], self.msg_dim)
         return msgs[0]
 
-    def formation_batch(self, n: int) -> None:
-        """n periods of the formation law; neighbours' data from the bus, delayed per link."""
+    def formation_batch(self, n: int, newest_s: float = math.inf) -> None:
+        """n periods of the formation law; neighbours' data from the bus, delayed per link (samples
+        stamped after ``newest_s`` ignored: lockstep)."""
         if n <= 0:
             return
         self.bus.drain(self.speed)
@@ -379,7 +381,7 @@ class Vehicle:
         for r, j in enumerate(self.nb_sysids):
             nbr = self.bus.neighbours[j]
             for k in range(n):
-                v = nbr.delayed(float(ts[k]))
+                v = nbr.delayed(float(ts[k]), newest_s)
                 if v is None:
                     weight[r] = 0.0  # nothing received yet: the link is not used
                 else:
@@ -509,6 +511,60 @@ class Vehicle:
                 readable = select.select(self.links, [], [], timeout)[0]
             except InterruptedError:
                 readable = []
+        self.close()
+
+    def run_lockstep(self, timeout_s: float = 30.0) -> None:
+        """Advance only when the swarm's clock says so (``sitl up --lockstep``): on GO(k, T_k) wait
+        for every neighbour's samples up to T_(k-1), fly to T_k using only those (deterministic
+        whatever the transport did), publish, answer DONE(k). MAVLink is served between steps."""
+        import struct
+
+        self.running = True
+        self._warm_up()
+        go: deque = deque()
+        clock = f"sitl/{self.bus.prefix.split('/')[1]}/clock"
+        sub = self.bus.session.declare_subscriber(f"{clock}/go", lambda smp: go.append(smp.payload.to_bytes()))
+        done_pub = self.bus.session.declare_publisher(f"{clock}/done/{self.sysid}")
+        t_prev = 0.0
+        next_ready = 0.0
+        started = False
+        while self.running:
+            now = time.monotonic()
+            readable = select.select(self.links, [], [], 0.0005)[0]
+            for link in readable:
+                for msg in link.receive(now):
+                    try:
+                        self.handle(msg, link, now)
+                    except Exception as e:
+                        link.stats.rx_handler_errors += 1
+                        self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
+            self.bus.drain(1.0)
+            if not started and now >= next_ready:
+                # initial values for the neighbours, and "ready" for the clock, until the first GO
+                next_ready = now + 0.05
+                self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
+                if all(nb.newest >= 0.0 for nb in self.bus.neighbours.values()):
+                    done_pub.put(struct.pack("<IH", 0, self.sysid))
+            while go:
+                k, t_k = struct.unpack("<Id", go.popleft())
+                started = True
+                deadline = time.monotonic() + timeout_s
+                # every neighbour's last sample of the previous step (stamped t_prev - dt) must be
+                # here; nothing newer is used, whether or not it has arrived
+                need = t_prev - 1.5 * self.dt_ctrl
+                cutoff = t_prev - 0.5 * self.dt_ctrl
+                while any(nb.newest < need for nb in self.bus.neighbours.values()):
+                    if time.monotonic() > deadline:
+                        self.say(m.MAV_SEVERITY_WARNING, f"lockstep: neighbour data for {t_prev:.3f} s missing")
+                        break
+                    time.sleep(0.0002)
+                    self.bus.drain(1.0)
+                n = int(round((t_k - self.sim_t) / self.dt_ctrl))
+                self.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
+                t_prev = t_k
+                done_pub.put(struct.pack("<IH", k, self.sysid))
+            self.send_streams()
+        del sub
         self.close()
 
     def _warm_up(self) -> None:
@@ -1006,6 +1062,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bus-listen", default="", help="zenoh endpoints to listen on, comma separated")
     ap.add_argument("--bus-connect", default="", help="zenoh endpoints to connect to, comma separated")
     ap.add_argument("--swarm", default="default", help="swarm name in the bus key space")
+    ap.add_argument("--lockstep", action="store_true", help="advance on the swarm's shared clock (sitl up --lockstep)")
     args = ap.parse_args(argv)
     if args.instance < 0 or args.instance > 249:
         ap.error("--instance must be in 0..249")
@@ -1037,7 +1094,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"autopilot instance {v.instance} sysid {v.sysid}: gcs link 127.0.0.1:{gcs.local_port} -> "
           f"{gcs.remote[0]}:{gcs.remote[1]}, api link 127.0.0.1:{api.local_port} -> {api.remote[0]}:{api.remote[1]}, "
           f"speed {v.speed:g}x, log {v.log_path}", flush=True)
-    v.run(args.duration)
+    if args.lockstep:
+        if v.bus is None:
+            print("autopilot: --lockstep needs --scenario", file=sys.stderr)
+            v.close()
+            return 2
+        v.run_lockstep()
+    else:
+        v.run(args.duration)
     return 0
 
 

@@ -76,11 +76,24 @@ def _cmd_up(args: argparse.Namespace) -> int:
     state = Path(args.state_dir)
     try:
         members, procs, epoch = start_swarm(args.n, state, args.formation, args.speed, args.swarm,
-                                            log=not args.no_log)
+                                            log=not args.no_log, lockstep=args.lockstep)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
     print_table(members, epoch)
+    if args.lockstep:
+        from .launcher import run_clock
+
+        try:
+            sim_s, wall_s = run_clock([m.sysid for m in members], args.swarm, [m.bus_endpoint for m in members],
+                                      args.step, args.duration or 60.0)
+            print(f"lockstep: {sim_s:.2f} s simulated in {wall_s:.2f} s wall = {sim_s / wall_s:.1f}x real time")
+        except (TimeoutError, KeyboardInterrupt) as e:
+            print(f"sitl up: {e}", file=sys.stderr)
+        finally:
+            stop_pids([p.pid for p in procs])
+            (state / "swarm.json").unlink(missing_ok=True)
+        return 0
     if args.detach:
         print(f"running in the background; stop with: sitl down --state-dir {state}")
         return 0
@@ -133,6 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--duration", type=float, help="stop the swarm after this many wall seconds")
     up.add_argument("--detach", action="store_true", help="leave the swarm running; stop with sitl down")
     up.add_argument("--no-log", action="store_true")
+    up.add_argument("--lockstep", action="store_true",
+                    help="advance all vehicles on one shared clock, as fast as they can (needs --formation); "
+                         "--duration is then simulated seconds")
+    up.add_argument("--step", type=float, default=0.02,
+                    help="lockstep step (simulated s); zero-delay links are predicted over at most one step")
     down = sub.add_parser("down", help="stop the swarm started with sitl up")
     down.add_argument("--state-dir", default="sitl_state")
     args = parser.parse_args(argv)

@@ -40,7 +40,7 @@ def _write_atomic(path: Path, text: str) -> None:
 def start_swarm(
     n: int | None, state_dir: Path, scenario: str | None = None, speed: float = 1.0, swarm: str = "default",
     bus_port: int = BUS_PORT, gcs_port: int = 14550, api_base: int = 14540, log: bool = True,
-    start_delay_s: float | None = None,
+    start_delay_s: float | None = None, lockstep: bool = False,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
     """Start the processes; returns the members, their Popen objects and the formation epoch."""
     vids = list(range(1, (n or 0) + 1))
@@ -55,9 +55,12 @@ def start_swarm(
         raise ValueError("nothing to start: give -n N or a formation")
     state_dir.mkdir(parents=True, exist_ok=True)
     epoch = None
+    if lockstep and scenario is None:
+        raise ValueError("--lockstep needs --formation")
     if scenario is not None:
         precompile(scenario, state_dir)
-        epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
+        if not lockstep:
+            epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + i}" for i in range(len(vids))]
@@ -70,8 +73,9 @@ def start_swarm(
         if not log:
             cmd.append("--no-log")
         if scenario is not None:
-            cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--epoch", repr(epoch),
+            cmd += ["--scenario", scenario, "--vehicle-id", str(vid),
                     "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])]
+            cmd += ["--lockstep"] if lockstep else ["--epoch", repr(epoch)]
         out = (state_dir / f"vehicle-{vid}.out").open("w")
         # a new session: Ctrl-C reaches the launcher, which stops the vehicles in order
         p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
@@ -98,6 +102,54 @@ def precompile(scenario: str, state_dir: Path) -> None:
         v._warm_up()
     finally:
         v.close()
+
+
+def run_clock(
+    sysids: list[int], swarm: str, endpoints: list[str], step_s: float, duration_s: float,
+    timeout_s: float = 30.0, should_stop=lambda: False,
+) -> tuple[float, float]:
+    """The lockstep clock: GO(k, k*step) to every vehicle, then wait for every DONE(k).
+
+    Returns (simulated seconds, wall seconds from the first GO). Raises TimeoutError if a vehicle
+    does not answer within ``timeout_s``."""
+    import struct
+    from collections import deque
+
+    import zenoh
+
+    from autopilot.bus import zenoh_config
+
+    session = zenoh.open(zenoh_config([], endpoints))
+    done: deque = deque()
+    sub = session.declare_subscriber(f"sitl/{swarm}/clock/done/*", lambda smp: done.append(smp.payload.to_bytes()))
+    pub = session.declare_publisher(f"sitl/{swarm}/clock/go", congestion_control=zenoh.CongestionControl.BLOCK,
+                                    express=True)
+    try:
+        def wait_for(k: int) -> None:
+            seen: set[int] = set()
+            deadline = time.monotonic() + timeout_s
+            while len(seen) < len(sysids):
+                while done:
+                    kk, sysid = struct.unpack("<IH", done.popleft())
+                    if kk == k:
+                        seen.add(sysid)
+                if time.monotonic() > deadline:
+                    missing = sorted(set(sysids) - seen)
+                    raise TimeoutError(f"lockstep: vehicles {missing} did not finish step {k}")
+                if should_stop():
+                    raise KeyboardInterrupt
+                time.sleep(0.0001)
+
+        wait_for(0)  # every vehicle is up and holds its neighbours' initial values
+        steps = int(round(duration_s / step_s))
+        wall0 = time.monotonic()
+        for k in range(1, steps + 1):
+            pub.put(struct.pack("<Id", k, k * step_s))
+            wait_for(k)
+        return steps * step_s, time.monotonic() - wall0
+    finally:
+        del sub
+        session.close()
 
 
 def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:

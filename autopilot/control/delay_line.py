@@ -124,11 +124,20 @@ class DelayLine:
             del self._x[:k]
         return True
 
-    def sample(self, t_query: float) -> np.ndarray | None:
-        """x(t_query) by linear interpolation; None if nothing has been received yet."""
+    def sample(self, t_query: float, newest_s: float = math.inf) -> np.ndarray | None:
+        """x(t_query) by linear interpolation; None if nothing has been received yet.
+
+        Samples stamped after ``newest_s`` are ignored (lockstep: only what every vehicle is sure
+        to have received counts, so that runs repeat exactly)."""
         if not self._t:
             return None
         ts = self._t
+        if newest_s < ts[-1]:
+            k = bisect.bisect_right(ts, newest_s)
+            if k == 0:
+                return self._x[0].copy()
+            if k < len(ts):
+                return self._sample_upto(t_query, k)
         if t_query <= ts[0]:
             return self._x[0].copy()
         if t_query >= ts[-1]:
@@ -144,6 +153,23 @@ class DelayLine:
         w = (t_query - t0) / (t1 - t0)
         return (1.0 - w) * self._x[k - 1] + w * self._x[k]
 
-    def delayed(self, t: float, spec: DelaySpec) -> np.ndarray | None:
+    def _sample_upto(self, t_query: float, k: int) -> np.ndarray:
+        """Interpolate (or extrapolate) using only the first k samples."""
+        ts = self._t
+        if t_query <= ts[0]:
+            return self._x[0].copy()
+        if t_query >= ts[k - 1]:
+            ahead = t_query - ts[k - 1]
+            if ahead > 0:
+                self.starved += 1
+                if self.extrapolate_s > 0 and k >= 2 and ahead <= self.extrapolate_s:
+                    slope = (self._x[k - 1] - self._x[k - 2]) / (ts[k - 1] - ts[k - 2])
+                    return self._x[k - 1] + ahead * slope
+            return self._x[k - 1].copy()
+        j = bisect.bisect_right(ts, t_query, 0, k)
+        w = (t_query - ts[j - 1]) / (ts[j] - ts[j - 1])
+        return (1.0 - w) * self._x[j - 1] + w * self._x[j]
+
+    def delayed(self, t: float, spec: DelaySpec, newest_s: float = math.inf) -> np.ndarray | None:
         """x(t - tau(t)) for the link's delay spec."""
-        return self.sample(t - spec(t))
+        return self.sample(t - spec(t), newest_s)

@@ -69,3 +69,15 @@ def test_periodic_spec_and_validation():
         DelaySpec("constant", -0.1)
     with pytest.raises(ValueError):
         DelaySpec("gaussian", 0.1)
+
+
+def test_newest_cutoff_ignores_later_samples():
+    line = DelayLine(1, 1.0, extrapolate_s=0.05)
+    for k in range(10):
+        line.push(0.01 * k, np.array([float(k)]))
+    assert line.sample(0.045)[0] == pytest.approx(4.5)
+    # as if only the samples up to 0.05 s had arrived: interpolate inside, predict past them
+    assert line.sample(0.045, newest_s=0.05)[0] == pytest.approx(4.5)
+    assert line.sample(0.07, newest_s=0.05)[0] == pytest.approx(7.0)  # linear prediction from 4, 5
+    assert line.sample(0.2, newest_s=0.05)[0] == pytest.approx(5.0)  # beyond 50 ms: held
+    assert line.sample(0.0, newest_s=-1.0)[0] == 0.0
