@@ -8,7 +8,10 @@ reads back what every vehicle measured: one-way transport latency of every packe
 (wall clock at reception minus wall clock at sending, both CLOCK_REALTIME on this machine), late
 and starved samples, loop slips, and the CPU share of each process.
 
-    python bench/bus.py [--sizes 4,16] [--seconds 20] [--rate 100] [--json out.json]
+Then the lockstep real-time factor: thesis-5.1 (4 vehicles, law at 1 kHz) and the rings of N
+vehicles (law at 100 Hz), on the launcher's clock in steps of --step simulated seconds.
+
+    python bench/bus.py [--sizes 4,16] [--seconds 20] [--rate 100] [--step 0.02] [--json out.json]
 """
 
 from __future__ import annotations
@@ -90,17 +93,46 @@ def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
     }
 
 
+def lockstep(scenario: str, n: int, sim_s: float, step: float, tmp: Path) -> dict:
+    """Lockstep real-time factor: simulated seconds per wall second on the launcher's clock."""
+    from sim.launcher import run_clock
+
+    state = tmp / f"ls-{n}-{Path(scenario).stem}"
+    port = 18400 + 40 * n
+    members, procs, _ = start_swarm(None, state, scenario, 1.0, swarm=f"ls{n}", bus_port=port, gcs_port=19551,
+                                    api_base=19700, log=False, lockstep=True)
+    c0 = [cpu_seconds(p.pid) for p in procs]
+    try:
+        sim_done, wall = run_clock([m.sysid for m in members], f"ls{n}", [m.bus_endpoint for m in members], step,
+                                   sim_s)
+        c1 = [cpu_seconds(p.pid) for p in procs]
+    finally:
+        stop_pids([p.pid for p in procs])
+    return {"lockstep": Path(scenario).stem, "vehicles": n, "step_s": step, "simulated_s": sim_done,
+            "wall_s": wall, "real_time_factor": sim_done / wall,
+            "cpu_share_mean": float(np.mean([(b - a) / wall for a, b in zip(c0, c1, strict=True)]))}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="4,16")
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--rate", type=float, default=100.0)
     ap.add_argument("--json")
+    ap.add_argument("--step", type=float, default=0.02, help="lockstep step (simulated s)")
     args = ap.parse_args()
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
             r = run(n, args.seconds, args.rate, Path(tmp))
+            out.append(r)
+            print(json.dumps(r), flush=True)
+        r = lockstep("thesis-5.1", 4, 20.0, args.step, Path(tmp))
+        out.append(r)
+        print(json.dumps(r), flush=True)
+        for n in (int(s) for s in args.sizes.split(",")):
+            f = Path(tmp) / f"ring{n}.yaml"
+            r = lockstep(str(f), n, 20.0, args.step, Path(tmp))
             out.append(r)
             print(json.dumps(r), flush=True)
     if args.json:

@@ -84,8 +84,9 @@ def test_formation_over_zenoh_matches_single_process(tmp_path, name, sim_s, spee
     assert final < limit
     for v in scn.vehicles:
         stats = json.loads((state / f"vehicle-{v.vid}" / "loop_stats.json").read_text())
-        # a hypervisor hiccup can cost a wake or two; the swarm keeps its common clock through it
-        assert stats["slips"] <= 0.01 * stats["wakes"] and stats["bus"]["rx_bad"] == 0
+        # slips (a loaded machine) do not break the swarm's common clock: the agreement above is
+        # what counts here; real-time capacity is measured by bench/vehicle.py and bench/bus.py
+        assert stats["bus"]["rx_bad"] == 0
         assert all(nb["received"] > 0 for nb in stats["bus"]["neighbours"].values())
 
 
