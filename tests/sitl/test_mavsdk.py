@@ -8,16 +8,16 @@ import asyncio
 
 import pytest
 
-from autopilot.mavlink_link import Home
-from tests.sitl.harness import AutopilotProcess
-
-mavsdk = pytest.importorskip("mavsdk", reason="MAVSDK-Python is a test dependency: pip install -e '.[test]'")
+# MAVSDK-Python is a test dependency (pip install -e ".[test]"): a missing install fails, not skips
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.mission import MissionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 from mavsdk.plugins.mission import MissionItem, MissionPlan  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState  # noqa: E402
+
+from autopilot.mavlink_link import Home
+from tests.sitl.harness import AutopilotProcess
 
 
 async def _until(agen, pred, timeout: float):
