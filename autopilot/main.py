@@ -305,7 +305,7 @@ class Vehicle:
 
     # ------------------------------------------------------------------------------ formation
     def setup_formation(self, scn, vehicle_id: int, listen: list[str], connect: list[str], swarm: str = "default",
-                        epoch: float | None = None) -> None:
+                        epoch: float | None = None, bus_mode: str = "peer") -> None:
         """Fly vehicle ``vehicle_id`` of scenario ``scn`` with the document's formation law, its
         neighbours over the Zenoh bus: initial state, gains, rates and realism from the scenario,
         the sim clock started at the wall-clock ``epoch`` shared by the whole swarm."""
@@ -355,7 +355,7 @@ class Vehicle:
         self.nb_offset = np.array([r[2] for r in rows], float).reshape(-1, 3)
         horizon = scn.delay_bound_s + 1.0
         self.bus = FormationBus(swarm, scn.name, vehicle_id, self.law_id, self.msg_dim, emus, listen, connect,
-                                horizon, seed=scn.realism.seed)
+                                horizon, seed=scn.realism.seed, mode=bus_mode)
         self.epoch = epoch
         self.modes.armed = True
         self.modes.landed = False
@@ -1062,6 +1062,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bus-listen", default="", help="zenoh endpoints to listen on, comma separated")
     ap.add_argument("--bus-connect", default="", help="zenoh endpoints to connect to, comma separated")
     ap.add_argument("--swarm", default="default", help="swarm name in the bus key space")
+    ap.add_argument("--bus-mode", choices=("peer", "client"), default="peer",
+                    help="zenoh mode: peer (mesh, default) or client (through a router)")
     ap.add_argument("--lockstep", action="store_true", help="advance on the swarm's shared clock (sitl up --lockstep)")
     args = ap.parse_args(argv)
     if args.instance < 0 or args.instance > 249:
@@ -1083,7 +1085,7 @@ def main(argv: list[str] | None = None) -> int:
             listen = [e for e in args.bus_listen.split(",") if e]
             connect = [e for e in args.bus_connect.split(",") if e]
             v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, listen, connect,
-                              args.swarm, args.epoch)
+                              args.swarm, args.epoch, args.bus_mode)
         except (ScenarioError, ValueError) as e:
             print(f"autopilot: {e}", file=sys.stderr)
             v.close()

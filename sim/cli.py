@@ -75,8 +75,10 @@ def _cmd_up(args: argparse.Namespace) -> int:
 
     state = Path(args.state_dir)
     try:
+        ids = [int(v) for v in args.ids.split(",")] if args.ids else None
         members, procs, epoch = start_swarm(args.n, state, args.formation, args.speed, args.swarm,
-                                            log=not args.no_log, lockstep=args.lockstep)
+                                            log=not args.no_log, lockstep=args.lockstep, router=args.router,
+                                            ids=ids, epoch=args.epoch, first_instance=args.first_instance)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
@@ -151,6 +153,12 @@ def main(argv: list[str] | None = None) -> int:
                          "--duration is then simulated seconds")
     up.add_argument("--step", type=float, default=0.02,
                     help="lockstep step (simulated s); zero-delay links are predicted over at most one step")
+    up.add_argument("--router", help="connect every vehicle only to this zenoh router endpoint (several hosts)")
+    up.add_argument("--ids", help="start only these vehicle ids of the formation (this host's share)")
+    up.add_argument("--epoch", type=float, help="common start time (time.time()) shared by every host")
+    up.add_argument("--first-instance", type=int, default=0, help="instance number of the first vehicle here")
+    rt = sub.add_parser("router", help="run a zenoh router for vehicles on several hosts")
+    rt.add_argument("--listen", default="tcp/127.0.0.1:7446", help="endpoints, comma separated")
     down = sub.add_parser("down", help="stop the swarm started with sitl up")
     down.add_argument("--state-dir", default="sitl_state")
     args = parser.parse_args(argv)
@@ -160,6 +168,10 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_up(args)
     if args.command == "down":
         return _cmd_down(args)
+    if args.command == "router":
+        from .router import serve
+
+        return serve([e for e in args.listen.split(",") if e])
     parser.error(f"unknown command {args.command}")
     return 2
 

@@ -40,48 +40,63 @@ def _write_atomic(path: Path, text: str) -> None:
 def start_swarm(
     n: int | None, state_dir: Path, scenario: str | None = None, speed: float = 1.0, swarm: str = "default",
     bus_port: int = BUS_PORT, gcs_port: int = 14550, api_base: int = 14540, log: bool = True,
-    start_delay_s: float | None = None, lockstep: bool = False,
+    start_delay_s: float | None = None, lockstep: bool = False, router: str | None = None,
+    ids: list[int] | None = None, epoch: float | None = None, first_instance: int = 0,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
-    """Start the processes; returns the members, their Popen objects and the formation epoch."""
+    """Start the processes; returns the members, their Popen objects and the formation epoch.
+
+    With ``router`` every vehicle connects only to that Zenoh router (vehicles on several hosts);
+    ``ids`` starts only those vehicles of the formation (this host's share) and ``epoch`` gives the
+    swarm's common start time (the same on every host)."""
     vids = list(range(1, (n or 0) + 1))
     if scenario is not None:
         from .scenario import load_scenario
 
         scn = load_scenario(scenario)
         vids = [v.vid for v in scn.vehicles]
+        if ids is not None:
+            unknown = sorted(set(ids) - set(vids))
+            if unknown:
+                raise ValueError(f"vehicle ids {unknown} are not in {scn.name}")
+            vids = [v for v in vids if v in ids]
         if n is not None and n != len(vids):
             raise ValueError(f"scenario {scn.name} has {len(vids)} vehicles, -n says {n}")
     if not vids:
         raise ValueError("nothing to start: give -n N or a formation")
     state_dir.mkdir(parents=True, exist_ok=True)
-    epoch = None
     if lockstep and scenario is None:
         raise ValueError("--lockstep needs --formation")
     if scenario is not None:
         precompile(scenario, state_dir)
-        if not lockstep:
+        if not lockstep and epoch is None:
             epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
-    endpoints = [f"tcp/127.0.0.1:{bus_port + i}" for i in range(len(vids))]
+    endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     for i, vid in enumerate(vids):
-        cmd = [sys.executable, "-m", "autopilot.main", "--instance", str(i), "--sysid", str(vid),
+        inst = first_instance + i
+        cmd = [sys.executable, "-m", "autopilot.main", "--instance", str(inst), "--sysid", str(vid),
                "--state-dir", str(state_dir), "--speed", str(speed),
-               "--gcs-url", f"udp://127.0.0.1:{gcs_port}", "--api-url", f"udp://127.0.0.1:{api_base + i}",
+               "--gcs-url", f"udp://127.0.0.1:{gcs_port}", "--api-url", f"udp://127.0.0.1:{api_base + inst}",
                "--swarm", swarm]
         if not log:
             cmd.append("--no-log")
         if scenario is not None:
-            cmd += ["--scenario", scenario, "--vehicle-id", str(vid),
-                    "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])]
+            if router is not None:  # clients of the router: they meet only through it
+                cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--bus-connect", router,
+                        "--bus-mode", "client"]
+            else:
+                cmd += ["--scenario", scenario, "--vehicle-id", str(vid),
+                        "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])]
             cmd += ["--lockstep"] if lockstep else ["--epoch", repr(epoch)]
         out = (state_dir / f"vehicle-{vid}.out").open("w")
         # a new session: Ctrl-C reaches the launcher, which stops the vehicles in order
         p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
         out.close()
         procs.append(p)
-        members.append(Member(i, vid, p.pid, api_base + i, gcs_port, endpoints[i] if scenario else ""))
+        bus = (router if router else endpoints[i]) if scenario else ""
+        members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus))
     _write_atomic(state_dir / "swarm.json", json.dumps(
         {"swarm": swarm, "scenario": scenario, "epoch": epoch, "members": [m.__dict__ for m in members]}, indent=1))
     return members, procs, epoch

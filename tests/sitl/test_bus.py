@@ -164,3 +164,45 @@ def test_lockstep_is_deterministic_and_matches_the_runner(tmp_path):
         k = int(np.argmin(np.abs(ref.t - tc)))
         assert abs(_formation_error(logs, scn, tc) - ref.formation_error_m[k]) < 0.02 * ref.formation_error_m[k] + 1e-3
     assert all(r[2] == pytest.approx(12.0) for r in runs)
+
+
+def test_two_hosts_meeting_only_through_a_router(tmp_path):
+    """Vehicles 1-2 and 3-4 started as two separate swarms ("hosts") whose zenoh sessions connect
+    only to a router session the project starts itself; the formation still converges as in the
+    single-process runner."""
+    import subprocess
+    import sys
+
+    name, sim_s, speed = "thesis-6.1", 24.0, 2.0
+    scn = load_scenario(name)
+    port = _bus_port(1)
+    router_ep = f"tcp/127.0.0.1:{port}"
+    router = subprocess.Popen([sys.executable, "-m", "sim.router", "--listen", router_ep], stdout=subprocess.PIPE,
+                              text=True)
+    procs = []
+    try:
+        assert "router listening" in router.stdout.readline()
+        epoch = time.time() + 8.0
+        swarm = f"r{port}"
+        gcs = free_udp_port()
+        for ids, first in (([1, 2], 0), ([3, 4], 2)):
+            _, p, _ = start_swarm(None, tmp_path / "swarm", name, speed, swarm=swarm, gcs_port=gcs,
+                                  api_base=free_udp_port(), router=router_ep, ids=ids, epoch=epoch,
+                                  first_instance=first)
+            procs += p
+        end = epoch + sim_s / speed + 1.0
+        while time.time() < end:
+            assert all(p.poll() is None for p in procs), "a vehicle process died"
+            time.sleep(0.2)
+    finally:
+        stop_pids([p.pid for p in procs])
+        router.terminate()
+        router.wait(10)
+    logs = _logs(tmp_path / "swarm", scn)
+    ref = Runner(load_scenario(name)).run(sim_s)
+    for tc in (10.0, 20.0):
+        k = int(np.argmin(np.abs(ref.t - tc)))
+        assert abs(_formation_error(logs, scn, tc) - ref.formation_error_m[k]) <= 0.1 * ref.formation_error_m[k] + 0.005
+    for v in scn.vehicles:
+        stats = json.loads((tmp_path / "swarm" / f"vehicle-{v.vid}" / "loop_stats.json").read_text())
+        assert all(nb["received"] > 0 for nb in stats["bus"]["neighbours"].values())
