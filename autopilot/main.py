@@ -138,7 +138,6 @@ class Vehicle:
         self.applied = np.zeros(4)
         self.margin = math.inf
         self.rotor_saturated = False
-        self.contact_landed = True
         self._apply_control_params()
         self.links = [
             MavLink("gcs", gcs_url or "udp://127.0.0.1:14550", self.sysid),
@@ -282,7 +281,6 @@ class Vehicle:
         if flying:
             self.margin = margin
         self.rotor_saturated = bool(sat)
-        self.contact_landed = bool(landed)
         if not np.all(np.isfinite(self.x)):
             self._crash("state became non-finite")
         self._battery(n * self.dt_ctrl)

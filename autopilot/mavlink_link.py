@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import socket
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from urllib.parse import urlparse
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -196,13 +196,3 @@ class MavLink:
 
     def close(self) -> None:
         self.sock.close()
-
-
-@dataclass
-class StreamSpec:
-    """A periodic telemetry stream: message id and default interval (s)."""
-
-    msg_id: int
-    interval_s: float
-    next_t: float = 0.0
-    per_link_next: dict[str, float] = field(default_factory=dict)

@@ -1,12 +1,10 @@
-"""Flight modes and the reference generator. Pure: the caller passes the time and the estimate.
+"""Flight modes: the state machine that sets the targets of the reference generator. Pure: the
+caller passes the time and the estimate.
 
-The reference generator turns a target (a position, or a velocity) into a reference trajectory
-``p_d, v_d, dv_d/dt, d2v_d/dt2, d3v_d/dt3`` for the tracking law (Theorem 4.1 or 4.2): a cascade
-of saturated first-order loops position -> velocity -> acceleration -> jerk -> snap, so that every
-derivative the law uses is continuous and bounded by a parameter: |v| by the speed limits, each
-component of dv_d/dt by ``MPC_ACC_MAX`` (hence Assumption 4.1 (d) holds whenever
-sqrt(3) (k_p + k_d) <= g - MPC_ACC_MAX, which the parameter checks enforce), the jerk by
-``MPC_JERK_MAX`` and the snap by a multiple of it.
+The generator itself (``autopilot.control.reference.generator_step``, run inside the vehicle's
+compiled loop) turns the target into ``p_d, v_d`` and the first three derivatives of ``v_d``,
+each bounded by a parameter (``MPC_*``), so that Assumption 4.1 (d) holds whenever
+sqrt(3) (k_p + k_d) <= g - 1.05 MPC_ACC_MAX, which the parameter checks enforce.
 
 Modes follow PX4's so that MAVSDK and QGroundControl name them correctly (see ``mavlink_link``).
 """
@@ -15,11 +13,9 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-
-from .control.reference import generator_step
 
 
 class Mode(enum.Enum):
@@ -46,42 +42,11 @@ class Limits:
     jerk: float = 6.0
 
 
-@dataclass
-class RefState:
-    """Reference trajectory state; (5, 3) as ``array()``: p, v, a, j, s in NED."""
-
-    p: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    v: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    a: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    j: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    s: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-    def array(self) -> np.ndarray:
-        return np.stack([self.p, self.v, self.a, self.j, self.s])
-
-    @classmethod
-    def from_array(cls, r: np.ndarray) -> RefState:
-        return cls(*(np.array(r[k]) for k in range(5)))
-
-    @classmethod
-    def at_rest(cls, pos_ned_m: np.ndarray) -> RefState:
-        return cls(p=np.array(pos_ned_m, dtype=float))
-
-
 def target_arrays(target_pos: np.ndarray | None, target_vel: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """Targets as the generator kernel takes them: NaN position = none, zero velocity = none."""
     tp = np.full(3, np.nan) if target_pos is None else np.asarray(target_pos, float)
     tv = np.zeros(3) if target_vel is None else np.asarray(target_vel, float)
     return tp, tv
-
-
-def step_reference(
-    ref: RefState, dt: float, lim: Limits, target_pos: np.ndarray | None = None, target_vel: np.ndarray | None = None
-) -> RefState:
-    """One generator step (see ``autopilot.control.reference.generator_step``)."""
-    tp, tv = target_arrays(target_pos, target_vel)
-    out = generator_step(ref.array(), dt, lim.vel_xy, lim.vel_up, lim.vel_down, lim.acc, lim.jerk, tp, tv)
-    return RefState.from_array(out)
 
 
 @dataclass
