@@ -8,9 +8,9 @@ only. Received samples go through one :class:`DelayLine` per neighbour, so the l
 ``x_j(t - tau_ij(t))`` in simulation time whatever the transport added; the transport latency is
 measured, and a sample whose transport took longer than its target delay is counted late.
 
-Emulation per link (receiver side, seeded): a delay spec (constant, the document's abs-sine,
-periodic), jitter (an extra random delay, held per sample), and loss (independent, or bursty by a
-two-state Gilbert-Elliott chain). Bad samples (unparseable, wrong version or law, a sender outside
+Emulation per link direction (receiver side, seeded per link): see :mod:`autopilot.link_emulation`
+(delay, in-order jitter, independent or bursty loss); the runner applies the same.
+Bad samples (unparseable, wrong version or law, a sender outside
 the formation, non-finite or physically impossible values) are counted and dropped.
 
 Zenoh runs embedded in peer mode on loopback by default: explicit ``tcp/127.0.0.1:PORT``
@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control.delay_line import DelayLine, DelaySpec
+from autopilot.control.delay_line import DelayLine
+from autopilot.link_emulation import LinkEmulation, LinkEmulator, link_rng
 
 SCHEMA_VERSION = 1
 # version, law id, sender sysid, seq, wall send time (s), samples k, values per sample d;
@@ -89,16 +90,6 @@ def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer"):
 
 
 @dataclass
-class LinkEmulation:
-    """Receiver-side emulation of the link j -> i."""
-
-    delay: DelaySpec = field(default_factory=DelaySpec)
-    jitter_s: float = 0.0  # extra delay drawn uniformly in [0, jitter_s] per sample
-    loss: float = 0.0  # probability a sample is lost (independent), or of entering the bad state
-    burst_len: float = 0.0  # mean burst length in samples (0: independent losses)
-
-
-@dataclass
 class NeighbourStats:
     received: int = 0
     lost_emulated: int = 0
@@ -118,35 +109,24 @@ class Neighbour:
         # a link whose target delay is below what the transport can give is predicted a little
         self.line = DelayLine(msg_dim, horizon_s, extrapolate_s=EXTRAPOLATE_S)
         self.stats = NeighbourStats()
-        self.rng = rng
-        self._bad_state = False
-        self._jitter: dict[float, float] = {}
+        self.emulator = LinkEmulator(emu, rng)
+        self.newest_raw = -math.inf  # newest stamp the transport delivered, lost or not (lockstep)
 
     def accept(self, s: Packet, now_wall: float, speed: float) -> None:
-        e = self.emu
-        if e.loss > 0:
-            if e.burst_len > 1:
-                # Gilbert-Elliott: enter the bad state with probability loss/burst, leave it with 1/burst
-                if self._bad_state:
-                    self._bad_state = self.rng.random() >= 1.0 / e.burst_len
-                else:
-                    self._bad_state = self.rng.random() < e.loss / e.burst_len
-                lost = self._bad_state
-            else:
-                lost = self.rng.random() < e.loss
-            if lost:
-                self.stats.lost_emulated += 1
-                return
+        self.stats.last_rx_wall = now_wall  # the transport delivered: the neighbour is alive
+        self.newest_raw = max(self.newest_raw, float(s.sim_t[-1]))
+        shift = self.emulator.admit(float(s.sim_t[0]), float(s.sim_t[-1]))
+        if shift is None:
+            self.stats.lost_emulated += 1
+            return
         latency = max(0.0, now_wall - s.wall_t)
         self.stats.latency_ms.append(latency * 1000.0)
-        jitter = self.rng.random() * e.jitter_s if e.jitter_s > 0 else 0.0
-        if latency * speed > e.delay(float(s.sim_t[-1])) + jitter:
+        if latency * speed > self.emu.delay(float(s.sim_t[-1])) + shift:
             self.stats.late += 1
         # the jitter is applied by stamping the packet's samples later in simulation time
         for t, v in zip(s.sim_t, s.values, strict=True):
-            self.line.push(float(t) + jitter, v)
+            self.line.push(float(t) + shift, v)
         self.stats.received += 1
-        self.stats.last_rx_wall = now_wall
 
     def delayed(self, t_sim: float, newest_s: float = math.inf) -> np.ndarray | None:
         return self.line.delayed(t_sim, self.emu.delay, newest_s)
@@ -175,8 +155,8 @@ class FormationBus:
         self.law_id = law_id
         self.msg_dim = msg_dim
         self.seq = 0
-        rng = np.random.default_rng(seed * 7919 + sysid)
-        self.neighbours = {j: Neighbour(j, msg_dim, emu, horizon_s, rng) for j, emu in neighbours.items()}
+        self.neighbours = {j: Neighbour(j, msg_dim, emu, horizon_s, link_rng(seed, sysid, j))
+                           for j, emu in neighbours.items()}
         self.rx_bad = 0  # unparseable or wrong schema
         self.rx_foreign = 0  # from a vehicle that is not our neighbour in this formation
         self.rx_invalid = 0  # non-finite or impossible values, or the wrong law

@@ -49,6 +49,7 @@ from .params import ParamStore
 
 FORCE_DISARM_MAGIC = 21196
 SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
+STALE_NEIGHBOUR_S = 0.5  # a link whose data are this much older than its delay (sim s) is dropped
 WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
 # in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
 FORMATION_WAKE_PERIOD_S = 0.002
@@ -101,6 +102,28 @@ class LoopStats:
         if len(self.lateness_ms) >= 20000:
             del self.lateness_ms[:10000]
         self.lateness_ms.append(ms)
+
+
+@dataclass
+class FormationConfig:
+    """The formation law this vehicle flies (from a scenario or an uploaded formation)."""
+
+    law_id: int
+    msg_dim: int
+    gain_row: np.ndarray
+    k_axis: np.ndarray
+    dt_ctrl: float  # the formation law's control period (s)
+    n_sub: int
+    rotors: bool
+    ground: bool
+    rotor_lag: float
+    aux0: np.ndarray  # (AUX_ROWS, 3) initial law states
+    aux_pos_rows: tuple[int, ...]  # rows of aux0 that start at the vehicle's position
+    nb_sysids: list[int]
+    nb_weight: np.ndarray  # (L,) k_ij
+    nb_offset: np.ndarray  # (L, 3) delta_ij NED m
+    t0: float = 0.0  # sim time at which the reference's t = 0
+    active: bool = False
 
 
 class Vehicle:
@@ -157,6 +180,7 @@ class Vehicle:
         self.running = False
         self.scn = None
         self.bus = None
+        self.form: FormationConfig | None = None
         self.epoch: float | None = None
         self.uid = int.from_bytes(hashlib.sha256(f"vtol-sitl/{self.sysid}/{instance}".encode()).digest()[:8], "little")
         self.log_path: Path | None = None
@@ -303,12 +327,19 @@ class Vehicle:
 
     # ------------------------------------------------------------------------------ formation
     def setup_formation(self, scn, vehicle_id: int, listen: list[str], connect: list[str], swarm: str = "default",
-                        epoch: float | None = None, bus_mode: str = "peer") -> None:
-        """Fly vehicle ``vehicle_id`` of scenario ``scn`` with the document's formation law, its
-        neighbours over the Zenoh bus: initial state, gains, rates and realism from the scenario,
-        the sim clock started at the wall-clock ``epoch`` shared by the whole swarm."""
-        from .bus import FormationBus, LinkEmulation
+                        epoch: float | None = None, bus_mode: str = "peer", start: str = "air") -> None:
+        """Load vehicle ``vehicle_id`` of scenario ``scn`` for the document's formation law, its
+        neighbours over the Zenoh bus; the sim clock starts at the wall-clock ``epoch`` shared by the
+        whole swarm (sim time is swarm time, so the delays are measured in one clock).
 
+        ``start="air"``: as in the document's simulation: in flight at the scenario's initial state,
+        gains, rates and realism, formation engaged at sim time 0. ``start="ground"``: on the ground
+        below the initial position (home there), the vehicle's own physics; FORMATION is entered from
+        HOLD by a mode command and left to HOLD (or LAND, RTL) like any other mode."""
+        from .bus import FormationBus
+
+        if start not in ("air", "ground"):
+            raise ValueError(f"start must be 'air' or 'ground', got {start!r}")
         index = next((k for k, v in enumerate(scn.vehicles) if v.vid == vehicle_id), None)
         if index is None:
             raise ValueError(f"vehicle id {vehicle_id} is not in scenario {scn.name}")
@@ -317,81 +348,126 @@ class Vehicle:
         me = scn.vehicles[index]
         self.scn = scn
         self.body = me.body
-        self.x = me.x0.copy()
-        self.est = self.x.copy()
-        self.aux = me.aux0.copy()
-        self.law_id = scn.law.law_id
-        self.msg_dim = scn.law.msg_dim
-        self.gains = me.gains
-        self.gain_row = engine.pack_gains(me.gains)
-        self.k_axis = np.asarray(me.gains.k_omega_axis, float)
-        self.ctrl_rate = scn.control_rate_hz
-        self.dt_ctrl = 1.0 / scn.control_rate_hz
-        self.n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
+        self._apply_control_params()  # the tracking law's gains for this body
         rz = scn.realism
-        self.form_rotors = rz.rotors is not None
-        self.form_ground = rz.ground_down_m is not None
-        if rz.rotors is not None:
-            self.rotors = rz.rotors
-            self.alloc = rz.rotors.allocation()
-            self.alloc_inv = np.linalg.inv(self.alloc)
-            self.rotor_thrust = np.full(4, me.body.mass_kg * me.body.gravity_m_s2 / 4)
-            tau = rz.rotors.motor_time_constant_s
-            self.rotor_lag = math.exp(-self.dt_ctrl / self.n_sub / tau) if tau > 0 else 0.0
-        self.wind.params = rz.wind if rz.wind is not None else WindParams()
-        self.sensors.params = rz.sensor_noise if rz.sensor_noise is not None else SensorNoiseParams()
+        air = start == "air"
+        n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
+        dt = 1.0 / scn.control_rate_hz
+        if air:  # the scenario's realism, as the single-process runner has it
+            rotors = rz.rotors
+            if rotors is not None:
+                self.rotors = rotors
+                self.alloc = rotors.allocation()
+                self.alloc_inv = np.linalg.inv(self.alloc)
+                self.rotor_thrust = np.full(4, me.body.mass_kg * me.body.gravity_m_s2 / 4)
+            self.wind.params = rz.wind if rz.wind is not None else WindParams()
+            self.sensors.params = rz.sensor_noise if rz.sensor_noise is not None else SensorNoiseParams()
+            use_rotors, ground = rotors is not None, rz.ground_down_m is not None
+        else:  # the vehicle's own physics (parameters), always with the ground
+            use_rotors, ground = bool(self.params["SIM_ROTORS"]), True
+        tau = self.rotors.motor_time_constant_s
         rows, emus = [], {}
         for lk in scn.links:
             if index in (lk.i, lk.j):
                 other = lk.j if lk.i == index else lk.i
-                delay = lk.delay_ij if lk.i == index else lk.delay_ji
                 vid = scn.vehicles[other].vid
                 rows.append((vid, lk.weight, me.slot_ned_m - scn.vehicles[other].slot_ned_m))
-                emus[vid] = LinkEmulation(delay)
-        self.nb_sysids = [r[0] for r in rows]
-        self.nb_weight = np.array([r[1] for r in rows], float)
-        self.nb_offset = np.array([r[2] for r in rows], float).reshape(-1, 3)
+                emus[vid] = lk.emu_ij if lk.i == index else lk.emu_ji
+        self.form = FormationConfig(
+            law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=engine.pack_gains(me.gains),
+            k_axis=np.asarray(me.gains.k_omega_axis, float), dt_ctrl=dt, n_sub=n_sub, rotors=use_rotors,
+            ground=ground, rotor_lag=math.exp(-dt / n_sub / tau) if tau > 0 else 0.0, aux0=me.aux0.copy(),
+            aux_pos_rows=me.aux_pos_rows, nb_sysids=[r[0] for r in rows],
+            nb_weight=np.array([r[1] for r in rows], float),
+            nb_offset=np.array([r[2] for r in rows], float).reshape(-1, 3),
+        )
         horizon = scn.delay_bound_s + 1.0
-        self.bus = FormationBus(swarm, scn.name, vehicle_id, self.law_id, self.msg_dim, emus, listen, connect,
+        self.bus = FormationBus(swarm, scn.name, vehicle_id, scn.law.law_id, scn.law.msg_dim, emus, listen, connect,
                                 horizon, seed=scn.realism.seed, mode=bus_mode)
         self.epoch = epoch
-        self.modes.armed = True
-        self.modes.landed = False
-        self.modes.mode = Mode.FORMATION
         self._silent_reported: set[int] = set()
+        if air:
+            self.x = me.x0.copy()
+            self.est = self.x.copy()
+            self.modes.armed = True
+            self.modes.landed = False
+            self.engage_formation(t0=0.0, aux=me.aux0)
+        else:
+            spawn = np.array([me.x0[0], me.x0[1], 0.0])
+            self.x = initial_state(spawn)
+            self.est = self.x.copy()
+            self.modes.home_ned_m = spawn
+
+    def engage_formation(self, t0: float | None = None, aux: np.ndarray | None = None) -> tuple[bool, str]:
+        """Switch to the formation law from the current state (from HOLD: in the air, armed). The
+        law's states start from the scenario's initial values, those given as "pos" at the vehicle's
+        position; the reference v_d(t) is evaluated from ``t0`` (default: now)."""
+        fm = self.modes
+        if self.form is None:
+            return False, "no formation loaded"
+        if not fm.flying:
+            return False, "formation refused: not flying"
+        f = self.form
+        a = f.aux0.copy() if aux is None else np.array(aux, float)
+        for r in f.aux_pos_rows:
+            a[r] = self.x[0:3]
+        self.aux = a
+        f.t0 = self.sim_t if t0 is None else float(t0)
+        f.active = True
+        fm.mode = Mode.FORMATION
+        fm.target_pos = None
+        fm.target_vel = None
+        self._silent_reported = set()
+        return True, f"formation {self.scn.law.name} engaged"
+
+    def leave_formation(self) -> None:
+        """Back to the tracking law: the reference generator starts where the vehicle is, at its velocity."""
+        if self.form is None or not self.form.active:
+            return
+        self.form.active = False
+        self.ref = np.zeros((5, 3))
+        self.ref[0] = self.est[0:3]
+        self.ref[1] = self.est[3:6]
+        self.aux = np.zeros((engine.AUX_ROWS, 3))
 
     def _form_exchange_now(self) -> np.ndarray:
-        msgs = engine.exchange_all(self.law_id, self.aux[None], self.x[None], self.scn.reference.array(0.0),
-                                   self.gain_row[None], self.body.inertia_kg_m2[None], self.k_axis[None], self.msg_dim)
+        f = self.form
+        msgs = engine.exchange_all(f.law_id, self.aux[None], self.x[None], self.scn.reference.array(0.0),
+                                   f.gain_row[None], self.body.inertia_kg_m2[None], f.k_axis[None], f.msg_dim)
         return msgs[0]
 
     def formation_batch(self, n: int, newest_s: float = math.inf) -> None:
         """n periods of the formation law; neighbours' data from the bus, delayed per link (samples
-        stamped after ``newest_s`` ignored: lockstep)."""
+        stamped after ``newest_s`` ignored: lockstep). A link with nothing received, or whose data
+        are older than STALE_NEIGHBOUR_S (the neighbour left formation or went silent), is not used."""
         if n <= 0:
             return
+        f = self.form
         self.bus.drain(self.speed)
-        ts = self.sim_t + self.dt_ctrl * np.arange(n)
-        refs = self.scn.reference.arrays(ts)
-        L = len(self.nb_sysids)
-        nb_msgs = np.zeros((n, L, self.msg_dim))
-        weight = self.nb_weight.copy()
-        for r, j in enumerate(self.nb_sysids):
+        ts = self.sim_t + f.dt_ctrl * np.arange(n)
+        refs = self.scn.reference.arrays(ts - f.t0)
+        L = len(f.nb_sysids)
+        nb_msgs = np.zeros((n, L, f.msg_dim))
+        weight = f.nb_weight.copy()
+        for r, j in enumerate(f.nb_sysids):
             nbr = self.bus.neighbours[j]
+            if ts[-1] - nbr.emu.bound_s() - min(nbr.newest, newest_s) > STALE_NEIGHBOUR_S:
+                weight[r] = 0.0
+                continue
             for k in range(n):
                 v = nbr.delayed(float(ts[k]), newest_s)
                 if v is None:
                     weight[r] = 0.0  # nothing received yet: the link is not used
-                else:
-                    nb_msgs[k, r] = v
+                    break
+                nb_msgs[k, r] = v
         noise = self.rng.standard_normal((n, 12)) if self.sensors.params.enabled else np.zeros((n, 12))
-        wind = self.wind.step(n * self.dt_ctrl)
+        wind = self.wind.step(n * f.dt_ctrl)
         force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)
         x, aux, cmd, applied, margin, msgs = engine.formation_periods(
-            n, self.law_id, self.aux, self.x, refs, weight, self.nb_offset, nb_msgs, self.gain_row,
-            self.body.inertia_kg_m2, self.body.inertia_inv, self.k_axis, force_ext, self.dt_ctrl, self.n_sub,
-            self.msg_dim, self.form_rotors, self.rotor_thrust, self.alloc, self.alloc_inv,
-            self.rotors.max_thrust_per_rotor_n, self.rotor_lag, self.form_ground, noise, self.sensors.scales(),
+            n, f.law_id, self.aux, self.x, refs, weight, f.nb_offset, nb_msgs, f.gain_row,
+            self.body.inertia_kg_m2, self.body.inertia_inv, f.k_axis, force_ext, f.dt_ctrl, f.n_sub,
+            f.msg_dim, f.rotors, self.rotor_thrust, self.alloc, self.alloc_inv,
+            self.rotors.max_thrust_per_rotor_n, f.rotor_lag, f.ground, noise, self.sensors.scales(),
             self.sensors.gyro_bias,
         )
         self.bus.publish(ts, msgs)
@@ -399,7 +475,8 @@ class Vehicle:
         self.est = x
         if not np.all(np.isfinite(self.x)):
             self._crash("state became non-finite")
-        self.sim_t += n * self.dt_ctrl
+        self._battery(n * f.dt_ctrl)
+        self.sim_t += n * f.dt_ctrl
         self.stats.periods += n
         self._write_log_row()
         now = time.time()
@@ -450,24 +527,21 @@ class Vehicle:
         self._warm_up()
         wall0 = time.monotonic()
         sim0 = self.sim_t
-        formation = self.bus is not None
-        if formation and self.epoch is not None:
-            wall0 += self.epoch - time.time()  # the swarm's common sim-time origin
+        swarm = self.bus is not None  # sim time is the swarm's: never dropped, shared from the epoch
+        if swarm and self.epoch is not None:
+            wall0 += self.epoch - time.time()
         next_hello = 0.0
         end = None if duration_s is None else wall0 + duration_s
-        # formation: wake every control period (but not more often than every 2 ms wall)
-        wake = max(FORMATION_WAKE_PERIOD_S, self.dt_ctrl / self.speed) if self.bus is not None else WAKE_PERIOD_S
-        batch = max(1, int(round(wake * self.speed / self.dt_ctrl)))
+        # a swarm shares one clock: spread the vehicles' wake-ups over the period so that they do not
+        # all compete for the cores at the same instant (a packet is then read while its receiver idles)
+        spread = (self.instance * 0.6180339887) % 1.0 if swarm else 0.0
         next_wake = wall0
         slip_reported = -math.inf
         readable: list[MavLink] = []
-        # a swarm shares one clock: spread the vehicles' wake-ups over the period so that they do not
-        # all compete for the cores at the same instant (a packet is then read while its receiver idles)
-        phase = ((self.instance * 0.6180339887) % 1.0) * batch * self.dt_ctrl / self.speed if formation else 0.0
         while self.running:
             now = time.monotonic()
-            self.stats.wakes += 1
             self.stats.add_lateness(max(0.0, (now - next_wake) * 1000.0))
+            self.stats.wakes += 1
             busy0 = now
             for link in readable:
                 for msg in link.receive(now):
@@ -476,26 +550,35 @@ class Vehicle:
                     except Exception as e:  # a message must never stop the vehicle
                         link.stats.rx_handler_errors += 1
                         self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
+            in_form = self.form is not None and self.form.active
+            if self.form is not None and self.form.active and self.modes.mode != Mode.FORMATION:
+                self.leave_formation()  # a command (land, RTL, reposition) took the vehicle out
+                in_form = False
+            dt = self.form.dt_ctrl if in_form else self.dt_ctrl
+            # formation: wake every control period (but not more often than every 2 ms wall)
+            wake = max(FORMATION_WAKE_PERIOD_S, dt / self.speed) if in_form else WAKE_PERIOD_S
+            batch = max(1, int(round(wake * self.speed / dt)))
             target = sim0 + (now - wall0) * self.speed
-            due = int((target - self.sim_t) / self.dt_ctrl + 0.5)
-            if formation:
-                if target < 0.0:
-                    if now >= next_hello:  # before the start: neighbours get our initial values
-                        next_hello = now + 0.05
-                        self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
-                    self.bus.drain(self.speed)
-                else:
-                    self.formation_batch(min(max(due, 0), 4 * batch))
+            due = int((target - self.sim_t) / dt + 0.5)
+            if swarm and target < 0.0:
+                if in_form and now >= next_hello:  # before the start: neighbours get our initial values
+                    next_hello = now + 0.05
+                    self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
+                self.bus.drain(self.speed)
+            elif in_form:
+                self.formation_batch(min(max(due, 0), 4 * batch))
             else:
+                if swarm:
+                    self.bus.drain(self.speed)  # keep the queue short while not in formation
                 self.control_batch(min(max(due, 0), 4 * batch))
             if target - self.sim_t > 0.05 * self.speed:
                 self.stats.slips += 1
-                if not formation:  # do not spiral: drop the backlog (a swarm keeps its common clock)
+                if not swarm:  # do not spiral: drop the backlog (a swarm keeps its common clock)
                     sim0 = self.sim_t
                     wall0 = now
                 if now - slip_reported > 5.0:
                     slip_reported = now
-                    self.say(m.MAV_SEVERITY_WARNING, f"loop slipping: {self.ctrl_rate:g} Hz not held in real time")
+                    self.say(m.MAV_SEVERITY_WARNING, f"loop slipping: {1 / dt:g} Hz not held in real time")
             for tick_note in self.mission.tick(now):
                 self.say(m.MAV_SEVERITY_WARNING, tick_note)
             self._sync_mission()
@@ -503,7 +586,10 @@ class Vehicle:
             self.stats.busy_s += time.monotonic() - busy0
             if end is not None and now >= end:
                 break
-            next_wake = wall0 + (self.sim_t - sim0 + batch * self.dt_ctrl) / self.speed + phase
+            phase = spread * batch * dt / self.speed
+            next_wake = wall0 + (self.sim_t - sim0 + batch * dt) / self.speed + phase
+            if target < 0.0:  # before the swarm's start: serve MAVLink, say hello, wait for the epoch
+                next_wake = min(now + max(wake, 0.01), wall0 - sim0 / self.speed)
             timeout = max(0.0, next_wake - time.monotonic())
             try:
                 readable = select.select(self.links, [], [], timeout)[0]
@@ -541,7 +627,7 @@ class Vehicle:
                 # initial values for the neighbours, and "ready" for the clock, until the first GO
                 next_ready = now + 0.05
                 self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
-                if all(nb.newest >= 0.0 for nb in self.bus.neighbours.values()):
+                if all(nb.newest_raw >= 0.0 for nb in self.bus.neighbours.values()):
                     done_pub.put(struct.pack("<IH", 0, self.sysid))
             while go:
                 k, t_k = struct.unpack("<Id", go.popleft())
@@ -549,15 +635,17 @@ class Vehicle:
                 deadline = time.monotonic() + timeout_s
                 # every neighbour's last sample of the previous step (stamped t_prev - dt) must be
                 # here; nothing newer is used, whether or not it has arrived
-                need = t_prev - 1.5 * self.dt_ctrl
-                cutoff = t_prev - 0.5 * self.dt_ctrl
-                while any(nb.newest < need for nb in self.bus.neighbours.values()):
+                dt = self.form.dt_ctrl
+                need = t_prev - 1.5 * dt
+                cutoff = t_prev - 0.5 * dt
+                # newest_raw: a packet the emulation drops still tells that the sender got that far
+                while any(nb.newest_raw < need for nb in self.bus.neighbours.values()):
                     if time.monotonic() > deadline:
                         self.say(m.MAV_SEVERITY_WARNING, f"lockstep: neighbour data for {t_prev:.3f} s missing")
                         break
                     time.sleep(0.0002)
                     self.bus.drain(1.0)
-                n = int(round((t_k - self.sim_t) / self.dt_ctrl))
+                n = int(round((t_k - self.sim_t) / dt))
                 self.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
                 t_prev = t_k
                 done_pub.put(struct.pack("<IH", k, self.sysid))
@@ -568,18 +656,18 @@ class Vehicle:
     def _warm_up(self) -> None:
         """Load the compiled kernel (from the disk cache) before the clock starts, on copies."""
         p = self.params
-        if self.bus is not None:
+        f = self.form
+        if f is not None:
             self._form_exchange_now()
-            L = len(self.nb_sysids)
+            L = len(f.nb_sysids)
             engine.formation_periods(
-                1, self.law_id, self.aux.copy(), self.x.copy(), self.scn.reference.array(0.0)[None],
-                np.zeros(L), self.nb_offset, np.zeros((1, L, self.msg_dim)), self.gain_row, self.body.inertia_kg_m2,
-                self.body.inertia_inv, self.k_axis, np.zeros(3), self.dt_ctrl, self.n_sub, self.msg_dim,
-                self.form_rotors, self.rotor_thrust.copy(), self.alloc, self.alloc_inv,
-                self.rotors.max_thrust_per_rotor_n, self.rotor_lag, self.form_ground, np.zeros((1, 12)),
+                1, f.law_id, self.aux.copy(), self.x.copy(), self.scn.reference.array(0.0)[None],
+                np.zeros(L), f.nb_offset, np.zeros((1, L, f.msg_dim)), f.gain_row, self.body.inertia_kg_m2,
+                self.body.inertia_inv, f.k_axis, np.zeros(3), f.dt_ctrl, f.n_sub, f.msg_dim,
+                f.rotors, self.rotor_thrust.copy(), self.alloc, self.alloc_inv,
+                self.rotors.max_thrust_per_rotor_n, f.rotor_lag, f.ground, np.zeros((1, 12)),
                 self.sensors.scales(), self.sensors.gyro_bias,
             )
-            return
         tp, tv = target_arrays(None, None)
         for flying in (False, True):
             engine.vehicle_periods(
@@ -835,6 +923,10 @@ class Vehicle:
             return m.MAV_RESULT_DENIED, f"mode {main}/{sub} not supported"
         if mode == fm.mode:
             return m.MAV_RESULT_ACCEPTED, ""
+        if mode == Mode.FORMATION:
+            ok, why = self.engage_formation()
+            return (m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED), why
+        self.leave_formation()  # any other mode: the generator takes over from the current state
         if mode == Mode.HOLD:
             ok, why = fm.hold(est, self._stop_point())
         elif mode == Mode.LAND:
@@ -1063,6 +1155,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bus-mode", choices=("peer", "client"), default="peer",
                     help="zenoh mode: peer (mesh, default) or client (through a router)")
     ap.add_argument("--lockstep", action="store_true", help="advance on the swarm's shared clock (sitl up --lockstep)")
+    ap.add_argument("--start", choices=("air", "ground"), default="air",
+                    help="air: the scenario's initial state, in formation at the epoch (the document's runs); "
+                         "ground: on the ground below it, FORMATION entered from HOLD by a mode command")
+    ap.add_argument("--latency", help="replace every link's latency: DELAY[,jitter=S][,loss=P][,burst=S] "
+                                      "(DELAY: seconds or abs_sine:TAU[:OMEGA])")
     args = ap.parse_args(argv)
     if args.instance < 0 or args.instance > 249:
         ap.error("--instance must be in 0..249")
@@ -1076,14 +1173,14 @@ def main(argv: list[str] | None = None) -> int:
         from sim.scenario import ScenarioError, load_scenario
 
         try:
-            scn = load_scenario(args.scenario)
+            scn = load_scenario(args.scenario, latency=args.latency)
             bad = [x for x in scn.verdicts if not x.passed]
             if bad:
                 raise ValueError(f"scenario refused: {bad[0].equation}: {bad[0].detail}")
             listen = [e for e in args.bus_listen.split(",") if e]
             connect = [e for e in args.bus_connect.split(",") if e]
             v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, listen, connect,
-                              args.swarm, args.epoch, args.bus_mode)
+                              args.swarm, args.epoch, args.bus_mode, start=args.start)
         except (ScenarioError, ValueError) as e:
             print(f"autopilot: {e}", file=sys.stderr)
             v.close()
@@ -1097,6 +1194,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.lockstep:
         if v.bus is None:
             print("autopilot: --lockstep needs --scenario", file=sys.stderr)
+            v.close()
+            return 2
+        if args.start != "air":
+            print("autopilot: --lockstep flies the scenario from its initial state (--start air)", file=sys.stderr)
             v.close()
             return 2
         v.run_lockstep()

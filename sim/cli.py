@@ -78,7 +78,8 @@ def _cmd_up(args: argparse.Namespace) -> int:
         ids = [int(v) for v in args.ids.split(",")] if args.ids else None
         members, procs, epoch = start_swarm(args.n, state, args.formation, args.speed, args.swarm,
                                             log=not args.no_log, lockstep=args.lockstep, router=args.router,
-                                            ids=ids, epoch=args.epoch, first_instance=args.first_instance)
+                                            ids=ids, epoch=args.epoch, first_instance=args.first_instance,
+                                            latency=args.latency, start=args.start)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
@@ -148,7 +149,14 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--duration", type=float, help="stop the swarm after this many wall seconds")
     up.add_argument("--detach", action="store_true", help="leave the swarm running; stop with sitl down")
     up.add_argument("--no-log", action="store_true")
-    up.add_argument("--lockstep", action="store_true",
+    up.add_argument("--latency", help="every link's latency: DELAY[,jitter=S][,loss=P][,burst=S], DELAY in "
+                                      "seconds or abs_sine:TAU[:OMEGA] (default: the formation file's)")
+    up.add_argument("--start", choices=("air", "ground"), default="air",
+                    help="air: the formation's initial states, flying it at once (default); ground: vehicles on "
+                         "the ground, FORMATION entered from HOLD by a mode command")
+    clock = up.add_mutually_exclusive_group()
+    clock.add_argument("--realtime", action="store_true", help="real-time clock at --speed (the default)")
+    clock.add_argument("--lockstep", action="store_true",
                     help="advance all vehicles on one shared clock, as fast as they can (needs --formation); "
                          "--duration is then simulated seconds")
     up.add_argument("--step", type=float, default=0.02,

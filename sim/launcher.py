@@ -42,17 +42,23 @@ def start_swarm(
     bus_port: int = BUS_PORT, gcs_port: int = 14550, api_base: int = 14540, log: bool = True,
     start_delay_s: float | None = None, lockstep: bool = False, router: str | None = None,
     ids: list[int] | None = None, epoch: float | None = None, first_instance: int = 0,
+    latency: str | None = None, start: str = "air",
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
     """Start the processes; returns the members, their Popen objects and the formation epoch.
 
     With ``router`` every vehicle connects only to that Zenoh router (vehicles on several hosts);
     ``ids`` starts only those vehicles of the formation (this host's share) and ``epoch`` gives the
-    swarm's common start time (the same on every host)."""
+    swarm's common start time (the same on every host). ``latency`` replaces every link's latency
+    (``sitl up --latency``); ``start`` is "air" (the scenario's initial states, formation at the
+    epoch) or "ground" (on the ground, FORMATION entered from HOLD by command)."""
     vids = list(range(1, (n or 0) + 1))
     if scenario is not None:
         from .scenario import load_scenario
 
-        scn = load_scenario(scenario)
+        scn = load_scenario(scenario, latency=latency)
+        bad = [v for v in scn.verdicts if not v.passed]
+        if bad:
+            raise ValueError(f"formation {scn.name} refused: {bad[0].equation}: {bad[0].detail}")
         vids = [v.vid for v in scn.vehicles]
         if ids is not None:
             unknown = sorted(set(ids) - set(vids))
@@ -66,8 +72,12 @@ def start_swarm(
     state_dir.mkdir(parents=True, exist_ok=True)
     if lockstep and scenario is None:
         raise ValueError("--lockstep needs --formation")
+    if lockstep and start != "air":
+        raise ValueError("--lockstep flies the formation from the scenario's initial states (--start air)")
+    if latency is not None and scenario is None:
+        raise ValueError("--latency needs --formation")
     if scenario is not None:
-        precompile(scenario, state_dir)
+        precompile(scenario, state_dir, latency)
         if not lockstep and epoch is None:
             epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
     members: list[Member] = []
@@ -90,6 +100,7 @@ def start_swarm(
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid),
                         "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])]
             cmd += ["--lockstep"] if lockstep else ["--epoch", repr(epoch)]
+            cmd += ["--start", start] + (["--latency", latency] if latency is not None else [])
         out = (state_dir / f"vehicle-{vid}.out").open("w")
         # a new session: Ctrl-C reaches the launcher, which stops the vehicles in order
         p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
@@ -98,18 +109,19 @@ def start_swarm(
         bus = (router if router else endpoints[i]) if scenario else ""
         members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus))
     _write_atomic(state_dir / "swarm.json", json.dumps(
-        {"swarm": swarm, "scenario": scenario, "epoch": epoch, "members": [m.__dict__ for m in members]}, indent=1))
+        {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start, "epoch": epoch,
+         "members": [m.__dict__ for m in members]}, indent=1))
     return members, procs, epoch
 
 
-def precompile(scenario: str, state_dir: Path) -> None:
+def precompile(scenario: str, state_dir: Path, latency: str | None = None) -> None:
     """Compile (or load) the vehicle kernels once here, so that every vehicle process starts from the
     disk cache in about a second and none misses the common start time compiling."""
     from autopilot.main import Vehicle
 
     from .scenario import load_scenario
 
-    scn = load_scenario(scenario)
+    scn = load_scenario(scenario, latency=latency)
     v = Vehicle(0, sysid=scn.vehicles[0].vid, state_dir=state_dir / "precompile", log=False,
                 gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
     try:

@@ -19,6 +19,7 @@ import numpy as np
 
 from autopilot.control.delay_line import DelayLine
 from autopilot.control.quaternion import xyzw_to_wxyz
+from autopilot.link_emulation import LinkEmulator, link_rng
 
 from . import engine
 from .scenario import Scenario, failed
@@ -72,13 +73,16 @@ class Runner:
         # receiver-grouped CSR of directed links: row r = (receiver i, sender j)
         rows: list[tuple[int, int, float, object]] = []
         for lk in scn.links:
-            rows.append((lk.i, lk.j, lk.weight, lk.delay_ij))
-            rows.append((lk.j, lk.i, lk.weight, lk.delay_ji))
+            rows.append((lk.i, lk.j, lk.weight, lk.emu_ij))
+            rows.append((lk.j, lk.i, lk.weight, lk.emu_ji))
         rows.sort(key=lambda r: r[0])
         self.nb_dst = np.array([r[0] for r in rows], dtype=np.int64)
         self.nb_src = np.array([r[1] for r in rows], dtype=np.int64)
         self.nb_weight = np.array([r[2] for r in rows], dtype=float)
-        self.nb_delay = [r[3] for r in rows]
+        self.nb_delay = [r[3].delay for r in rows]
+        # the same emulation as the bus receiver, seeded per link (sysid = vehicle id)
+        ids = [v.vid for v in scn.vehicles]
+        self.emulators = [LinkEmulator(r[3], link_rng(scn.realism.seed, ids[r[0]], ids[r[1]])) for r in rows]
         self.nb_offset = (self.slots[self.nb_dst] - self.slots[self.nb_src]) if rows else np.zeros((0, 3))
         self.nb_ptr = np.zeros(n + 1, dtype=np.int64)
         for d in self.nb_dst:
@@ -146,7 +150,10 @@ class Runner:
         if self.delayed:
             nb_msg = np.empty((len(self.lines), self.msg_dim))
             for r, line in enumerate(self.lines):
-                line.push(t, msgs[self.nb_src[r]])
+                # each period's sample is one packet; the first always arrives (the bus's hello)
+                shift = self.emulators[r].admit(t, t) if self.step_index else 0.0
+                if shift is not None:
+                    line.push(t + shift, msgs[self.nb_src[r]])
                 nb_msg[r] = line.delayed(t, self.nb_delay[r])
         else:
             nb_msg = msgs[self.nb_src] if self.nb_src.size else np.zeros((0, self.msg_dim))

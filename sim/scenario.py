@@ -22,6 +22,7 @@ from autopilot.control.delay_line import DelaySpec
 from autopilot.control.laws import LAWS, LawSpec
 from autopilot.control.reference import HarmonicReference
 from autopilot.control.types import Gains, make_gains
+from autopilot.link_emulation import LinkEmulation
 
 from .rotors import QuadXParams
 from .vehicle import RigidBodyParams
@@ -95,23 +96,61 @@ def _known_keys(d: dict, allowed: set[str], path: str) -> None:
                             f"unknown key; allowed: {', '.join(sorted(allowed))}")
 
 
-def _delay(v: Any, path: str) -> DelaySpec:
+def _delay(v: Any, path: str) -> LinkEmulation:
+    """Seconds (a constant delay) or a mapping: kind (constant | abs_sine | periodic), tau_s,
+    omega_rad_s, offset_s, harmonics, and the link's jitter_s, loss and burst_s."""
     if isinstance(v, int | float) and not isinstance(v, bool):
         if v < 0:
             raise ScenarioError(path, f"a delay must be >= 0, got {v}")
-        return DelaySpec("constant", float(v))
+        return LinkEmulation(DelaySpec("constant", float(v)))
     if not isinstance(v, dict):
         raise ScenarioError(path, f"must be seconds or a mapping with 'kind', got {v!r}")
-    _known_keys(v, {"kind", "tau_s", "omega_rad_s", "offset_s", "harmonics"}, path)
+    _known_keys(v, {"kind", "tau_s", "omega_rad_s", "offset_s", "harmonics", "jitter_s", "loss", "burst_s"}, path)
     kind = v.get("kind", "constant")
     try:
         harmonics = tuple(tuple(float(x) for x in h) for h in v.get("harmonics", ()))
         if any(len(h) != 3 for h in harmonics):
             raise ValueError("each harmonic is [amplitude_s, omega_rad_s, phase_rad]")
-        return DelaySpec(kind, float(v.get("tau_s", 0.0)), float(v.get("omega_rad_s", 0.5)),
+        spec = DelaySpec(kind, float(v.get("tau_s", 0.0)), float(v.get("omega_rad_s", 0.5)),
                          float(v.get("offset_s", 0.0)), harmonics)
+        return LinkEmulation(spec, float(v.get("jitter_s", 0.0)), float(v.get("loss", 0.0)),
+                             float(v.get("burst_s", 0.0)))
     except (TypeError, ValueError) as e:
         raise ScenarioError(path, str(e)) from None
+
+
+def parse_latency_spec(text: str) -> dict:
+    """``sitl up --latency SPEC`` -> the mapping a formation file's latency entry takes.
+
+    SPEC is a delay then optional ``key=value`` items, comma separated: ``0.2`` (constant, s),
+    ``abs_sine:0.3`` or ``abs_sine:0.3:0.5`` (tau~|sin(omega t)|), then ``jitter=0.01``,
+    ``loss=0.05``, ``burst=0.2`` (s). Example: ``0.1,jitter=0.005,loss=0.02,burst=0.05``."""
+    parts = [p.strip() for p in text.split(",") if p.strip()]
+    if not parts:
+        raise ScenarioError("--latency", "empty latency spec")
+    out: dict[str, Any] = {}
+    head, rest = parts[0], parts[1:]
+    try:
+        if "=" in head:
+            rest = parts
+            out["kind"] = "constant"
+        elif head.startswith("abs_sine:") or head.startswith("abs-sine:"):
+            nums = [float(x) for x in head.split(":")[1:]]
+            out.update(kind="abs_sine", tau_s=nums[0])
+            if len(nums) > 1:
+                out["omega_rad_s"] = nums[1]
+        else:
+            out.update(kind="constant", tau_s=float(head))
+        keys = {"jitter": "jitter_s", "loss": "loss", "burst": "burst_s"}
+        for item in rest:
+            k, _, val = item.partition("=")
+            if k.strip() not in keys:
+                raise ValueError(f"unknown item {item!r}; known: jitter=S, loss=FRACTION, burst=S")
+            out[keys[k.strip()]] = float(val)
+    except (ValueError, IndexError) as e:
+        raise ScenarioError("--latency", f"{text!r}: {e}") from None
+    _delay(out, "--latency")  # validate now
+    return out
 
 
 def _reference(d: dict | None, path: str) -> HarmonicReference:
@@ -157,19 +196,28 @@ class VehicleSetup:
     max_thrust_n: float | None
     x0: np.ndarray  # (13,) initial physics state
     aux0: np.ndarray  # (8, 3)
+    aux_pos_rows: tuple[int, ...] = ()  # rows of aux0 given as "pos" (start at the vehicle's position)
 
 
 @dataclass
 class Link:
-    """An undirected link (i, j) by vehicle index, with weight k_ij and a delay per direction.
+    """An undirected link (i, j) by vehicle index, with weight k_ij and an emulation per direction.
 
-    ``delay_ij`` is what i sees of j's data (tau_ij: i receives x_j(t - tau_ij))."""
+    ``emu_ij`` is what i sees of j's data (tau_ij: i receives x_j(t - tau_ij))."""
 
     i: int
     j: int
     weight: float
-    delay_ij: DelaySpec
-    delay_ji: DelaySpec
+    emu_ij: LinkEmulation
+    emu_ji: LinkEmulation
+
+    @property
+    def delay_ij(self) -> DelaySpec:
+        return self.emu_ij.delay
+
+    @property
+    def delay_ji(self) -> DelaySpec:
+        return self.emu_ji.delay
 
 
 @dataclass
@@ -205,12 +253,15 @@ class Scenario:
 
     @property
     def has_delays(self) -> bool:
-        return any(not (lk.delay_ij.is_constant and lk.delay_ij.tau_s == 0 and lk.delay_ji.is_constant
-                        and lk.delay_ji.tau_s == 0) for lk in self.links)
+        """Some link has a delay, jitter or loss (the runner then routes samples through delay lines)."""
+        return any(not (lk.emu_ij.is_ideal and lk.emu_ji.is_ideal) for lk in self.links)
 
 
-def load_scenario(name_or_file: str) -> Scenario:
-    """A built-in name (``thesis-5.1``) or a YAML file path -> validated Scenario."""
+def load_scenario(name_or_file: str, latency: str | None = None) -> Scenario:
+    """A built-in name (``thesis-5.1``) or a YAML file path -> validated Scenario.
+
+    ``latency`` (a :func:`parse_latency_spec` string) replaces every link's latency; the bound
+    used by the delay conditions is then the spec's."""
     p = _builtin_path(name_or_file)
     path = p if p is not None else Path(name_or_file)
     if not path.is_file():
@@ -220,8 +271,27 @@ def load_scenario(name_or_file: str) -> Scenario:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         raise ScenarioError("scenario", f"{path} is not valid YAML: {e}") from None
+    if latency is not None:
+        data = with_latency(data, parse_latency_spec(latency))
     scn = parse_scenario(data, source=str(path))
     return scn
+
+
+def with_latency(data: Any, spec: dict) -> Any:
+    """The scenario mapping with every link's latency replaced by ``spec`` (both directions)."""
+    if not isinstance(data, dict) or not isinstance(data.get("formation"), dict):
+        return data
+    data = dict(data)
+    fm = dict(data["formation"])
+    fm["latency"] = {"default": dict(spec)}
+    links = []
+    for lk in fm.get("links", []) or []:
+        if isinstance(lk, dict):
+            lk = {k: v for k, v in lk.items() if k not in ("delay_ij", "delay_ji")}
+        links.append(lk)
+    fm["links"] = links
+    data["formation"] = fm
+    return data
 
 
 def parse_scenario(data: Any, source: str = "") -> Scenario:
@@ -328,18 +398,21 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         auxd = dict(init_def.get("aux", {}) or {})
         auxd.update(iv.get("aux", {}) or {})
         _known_keys(auxd, set(AUX_NAMES), f"{ipath}.aux")
+        pos_rows = []
         for r, an in enumerate(AUX_NAMES):
             if an in auxd:
                 val = auxd[an]
+                if val == "pos":
+                    pos_rows.append(r)
                 aux0[r] = x0[0:3] if val == "pos" else _vec3(val, f"{ipath}.aux.{an}")
         vehicles.append(VehicleSetup(v["id"], slot, gains, body, None if max_thrust is None else float(max_thrust),
-                                     x0, aux0))
+                                     x0, aux0, tuple(pos_rows)))
 
     # links and latency
     lat = fm.get("latency", {}) or {}
     _known_keys(lat, {"bound_s", "default", "per_receiver"}, "formation.latency")
     default_delay = _delay(lat.get("default", 0.0), "formation.latency.default")
-    per_recv: dict[int, DelaySpec] = {}
+    per_recv: dict[int, LinkEmulation] = {}
     for rid, spec in (lat.get("per_receiver", {}) or {}).items():
         if rid not in index:
             raise ScenarioError(f"formation.latency.per_receiver.{rid}", f"unknown vehicle id; vehicles are {ids}")
@@ -367,11 +440,12 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         links.append(Link(a, b, w, d_ab, d_ba))
     if law.formation and not links and len(vehicles) > 1:
         raise ScenarioError("formation.links", "a formation needs at least one link")
-    max_delay = max([max(lk.delay_ij.bound_s(), lk.delay_ji.bound_s()) for lk in links] + [0.0])
+    max_delay = max([max(lk.emu_ij.bound_s(), lk.emu_ji.bound_s()) for lk in links] + [0.0])
     bound = _num(lat, "bound_s", "formation.latency", max_delay, lo=0)
     if bound < max_delay - 1e-12:
         raise ScenarioError("formation.latency.bound_s",
-                            f"declared bound {bound} s is below the largest configured delay {max_delay} s")
+                            f"declared bound {bound} s is below the largest configured delay (with jitter) "
+                            f"{max_delay} s")
 
     # explicit pairwise offsets replace the slots
     offs = fm.get("offsets")
@@ -444,8 +518,11 @@ def check_scenario(scn: Scenario) -> list[cond.Verdict]:
         out.append(cond.Verdict("reference_rest", "(6.1)", rest,
                                 "Chapter 6 stabilises the formation at rest (v_d = 0)" if rest
                                 else "Chapter 6 laws stabilise at rest: formation.reference must be type 'rest'"))
-    delay_kinds = {lk.delay_ij.kind for lk in scn.links} | {lk.delay_ji.kind for lk in scn.links}
-    if law.delays == "none" and scn.has_delays:
+    emus = [e for lk in scn.links for e in (lk.emu_ij, lk.emu_ji)]
+    # jitter makes a delay time-varying; loss is outside every theorem and is allowed everywhere
+    delay_kinds = {e.delay.kind for e in emus} | ({"jitter"} if any(e.jitter_s > 0 for e in emus) else set())
+    delayed = any(e.delay.bound_s() > 0 or e.jitter_s > 0 for e in emus)
+    if law.delays == "none" and delayed:
         out.append(cond.Verdict("delay_free", law.equations, False,
                                 f"{law.name} assumes undelayed communication; use a Chapter 6 law for delays"))
     if law.delays in ("constant", "arbitrary-constant") and delay_kinds - {"constant"}:

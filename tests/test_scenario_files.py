@@ -131,3 +131,28 @@ def test_unchecked_runs_anyway():
     d["vehicle"]["max_thrust_n"] = 40
     scn = parse_scenario(d)
     Runner(scn, check=False)
+
+
+def test_latency_spec_overrides_every_link_and_is_checked():
+    from sim.scenario import parse_latency_spec
+
+    assert parse_latency_spec("0.2") == {"kind": "constant", "tau_s": 0.2}
+    assert parse_latency_spec("abs_sine:0.3:0.5,jitter=0.01,loss=0.05,burst=0.2") == {
+        "kind": "abs_sine", "tau_s": 0.3, "omega_rad_s": 0.5, "jitter_s": 0.01, "loss": 0.05, "burst_s": 0.2}
+    scn = load_scenario("thesis-6.2", latency="abs_sine:0.2,jitter=0.02,loss=0.1,burst=0.05")
+    assert all(v.passed for v in scn.verdicts), [v.detail for v in scn.verdicts if not v.passed]
+    for lk in scn.links:
+        for e in (lk.emu_ij, lk.emu_ji):
+            assert (e.delay.kind, e.delay.tau_s, e.jitter_s, e.loss, e.burst_s) == ("abs_sine", 0.2, 0.02, 0.1, 0.05)
+    assert scn.delay_bound_s == pytest.approx(0.22)  # the delay bound includes the jitter
+    # (6.14) with the file's gains (k_v = 3, sum k = 1 or 1.5) allows tau < 2 s; 2.5 s is refused
+    bad = [v for v in load_scenario("thesis-6.1", latency="2.5").verdicts if not v.passed]
+    assert bad and "(6.14)" in bad[0].equation, [v.detail for v in bad]
+    # jitter makes a delay time-varying: outside Theorem 6.1
+    bad = [v for v in load_scenario("thesis-6.1", latency="0.1,jitter=0.01").verdicts if not v.passed]
+    assert bad and "thm6.2" in bad[0].detail
+    for text, part in (("fast", "could not convert"), ("0.1,wobble=3", "unknown item"), ("0.1,loss=1.5", "loss"),
+                       ("-0.1", ">= 0"), ("", "empty")):
+        with pytest.raises(ScenarioError) as e:
+            parse_latency_spec(text)
+        assert part in str(e.value), str(e.value)

@@ -95,3 +95,22 @@ def test_zero_order_hold_at_marginal_rate_diverges_as_the_checker_says():
     runner = Runner(scn, check=False)
     with pytest.raises(FloatingPointError):
         runner.run(5.0)
+
+
+def test_theorem_6_2_converges_through_jitter_and_bursty_loss():
+    # the document's time-varying delay plus 20 ms of in-order jitter and 10 % loss in 50 ms bursts
+    scn = load_scenario("thesis-6.2", latency="abs_sine:0.3:0.5,jitter=0.02,loss=0.1,burst=0.05")
+    runner = Runner(scn)
+    res, s = _run_with(runner, 40)
+    errs = _decreasing(res, [10, 20, 30, 40])
+    assert errs[-1] < 0.02, errs
+    lost = sum(e.lost for e in runner.emulators) / sum(e.lost + e.passed for e in runner.emulators)
+    assert lost == pytest.approx(0.1, abs=0.03)
+
+
+def _run_with(runner, duration):
+    res = runner.run(duration)
+    s = res.summary
+    assert not s["non_finite"] and np.all(np.isfinite(res.x))
+    assert s["thrust_within_bound"], (s["max_thrust_n"], s["thrust_bound_n"])
+    return res, s

@@ -7,6 +7,7 @@ import pytest
 
 from autopilot.bus import BusFormatError, LinkEmulation, Neighbour, decode, encode
 from autopilot.control.delay_line import DelaySpec
+from autopilot.link_emulation import LinkEmulator
 
 
 def test_packet_round_trip_and_malformed():
@@ -33,11 +34,44 @@ def _feed(emu: LinkEmulation, n: int = 20000) -> Neighbour:
 def test_independent_and_bursty_loss():
     nb = _feed(LinkEmulation(loss=0.3))
     assert nb.stats.lost_emulated / 20000 == pytest.approx(0.3, abs=0.02)
-    bursty = _feed(LinkEmulation(loss=0.2, burst_len=8.0))
-    lost = bursty.stats.lost_emulated / 20000
-    assert 0.1 < lost < 0.35
-    # bursts: far fewer separate gaps than lost samples
+    # bursty: the same long-run fraction, lost in runs of 80 ms on average (8 packets at 100 Hz)
+    bursty = _feed(LinkEmulation(loss=0.2, burst_s=0.08))
+    assert bursty.stats.lost_emulated / 20000 == pytest.approx(0.2, abs=0.04)
     assert bursty.stats.received + bursty.stats.lost_emulated == 20000
+    assert bursty.newest_raw == pytest.approx(0.01 * 19999)  # lost packets still count as delivered
+    stamps = np.array(bursty.line._t)
+    gaps = np.diff(stamps)
+    runs = np.round(gaps[gaps > 0.015] / 0.01) - 1  # lost packets per gap
+    assert runs.mean() == pytest.approx(8.0, rel=0.25)
+
+
+def test_loss_statistics_do_not_depend_on_the_packet_rate():
+    # the chain runs in simulation time: 1 kHz and 50 Hz packets see the same loss fraction and burst time
+    for period in (0.001, 0.02):
+        em = LinkEmulator(LinkEmulation(loss=0.1, burst_s=0.05), np.random.default_rng(3))
+        n = int(400.0 / period)
+        lost = np.array([em.admit(k * period, k * period) is None for k in range(n)])
+        assert lost.mean() == pytest.approx(0.1, abs=0.025)
+        edges = np.flatnonzero(np.diff(lost.astype(int)) == 1)
+        burst_s = lost.sum() * period / max(1, len(edges))
+        assert burst_s == pytest.approx(0.05 + (period if period > 0.01 else 0), rel=0.3)
+
+
+def test_jitter_is_bounded_and_in_order():
+    em = LinkEmulator(LinkEmulation(jitter_s=0.03), np.random.default_rng(1))
+    arrivals = []
+    for k in range(5000):
+        t0, t1 = 0.01 * k, 0.01 * k + 0.008  # packets of samples 8 ms long, 10 ms apart
+        shift = em.admit(t0, t1)
+        assert 0.0 <= shift <= 0.03 + 1e-6
+        arrivals += [t0 + shift, t1 + shift]
+    assert np.all(np.diff(arrivals) > 0)
+
+
+def test_link_emulation_refuses_bad_numbers():
+    for kw in ({"loss": 1.0}, {"loss": -0.1}, {"jitter_s": -1.0}, {"burst_s": float("nan")}):
+        with pytest.raises(ValueError):
+            LinkEmulation(**kw)
 
 
 def test_jitter_delays_the_stamps_and_late_samples_are_counted():
