@@ -202,7 +202,9 @@ class Vehicle:
     def _apply_sim_params(self) -> None:
         p = self.params
         noise = p["SIM_NOISE"]
-        self.sensors.params = SensorNoiseParams(0.02 * noise, 0.01 * noise, 0.002 * noise, 0.002 * noise, 0.0)
+        # an RTK-grade estimator's errors (smooth, correlated over 0.2 s) and white gyro noise
+        self.sensors.params = SensorNoiseParams(0.01 * noise, 0.005 * noise, 0.0005 * noise, 0.002 * noise, 0.0,
+                                                corr_time_s=0.2)
         self.wind.params = WindParams(np.array([p["SIM_WIND_N"], p["SIM_WIND_E"], 0.0]), p["SIM_GUST"], 2.0,
                                       p["SIM_DRAG"])
         self.rotors = QuadXParams(max_thrust_per_rotor_n=p["SIM_ROTOR_FMAX"], motor_time_constant_s=p["SIM_MOTOR_TAU"])
@@ -291,7 +293,7 @@ class Vehicle:
                 self._mode_event(e)
         wind = self.wind.step(n * self.dt_ctrl)
         force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)
-        noise = self.rng.standard_normal((n, 12)) if self.sensors.params.enabled else np.zeros((n, 12))
+        noise = self.sensors.draw(n, self.dt_ctrl)
         tp, tv = target_arrays(fm.target_pos, fm.target_vel)
         flying = fm.flying
         idle = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
@@ -460,7 +462,7 @@ class Vehicle:
                     weight[r] = 0.0  # nothing received yet: the link is not used
                     break
                 nb_msgs[k, r] = v
-        noise = self.rng.standard_normal((n, 12)) if self.sensors.params.enabled else np.zeros((n, 12))
+        noise = self.sensors.draw(n, f.dt_ctrl)
         wind = self.wind.step(n * f.dt_ctrl)
         force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)
         x, aux, cmd, applied, margin, msgs = engine.formation_periods(
@@ -493,8 +495,11 @@ class Vehicle:
 
     def _crash(self, why: str) -> None:
         self.say(m.MAV_SEVERITY_CRITICAL, f"crash: {why}; vehicle reset to home")
-        self.x = initial_state(np.zeros(3))
-        self.modes = FlightModes()
+        home = self.modes.home_ned_m.copy()
+        self.x = initial_state(home)
+        self.modes = FlightModes(home)
+        if self.form is not None:
+            self.form.active = False
         self.begin_flight()
 
     def _battery(self, dt: float) -> None:
@@ -831,10 +836,12 @@ class Vehicle:
             return mav.battery_status_encode(0, m.MAV_BATTERY_FUNCTION_ALL, m.MAV_BATTERY_TYPE_LIPO, 32767, cells,
                                              int(amps * 100), int(self.battery_used_mah), -1, pct)
         if msg_id == m.MAVLINK_MSG_ID_HOME_POSITION:
-            h = self.home
-            return mav.home_position_encode(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
-                                            int(round(h.alt_m * 1000)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-                                            0.0, 0.0, 0.0, int(self.sim_t * 1e6))
+            # where RTL returns (a swarm member's spawn point) in the swarm's common local frame
+            hn = self.modes.home_ned_m
+            lat, lon, alt = self.home.to_geodetic(*hn)
+            return mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+                                            float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0],
+                                            0.0, 0.0, 0.0, int(max(self.sim_t, 0.0) * 1e6))
         if msg_id == m.MAVLINK_MSG_ID_MISSION_CURRENT:
             return mav.mission_current_encode(self.mission.current)
         if msg_id == m.MAVLINK_MSG_ID_AUTOPILOT_VERSION:

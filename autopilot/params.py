@@ -77,9 +77,9 @@ TABLE: tuple[ParamDef, ...] = (
     P("SIM_MOTOR_TAU", 0.02, 0, 0.5, "s", "motor time constant"),
     P("SIM_WIND_N", 0.0, -30, 30, "m/s", "mean wind, north component"),
     P("SIM_WIND_E", 0.0, -30, 30, "m/s", "mean wind, east component"),
-    P("SIM_GUST", 0.3, 0, 10, "m/s", "gust intensity (1 sigma per axis)"),
+    P("SIM_GUST", 0.0, 0, 10, "m/s", "gust intensity (1 sigma per axis); none by default, as in PX4 SITL"),
     P("SIM_DRAG", 0.3, 0, 10, "N s/m", "linear drag coefficient"),
-    P("SIM_NOISE", 1.0, 0, 10, "", "sensor noise scale (0: perfect sensors)"),
+    P("SIM_NOISE", 1.0, 0, 10, "", "estimate error scale: 1 = 1 cm, 5 mm/s, 0.5 mrad (0.2 s corr.), gyro 2 mrad/s"),
     P("SIM_SEED", 0, 0, 1e6, "", "seed of wind and sensor noise (restart)", True),
     # battery
     P("BAT_CAPACITY", 5000, 100, 100000, "mAh", "battery capacity"),

@@ -143,8 +143,8 @@ class Runner:
         scn = self.scn
         t = self.step_index * self.dt_ctrl
         ref = scn.reference.array(t)
-        est = self.x if self.sensors is None else np.stack([s.measure(xi) for s, xi in zip(self.sensors, self.x,
-                                                                                          strict=True)])
+        est = self.x if self.sensors is None else np.stack(
+            [s.measure(xi, self.dt_ctrl) for s, xi in zip(self.sensors, self.x, strict=True)])
         msgs = engine.exchange_all(scn.law.law_id, self.aux, est, ref, self.gain_rows, self.inertia,
                                    self.k_omega_axis, self.msg_dim)
         if self.delayed:

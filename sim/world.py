@@ -93,17 +93,24 @@ class Wind:
 
 @dataclass
 class SensorNoiseParams:
-    """1-sigma white noise on each estimate channel (position m, velocity m/s, attitude rad as a
-    small rotation, body rate rad/s) and a constant gyro bias (rad/s, per axis, drawn once)."""
+    """1-sigma error on each estimate channel (position m, velocity m/s, attitude rad as a small
+    rotation, body rate rad/s) and a constant gyro bias (rad/s, per axis, drawn once).
+
+    Position, velocity and attitude come from an estimator, whose error is smooth: with
+    ``corr_time_s`` > 0 they are first-order Gauss-Markov processes with that correlation time
+    (0: white, a new draw every period). Body rates are gyro readings: always white. White attitude
+    noise at 1 kHz is not what an estimator gives, and the document's stiff attitude gains turn it
+    into torque noise large enough to clip the rotors (which lifts the vehicle: see errata)."""
 
     pos_m: float = 0.0
     vel_m_s: float = 0.0
     att_rad: float = 0.0
     rate_rad_s: float = 0.0
     gyro_bias_rad_s: float = 0.0
+    corr_time_s: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("pos_m", "vel_m_s", "att_rad", "rate_rad_s", "gyro_bias_rad_s"):
+        for name in ("pos_m", "vel_m_s", "att_rad", "rate_rad_s", "gyro_bias_rad_s", "corr_time_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"sensor_noise.{name} must be finite and >= 0, got {v}")
@@ -120,17 +127,36 @@ class Sensors:
         self.params = params
         self.rng = rng
         self.gyro_bias = params.gyro_bias_rad_s * rng.standard_normal(3)
+        self._state = rng.standard_normal(9)  # the estimator errors (unit variance), pos/vel/att
+
+    def draw(self, n: int, dt: float) -> np.ndarray:
+        """(n, 12) unit-variance draws for n periods of dt s: estimator channels correlated over
+        ``corr_time_s``, gyro channels white. Zeros when the noise is off."""
+        if not self.params.enabled:
+            return np.zeros((n, 12))
+        w = self.rng.standard_normal((n, 12))
+        tc = self.params.corr_time_s
+        if tc <= 0:
+            return w
+        a = math.exp(-dt / tc)
+        b = math.sqrt(1.0 - a * a)
+        s = self._state
+        for k in range(n):
+            s = a * s + b * w[k, :9]
+            w[k, :9] = s
+        self._state = s
+        return w
 
     def scales(self) -> np.ndarray:
         """(pos, vel, att, rate) 1-sigma values as the kernel takes them."""
         p = self.params
         return np.array([p.pos_m, p.vel_m_s, p.att_rad, p.rate_rad_s])
 
-    def measure(self, x: np.ndarray) -> np.ndarray:
-        """Noisy copy of x (13,), quaternion kept unit."""
+    def measure(self, x: np.ndarray, dt: float = 0.0) -> np.ndarray:
+        """Noisy copy of x (13,), quaternion kept unit; ``dt`` (s) since the last call."""
         if not self.params.enabled:
             return x
-        return apply_noise(x, self.rng.standard_normal(12), self.scales(), self.gyro_bias)
+        return apply_noise(x, self.draw(1, dt)[0], self.scales(), self.gyro_bias)
 
 
 @njit

@@ -15,7 +15,7 @@ from autopilot.bus import encode, zenoh_config
 from sim.launcher import start_swarm, stop_pids
 from sim.runner import Runner
 from sim.scenario import load_scenario
-from tests.sitl.harness import Client, free_udp_port
+from tests.sitl.harness import NAN, Client, free_udp_port
 
 _BUS_PORT = [17600]
 
@@ -206,3 +206,109 @@ def test_two_hosts_meeting_only_through_a_router(tmp_path):
     for v in scn.vehicles:
         stats = json.loads((tmp_path / "swarm" / f"vehicle-{v.vid}" / "loop_stats.json").read_text())
         assert all(nb["received"] > 0 for nb in stats["bus"]["neighbours"].values())
+
+
+def _ack_from(client: Client, sysid: int, command: int, *params: float, timeout: float = 6.0) -> int | None:
+    """COMMAND_LONG to one vehicle of the swarm; its own COMMAND_ACK (retried)."""
+    p = list(params) + [0.0] * (7 - len(params))
+    for attempt in range(3):
+        client.conn.mav.command_long_send(sysid, 1, command, attempt, *p)
+        ack = client.recv("COMMAND_ACK", timeout / 3,
+                          cond=lambda a: a.command == command and a.get_srcSystem() == sysid)
+        if ack is not None:
+            return ack.result
+    return None
+
+
+def _positions(client: Client, sysids: list[int], timeout: float = 5.0) -> dict[int, np.ndarray]:
+    """The freshest LOCAL_POSITION_NED (pos, vel) of every vehicle (the swarm's common frame)."""
+    out: dict[int, np.ndarray] = {}
+    while client.conn.recv_match(blocking=False) is not None:
+        pass
+    end = time.monotonic() + timeout
+    while len(out) < len(sysids) and time.monotonic() < end:
+        msg = client.recv("LOCAL_POSITION_NED", 0.5)
+        if msg is not None and msg.get_srcSystem() in sysids:
+            out[msg.get_srcSystem()] = np.array([msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz])
+    assert len(out) == len(sysids), f"no position from {set(sysids) - set(out)}"
+    return out
+
+
+def _modes(client: Client, sysids: list[int]) -> dict[int, int]:
+    out: dict[int, int] = {}
+    end = time.monotonic() + 5.0
+    while len(out) < len(sysids) and time.monotonic() < end:
+        hb = client.recv("HEARTBEAT", 0.5)
+        if hb is not None and hb.get_srcSystem() in sysids:
+            out[hb.get_srcSystem()] = hb.custom_mode
+    return out
+
+
+def test_formation_entered_from_hold_and_left_to_hold(tmp_path):
+    from autopilot.mavlink_link import px4_custom_mode
+    from autopilot.modes import Mode
+    from tests.sitl.harness import M
+
+    name = "thesis-6.1"  # the square at rest, Table 6.1 delays
+    scn = load_scenario(name)
+    slot = {v.vid: v.slot_ned_m for v in scn.vehicles}
+    ids = sorted(slot)
+    gcs = free_udp_port()
+    client = Client(gcs)
+    speed = 2.0
+    state = tmp_path / "swarm"
+    members, procs, epoch = start_swarm(None, state, name, speed, swarm=f"t{_bus_port(0)}", bus_port=_bus_port(4),
+                                        gcs_port=gcs, api_base=free_udp_port(), start="ground", start_delay_s=3.0)
+    try:
+        while time.time() < epoch + 0.5:
+            time.sleep(0.1)
+        pos = _positions(client, ids)
+        for v in scn.vehicles:  # on the ground below the scenario's initial positions
+            np.testing.assert_allclose(pos[v.vid][:2], v.x0[:2], atol=0.05)
+            assert abs(pos[v.vid][2]) < 0.1
+        formation = px4_custom_mode(Mode.FORMATION)
+        # not flying yet: FORMATION refused
+        assert _ack_from(client, 1, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                         (formation >> 16) & 0xFF, formation >> 24) == M.MAV_RESULT_TEMPORARILY_REJECTED
+        for vid in ids:
+            assert _ack_from(client, vid, M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+            assert _ack_from(client, vid, M.MAV_CMD_NAV_TAKEOFF, *([NAN] * 6), 3.0) == M.MAV_RESULT_ACCEPTED
+        hold = px4_custom_mode(Mode.HOLD)
+        end = time.monotonic() + 30
+        while time.monotonic() < end and set(_modes(client, ids).values()) != {hold}:
+            time.sleep(0.3)
+        assert set(_modes(client, ids).values()) == {hold}, "takeoff did not end in HOLD"
+        p0 = _positions(client, ids)
+        err0 = max(np.linalg.norm(p0[a][:3] - p0[b][:3] - (slot[a] - slot[b])) for a in ids for b in ids)
+        for vid in ids:
+            assert _ack_from(client, vid, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                             (formation >> 16) & 0xFF, formation >> 24) == M.MAV_RESULT_ACCEPTED
+        t_form = time.monotonic()
+        assert set(_modes(client, ids).values()) == {formation}
+        errs = []
+        while time.monotonic() < t_form + 40.0 / speed:
+            p = _positions(client, ids)
+            errs.append(max(np.linalg.norm(p[a][:3] - p[b][:3] - (slot[a] - slot[b])) for a in ids for b in ids))
+            time.sleep(0.5)
+        assert errs[-1] < 0.05, f"{err0:.3f} then {[round(float(e), 3) for e in errs]}"
+        assert err0 > 5.0  # it really had to fly into formation (about 11 m of error at the start)
+        # leave to HOLD: each stops where it is and stays there, still in formation
+        for vid in ids:
+            assert _ack_from(client, vid, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                             (hold >> 16) & 0xFF, hold >> 24) == M.MAV_RESULT_ACCEPTED
+        time.sleep(6.0 / speed)
+        p1 = _positions(client, ids)
+        time.sleep(4.0 / speed)
+        p2 = _positions(client, ids)
+        assert set(_modes(client, ids).values()) == {hold}
+        for vid in ids:
+            assert np.linalg.norm(p2[vid][:3] - p1[vid][:3]) < 0.05 and np.linalg.norm(p2[vid][3:]) < 0.05
+        err_hold = max(np.linalg.norm(p2[a][:3] - p2[b][:3] - (slot[a] - slot[b])) for a in ids for b in ids)
+        assert err_hold < 0.1, err_hold
+        for vid in ids:
+            assert _ack_from(client, vid, M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+    finally:
+        stop_pids([p.pid for p in procs])
+        client.close()
+    print(f"formation error: {err0:.2f} m from HOLD, {errs[len(errs) // 2]:.3f} m half way, "
+          f"{errs[-1]:.4f} m after 40 s, {err_hold:.4f} m in HOLD")

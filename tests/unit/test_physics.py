@@ -124,3 +124,18 @@ def test_wind_and_noise_are_seeded():
     assert Sensors(SensorNoiseParams(), np.random.default_rng(0)).measure(x) is x  # off: untouched
     with pytest.raises(ValueError):
         SensorNoiseParams(pos_m=-1)
+
+
+def test_estimator_errors_are_correlated_and_gyro_noise_white():
+    sp = SensorNoiseParams(pos_m=0.01, att_rad=0.001, rate_rad_s=0.002, corr_time_s=0.2)
+    s = Sensors(sp, np.random.default_rng(4))
+    w = np.concatenate([s.draw(50, 0.001) for _ in range(2000)])  # 100 s at 1 kHz, in batches
+    assert np.allclose(w.std(axis=0), 1.0, atol=0.1)
+    lag = 200  # 0.2 s: the correlation is exp(-1) for the estimator channels, none for the gyro
+
+    def corr(c):
+        return np.corrcoef(w[:-lag, c], w[lag:, c])[0, 1]
+
+    assert corr(0) == pytest.approx(np.exp(-1), abs=0.12) and corr(6) == pytest.approx(np.exp(-1), abs=0.12)
+    assert abs(corr(9)) < 0.05 and abs(np.corrcoef(w[:-1, 9], w[1:, 9])[0, 1]) < 0.05
+    assert not Sensors(SensorNoiseParams(), np.random.default_rng(0)).draw(3, 0.001).any()
