@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import time
 from collections import deque
@@ -37,7 +38,18 @@ SCHEMA_VERSION = 1
 _HEADER = struct.Struct("<BBHIdBB")
 MAX_ABS_VALUE = 1.0e5  # metres or m/s: anything larger is not a vehicle state
 BUS_BASE_PORT = 7447
+# log-spaced bins (ms) of the latency histogram in loop_stats.json, poolable over vehicles
+LATENCY_BINS_MS = np.concatenate([[0.0], np.logspace(-2, 3, 201)])
+LATENCY_FROM_S = 1.0  # transport latency statistics start at this sim time (s)
 EXTRAPOLATE_S = 0.05  # longest linear prediction past the newest sample (s of sim time)
+
+
+def wake(fd: int) -> None:
+    """One byte into a non-blocking self-pipe, so that a select() on its other end returns."""
+    try:
+        os.write(fd, b"\0")
+    except (BlockingIOError, OSError):
+        pass  # full: the reader has wake-ups pending anyway
 
 
 class BusFormatError(ValueError):
@@ -120,8 +132,11 @@ class Neighbour:
             self.stats.lost_emulated += 1
             return
         latency = max(0.0, now_wall - s.wall_t)
-        self.stats.latency_ms.append(latency * 1000.0)
-        if latency * speed > self.emu.delay(float(s.sim_t[-1])) + shift:
+        if s.sim_t[-1] >= LATENCY_FROM_S:  # steady state: not the swarm's start-up
+            self.stats.latency_ms.append(latency * 1000.0)
+        # late: the transport took longer than the delay the law asks for (hellos sent while waiting
+        # for the start, stamped 0, are not law samples)
+        if s.sim_t[-1] > 0.0 and latency * speed > self.emu.delay(float(s.sim_t[-1])) + shift:
             self.stats.late += 1
         # the jitter is applied by stamping the packet's samples later in simulation time
         for t, v in zip(s.sim_t, s.values, strict=True):
@@ -161,6 +176,7 @@ class FormationBus:
         self.rx_foreign = 0  # from a vehicle that is not our neighbour in this formation
         self.rx_invalid = 0  # non-finite or impossible values, or the wrong law
         self._queue: deque = deque()
+        self.wakeup_fd: int | None = None  # a pipe written on every sample (lockstep waits on it)
         self.session = zenoh.open(zenoh_config(listen, connect, mode))
         self.publisher = self.session.declare_publisher(
             f"{self.prefix}/{sysid}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
@@ -172,6 +188,8 @@ class FormationBus:
     def _on_sample(self, sample) -> None:
         # zenoh thread: keep it short
         self._queue.append((sample.payload.to_bytes(), str(sample.key_expr), time.time()))
+        if self.wakeup_fd is not None:
+            wake(self.wakeup_fd)
 
     def inject(self, payload: bytes, key: str) -> None:
         """Deliver a raw payload as if it had come from the bus (tests of the validation path)."""
@@ -214,7 +232,9 @@ class FormationBus:
         if not lat:
             return {}
         a = np.array(lat)
-        return {"p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)), "n": len(lat)}
+        counts, _ = np.histogram(a, LATENCY_BINS_MS)
+        return {"p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)), "n": len(lat),
+                "max_ms": float(a.max()), "histogram": counts.tolist()}
 
     def close(self) -> None:
         try:

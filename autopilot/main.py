@@ -16,15 +16,22 @@ import os
 # The kernels multiply 3x3 matrices: a BLAS thread pool only spins. Must precede the numpy import.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# Zenoh's default is six runtime threads per process (rx 2, tx, app, acc, net); a swarm of vehicles on
+# a few cores schedules better with three. rx and tx stay apart: with one thread for both, a put
+# waiting for queue space while the receive task waits for the GIL stalled client sessions.
+os.environ.setdefault("ZENOH_RUNTIME", "(rx: (worker_threads: 1), tx: (worker_threads: 1), app: (worker_threads: 1), "
+                      "acc: (handover: app), net: (handover: app))")
 
 import argparse
 import csv
+import gc
 import hashlib
 import json
 import math
 import select
 import signal
 import sys
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -49,6 +56,8 @@ from .params import ParamStore
 
 FORCE_DISARM_MAGIC = 21196
 SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
+# the main thread's niceness relative to the bus threads (see _yield_to_bus_threads); 0 turns it off
+MAIN_THREAD_NICE = int(os.environ.get("SITL_VEHICLE_NICE", "10"))
 STALE_NEIGHBOUR_S = 0.5  # a link whose data are this much older than its delay (sim s) is dropped
 WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
 # in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
@@ -126,6 +135,18 @@ class FormationConfig:
     active: bool = False
 
 
+def _yield_to_bus_threads() -> None:
+    """Lower this (the main) thread's priority a little below zenoh's threads, which exist by now:
+    on a machine with fewer cores than vehicles a packet is then handed over when it arrives, not
+    when the cores are free of other vehicles' control loops (which have slack: a batch is 10 ms)."""
+    if MAIN_THREAD_NICE <= 0:
+        return
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), MAIN_THREAD_NICE)
+    except (OSError, AttributeError):
+        pass
+
+
 class Vehicle:
     """One simulated VTOL and its autopilot."""
 
@@ -181,6 +202,7 @@ class Vehicle:
         self.scn = None
         self.bus = None
         self.form: FormationConfig | None = None
+        self._prearm: tuple = (None, (False, ""))
         self.epoch: float | None = None
         self.uid = int.from_bytes(hashlib.sha256(f"vtol-sitl/{self.sysid}/{instance}".encode()).digest()[:8], "little")
         self.log_path: Path | None = None
@@ -269,10 +291,13 @@ class Vehicle:
         return None
 
     def pre_arm_ok(self) -> tuple[bool, str]:
-        bad = [v for v in self.check_params(self.params.values) if not v.passed]
-        if bad:
-            return False, f"{bad[0].equation}: {bad[0].detail}"
-        return True, ""
+        # the loop-rate check takes eigenvalues: evaluate once per set of parameter values, not at
+        # every SYS_STATUS (a swarm sending those together stalled both cores for milliseconds)
+        key = tuple(self.params.values.items())
+        if self._prearm[0] != key:
+            bad = [v for v in self.check_params(self.params.values) if not v.passed]
+            self._prearm = (key, (False, f"{bad[0].equation}: {bad[0].detail}") if bad else (True, ""))
+        return self._prearm[1]
 
     # ------------------------------------------------------------------------------ events
     def say(self, severity: int, text: str) -> None:
@@ -386,6 +411,7 @@ class Vehicle:
         horizon = scn.delay_bound_s + 1.0
         self.bus = FormationBus(swarm, scn.name, vehicle_id, scn.law.law_id, scn.law.msg_dim, emus, listen, connect,
                                 horizon, seed=scn.realism.seed, mode=bus_mode)
+        _yield_to_bus_threads()
         self.epoch = epoch
         self._silent_reported: set[int] = set()
         if air:
@@ -608,62 +634,102 @@ class Vehicle:
         whatever the transport did), publish, answer DONE(k). MAVLink is served between steps."""
         import struct
 
+        from .bus import wake
+
         self.running = True
         self._warm_up()
         go: deque = deque()
+        # a self-pipe woken by every bus sample and every GO: the loop blocks in select() on it and
+        # on the MAVLink sockets instead of polling (the cores are the vehicles')
+        rfd, wfd = os.pipe()
+        os.set_blocking(rfd, False)
+        os.set_blocking(wfd, False)
+        self.bus.wakeup_fd = wfd
+
+        def on_go(smp) -> None:
+            go.append(smp.payload.to_bytes())
+            wake(wfd)
+
+        def drain_pipe() -> None:
+            try:
+                while os.read(rfd, 4096):
+                    pass
+            except BlockingIOError:
+                pass
+
         clock = f"sitl/{self.bus.prefix.split('/')[1]}/clock"
-        sub = self.bus.session.declare_subscriber(f"{clock}/go", lambda smp: go.append(smp.payload.to_bytes()))
+        sub = self.bus.session.declare_subscriber(f"{clock}/go", on_go)
         done_pub = self.bus.session.declare_publisher(f"{clock}/done/{self.sysid}")
         t_prev = 0.0
         next_ready = 0.0
         started = False
-        while self.running:
-            now = time.monotonic()
-            readable = select.select(self.links, [], [], 0.0005)[0]
-            for link in readable:
-                for msg in link.receive(now):
-                    try:
-                        self.handle(msg, link, now)
-                    except Exception as e:
-                        link.stats.rx_handler_errors += 1
-                        self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
-            self.bus.drain(1.0)
-            if not started and now >= next_ready:
-                # initial values for the neighbours, and "ready" for the clock, until the first GO
-                next_ready = now + 0.05
-                self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
-                if all(nb.newest_raw >= 0.0 for nb in self.bus.neighbours.values()):
-                    done_pub.put(struct.pack("<IH", 0, self.sysid))
-            while go:
-                k, t_k = struct.unpack("<Id", go.popleft())
-                started = True
-                deadline = time.monotonic() + timeout_s
-                # every neighbour's last sample of the previous step (stamped t_prev - dt) must be
-                # here; nothing newer is used, whether or not it has arrived
-                dt = self.form.dt_ctrl
-                need = t_prev - 1.5 * dt
-                cutoff = t_prev - 0.5 * dt
-                # newest_raw: a packet the emulation drops still tells that the sender got that far
-                while any(nb.newest_raw < need for nb in self.bus.neighbours.values()):
-                    if time.monotonic() > deadline:
-                        self.say(m.MAV_SEVERITY_WARNING, f"lockstep: neighbour data for {t_prev:.3f} s missing")
-                        break
-                    time.sleep(0.0002)
-                    self.bus.drain(1.0)
-                n = int(round((t_k - self.sim_t) / dt))
-                self.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
-                t_prev = t_k
-                done_pub.put(struct.pack("<IH", k, self.sysid))
-            self.send_streams()
-        del sub
+        try:
+            while self.running:
+                now = time.monotonic()
+                readable = select.select([*self.links, rfd], [], [], 0.05 if started else 0.01)[0]
+                if rfd in readable:
+                    drain_pipe()
+                for link in readable:
+                    if link is rfd:
+                        continue
+                    for msg in link.receive(now):
+                        try:
+                            self.handle(msg, link, now)
+                        except Exception as e:
+                            link.stats.rx_handler_errors += 1
+                            self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
+                self.bus.drain(1.0)
+                if not started and now >= next_ready:
+                    # initial values for the neighbours, and "ready" for the clock, until the first GO
+                    next_ready = now + 0.05
+                    self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
+                    if all(nb.newest_raw >= 0.0 for nb in self.bus.neighbours.values()):
+                        done_pub.put(struct.pack("<IH", 0, self.sysid))
+                while go:
+                    k, t_k = struct.unpack("<Id", go.popleft())
+                    started = True
+                    deadline = time.monotonic() + timeout_s
+                    # every neighbour's last sample of the previous step (stamped t_prev - dt) must be
+                    # here; nothing newer is used, whether or not it has arrived
+                    dt = self.form.dt_ctrl
+                    need = t_prev - 1.5 * dt
+                    cutoff = t_prev - 0.5 * dt
+                    # newest_raw: a packet the emulation drops still tells that the sender got that far
+                    while any(nb.newest_raw < need for nb in self.bus.neighbours.values()):
+                        left = deadline - time.monotonic()
+                        if left <= 0:
+                            self.say(m.MAV_SEVERITY_WARNING, f"lockstep: neighbour data for {t_prev:.3f} s missing")
+                            break
+                        if select.select([rfd], [], [], min(left, 0.05))[0]:
+                            drain_pipe()
+                        self.bus.drain(1.0)
+                    n = int(round((t_k - self.sim_t) / dt))
+                    self.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
+                    t_prev = t_k
+                    done_pub.put(struct.pack("<IH", k, self.sysid))
+                self.send_streams()
+        finally:
+            self.bus.wakeup_fd = None
+            del sub
+            os.close(rfd)
+            os.close(wfd)
         self.close()
 
     def _warm_up(self) -> None:
-        """Load the compiled kernel (from the disk cache) before the clock starts, on copies."""
+        """Load the compiled kernel (from the disk cache) before the clock starts, on copies; then
+        move every object made so far out of the garbage collector's reach: a full collection
+        over the imported libraries holds the GIL for milliseconds, which the bus callbacks and
+        the loop would otherwise wait out."""
+        self._load_kernels()
+        gc.collect()
+        gc.freeze()
+
+    def _load_kernels(self) -> None:
         p = self.params
         f = self.form
         if f is not None:
             self._form_exchange_now()
+            self.scn.reference.arrays(np.zeros(2))
             L = len(f.nb_sysids)
             engine.formation_periods(
                 1, f.law_id, self.aux.copy(), self.x.copy(), self.scn.reference.array(0.0)[None],
@@ -752,15 +818,21 @@ class Vehicle:
         if t + 1e-9 < self._next_due:
             return
         soonest = math.inf
+        made: dict[int, object] = {}  # a message due on both links is built once (the state is the same)
         for link in self.links:
             for msg_id, iv in self._schedule[link.name]:
                 key = (link.name, msg_id)
-                nxt = self.stream_next.get(key, 0.0)
+                # first send at a phase of the interval that differs between vehicles and messages, so
+                # that a swarm on a common clock does not send its low-rate streams all at once
+                nxt = self.stream_next.get(key)
+                if nxt is None:
+                    nxt = ((self.instance * 0.6180339887 + msg_id * 0.3819660113) % 1.0) * iv * self.speed
                 if t + 1e-9 >= nxt:
                     # intervals are wall-clock intervals (sim time advances `speed` times faster)
                     nxt = max(nxt + iv * self.speed, t)
                     self.stream_next[key] = nxt
-                    msg = self.encode(link, msg_id)
+                    msg = made[msg_id] if msg_id in made else self.encode(link, msg_id)
+                    made[msg_id] = msg
                     if msg is not None:
                         link.send(msg)
                 soonest = min(soonest, nxt)
@@ -1142,6 +1214,8 @@ def _parse_param(s: str) -> tuple[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # the bus callbacks run on a zenoh thread that needs the GIL: hand it over within 0.5 ms, not 5
+    sys.setswitchinterval(0.0005)
     ap = argparse.ArgumentParser(prog="autopilot", description="one simulated VTOL behind MAVLink (PX4-style SITL)")
     ap.add_argument("--instance", type=int, default=0, help="instance N: API port 14540+N, sysid N+1")
     ap.add_argument("--sysid", type=int, help="MAVLink system id (default N+1)")

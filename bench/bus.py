@@ -61,7 +61,8 @@ def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
     f.write_text(yaml.safe_dump(ring_formation(n, rate)))
     state = tmp / f"state{n}"
     members, procs, epoch = start_swarm(None, state, str(f), 1.0, swarm=f"bench{n}", bus_port=17800 + 40 * n,
-                                        gcs_port=19550, api_base=19600, log=False)
+                                        gcs_port=19550, api_base=19600, log=False,
+                                        start_delay_s=3.0 + 0.8 * n)  # every process loaded before the start
     try:
         while time.time() < epoch + 2.0:
             time.sleep(0.1)
@@ -72,7 +73,10 @@ def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
         wall = time.monotonic() - w0
     finally:
         stop_pids([p.pid for p in procs])
+    from autopilot.bus import LATENCY_BINS_MS
+
     lat_p50, lat_p99, late, starved, slips, received = [], [], 0, 0, 0, 0
+    hist = np.zeros(len(LATENCY_BINS_MS) - 1)
     for m in members:
         s = json.loads((state / f"vehicle-{m.sysid}" / "loop_stats.json").read_text())
         slips += s["slips"]
@@ -80,13 +84,20 @@ def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
         if b["latency"]:
             lat_p50.append(b["latency"]["p50_ms"])
             lat_p99.append(b["latency"]["p99_ms"])
+            hist += np.array(b["latency"]["histogram"])
         for nb in b["neighbours"].values():
             late += nb["late"]
             starved += nb["starved"]
             received += nb["received"]
     cpu = [(b - a) / wall for a, b in zip(c0, c1, strict=True)]
+    cdf = np.cumsum(hist) / max(1.0, hist.sum())
+
+    def pooled(q: float) -> float:  # upper edge of the bin where the pooled CDF passes q
+        return float(LATENCY_BINS_MS[1 + int(np.searchsorted(cdf, q))])
+
     return {
         "vehicles": n, "rate_hz": rate, "packets_received": received,
+        "latency_ms_p50_all": pooled(0.5), "latency_ms_p99_all": pooled(0.99), "latency_ms_p999_all": pooled(0.999),
         "latency_ms_p50_median": float(np.median(lat_p50)), "latency_ms_p99_max": float(max(lat_p99)),
         "late_samples": late, "starved_queries": starved, "loop_slips": slips,
         "cpu_share_mean": float(np.mean(cpu)), "cpu_share_max": float(max(cpu)),

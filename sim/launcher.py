@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,24 +149,33 @@ def run_clock(
 
     session = zenoh.open(zenoh_config([], endpoints))
     done: deque = deque()
-    sub = session.declare_subscriber(f"sitl/{swarm}/clock/done/*", lambda smp: done.append(smp.payload.to_bytes()))
+    arrived = threading.Event()
+
+    def on_done(smp) -> None:
+        done.append(smp.payload.to_bytes())
+        arrived.set()
+
+    sub = session.declare_subscriber(f"sitl/{swarm}/clock/done/*", on_done)
     pub = session.declare_publisher(f"sitl/{swarm}/clock/go", congestion_control=zenoh.CongestionControl.BLOCK,
                                     express=True)
     try:
         def wait_for(k: int) -> None:
             seen: set[int] = set()
             deadline = time.monotonic() + timeout_s
-            while len(seen) < len(sysids):
+            while True:
+                arrived.clear()  # before reading: a DONE appended after this sets it again
                 while done:
                     kk, sysid = struct.unpack("<IH", done.popleft())
                     if kk == k:
                         seen.add(sysid)
+                if len(seen) >= len(sysids):
+                    return
                 if time.monotonic() > deadline:
                     missing = sorted(set(sysids) - seen)
                     raise TimeoutError(f"lockstep: vehicles {missing} did not finish step {k}")
                 if should_stop():
                     raise KeyboardInterrupt
-                time.sleep(0.0001)
+                arrived.wait(0.05)
 
         wait_for(0)  # every vehicle is up and holds its neighbours' initial values
         steps = int(round(duration_s / step_s))

@@ -98,20 +98,9 @@ class HarmonicReference:
         return out
 
     def arrays(self, ts: np.ndarray) -> np.ndarray:
-        """(n, 5, 3): :meth:`array` at each of the times ts (s), vectorised."""
-        ts = np.asarray(ts, float)[:, None]
-        arg = self.omega * ts + self.phase
-        s = np.sin(arg)
-        c = np.cos(arg)
-        a = self.amp
-        w = self.omega
-        out = np.empty((ts.shape[0], 5, 3))
-        out[:, 0] = self.p0 + self.c * ts + a * s
-        out[:, 1] = self.c + a * w * c
-        out[:, 2] = -a * w**2 * s
-        out[:, 3] = -a * w**3 * c
-        out[:, 4] = a * w**4 * s
-        return out
+        """(n, 5, 3): :meth:`array` at each of the times ts (s), compiled (it runs every batch)."""
+        return _harmonic_arrays(np.asarray(ts, float).reshape(-1), self.p0, self.c, self.amp, self.omega,
+                                self.phase)
 
     def at(self, t: float) -> Reference:
         r = self.array(t)
@@ -207,4 +196,24 @@ def generator_step(
         out[2, k] = an
         out[3, k] = jn
         out[4, k] = s
+    return out
+
+
+@njit
+def _harmonic_arrays(ts: np.ndarray, p0: np.ndarray, c: np.ndarray, amp: np.ndarray, omega: np.ndarray,
+                     phase: np.ndarray) -> np.ndarray:
+    out = np.empty((ts.shape[0], 5, 3))
+    for k in range(ts.shape[0]):
+        t = ts[k]
+        for j in range(3):
+            arg = omega[j] * t + phase[j]
+            sn = math.sin(arg)
+            cs = math.cos(arg)
+            a = amp[j]
+            w = omega[j]
+            out[k, 0, j] = p0[j] + c[j] * t + a * sn
+            out[k, 1, j] = c[j] + a * w * cs
+            out[k, 2, j] = -a * w * w * sn
+            out[k, 3, j] = -a * w * w * w * cs
+            out[k, 4, j] = a * w * w * w * w * sn
     return out
