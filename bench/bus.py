@@ -6,7 +6,9 @@ k_ij = 0.5, constant delays 0.1 s, the law and the bus at 100 Hz), starts it wit
 autopilot processes, one Zenoh peer each on 127.0.0.1, full mesh, no scouting), lets it fly, and
 reads back what every vehicle measured: one-way transport latency of every packet it received
 (wall clock at reception minus wall clock at sending, both CLOCK_REALTIME on this machine), late
-and starved samples, loop slips, and the CPU share of each process.
+and starved samples, loop slips, and the CPU share of each process. Latency counts from 1 s of
+simulated time on (not the start-up); ``latency_ms_p99_all`` pools every packet of every vehicle
+(from the histograms in loop_stats.json), ``latency_ms_p99_max`` is the worst vehicle's own p99.
 
 Then the lockstep real-time factor: thesis-5.1 (4 vehicles, law at 1 kHz) and the rings of N
 vehicles (law at 100 Hz), on the launcher's clock in steps of --step simulated seconds.

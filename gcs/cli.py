@@ -1,11 +1,27 @@
-"""``gcs`` command line. ``gcs formation check FILE`` validates a formation or scenario file against
-the chosen theorem's conditions without flying and explains every failure."""
+"""``gcs`` command line: the ground station of a swarm.
+
+    gcs vehicles [--wait S] [--json]              every vehicle heard on the ground-station port
+    gcs arm|disarm|land|rtl (--sysid N ... | --all)
+    gcs takeoff [ALT] (--sysid N | --all)
+    gcs mode NAME (--sysid N | --all)            HOLD, FORMATION, LAND, RTL, MISSION, OFFBOARD, ...
+    gcs goto (--ned N E D | --geo LAT LON ALT) --sysid N
+    gcs param list|get NAME|set NAME VALUE (--sysid N | --all)
+    gcs record FILE.tlog [--seconds S]           a standard MAVLink telemetry log
+    gcs formation check FILE                      a formation or scenario file against its theorem
+
+Every command waits for COMMAND_ACK from each vehicle, resending up to --retries times, and prints
+the result per vehicle; the exit code is 0 only if every vehicle accepted.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import signal
 import sys
+import time
+from pathlib import Path
 
 
 def _cmd_formation_check(args: argparse.Namespace) -> int:
@@ -38,9 +54,327 @@ def _cmd_formation_check(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
+def _link(args: argparse.Namespace, recorder=None):
+    from .link import GroundLink
+
+    try:
+        return GroundLink(args.port, recorder=recorder)
+    except OSError as e:
+        raise SystemExit(f"gcs: cannot listen on 127.0.0.1:{args.port}: {e} (another ground station?)") from None
+
+
+def _targets(link, args: argparse.Namespace) -> list[int]:
+    """Discover, then the vehicles the command is for (--sysid list or --all); exits if one is missing."""
+    want = None if getattr(args, "all", False) or not getattr(args, "sysid", None) else set(args.sysid)
+    link.discover(args.wait, expect=len(want) if want else None)
+    if want is None:
+        if not getattr(args, "all", False):
+            raise SystemExit("gcs: say which vehicles: --sysid N [N ...] or --all")
+        ids = sorted(link.vehicles)
+        if not ids:
+            raise SystemExit(f"gcs: no vehicle heard on 127.0.0.1:{args.port} in {args.wait:g} s")
+        return ids
+    missing = sorted(want - set(link.vehicles))
+    if missing:
+        raise SystemExit(f"gcs: vehicle(s) {missing} not heard on 127.0.0.1:{args.port} in {args.wait:g} s "
+                         f"(heard: {sorted(link.vehicles) or 'none'})")
+    return sorted(want)
+
+
+def _cmd_vehicles(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    link = _link(args)
+    try:
+        link.discover(args.wait)
+        vs = [link.vehicles[k] for k in sorted(link.vehicles)]
+        if args.json:
+            print(json.dumps([v.as_dict() for v in vs], indent=1))
+            return 0 if vs else 1
+        t = Table(title=f"vehicles heard on 127.0.0.1:{link.port}")
+        for col in ("sysid", "mode", "armed", "landed", "N (m)", "E (m)", "D (m)", "battery", "link", "lost"):
+            t.add_column(col, justify="right" if col not in ("mode", "landed") else "left")
+        for v in vs:
+            p = v.pos_ned_m or (math.nan,) * 3
+            t.add_row(str(v.sysid), v.mode, "yes" if v.armed else "no", v.landed, *(f"{x:.2f}" for x in p),
+                      "?" if v.battery_pct is None else f"{v.battery_pct} %", f"{100 * v.link_quality:.1f} %",
+                      str(v.lost))
+        Console().print(t)
+        if not vs:
+            print(f"no vehicle heard in {args.wait:g} s")
+        return 0 if vs else 1
+    finally:
+        link.close()
+
+
+def _print_results(name: str, results: dict) -> int:
+    from .link import result_name
+
+    ok = True
+    for sysid in sorted(results):
+        res, text, attempts = results[sysid]
+        accepted = res == 0
+        ok &= accepted
+        extra = f" ({text})" if text else ""
+        tries = f" after {attempts} tries" if attempts > 1 else ""
+        print(f"vehicle {sysid}: {name} {result_name(res)}{extra}{tries}")
+    return 0 if ok else 1
+
+
+def _cmd_command(args: argparse.Namespace) -> int:
+    from pymavlink.dialects.v20 import common as m
+
+    from .link import mode_by_name
+
+    nan = math.nan
+    cmd = args.command
+    use_int = False
+    if cmd == "arm":
+        c, p = m.MAV_CMD_COMPONENT_ARM_DISARM, [1.0]
+    elif cmd == "disarm":
+        c, p = m.MAV_CMD_COMPONENT_ARM_DISARM, [0.0, 21196.0 if args.force else 0.0]
+    elif cmd == "takeoff":
+        if args.alt is not None and not (0.5 <= args.alt <= 1000):
+            raise SystemExit("gcs: takeoff altitude must be within 0.5..1000 m")
+        # PX4: param7 is AMSL; our vehicles (like MAVProxy's) also take a height below home's AMSL
+        c, p = m.MAV_CMD_NAV_TAKEOFF, [nan] * 6 + [nan if args.alt is None else float(args.alt)]
+    elif cmd == "land":
+        c, p = m.MAV_CMD_NAV_LAND, [0.0, 0.0, 0.0, nan, nan, nan, nan]
+    elif cmd == "rtl":
+        c, p = m.MAV_CMD_NAV_RETURN_TO_LAUNCH, []
+    elif cmd == "mode":
+        try:
+            main, sub = mode_by_name(args.name)
+        except ValueError as e:
+            raise SystemExit(f"gcs: {e}") from None
+        c, p = m.MAV_CMD_DO_SET_MODE, [float(m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub)]
+    else:
+        raise SystemExit(f"gcs: unknown command {cmd}")
+    link = _link(args)
+    try:
+        ids = _targets(link, args)
+        results = link.commands(ids, c, p, retries=args.retries, timeout_s=args.timeout, use_int=use_int)
+        return _print_results(cmd if cmd != "mode" else f"mode {args.name.upper()}", results)
+    finally:
+        link.close()
+
+
+def _cmd_goto(args: argparse.Namespace) -> int:
+    from pymavlink.dialects.v20 import common as m
+
+    from autopilot.mavlink_link import Home
+
+    link = _link(args)
+    try:
+        ids = _targets(link, args)
+        end = time.monotonic() + args.wait
+        while time.monotonic() < end and any(link.vehicles[s].lat_deg is None or link.vehicles[s].pos_ned_m is None
+                                              for s in ids):
+            link.poll(0.05)
+        results = {}
+        for s in ids:
+            v = link.vehicles[s]
+            if args.geo:
+                lat, lon, alt = args.geo
+            else:
+                if v.lat_deg is None or v.pos_ned_m is None:
+                    results[s] = (None, "no position heard", 0)
+                    continue
+                # the local frame's origin from one point known in both frames (flat earth near it)
+                origin = Home(v.lat_deg, v.lon_deg, v.alt_m - v.pos_ned_m[2])
+                for _ in range(3):
+                    n0, e0, _d = origin.to_ned(v.lat_deg, v.lon_deg, origin.alt_m)
+                    dn, de = v.pos_ned_m[0] - n0, v.pos_ned_m[1] - e0
+                    lat0, lon0, _a = origin.to_geodetic(-dn, -de, 0.0)
+                    origin = Home(lat0, lon0, origin.alt_m)
+                lat, lon, alt = origin.to_geodetic(*args.ned)
+            r = link.commands([s], m.MAV_CMD_DO_REPOSITION, [-1.0, 1.0, 0.0, math.nan, lat * 1e7, lon * 1e7, alt],
+                              retries=args.retries, timeout_s=args.timeout, use_int=True)
+            results.update(r)
+        return _print_results("goto", results)
+    finally:
+        link.close()
+
+
+def _param_read_all(link, sysid: int, timeout_s: float, retries: int) -> dict[str, float]:
+    values: dict[str, float] = {}
+    count = {"n": None}
+
+    def on_msg(msg) -> None:
+        if msg.get_type() == "PARAM_VALUE" and msg.get_srcSystem() == sysid:
+            values[msg.param_id] = msg.param_value
+            count["n"] = msg.param_count
+
+    link.add_handler(on_msg)
+    try:
+        link.send(sysid, link.mav.param_request_list_encode(sysid, 1))
+        for _ in range(retries + 1):
+            end = time.monotonic() + timeout_s
+            while time.monotonic() < end and (count["n"] is None or len(values) < count["n"]):
+                link.poll(0.02)
+            if count["n"] is not None and len(values) >= count["n"]:
+                break
+            link.send(sysid, link.mav.param_request_list_encode(sysid, 1))
+    finally:
+        link._handlers.remove(on_msg)
+    return values
+
+
+def _param_exchange(link, sysid: int, name: str, value: float | None, timeout_s: float,
+                    retries: int) -> tuple[float | None, str]:
+    """PARAM_REQUEST_READ (value None) or PARAM_SET; the vehicle's PARAM_VALUE and any STATUSTEXT."""
+    from pymavlink.dialects.v20 import common as m
+
+    got: dict[str, float] = {}
+    text = {"t": ""}
+
+    def on_msg(msg) -> None:
+        if msg.get_srcSystem() != sysid:
+            return
+        if msg.get_type() == "PARAM_VALUE" and msg.param_id == name:
+            got["v"] = msg.param_value
+        elif msg.get_type() == "STATUSTEXT" and name in msg.text:
+            text["t"] = msg.text
+
+    link.add_handler(on_msg)
+    try:
+        for _ in range(retries):
+            if value is None:
+                link.send(sysid, link.mav.param_request_read_encode(sysid, 1, name.encode(), -1))
+            else:
+                link.send(sysid, link.mav.param_set_encode(sysid, 1, name.encode(), value, m.MAV_PARAM_TYPE_REAL32))
+            end = time.monotonic() + timeout_s
+            while "v" not in got and time.monotonic() < end:
+                link.poll(0.02)
+            if "v" in got:
+                # a refusal's STATUSTEXT may come just after the echo
+                end = time.monotonic() + 0.1
+                while not text["t"] and time.monotonic() < end:
+                    link.poll(0.02)
+                break
+    finally:
+        link._handlers.remove(on_msg)
+    return got.get("v"), text["t"]
+
+
+def _cmd_param(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    link = _link(args)
+    try:
+        ids = _targets(link, args)
+        if args.action == "list":
+            tables = {s: _param_read_all(link, s, args.timeout, args.retries) for s in ids}
+            if args.json:
+                print(json.dumps({str(s): v for s, v in tables.items()}, indent=1))
+            else:
+                names = sorted(set().union(*[set(v) for v in tables.values()]))
+                t = Table(title="parameters")
+                t.add_column("name")
+                for s in ids:
+                    t.add_column(f"vehicle {s}", justify="right")
+                for n in names:
+                    t.add_row(n, *(f"{tables[s][n]:g}" if n in tables[s] else "-" for s in ids))
+                Console().print(t)
+            return 0 if all(tables.values()) else 1
+        ok = True
+        for s in ids:
+            if args.action == "get":
+                v, _ = _param_exchange(link, s, args.name, None, args.timeout, args.retries)
+                ok &= v is not None
+                print(f"vehicle {s}: {args.name} = {'no answer' if v is None else f'{v:g}'}")
+            else:
+                v, why = _param_exchange(link, s, args.name, args.value, args.timeout, args.retries)
+                if v is None:
+                    ok = False
+                    print(f"vehicle {s}: {args.name} no answer")
+                elif abs(v - args.value) <= 1e-6 * max(1.0, abs(args.value)):
+                    print(f"vehicle {s}: {args.name} = {v:g} (set)")
+                else:
+                    ok = False
+                    print(f"vehicle {s}: {args.name} refused, kept {v:g}" + (f": {why}" if why else ""))
+        return 0 if ok else 1
+    finally:
+        link.close()
+
+
+def _cmd_record(args: argparse.Namespace) -> int:
+    """A .tlog: each packet as it arrived, after its time (microseconds since 1970, big-endian u64):
+    the format MAVProxy writes and mavlogdump.py reads."""
+    import struct
+
+    out = Path(args.file)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    f = out.open("wb")
+    n = {"packets": 0}
+
+    def record(t: float, data: bytes) -> None:
+        f.write(struct.pack(">Q", int(t * 1e6)) + data)
+        n["packets"] += 1
+
+    link = _link(args, recorder=record)
+    stop = {"flag": False}
+    signal.signal(signal.SIGINT, lambda *_: stop.__setitem__("flag", True))
+    signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
+    end = None if args.seconds is None else time.monotonic() + args.seconds
+    try:
+        while not stop["flag"] and (end is None or time.monotonic() < end):
+            link.poll(0.1)
+            f.flush()
+    finally:
+        link.close()
+        f.close()
+    print(f"recorded {n['packets']} packets from {len(link.vehicles)} vehicle(s) to {out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="gcs", description="VTOL formation ground station")
+    parser.add_argument("--port", type=int, default=14550, help="ground-station UDP port on 127.0.0.1")
     sub = parser.add_subparsers(dest="command", required=True)
+
+    def common(p: argparse.ArgumentParser, targets: bool = True) -> None:
+        p.add_argument("--wait", type=float, default=3.0, help="seconds to listen for the vehicles first")
+        p.add_argument("--retries", type=int, default=3)
+        p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for each answer")
+        if targets:
+            p.add_argument("--sysid", type=int, nargs="+", help="the vehicles' system ids")
+            p.add_argument("--all", action="store_true", help="every vehicle heard")
+
+    vh = sub.add_parser("vehicles", help="list every vehicle heard")
+    vh.add_argument("--wait", type=float, default=3.0)
+    vh.add_argument("--json", action="store_true")
+    for name in ("arm", "disarm", "land", "rtl"):
+        common(sub.add_parser(name, help=f"{name} one vehicle or all"))
+    sub.choices["disarm"].add_argument("--force", action="store_true", help="disarm in the air (PX4's 21196)")
+    to = sub.add_parser("takeoff", help="take off to ALT metres above home (default MIS_TAKEOFF_ALT)")
+    to.add_argument("alt", type=float, nargs="?")
+    common(to)
+    mo = sub.add_parser("mode", help="switch mode: HOLD, FORMATION, LAND, RTL, MISSION, OFFBOARD, TAKEOFF, READY")
+    mo.add_argument("name")
+    common(mo)
+    go = sub.add_parser("goto", help="fly to a point and hold there (DO_REPOSITION)")
+    where = go.add_mutually_exclusive_group(required=True)
+    where.add_argument("--ned", type=float, nargs=3, metavar=("N", "E", "D"), help="local NED metres")
+    where.add_argument("--geo", type=float, nargs=3, metavar=("LAT", "LON", "ALT"), help="degrees, metres AMSL")
+    common(go)
+    pa = sub.add_parser("param", help="parameters of one vehicle or all")
+    psub = pa.add_subparsers(dest="action", required=True)
+    pl = psub.add_parser("list")
+    pl.add_argument("--json", action="store_true")
+    common(pl)
+    pg = psub.add_parser("get")
+    pg.add_argument("name")
+    common(pg)
+    ps = psub.add_parser("set")
+    ps.add_argument("name")
+    ps.add_argument("value", type=float)
+    common(ps)
+    rec = sub.add_parser("record", help="write a MAVLink telemetry log (.tlog) of everything heard")
+    rec.add_argument("file")
+    rec.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     fm = sub.add_parser("formation", help="formation files")
     fsub = fm.add_subparsers(dest="action", required=True)
     ck = fsub.add_parser("check", help="check a formation/scenario file against its theorem's conditions")
@@ -49,6 +383,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command == "formation" and args.action == "check":
         return _cmd_formation_check(args)
+    if args.command == "vehicles":
+        return _cmd_vehicles(args)
+    if args.command in ("arm", "disarm", "takeoff", "land", "rtl", "mode"):
+        return _cmd_command(args)
+    if args.command == "goto":
+        return _cmd_goto(args)
+    if args.command == "param":
+        if args.action == "set" and not math.isfinite(args.value):
+            raise SystemExit("gcs: a parameter value must be finite")
+        return _cmd_param(args)
+    if args.command == "record":
+        return _cmd_record(args)
     parser.error("unknown command")
     return 2
 

@@ -79,7 +79,11 @@ def test_formation_over_zenoh_matches_single_process(tmp_path, name, sim_s, spee
         bus_err = _formation_error(logs, scn, tc)
         assert abs(bus_err - ref.formation_error_m[k]) <= 0.1 * ref.formation_error_m[k] + 0.005, (
             tc, bus_err, ref.formation_error_m[k])
-    final = _formation_error(logs, scn, sim_s - 0.1)
+    # the end: where every vehicle's log still runs (a process a little behind when stopped would
+    # otherwise be held at its last logged position while the others fly on)
+    t_end = min(sim_s - 0.1, min(t[-1] for t, _ in logs.values()) - 0.05)
+    assert t_end > sim_s - 1.0, "a vehicle fell far behind the swarm's clock"
+    final = _formation_error(logs, scn, t_end)
     limit = 0.05 if name == "thesis-6.3" else 0.01
     assert final < limit
     for v in scn.vehicles:

@@ -1,0 +1,253 @@
+"""The ground station's MAVLink link: one UDP socket on which every vehicle of a swarm is heard.
+
+PX4 SITL vehicles (and ours) send to the ground-station port (14550). A plain pymavlink ``udpin``
+connection answers whoever spoke last, which is wrong with several vehicles, so this link keeps
+one parser per sender address, learns each vehicle's address from its packets, and sends each
+command to the vehicle it is for. Everything heard is folded into a :class:`VehicleState` per
+system id (mode, armed, landed state, position, battery, link quality); a recorder callback gets
+every raw packet (``gcs record``).
+
+No threads: :meth:`GroundLink.poll` reads what has arrived; the commands poll while they wait.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as m
+
+from autopilot.mavlink_link import PX4_MODES
+from autopilot.modes import Mode
+
+GCS_SYSID = 255
+GCS_COMPID = m.MAV_COMP_ID_MISSIONPLANNER
+LANDED = {m.MAV_LANDED_STATE_UNDEFINED: "undefined", m.MAV_LANDED_STATE_ON_GROUND: "on ground",
+          m.MAV_LANDED_STATE_IN_AIR: "in air", m.MAV_LANDED_STATE_TAKEOFF: "taking off",
+          m.MAV_LANDED_STATE_LANDING: "landing"}
+RESULTS = {v: k[len("MAV_RESULT_"):] for k, v in vars(m).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)
+           and k != "MAV_RESULT_ENUM_END"}
+
+
+def mode_name(custom_mode: int) -> str:
+    """PX4 custom mode (main << 16 | sub << 24) -> our mode name, or 'main/sub'."""
+    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    for mode, (mm, ss) in PX4_MODES.items():
+        if mm == main and (ss == sub or mode == Mode.OFFBOARD):
+            return mode.value
+    return f"{main}/{sub}"
+
+
+def mode_by_name(name: str) -> tuple[int, int]:
+    """Our mode name (case-insensitive; LOITER = HOLD) -> PX4 (main, sub) for DO_SET_MODE."""
+    key = name.strip().upper()
+    key = {"LOITER": "HOLD", "AUTO.LOITER": "HOLD", "AUTO.RTL": "RTL", "AUTO.LAND": "LAND"}.get(key, key)
+    for mode, pair in PX4_MODES.items():
+        if mode.value == key:
+            return pair
+    raise ValueError(f"unknown mode {name!r}; known: {', '.join(mo.value for mo in PX4_MODES)}")
+
+
+@dataclass
+class VehicleState:
+    """What the ground station knows of one vehicle (sysid), from its telemetry."""
+
+    sysid: int
+    addr: tuple[str, int]
+    first_heard: float
+    last_heard: float = 0.0
+    mode: str = "?"
+    armed: bool = False
+    landed: str = "undefined"
+    pos_ned_m: tuple[float, float, float] | None = None
+    vel_ned_m_s: tuple[float, float, float] | None = None
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_m: float | None = None
+    battery_pct: int | None = None
+    battery_v: float | None = None
+    received: int = 0
+    lost: int = 0
+    last_seq: int | None = None
+    errors_comm: int = 0
+    statustexts: list[str] = field(default_factory=list)
+
+    @property
+    def link_quality(self) -> float:
+        """Fraction of this vehicle's packets that arrived (from the MAVLink sequence numbers)."""
+        total = self.received + self.lost
+        return 1.0 if total == 0 else self.received / total
+
+    def as_dict(self) -> dict:
+        return {"sysid": self.sysid, "address": f"{self.addr[0]}:{self.addr[1]}", "mode": self.mode,
+                "armed": self.armed, "landed": self.landed, "pos_ned_m": self.pos_ned_m,
+                "vel_ned_m_s": self.vel_ned_m_s, "lat_deg": self.lat_deg, "lon_deg": self.lon_deg,
+                "alt_m": self.alt_m, "battery_pct": self.battery_pct, "battery_v": self.battery_v,
+                "received": self.received, "lost": self.lost, "link_quality": round(self.link_quality, 4),
+                "age_s": round(time.monotonic() - self.last_heard, 3)}
+
+
+class GroundLink:
+    """UDP MAVLink endpoint bound on ``host:port`` (127.0.0.1:14550 by default)."""
+
+    def __init__(self, port: int = 14550, host: str = "127.0.0.1", sysid: int = GCS_SYSID,
+                 recorder: Callable[[float, bytes], None] | None = None) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, port))
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+        self._out = m.MAVLink(None, srcSystem=sysid, srcComponent=GCS_COMPID)
+        self._parsers: dict[tuple[str, int], m.MAVLink] = {}
+        self.vehicles: dict[int, VehicleState] = {}
+        self.recorder = recorder
+        self.bad_packets = 0
+        self._handlers: list[Callable[[object], None]] = []
+
+    # ------------------------------------------------------------------------------ receive
+    def poll(self, timeout: float = 0.0) -> list:
+        """Read every datagram that has arrived (waiting up to ``timeout`` s for the first);
+        returns the messages, after updating the vehicle table."""
+        import select
+
+        out = []
+        ready = select.select([self.sock], [], [], max(0.0, timeout))[0]
+        while ready:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            if self.recorder is not None:
+                self.recorder(time.time(), data)
+            p = self._parsers.get(addr)
+            if p is None:
+                p = self._parsers[addr] = m.MAVLink(None)
+                p.robust_parsing = True
+            try:
+                msgs = p.parse_buffer(data) or []
+            except Exception:  # a malformed datagram: counted, never fatal
+                self.bad_packets += 1
+                continue
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    self.bad_packets += 1
+                    continue
+                self._update(msg, addr)
+                for h in self._handlers:
+                    h(msg)
+                out.append(msg)
+        return out
+
+    def _update(self, msg, addr: tuple[str, int]) -> None:
+        sysid = msg.get_srcSystem()
+        if msg.get_srcComponent() != m.MAV_COMP_ID_AUTOPILOT1 or sysid == GCS_SYSID:
+            return
+        now = time.monotonic()
+        v = self.vehicles.get(sysid)
+        if v is None:
+            v = self.vehicles[sysid] = VehicleState(sysid, addr, now)
+        v.addr = addr
+        v.last_heard = now
+        v.received += 1
+        seq = msg.get_seq()
+        if v.last_seq is not None:
+            gap = (seq - v.last_seq - 1) % 256
+            if gap < 128:  # a small forward jump: packets lost; a large one is a restart or reorder
+                v.lost += gap
+        v.last_seq = seq
+        t = msg.get_type()
+        if t == "HEARTBEAT":
+            v.armed = bool(msg.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED)
+            v.mode = mode_name(msg.custom_mode)
+        elif t == "EXTENDED_SYS_STATE":
+            v.landed = LANDED.get(msg.landed_state, str(msg.landed_state))
+        elif t == "LOCAL_POSITION_NED":
+            v.pos_ned_m = (msg.x, msg.y, msg.z)
+            v.vel_ned_m_s = (msg.vx, msg.vy, msg.vz)
+        elif t == "GLOBAL_POSITION_INT":
+            v.lat_deg, v.lon_deg, v.alt_m = msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0
+        elif t == "SYS_STATUS":
+            v.battery_pct = None if msg.battery_remaining < 0 else msg.battery_remaining
+            v.battery_v = msg.voltage_battery / 1000.0
+            v.errors_comm = msg.errors_comm
+        elif t == "STATUSTEXT":
+            v.statustexts.append(msg.text)
+            del v.statustexts[:-50]
+
+    def add_handler(self, h: Callable[[object], None]) -> None:
+        self._handlers.append(h)
+
+    def discover(self, wait_s: float = 3.0, expect: int | None = None) -> dict[int, VehicleState]:
+        """Listen for ``wait_s`` (or until ``expect`` vehicles are heard with a position)."""
+        end = time.monotonic() + wait_s
+        while time.monotonic() < end:
+            self.poll(min(0.05, max(0.0, end - time.monotonic())))
+            if expect is not None and sum(1 for v in self.vehicles.values() if v.pos_ned_m is not None) >= expect:
+                break
+        return self.vehicles
+
+    # ------------------------------------------------------------------------------ send
+    def send(self, sysid: int, msg) -> None:
+        v = self.vehicles.get(sysid)
+        if v is None:
+            raise KeyError(f"vehicle {sysid} not heard")
+        self.sock.sendto(msg.pack(self._out), v.addr)
+        self._out.seq = (self._out.seq + 1) % 256
+
+    @property
+    def mav(self) -> m.MAVLink:
+        """Encoder for messages to send (``link.mav.param_set_encode(...)``)."""
+        return self._out
+
+    def commands(self, sysids: Iterable[int], command: int, params: list[float], retries: int = 3,
+                 timeout_s: float = 1.0, use_int: bool = False) -> dict[int, tuple[int | None, str, int]]:
+        """COMMAND_LONG (or COMMAND_INT) to each vehicle, resent up to ``retries`` times until its
+        COMMAND_ACK arrives. Returns sysid -> (MAV_RESULT or None, the ack's text, attempts)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        pending = {s: 0 for s in sysids}
+        out: dict[int, tuple[int | None, str, int]] = {}
+        texts: dict[int, str] = {}
+
+        def on_msg(msg) -> None:
+            s = msg.get_srcSystem()
+            if msg.get_type() == "STATUSTEXT" and s in pending:
+                texts[s] = msg.text
+            elif msg.get_type() == "COMMAND_ACK" and msg.command == command and s in pending:
+                if msg.result == m.MAV_RESULT_IN_PROGRESS:
+                    return
+                out[s] = (msg.result, texts.get(s, ""), pending.pop(s) )
+
+        self._handlers.append(on_msg)
+        try:
+            for attempt in range(retries):
+                for s in list(pending):
+                    pending[s] = attempt + 1
+                    if use_int:
+                        msg = self._out.command_int_encode(s, 1, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0,
+                                                           0, p[0], p[1], p[2], p[3], int(p[4]), int(p[5]), p[6])
+                    else:
+                        msg = self._out.command_long_encode(s, 1, command, attempt, *p)
+                    self.send(s, msg)
+                end = time.monotonic() + timeout_s
+                while pending and time.monotonic() < end:
+                    self.poll(min(0.02, max(0.0, end - time.monotonic())))
+                if not pending:
+                    break
+        finally:
+            self._handlers.remove(on_msg)
+        for s, attempts in pending.items():
+            out[s] = (None, "no COMMAND_ACK", attempts)
+        return out
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def result_name(result: int | None) -> str:
+    return "NO ACK" if result is None else RESULTS.get(result, str(result))
+
+
+def finite(*xs: float) -> bool:
+    return all(isinstance(x, float | int) and math.isfinite(x) for x in xs)
