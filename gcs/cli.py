@@ -20,6 +20,7 @@ import json
 import math
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -66,7 +67,7 @@ def _link(args: argparse.Namespace, recorder=None):
 def _targets(link, args: argparse.Namespace) -> list[int]:
     """Discover, then the vehicles the command is for (--sysid list or --all); exits if one is missing."""
     want = None if getattr(args, "all", False) or not getattr(args, "sysid", None) else set(args.sysid)
-    link.discover(args.wait, expect=len(want) if want else None)
+    link.discover(args.wait, want=want)
     if want is None:
         if not getattr(args, "all", False):
             raise SystemExit("gcs: say which vehicles: --sysid N [N ...] or --all")
@@ -182,7 +183,7 @@ def _cmd_goto(args: argparse.Namespace) -> int:
                     results[s] = (None, "no position heard", 0)
                     continue
                 # the local frame's origin from one point known in both frames (flat earth near it)
-                origin = Home(v.lat_deg, v.lon_deg, v.alt_m - v.pos_ned_m[2])
+                origin = Home(v.lat_deg, v.lon_deg, v.alt_m + v.pos_ned_m[2])
                 for _ in range(3):
                     n0, e0, _d = origin.to_ned(v.lat_deg, v.lon_deg, origin.alt_m)
                     dn, de = v.pos_ned_m[0] - n0, v.pos_ned_m[1] - e0
@@ -316,8 +317,9 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
     link = _link(args, recorder=record)
     stop = {"flag": False}
-    signal.signal(signal.SIGINT, lambda *_: stop.__setitem__("flag", True))
-    signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, lambda *_: stop.__setitem__("flag", True))
+        signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
     end = None if args.seconds is None else time.monotonic() + args.seconds
     try:
         while not stop["flag"] and (end is None or time.monotonic() < end):

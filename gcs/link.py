@@ -179,12 +179,12 @@ class GroundLink:
     def add_handler(self, h: Callable[[object], None]) -> None:
         self._handlers.append(h)
 
-    def discover(self, wait_s: float = 3.0, expect: int | None = None) -> dict[int, VehicleState]:
-        """Listen for ``wait_s`` (or until ``expect`` vehicles are heard with a position)."""
+    def discover(self, wait_s: float = 3.0, want: set[int] | None = None) -> dict[int, VehicleState]:
+        """Listen for ``wait_s``, or until every vehicle of ``want`` has been heard with a position."""
         end = time.monotonic() + wait_s
         while time.monotonic() < end:
             self.poll(min(0.05, max(0.0, end - time.monotonic())))
-            if expect is not None and sum(1 for v in self.vehicles.values() if v.pos_ned_m is not None) >= expect:
+            if want and all(s in self.vehicles and self.vehicles[s].pos_ned_m is not None for s in want):
                 break
         return self.vehicles
 

@@ -83,5 +83,5 @@ def test_jitter_delays_the_stamps_and_late_samples_are_counted():
     assert stamps.mean() - original.mean() == pytest.approx(0.01, abs=0.002)
     assert stamps.min() >= 0.0 and stamps.max() <= original.max() + 0.02
     late = Neighbour(2, 1, LinkEmulation(delay=DelaySpec("constant", 0.001)), 1.0, np.random.default_rng(0))
-    late.accept(decode(encode(1, 2, 1, 0.0, np.array([0.0]), np.array([[0.0]]))), now_wall=0.01, speed=1.0)
+    late.accept(decode(encode(1, 2, 1, 0.0, np.array([2.0]), np.array([[0.0]]))), now_wall=0.01, speed=1.0)
     assert late.stats.late == 1  # 10 ms of transport for a 1 ms target delay
