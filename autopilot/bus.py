@@ -227,7 +227,15 @@ class FormationBus:
         """Neighbours from which nothing arrived for ``timeout_s`` of wall time."""
         return [j for j, nb in self.neighbours.items() if now_wall - nb.stats.last_rx_wall > timeout_s]
 
-    def latency_percentiles(self) -> dict[str, float]:
+    def latency_percentiles(self, recent: int | None = None) -> dict[str, float]:
+        """p50/p99/max (ms) of the received samples' transport latency (the last ``recent`` per
+        neighbour, or all kept), with the histogram over LATENCY_BINS_MS when all are asked for."""
+        if recent is not None:
+            lat = [x for nb in self.neighbours.values() for x in list(nb.stats.latency_ms)[-recent:]]
+            if not lat:
+                return {}
+            a = np.array(lat)
+            return {"p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)), "n": len(lat)}
         lat = [x for nb in self.neighbours.values() for x in nb.stats.latency_ms]
         if not lat:
             return {}

@@ -79,6 +79,7 @@ DEFAULT_STREAMS = {
     m.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     m.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
     m.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 1.0,  # in a swarm: the formation bus's latency (gcs watch)
 }
 
 SENSORS_BITS = (
@@ -411,7 +412,6 @@ class Vehicle:
         horizon = scn.delay_bound_s + 1.0
         self.bus = FormationBus(swarm, scn.name, vehicle_id, scn.law.law_id, scn.law.msg_dim, emus, listen, connect,
                                 horizon, seed=scn.realism.seed, mode=bus_mode)
-        _yield_to_bus_threads()
         self.epoch = epoch
         self._silent_reported: set[int] = set()
         if air:
@@ -556,6 +556,8 @@ class Vehicle:
         """Real-time loop at ``speed``; returns after duration_s of wall time or on stop()."""
         self.running = True
         self._warm_up()
+        if self.bus is not None:
+            _yield_to_bus_threads()
         wall0 = time.monotonic()
         sim0 = self.sim_t
         swarm = self.bus is not None  # sim time is the swarm's: never dropped, shared from the epoch
@@ -638,6 +640,7 @@ class Vehicle:
 
         self.running = True
         self._warm_up()
+        _yield_to_bus_threads()
         go: deque = deque()
         # a self-pipe woken by every bus sample and every GO: the loop blocks in select() on it and
         # on the MAVLink sockets instead of polling (the cores are the vehicles')
@@ -914,6 +917,14 @@ class Vehicle:
             return mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
                                             float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0],
                                             0.0, 0.0, 0.0, int(max(self.sim_t, 0.0) * 1e6))
+        if msg_id == m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT:
+            if self.bus is None:
+                return None
+            lat = self.bus.latency_percentiles(recent=500)
+            if not lat:
+                return None
+            # one-way transport latency of the last 500 samples received, p99 (ms)
+            return mav.named_value_float_encode(self.time_boot_ms(), b"BUS_P99_MS", lat["p99_ms"])
         if msg_id == m.MAVLINK_MSG_ID_MISSION_CURRENT:
             return mav.mission_current_encode(self.mission.current)
         if msg_id == m.MAVLINK_MSG_ID_AUTOPILOT_VERSION:

@@ -6,6 +6,7 @@
     gcs mode NAME (--sysid N | --all)            HOLD, FORMATION, LAND, RTL, MISSION, OFFBOARD, ...
     gcs goto (--ned N E D | --geo LAT LON ALT) --sysid N
     gcs param list|get NAME|set NAME VALUE (--sysid N | --all)
+    gcs watch [--formation FILE] [--once|--json]  live view: vehicles, formation error per link, latency
     gcs record FILE.tlog [--seconds S]           a standard MAVLink telemetry log
     gcs formation check FILE                      a formation or scenario file against its theorem
 
@@ -332,6 +333,55 @@ def _cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_watch(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.live import Live
+
+    from .watch import formation_status, render
+
+    scn = None
+    if args.formation:
+        from sim.scenario import ScenarioError, load_scenario
+
+        try:
+            scn = load_scenario(args.formation)
+        except ScenarioError as e:
+            raise SystemExit(f"gcs: {e}") from None
+    latency: dict[int, float] = {}
+
+    def on_msg(msg) -> None:
+        if msg.get_type() == "NAMED_VALUE_FLOAT" and msg.name == "BUS_P99_MS":
+            latency[msg.get_srcSystem()] = msg.value
+
+    link = _link(args)
+    link.add_handler(on_msg)
+    try:
+        link.discover(args.wait)
+        if args.once or args.json:
+            if args.json:
+                out = {"vehicles": [link.vehicles[k].as_dict() for k in sorted(link.vehicles)],
+                       "bus_p99_ms": {str(k): v for k, v in latency.items()}}
+                if scn is not None:
+                    out["formation"] = formation_status(link.vehicles, scn)
+                print(json.dumps(out, indent=1))
+            else:
+                Console().print(render(link.vehicles, scn, latency))
+            return 0 if link.vehicles else 1
+        end = None if args.seconds is None else time.monotonic() + args.seconds
+        with Live(render(link.vehicles, scn, latency), refresh_per_second=4) as live:
+            try:
+                while end is None or time.monotonic() < end:
+                    t_next = time.monotonic() + args.interval
+                    while time.monotonic() < t_next:
+                        link.poll(0.05)
+                    live.update(render(link.vehicles, scn, latency))
+            except KeyboardInterrupt:
+                pass
+        return 0
+    finally:
+        link.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="gcs", description="VTOL formation ground station")
     parser.add_argument("--port", type=int, default=14550, help="ground-station UDP port on 127.0.0.1")
@@ -374,6 +424,13 @@ def main(argv: list[str] | None = None) -> int:
     ps.add_argument("name")
     ps.add_argument("value", type=float)
     common(ps)
+    wa = sub.add_parser("watch", help="live view of the swarm (and of a formation's errors with --formation)")
+    wa.add_argument("--formation", help="formation or scenario file (or built-in name) to measure against")
+    wa.add_argument("--wait", type=float, default=2.0, help="seconds to listen before the first frame")
+    wa.add_argument("--interval", type=float, default=0.5, help="seconds between frames")
+    wa.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
+    wa.add_argument("--once", action="store_true", help="print one frame and exit")
+    wa.add_argument("--json", action="store_true", help="one frame as JSON")
     rec = sub.add_parser("record", help="write a MAVLink telemetry log (.tlog) of everything heard")
     rec.add_argument("file")
     rec.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
@@ -397,6 +454,8 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_param(args)
     if args.command == "record":
         return _cmd_record(args)
+    if args.command == "watch":
+        return _cmd_watch(args)
     parser.error("unknown command")
     return 2
 

@@ -42,16 +42,20 @@ def _formation_error(logs, scn, tc: float) -> float:
     return max(np.linalg.norm(pos[a] - pos[b] - (slot[a] - slot[b])) for a in pos for b in pos)
 
 
-def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: int | None = None):
+def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: int | None = None, at_end=None):
+    """Fly the scenario's swarm; ``at_end(gcs_port)`` runs about 4 s (wall) before the end."""
     scn = load_scenario(name)
     state = tmp_path / "swarm"
+    gcs_port = gcs_port or free_udp_port()
     members, procs, epoch = start_swarm(None, state, name, speed, swarm=f"t{_bus_port(0)}",
-                                        bus_port=_bus_port(scn.n), gcs_port=gcs_port or free_udp_port(),
-                                        api_base=free_udp_port())
+                                        bus_port=_bus_port(scn.n), gcs_port=gcs_port, api_base=free_udp_port())
     try:
         end = epoch + sim_seconds / speed + 1.0
         while time.time() < end:
             assert all(p.poll() is None for p in procs), "a vehicle process died"
+            if at_end is not None and time.time() > end - 5.0:
+                at_end(gcs_port)
+                at_end = None
             time.sleep(0.2)
     finally:
         stop_pids([p.pid for p in procs])
@@ -72,7 +76,25 @@ CASES = [
 
 @pytest.mark.parametrize("name,sim_s,speed,checks", CASES)
 def test_formation_over_zenoh_matches_single_process(tmp_path, name, sim_s, speed, checks):
-    scn, state, logs = _fly(tmp_path, name, sim_s, speed)
+    seen = {}
+
+    def watch(port: int) -> None:  # the ground station's live view, as JSON, near the end (6.1 only)
+        import subprocess
+        import sys
+
+        out = subprocess.run([sys.executable, "-m", "gcs.cli", "--port", str(port), "watch", "--json", "--wait",
+                              "2.5", "--formation", name], capture_output=True, text=True, timeout=30)
+        seen["watch"] = json.loads(out.stdout)
+
+    scn, state, logs = _fly(tmp_path, name, sim_s, speed, at_end=watch if name == "thesis-6.1" else None)
+    if name == "thesis-6.1":
+        w = seen["watch"]
+        assert sorted(v["sysid"] for v in w["vehicles"]) == [1, 2, 3, 4]
+        assert all(v["mode"] == "FORMATION" and v["armed"] for v in w["vehicles"])
+        f = w["formation"]
+        assert [lk["link"] for lk in f["links"]] == [[1, 2], [1, 3], [2, 3], [2, 4]] and not f["missing"]
+        assert f["max_error_m"] < 0.05 and max(f["velocity_error_m_s"].values()) < 0.05, f  # about 33 s in
+        assert sorted(w["bus_p99_ms"]) == ["1", "2", "3", "4"] and all(0 < x < 50 for x in w["bus_p99_ms"].values())
     ref = Runner(load_scenario(name)).run(sim_s)
     for tc in checks:
         k = int(np.argmin(np.abs(ref.t - tc)))
