@@ -38,18 +38,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pymavlink.dialects.v20 import common as m
 
 from autopilot.control import conditions as cond
 from autopilot.control.quaternion import euler_from_quat
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
+from autopilot.dialect import vtol_formation as m
 from sim import engine
 from sim.rotors import QuadXParams
 from sim.vehicle import RigidBodyParams, initial_state
 from sim.world import SensorNoiseParams, Sensors, Wind, WindParams
 
-from .mavlink_link import Home, MavLink, mode_from_px4, px4_custom_mode
+from .formation_upload import FormationReceiver, wall_to_sim
+from .mavlink_link import PX4_MODES, Home, MavLink, mode_from_px4, px4_custom_mode
 from .mission import MissionServer
 from .modes import FlightModes, Limits, MissionItem, Mode, target_arrays
 from .params import ParamStore
@@ -203,6 +204,10 @@ class Vehicle:
         self.scn = None
         self.bus = None
         self.form: FormationConfig | None = None
+        self.form_version = 0
+        self.receiver = FormationReceiver(self.sysid)
+        self._pending_switch: tuple[int, float, int] | None = None  # (stage, sim time, version)
+        self.bus_config: dict = {"listen": [], "connect": [], "swarm": "default", "mode": "peer"}
         self._prearm: tuple = (None, (False, ""))
         self.epoch: float | None = None
         self.uid = int.from_bytes(hashlib.sha256(f"vtol-sitl/{self.sysid}/{instance}".encode()).digest()[:8], "little")
@@ -366,8 +371,8 @@ class Vehicle:
         HOLD by a mode command and left to HOLD (or LAND, RTL) like any other mode."""
         from .bus import FormationBus
 
-        if start not in ("air", "ground"):
-            raise ValueError(f"start must be 'air' or 'ground', got {start!r}")
+        if start not in ("air", "ground", "keep"):
+            raise ValueError(f"start must be 'air', 'ground' or 'keep', got {start!r}")
         index = next((k for k, v in enumerate(scn.vehicles) if v.vid == vehicle_id), None)
         if index is None:
             raise ValueError(f"vehicle id {vehicle_id} is not in scenario {scn.name}")
@@ -420,11 +425,12 @@ class Vehicle:
             self.modes.armed = True
             self.modes.landed = False
             self.engage_formation(t0=0.0, aux=me.aux0)
-        else:
+        elif start == "ground":
             spawn = np.array([me.x0[0], me.x0[1], 0.0])
             self.x = initial_state(spawn)
             self.est = self.x.copy()
             self.modes.home_ned_m = spawn
+        self.bus_config = {"listen": listen, "connect": connect, "swarm": swarm, "mode": bus_mode}
 
     def engage_formation(self, t0: float | None = None, aux: np.ndarray | None = None) -> tuple[bool, str]:
         """Switch to the formation law from the current state (from HOLD: in the air, armed). The
@@ -560,8 +566,9 @@ class Vehicle:
             _yield_to_bus_threads()
         wall0 = time.monotonic()
         sim0 = self.sim_t
-        swarm = self.bus is not None  # sim time is the swarm's: never dropped, shared from the epoch
-        if swarm and self.epoch is not None:
+        # sim time is the swarm's (shared from the epoch, never dropped) when it has one
+        swarm = self.bus is not None or self.epoch is not None
+        if self.epoch is not None:
             wall0 += self.epoch - time.time()
         next_hello = 0.0
         end = None if duration_s is None else wall0 + duration_s
@@ -583,6 +590,9 @@ class Vehicle:
                     except Exception as e:  # a message must never stop the vehicle
                         link.stats.rx_handler_errors += 1
                         self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
+            self._switch_due()
+            for out in self.receiver.tick(now):
+                self.links[0].send(out)
             in_form = self.form is not None and self.form.active
             if self.form is not None and self.form.active and self.modes.mode != Mode.FORMATION:
                 self.leave_formation()  # a command (land, RTL, reposition) took the vehicle out
@@ -594,14 +604,16 @@ class Vehicle:
             target = sim0 + (now - wall0) * self.speed
             due = int((target - self.sim_t) / dt + 0.5)
             if swarm and target < 0.0:
-                if in_form and now >= next_hello:  # before the start: neighbours get our initial values
+                # before the start: neighbours get our initial values
+                if in_form and self.bus is not None and now >= next_hello:
                     next_hello = now + 0.05
                     self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
-                self.bus.drain(self.speed)
+                if self.bus is not None:
+                    self.bus.drain(self.speed)
             elif in_form:
                 self.formation_batch(min(max(due, 0), 4 * batch))
             else:
-                if swarm:
+                if self.bus is not None:
                     self.bus.drain(self.speed)  # keep the queue short while not in formation
                 self.control_batch(min(max(due, 0), 4 * batch))
             if target - self.sim_t > 0.05 * self.speed:
@@ -977,8 +989,86 @@ class Vehicle:
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 link.send(link.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
+        elif t.startswith("FORMATION_"):
+            self._formation_protocol(msg, link, now)
         elif t == "HEARTBEAT":
             pass
+
+    # ------------------------------------------------------------------------------ formation upload
+    def _formation_protocol(self, msg, link: MavLink, now: float) -> None:
+        """FORMATION_UPLOAD / _CHUNK / _COMMAND (see autopilot.formation_upload)."""
+        t = msg.get_type()
+        rx = self.receiver
+        out: list = []
+        if t == "FORMATION_UPLOAD":
+            out = rx.on_upload(msg, now)
+        elif t == "FORMATION_CHUNK":
+            out = rx.on_chunk(msg, now)
+        elif t == "FORMATION_COMMAND":
+            out = [self._formation_command(msg)]
+        for o in out:
+            o.target_system = msg.get_srcSystem()
+            o.target_component = msg.get_srcComponent()
+            link.send(o)
+
+    def _formation_command(self, msg):
+        rx = self.receiver
+        stage, version = msg.stage, msg.version
+        result, why = m.FORMATION_RESULT_ACCEPTED, ""
+        if stage == m.FORMATION_STAGE_COMMIT:
+            if self.form is not None and self.form.active:
+                result, why = m.FORMATION_RESULT_DENIED, "in FORMATION: stop it before a new version"
+            else:
+                result, why = rx.commit(version)
+                if result == m.FORMATION_RESULT_ACCEPTED and (self.form is None or self.form_version != version):
+                    try:
+                        self._load_uploaded()
+                    except (ValueError, OSError) as e:
+                        rx.active = None
+                        result, why = m.FORMATION_RESULT_INVALID, str(e)
+        elif stage == m.FORMATION_STAGE_ABORT:
+            result, why = rx.abort(version)
+            if self._pending_switch is not None and self._pending_switch[2] == version:
+                self._pending_switch = None  # a start that not every vehicle accepted is called off
+        elif stage in (m.FORMATION_STAGE_START, m.FORMATION_STAGE_STOP):
+            active = rx.active[0] if rx.active is not None else (self.form_version if self.form is not None else 0)
+            if version not in (0, active) or self.form is None:
+                result, why = m.FORMATION_RESULT_NO_SUCH_VERSION, f"active version is {active}"
+            elif stage == m.FORMATION_STAGE_START and not self.modes.flying:
+                result, why = m.FORMATION_RESULT_DENIED, "not flying: take off first"
+            else:
+                t_wall = msg.start_time_us * 1e-6 if msg.start_time_us else time.time()
+                t_sim = wall_to_sim(t_wall, time.time(), self.sim_t, self.speed)
+                self._pending_switch = (stage, max(t_sim, self.sim_t), active)
+            version = active
+        return m.MAVLink_formation_ack_message(0, 0, version, stage, result, why[:50].encode())
+
+    def _load_uploaded(self) -> None:
+        """Fly the committed formation: same bus endpoints, the vehicle stays where it is."""
+        version, scn, _text = self.receiver.active
+        if self.bus is not None:
+            self.bus.close()
+            self.bus = None
+        b = self.bus_config
+        self.setup_formation(scn, self.sysid, b["listen"], b["connect"], b["swarm"], self.epoch, b["mode"],
+                             start="keep")
+        self.form_version = version
+        _yield_to_bus_threads()  # the new session's threads exist now
+        self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} committed")
+
+    def _switch_due(self) -> None:
+        """Enter or leave FORMATION at the common time a START / STOP gave."""
+        if self._pending_switch is None:
+            return
+        stage, t_sim, _version = self._pending_switch
+        if self.sim_t + 1e-9 < t_sim:
+            return
+        self._pending_switch = None
+        if stage == m.FORMATION_STAGE_START:
+            ok, why = self.engage_formation(t0=t_sim)
+            self.say(m.MAV_SEVERITY_INFO if ok else m.MAV_SEVERITY_WARNING, why)
+        elif self.modes.mode == Mode.FORMATION:
+            self._set_mode(*PX4_MODES[Mode.HOLD])
 
     def _param_value(self, link: MavLink, name: str, index: int):
         return link.mav.param_value_encode(name.encode(), float(self.params[name]), m.MAV_PARAM_TYPE_REAL32,
@@ -1261,6 +1351,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         print(f"autopilot: {e}", file=sys.stderr)
         return 2
+    # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
+    v.epoch = args.epoch
+    v.bus_config = {"listen": [e for e in args.bus_listen.split(",") if e],
+                    "connect": [e for e in args.bus_connect.split(",") if e], "swarm": args.swarm,
+                    "mode": args.bus_mode}
     if args.scenario:
         from sim.scenario import ScenarioError, load_scenario
 

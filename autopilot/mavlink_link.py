@@ -21,7 +21,7 @@ import socket
 from dataclasses import dataclass
 from urllib.parse import urlparse
 
-from pymavlink.dialects.v20 import common as mavlink2
+from autopilot.dialect import vtol_formation as mavlink2
 
 from .modes import Mode
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import common as m
+from autopilot.dialect import vtol_formation as m
 
 SUPPORTED_NAV = {m.MAV_CMD_NAV_WAYPOINT, m.MAV_CMD_NAV_TAKEOFF, m.MAV_CMD_NAV_LAND, m.MAV_CMD_NAV_RETURN_TO_LAUNCH}
 SUPPORTED_DO = {m.MAV_CMD_DO_CHANGE_SPEED}

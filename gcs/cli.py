@@ -9,6 +9,8 @@
     gcs watch [--formation FILE] [--once|--json]  live view: vehicles, formation error per link, latency
     gcs record FILE.tlog [--seconds S]           a standard MAVLink telemetry log
     gcs formation check FILE                      a formation or scenario file against its theorem
+    gcs formation upload FILE                     deliver it to every vehicle: all commit or none does
+    gcs formation start|stop [--delay S]          in or out of FORMATION at one common time
 
 Every command waits for COMMAND_ACK from each vehicle, resending up to --retries times, and prints
 the result per vehicle; the exit code is 0 only if every vehicle accepted.
@@ -125,7 +127,7 @@ def _print_results(name: str, results: dict) -> int:
 
 
 def _cmd_command(args: argparse.Namespace) -> int:
-    from pymavlink.dialects.v20 import common as m
+    from autopilot.dialect import vtol_formation as m
 
     from .link import mode_by_name
 
@@ -163,8 +165,7 @@ def _cmd_command(args: argparse.Namespace) -> int:
 
 
 def _cmd_goto(args: argparse.Namespace) -> int:
-    from pymavlink.dialects.v20 import common as m
-
+    from autopilot.dialect import vtol_formation as m
     from autopilot.mavlink_link import Home
 
     link = _link(args)
@@ -226,7 +227,7 @@ def _param_read_all(link, sysid: int, timeout_s: float, retries: int) -> dict[st
 def _param_exchange(link, sysid: int, name: str, value: float | None, timeout_s: float,
                     retries: int) -> tuple[float | None, str]:
     """PARAM_REQUEST_READ (value None) or PARAM_SET; the vehicle's PARAM_VALUE and any STATUSTEXT."""
-    from pymavlink.dialects.v20 import common as m
+    from autopilot.dialect import vtol_formation as m
 
     got: dict[str, float] = {}
     text = {"t": ""}
@@ -331,6 +332,57 @@ def _cmd_record(args: argparse.Namespace) -> int:
         f.close()
     print(f"recorded {n['packets']} packets from {len(link.vehicles)} vehicle(s) to {out}")
     return 0
+
+
+def _cmd_formation_upload(args: argparse.Namespace) -> int:
+    from sim.scenario import ScenarioError, _builtin_path, load_scenario
+
+    from .formation import upload
+
+    try:
+        scn = load_scenario(args.file)
+    except ScenarioError as e:
+        print(f"refused, nothing uploaded: {e}")
+        return 2
+    bad = [v for v in scn.verdicts if not v.passed]
+    if bad:
+        for v in bad:
+            print(f"refused, nothing uploaded: {v.equation}: {v.detail}")
+        return 2
+    path = _builtin_path(args.file) or Path(args.file)
+    text = path.read_text()
+    ids = [v.vid for v in scn.vehicles]
+    link = _link(args)
+    try:
+        link.discover(args.wait, want=set(ids))
+        missing = [s for s in ids if s not in link.vehicles]
+        if missing:
+            print(f"refused, nothing uploaded: vehicle(s) {missing} of {scn.name} are not there "
+                  f"(heard: {sorted(link.vehicles) or 'none'})")
+            return 2
+        out = upload(link, text, ids, timeout_s=args.timeout, retries=args.retries)
+        for s in sorted(out.per_vehicle):
+            print(f"vehicle {s}: {out.per_vehicle[s]}")
+        print(f"{'uploaded' if out.ok else 'NOT uploaded'}: {scn.name} version {out.version} to {len(ids)} vehicles "
+              f"in {out.seconds:.2f} s")
+        return 0 if out.ok else 1
+    finally:
+        link.close()
+
+
+def _cmd_formation_switch(args: argparse.Namespace) -> int:
+    from .formation import switch
+
+    link = _link(args)
+    try:
+        ids = _targets(link, args)
+        out = switch(link, ids, args.action == "start", args.delay, args.timeout, args.retries)
+        for s in sorted(out.per_vehicle):
+            print(f"vehicle {s}: {args.action} {out.per_vehicle[s]}")
+        print(f"formation {args.action}: {'all accepted' if out.ok else 'CALLED OFF'}")
+        return 0 if out.ok else 1
+    finally:
+        link.close()
 
 
 def _cmd_watch(args: argparse.Namespace) -> int:
@@ -439,9 +491,22 @@ def main(argv: list[str] | None = None) -> int:
     ck = fsub.add_parser("check", help="check a formation/scenario file against its theorem's conditions")
     ck.add_argument("file")
     ck.add_argument("--json", action="store_true", help="machine-readable verdicts")
+    up = fsub.add_parser("upload", help="check, then deliver a formation to every vehicle (all or none)")
+    up.add_argument("file")
+    common(up, targets=False)
+    for name in ("start", "stop"):
+        sp = fsub.add_parser(name, help=f"{name} formation flight on every vehicle at one common time")
+        sp.add_argument("--delay", type=float, default=2.0, help="seconds from now (wall clock)")
+        common(sp)
     args = parser.parse_args(argv)
     if args.command == "formation" and args.action == "check":
         return _cmd_formation_check(args)
+    if args.command == "formation" and args.action == "upload":
+        return _cmd_formation_upload(args)
+    if args.command == "formation" and args.action in ("start", "stop"):
+        if args.action == "start" or not (args.sysid or args.all):
+            args.all = args.all or not args.sysid
+        return _cmd_formation_switch(args)
     if args.command == "vehicles":
         return _cmd_vehicles(args)
     if args.command in ("arm", "disarm", "takeoff", "land", "rtl", "mode"):

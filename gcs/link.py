@@ -18,8 +18,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import common as m
-
+from autopilot.dialect import vtol_formation as m
 from autopilot.mavlink_link import PX4_MODES
 from autopilot.modes import Mode
 

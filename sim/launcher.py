@@ -79,8 +79,8 @@ def start_swarm(
         raise ValueError("--latency needs --formation")
     if scenario is not None:
         precompile(scenario, state_dir, latency)
-        if not lockstep and epoch is None:
-            epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
+    if not lockstep and epoch is None:  # one clock for the swarm, formation or not (one may be uploaded)
+        epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
@@ -102,12 +102,16 @@ def start_swarm(
                         "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])]
             cmd += ["--lockstep"] if lockstep else ["--epoch", repr(epoch)]
             cmd += ["--start", start] + (["--latency", latency] if latency is not None else [])
+        else:  # bus endpoints for a formation that gcs uploads later
+            cmd += ["--epoch", repr(epoch)]
+            cmd += (["--bus-connect", router, "--bus-mode", "client"] if router is not None else
+                    ["--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])])
         out = (state_dir / f"vehicle-{vid}.out").open("w")
         # a new session: Ctrl-C reaches the launcher, which stops the vehicles in order
         p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
         out.close()
         procs.append(p)
-        bus = (router if router else endpoints[i]) if scenario else ""
+        bus = router if router else endpoints[i]
         members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus))
     _write_atomic(state_dir / "swarm.json", json.dumps(
         {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start, "epoch": epoch,

@@ -1,0 +1,132 @@
+"""Vehicle side of the formation-upload protocol (``autopilot/dialect/vtol_formation.xml``).
+
+Modelled on the mission protocol: the ground station announces a formation (FORMATION_UPLOAD:
+version, size, CRC-32, chunk count), the vehicle requests each chunk (FORMATION_REQUEST), checks
+the CRC, parses and validates the text with the scenario parser (every condition of the theorem,
+its own membership) and stages it (FORMATION_ACK stage UPLOAD). A FORMATION_COMMAND then commits
+or aborts the staged version; only a committed version can be flown, and only when a START
+naming it (or 0, "the active one") arrives; START and STOP take a common wall-clock time.
+
+Pure bookkeeping: the vehicle process sends and receives; this class says what to send.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass, field
+
+from autopilot.dialect import vtol_formation as m
+
+REQUEST_RETRY_S = 0.25
+MAX_RETRIES = 12
+
+
+@dataclass
+class Transfer:
+    version: int
+    size: int
+    crc32: int
+    count: int
+    chunks: dict[int, bytes] = field(default_factory=dict)
+    next_retry: float = 0.0
+    retries: int = 0
+
+    def missing(self) -> int | None:
+        for k in range(self.count):
+            if k not in self.chunks:
+                return k
+        return None
+
+
+class FormationReceiver:
+    """Transfers, the staged formation and the active one (as scenario objects)."""
+
+    def __init__(self, sysid: int) -> None:
+        self.sysid = sysid
+        self.transfer: Transfer | None = None
+        self.staged: tuple[int, object, str] | None = None  # (version, scenario, text)
+        self.active: tuple[int, object, str] | None = None
+
+    def on_upload(self, msg, now: float) -> list:
+        """FORMATION_UPLOAD: start (or restart) a transfer; returns the messages to send."""
+        if msg.version == 0 or msg.count == 0 or msg.size > 200 * msg.count or msg.count > 2000:
+            return [self._ack(msg.version, m.FORMATION_STAGE_UPLOAD, m.FORMATION_RESULT_INVALID,
+                              "bad upload header")]
+        self.transfer = Transfer(msg.version, msg.size, msg.crc32, msg.count, next_retry=now + REQUEST_RETRY_S)
+        return [m.MAVLink_formation_request_message(255, 0, msg.version, 0)]
+
+    def on_chunk(self, msg, now: float) -> list:
+        t = self.transfer
+        if t is None or msg.version != t.version or not (0 <= msg.seq < t.count) or msg.len > 200:
+            return []
+        t.chunks[msg.seq] = bytes(msg.data[: msg.len])
+        t.retries = 0
+        t.next_retry = now + REQUEST_RETRY_S
+        nxt = t.missing()
+        if nxt is not None:
+            return [m.MAVLink_formation_request_message(255, 0, t.version, nxt)]
+        self.transfer = None
+        text = b"".join(t.chunks[k] for k in range(t.count))
+        if len(text) != t.size or zlib.crc32(text) != t.crc32:
+            return [self._ack(t.version, m.FORMATION_STAGE_UPLOAD, m.FORMATION_RESULT_BAD_CRC,
+                              f"crc/size mismatch ({len(text)} bytes)")]
+        result, why, scn = self.validate(text)
+        if result == m.FORMATION_RESULT_ACCEPTED:
+            self.staged = (t.version, scn, text.decode())
+        return [self._ack(t.version, m.FORMATION_STAGE_UPLOAD, result, why)]
+
+    def validate(self, text: bytes) -> tuple[int, str, object]:
+        import yaml
+
+        from sim.scenario import ScenarioError, parse_scenario
+
+        try:
+            scn = parse_scenario(yaml.safe_load(text.decode()), source="upload")
+        except (ScenarioError, yaml.YAMLError, UnicodeDecodeError, ValueError) as e:
+            return m.FORMATION_RESULT_INVALID, str(e), None
+        bad = [v for v in scn.verdicts if not v.passed]
+        if bad:
+            return m.FORMATION_RESULT_INVALID, f"{bad[0].equation}: {bad[0].detail}", None
+        if not scn.law.formation:
+            return m.FORMATION_RESULT_INVALID, f"{scn.law.name} is not a formation law", None
+        if self.sysid not in [v.vid for v in scn.vehicles]:
+            return m.FORMATION_RESULT_NOT_MEMBER, f"sysid {self.sysid} not in the formation", None
+        return m.FORMATION_RESULT_ACCEPTED, "", scn
+
+    def tick(self, now: float) -> list:
+        """Re-request a missing chunk; give the transfer up after MAX_RETRIES."""
+        t = self.transfer
+        if t is None or now < t.next_retry:
+            return []
+        t.retries += 1
+        if t.retries > MAX_RETRIES:
+            self.transfer = None
+            return [self._ack(t.version, m.FORMATION_STAGE_UPLOAD, m.FORMATION_RESULT_TIMEOUT, "upload stalled")]
+        t.next_retry = now + REQUEST_RETRY_S
+        nxt = t.missing()
+        return [] if nxt is None else [m.MAVLink_formation_request_message(255, 0, t.version, nxt)]
+
+    def commit(self, version: int) -> tuple[int, str]:
+        if self.active is not None and self.active[0] == version and (self.staged is None
+                                                                      or self.staged[0] != version):
+            return m.FORMATION_RESULT_ACCEPTED, "already active"  # a repeated COMMIT
+        if self.staged is None or self.staged[0] != version:
+            return m.FORMATION_RESULT_NO_SUCH_VERSION, f"version {version} not staged"
+        self.active, self.staged = self.staged, None
+        return m.FORMATION_RESULT_ACCEPTED, ""
+
+    def abort(self, version: int) -> tuple[int, str]:
+        if self.staged is not None and self.staged[0] == version:
+            self.staged = None
+        return m.FORMATION_RESULT_ACCEPTED, ""
+
+    def _ack(self, version: int, stage: int, result: int, text: str):
+        return m.MAVLink_formation_ack_message(255, 0, version, stage, result, text[:50].encode())
+
+
+def wall_to_sim(t_wall: float, now_wall: float, now_sim: float, speed: float) -> float:
+    """The sim time (s) at which this vehicle's clock will read wall time ``t_wall``."""
+    if not math.isfinite(t_wall):
+        return now_sim
+    return now_sim + (t_wall - now_wall) * speed
