@@ -1053,6 +1053,7 @@ class Vehicle:
         self.setup_formation(scn, self.sysid, b["listen"], b["connect"], b["swarm"], self.epoch, b["mode"],
                              start="keep")
         self.form_version = version
+        self._load_kernels()  # now, not at the start time
         _yield_to_bus_threads()  # the new session's threads exist now
         self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} committed")
 
@@ -1353,6 +1354,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
     v.epoch = args.epoch
+    if args.epoch is not None:
+        import sim.scenario  # noqa: F401  (loaded now: an upload is validated without a stall)
     v.bus_config = {"listen": [e for e in args.bus_listen.split(",") if e],
                     "connect": [e for e in args.bus_connect.split(",") if e], "swarm": args.swarm,
                     "mode": args.bus_mode}

@@ -8,6 +8,7 @@
     gcs param list|get NAME|set NAME VALUE (--sysid N | --all)
     gcs watch [--formation FILE] [--once|--json]  live view: vehicles, formation error per link, latency
     gcs record FILE.tlog [--seconds S]           a standard MAVLink telemetry log
+    gcs plot FILE.tlog [--formation FILE]         PNG: 3-D trajectories, formation and velocity error
     gcs formation check FILE                      a formation or scenario file against its theorem
     gcs formation upload FILE                     deliver it to every vehicle: all commit or none does
     gcs formation start|stop [--delay S]          in or out of FORMATION at one common time
@@ -385,6 +386,26 @@ def _cmd_formation_switch(args: argparse.Namespace) -> int:
         link.close()
 
 
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plot import plot
+
+    scn = None
+    if args.formation:
+        from sim.scenario import ScenarioError, load_scenario
+
+        try:
+            scn = load_scenario(args.formation)
+        except ScenarioError as e:
+            raise SystemExit(f"gcs: {e}") from None
+    tlog = Path(args.file)
+    try:
+        files = plot(tlog, Path(args.out) if args.out else tlog.with_suffix(""), scn)
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"gcs: {e}") from None
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
 def _cmd_watch(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.live import Live
@@ -483,6 +504,10 @@ def main(argv: list[str] | None = None) -> int:
     wa.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     wa.add_argument("--once", action="store_true", help="print one frame and exit")
     wa.add_argument("--json", action="store_true", help="one frame as JSON")
+    pl2 = sub.add_parser("plot", help="PNG plots of a .tlog (trajectories; formation error with --formation)")
+    pl2.add_argument("file")
+    pl2.add_argument("--formation", help="formation file (or built-in name) for the error plots")
+    pl2.add_argument("--out", help="directory (default: next to the log)")
     rec = sub.add_parser("record", help="write a MAVLink telemetry log (.tlog) of everything heard")
     rec.add_argument("file")
     rec.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
@@ -521,6 +546,8 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_record(args)
     if args.command == "watch":
         return _cmd_watch(args)
+    if args.command == "plot":
+        return _cmd_plot(args)
     parser.error("unknown command")
     return 2
 

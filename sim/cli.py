@@ -165,6 +165,11 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--ids", help="start only these vehicle ids of the formation (this host's share)")
     up.add_argument("--epoch", type=float, help="common start time (time.time()) shared by every host")
     up.add_argument("--first-instance", type=int, default=0, help="instance number of the first vehicle here")
+    dm = sub.add_parser("demo", help="four vehicles: take off, upload the square, fly it, land, report")
+    dm.add_argument("--speed", type=float, default=2.0, help="simulation speed factor")
+    dm.add_argument("--seconds", type=float, default=40.0, help="simulated seconds of formation flight")
+    dm.add_argument("--out", default="runs/demo", help="report directory")
+    dm.add_argument("--no-live", action="store_true", help="no live view (for logs and CI)")
     rt = sub.add_parser("router", help="run a zenoh router for vehicles on several hosts")
     rt.add_argument("--listen", default="tcp/127.0.0.1:7446", help="endpoints, comma separated")
     down = sub.add_parser("down", help="stop the swarm started with sitl up")
@@ -176,6 +181,15 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_up(args)
     if args.command == "down":
         return _cmd_down(args)
+    if args.command == "demo":
+        from .demo import run_demo
+
+        try:
+            rep = run_demo(Path(args.out), args.speed, args.seconds, live=not args.no_live)
+        except (RuntimeError, OSError) as e:
+            print(f"sitl demo: {e}", file=sys.stderr)
+            return 1
+        return 0 if rep.get("landed") and (rep.get("final_formation_error_m") or 1) < 0.05 else 1
     if args.command == "router":
         from .router import serve
 

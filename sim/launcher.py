@@ -77,8 +77,9 @@ def start_swarm(
         raise ValueError("--lockstep flies the formation from the scenario's initial states (--start air)")
     if latency is not None and scenario is None:
         raise ValueError("--latency needs --formation")
-    if scenario is not None:
-        precompile(scenario, state_dir, latency)
+    # compile (or load) every kernel here once, so that no vehicle misses the start compiling (the
+    # kernels serve every law: any formation warms them)
+    precompile(scenario if scenario is not None else "thesis-6.1", state_dir, latency)
     if not lockstep and epoch is None:  # one clock for the swarm, formation or not (one may be uploaded)
         epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
     members: list[Member] = []
