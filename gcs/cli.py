@@ -42,8 +42,11 @@ def _cmd_formation_check(args: argparse.Namespace) -> int:
         console.print(f"[red]invalid:[/] {e}")
         return 2
     if args.json:
-        print(json.dumps({"file": args.file, "law": scn.law.name, "passed": all(v.passed for v in scn.verdicts),
-                          "conditions": [v.as_dict() for v in scn.verdicts]}, indent=2))
+        passed = all(v.passed for v in scn.verdicts)
+        print(json.dumps({"file": args.file, "law": scn.law.name, "passed": passed,
+                          "conditions": [v.as_dict() for v in scn.verdicts],
+                          "suggested_gains": None if passed else {k: v for k, (v, _) in _suggest(args.file).items()}},
+                         indent=2))
     else:
         table = Table(title=f"{args.file}: law {scn.law.name} {scn.law.equations}, {scn.n} vehicle(s)")
         table.add_column("condition")
@@ -56,7 +59,29 @@ def _cmd_formation_check(args: argparse.Namespace) -> int:
     bad = [v for v in scn.verdicts if not v.passed]
     if bad and not args.json:
         console.print(f"[red]{len(bad)} condition(s) fail[/]")
+        sug = _suggest(args.file)
+        if sug:
+            console.print("nearest gains that pass: " + ", ".join(f"{k} = {v:.4g} (was {g0:g})" for k, (v, g0)
+                                                                 in sug.items()))
+        else:
+            console.print("no gain change makes every condition pass (the failures are not about gains)")
     return 1 if bad else 0
+
+
+def _suggest(file: str) -> dict[str, tuple[float, float]]:
+    """The changed gains of the nearest passing set: name -> (suggested, file's)."""
+    import yaml
+
+    from sim.scenario import _builtin_path
+
+    from .suggest import suggest_gains
+
+    data = yaml.safe_load((_builtin_path(file) or Path(file)).read_text())
+    g = suggest_gains(data)
+    if not g:
+        return {}
+    g0 = data["formation"]["gains"]
+    return {k: (v, float(g0[k])) for k, v in g.items() if abs(v - float(g0[k])) > 1e-9 * max(1.0, abs(v))}
 
 
 def _link(args: argparse.Namespace, recorder=None):
@@ -349,6 +374,9 @@ def _cmd_formation_upload(args: argparse.Namespace) -> int:
     if bad:
         for v in bad:
             print(f"refused, nothing uploaded: {v.equation}: {v.detail}")
+        sug = _suggest(args.file)
+        if sug:
+            print("nearest gains that pass: " + ", ".join(f"{k} = {v:.4g} (was {g0:g})" for k, (v, g0) in sug.items()))
         return 2
     path = _builtin_path(args.file) or Path(args.file)
     text = path.read_text()

@@ -77,6 +77,19 @@ def test_gcs_formation_check(tmp_path: Path):
     f.write_text(yaml.safe_dump(d))
     r = _gcs("formation", "check", str(f))
     assert r.returncode == 1 and "FAIL" in r.stdout and "(6.14)" in r.stdout
+    # the nearest gains that pass: k_v > tau sum k_ij = 2.5 * 1.5, and that suggestion checks clean
+    assert "nearest gains that pass: k_v = 3.75" in r.stdout.replace("\n", " "), r.stdout
+    r = _gcs("formation", "check", str(f), "--json")
+    sug = json.loads(r.stdout)["suggested_gains"]
+    assert set(sug) == {"k_v"} and 3.75 < sug["k_v"] < 3.8  # only what must change
+    d["formation"]["gains"].update(sug)
+    f.write_text(yaml.safe_dump(d))
+    assert _gcs("formation", "check", str(f)).returncode == 0
+    d["formation"]["gains"].update(k_p=5, k_d=5)  # (6.13): sqrt3 (k_p + k_d) < g
+    f.write_text(yaml.safe_dump(d))
+    sug = json.loads(_gcs("formation", "check", str(f), "--json").stdout)["suggested_gains"]
+    g = {**d["formation"]["gains"], **sug}
+    assert sug and 3 ** 0.5 * (g["k_p"] + g["k_d"]) < 9.8
     f.write_text("formation: {law: thm7}\n")
     r = _gcs("formation", "check", str(f))
     assert r.returncode == 2 and "unknown law" in r.stdout
