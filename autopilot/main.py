@@ -81,6 +81,7 @@ DEFAULT_STREAMS = {
     m.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
     m.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 1.0,  # in a swarm: the formation bus's latency (gcs watch)
+    m.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,  # the four rotors' thrust (N): gcs plot
 }
 
 SENSORS_BITS = (
@@ -929,6 +930,13 @@ class Vehicle:
             return mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
                                             float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0],
                                             0.0, 0.0, 0.0, int(max(self.sim_t, 0.0) * 1e6))
+        if msg_id == m.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS:
+            # actuator[0..3]: rotor thrusts (N) of the quad-X (the applied total split evenly when the
+            # rotor model is off)
+            rot = self.rotor_thrust if np.any(self.rotor_thrust) and self.modes.armed else np.full(
+                4, float(self.applied[0]) / 4)
+            vals = [float(v) for v in rot] + [0.0] * 28
+            return mav.actuator_output_status_encode(int(max(self.sim_t, 0.0) * 1e6), 0b1111, vals)
         if msg_id == m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT:
             if self.bus is None:
                 return None

@@ -1,5 +1,5 @@
 """``gcs plot FILE.tlog``: PNG plots of a recorded flight (3-D trajectories, formation error and
-velocity error over time), read back with pymavlink.
+velocity error over time, thrust), read back with pymavlink.
 
 Positions come from LOCAL_POSITION_NED (the swarm's common NED frame), timed by time_boot_ms,
 which in a swarm is the common simulation clock, so the vehicles' samples line up.
@@ -26,6 +26,17 @@ def read_tracks(tlog: Path) -> dict[int, np.ndarray]:
         a = np.array(sorted(set(r)))
         out[s] = a
     return out
+
+
+def read_thrust(tlog: Path) -> dict[int, np.ndarray]:
+    """sysid -> (k, 2) rows of t_s, total thrust (N) from ACTUATOR_OUTPUT_STATUS (rotors 0-3)."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(tlog), dialect="common")
+    rows: dict[int, list] = {}
+    while (msg := log.recv_match(type="ACTUATOR_OUTPUT_STATUS")) is not None:
+        rows.setdefault(msg.get_srcSystem(), []).append((msg.time_usec * 1e-6, float(sum(msg.actuator[:4]))))
+    return {s: np.array(sorted(set(r))) for s, r in rows.items()}
 
 
 def formation_errors(tracks: dict[int, np.ndarray], scn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -75,6 +86,20 @@ def plot(tlog: Path, out_dir: Path, scn=None) -> list[Path]:
     fig.savefig(f, dpi=110)
     plt.close(fig)
     files.append(f)
+    thrust = read_thrust(tlog)
+    if thrust:
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for s, a in sorted(thrust.items()):
+            ax.plot(a[:, 0], a[:, 1], label=f"vehicle {s}")
+        ax.set_xlabel("simulation time (s)")
+        ax.set_ylabel("thrust (N)")
+        ax.legend()
+        ax.set_title("total rotor thrust")
+        f = out_dir / "thrust.png"
+        fig.tight_layout()
+        fig.savefig(f, dpi=110)
+        plt.close(fig)
+        files.append(f)
     if scn is not None:
         t, err, verr = formation_errors(tracks, scn)
         if len(t):

@@ -93,6 +93,10 @@ def test_goto_hold_land_and_a_recorded_tlog(swarm, capsys, tmp_path):
     while (msg := log.recv_match()) is not None:
         kinds.setdefault(msg.get_type(), set()).add(msg.get_srcSystem())
     assert kinds["HEARTBEAT"] == {1, 2} and kinds["LOCAL_POSITION_NED"] == {1, 2} and "ATTITUDE" in kinds
+    assert kinds["ACTUATOR_OUTPUT_STATUS"] == {1, 2}
+    code, out = _run(capsys, "plot", str(tlog), "--out", str(tmp_path / "plots"))
+    assert code == 0 and (tmp_path / "plots" / "trajectories_3d.png").stat().st_size > 10000, out
+    assert (tmp_path / "plots" / "thrust.png").is_file()
     code, out = _run(capsys, "--port", p, "goto", "--ned", "5", "2", "-4", "--sysid", "1")
     assert code == 0 and "vehicle 1: goto ACCEPTED" in out, out
     import time
