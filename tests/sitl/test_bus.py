@@ -43,7 +43,7 @@ def _formation_error(logs, scn, tc: float) -> float:
 
 
 def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: int | None = None, at_end=None):
-    """Fly the scenario's swarm; ``at_end(gcs_port)`` runs about 4 s (wall) before the end."""
+    """Fly the scenario's swarm; ``at_end(gcs_port)`` runs 3.5 s (wall) before the end."""
     scn = load_scenario(name)
     state = tmp_path / "swarm"
     gcs_port = gcs_port or free_udp_port()
@@ -53,7 +53,7 @@ def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: 
         end = epoch + sim_seconds / speed + 1.0
         while time.time() < end:
             assert all(p.poll() is None for p in procs), "a vehicle process died"
-            if at_end is not None and time.time() > end - 5.0:
+            if at_end is not None and time.time() > end - 3.5:
                 at_end(gcs_port)
                 at_end = None
             time.sleep(0.2)
@@ -67,10 +67,11 @@ def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: 
 CASES = [
     ("thesis-5.1", 32, 2.0, (10, 20, 30)),
     ("thesis-5.3", 36, 2.0, (20, 30, 35)),
-    ("thesis-6.1", 40, 2.0, (10, 20, 30, 40)),
-    ("thesis-6.2", 40, 2.0, (10, 20, 30, 40)),
-    ("thesis-6.3", 40, 2.0, (10, 20, 30, 40)),
-    ("thesis-6.4", 30, 2.0, (10, 20, 30)),
+    # the delayed formations at 3x: their links are 0.1 s or more behind, which the transport never is
+    ("thesis-6.1", 40, 3.0, (10, 20, 30, 40)),
+    ("thesis-6.2", 40, 3.0, (10, 20, 30, 40)),
+    ("thesis-6.3", 40, 3.0, (10, 20, 30, 40)),
+    ("thesis-6.4", 30, 3.0, (10, 20, 30)),
 ]
 
 
@@ -93,7 +94,7 @@ def test_formation_over_zenoh_matches_single_process(tmp_path, name, sim_s, spee
         assert all(v["mode"] == "FORMATION" and v["armed"] for v in w["vehicles"])
         f = w["formation"]
         assert [lk["link"] for lk in f["links"]] == [[1, 2], [1, 3], [2, 3], [2, 4]] and not f["missing"]
-        assert f["max_error_m"] < 0.05 and max(f["velocity_error_m_s"].values()) < 0.05, f  # about 33 s in
+        assert f["max_error_m"] < 0.05 and max(f["velocity_error_m_s"].values()) < 0.05, f  # about 35 s in
         assert sorted(w["bus_p99_ms"]) == ["1", "2", "3", "4"] and all(0 < x < 50 for x in w["bus_p99_ms"].values())
     ref = Runner(load_scenario(name)).run(sim_s)
     for tc in checks:
