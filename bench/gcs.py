@@ -21,10 +21,21 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+# this file is named like the gcs package: take its own folder off the path, the repository on
+_HERE = Path(__file__).resolve().parent
+sys.path = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+sys.path.insert(0, str(_HERE.parent))
 
-from bus import ring_formation  # noqa: E402
+
+def _ring_formation(n: int, rate: float) -> dict:
+    import importlib.util
+
+    sys.path.insert(1, str(_HERE))  # bench/bus.py imports _proc from here
+    spec = importlib.util.spec_from_file_location("bench_bus", _HERE / "bus.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.ring_formation(n, rate)
+
 
 from autopilot.dialect import vtol_formation as m  # noqa: E402
 from gcs.formation import upload  # noqa: E402
@@ -33,7 +44,7 @@ from sim.launcher import start_swarm, stop_pids  # noqa: E402
 
 
 def run(n: int, repeat: int, tmp: Path) -> dict:
-    text = yaml.safe_dump(ring_formation(n, 100.0))
+    text = yaml.safe_dump(_ring_formation(n, 100.0))
     port = 19650 + n
     members, procs, epoch = start_swarm(n, tmp / f"g{n}", None, 1.0, swarm=f"g{n}", bus_port=18900 + 40 * n,
                                         gcs_port=port, api_base=19800, log=False, start_delay_s=3.0 + 0.8 * n)
