@@ -15,7 +15,7 @@ from autopilot.bus import encode, zenoh_config
 from sim.launcher import start_swarm, stop_pids
 from sim.runner import Runner
 from sim.scenario import load_scenario
-from tests.sitl.harness import NAN, Client, free_udp_port
+from tests.sitl.harness import Client, free_udp_port
 
 _BUS_PORT = [17600]
 
@@ -271,71 +271,34 @@ def _modes(client: Client, sysids: list[int]) -> dict[int, int]:
     return out
 
 
-def test_formation_entered_from_hold_and_left_to_hold(tmp_path):
+def test_ground_start_spawns_below_the_formation_and_refuses_formation_on_the_ground(tmp_path):
+    """``sitl up --start ground``: each vehicle on the ground below its scenario position, its home
+    there; FORMATION refused until it flies (flying into formation from HOLD and back to HOLD is
+    tests/sitl/test_formation_upload.py, at one common time, and DO_SET_MODE there too)."""
     from autopilot.mavlink_link import px4_custom_mode
     from autopilot.modes import Mode
     from tests.sitl.harness import M
 
-    name = "thesis-6.1"  # the square at rest, Table 6.1 delays
+    name = "thesis-6.1"
     scn = load_scenario(name)
-    slot = {v.vid: v.slot_ned_m for v in scn.vehicles}
-    ids = sorted(slot)
+    ids = [v.vid for v in scn.vehicles]
     gcs = free_udp_port()
     client = Client(gcs)
-    speed = 2.0
     state = tmp_path / "swarm"
-    members, procs, epoch = start_swarm(None, state, name, speed, swarm=f"t{_bus_port(0)}", bus_port=_bus_port(4),
+    members, procs, epoch = start_swarm(None, state, name, 2.0, swarm=f"t{_bus_port(0)}", bus_port=_bus_port(4),
                                         gcs_port=gcs, api_base=free_udp_port(), start="ground", start_delay_s=3.0)
     try:
         while time.time() < epoch + 0.5:
             time.sleep(0.1)
         pos = _positions(client, ids)
-        for v in scn.vehicles:  # on the ground below the scenario's initial positions
+        for v in scn.vehicles:
             np.testing.assert_allclose(pos[v.vid][:2], v.x0[:2], atol=0.05)
             assert abs(pos[v.vid][2]) < 0.1
+        home = client.recv("HOME_POSITION", 5.0, cond=lambda h: h.get_srcSystem() == 1)
+        assert home is not None and abs(home.x - scn.vehicles[0].x0[0]) < 1e-3
         formation = px4_custom_mode(Mode.FORMATION)
-        # not flying yet: FORMATION refused
         assert _ack_from(client, 1, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                          (formation >> 16) & 0xFF, formation >> 24) == M.MAV_RESULT_TEMPORARILY_REJECTED
-        for vid in ids:
-            assert _ack_from(client, vid, M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
-            assert _ack_from(client, vid, M.MAV_CMD_NAV_TAKEOFF, *([NAN] * 6), 3.0) == M.MAV_RESULT_ACCEPTED
-        hold = px4_custom_mode(Mode.HOLD)
-        end = time.monotonic() + 30
-        while time.monotonic() < end and set(_modes(client, ids).values()) != {hold}:
-            time.sleep(0.3)
-        assert set(_modes(client, ids).values()) == {hold}, "takeoff did not end in HOLD"
-        p0 = _positions(client, ids)
-        err0 = max(np.linalg.norm(p0[a][:3] - p0[b][:3] - (slot[a] - slot[b])) for a in ids for b in ids)
-        for vid in ids:
-            assert _ack_from(client, vid, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                             (formation >> 16) & 0xFF, formation >> 24) == M.MAV_RESULT_ACCEPTED
-        t_form = time.monotonic()
-        assert set(_modes(client, ids).values()) == {formation}
-        errs = []
-        while time.monotonic() < t_form + 40.0 / speed:
-            p = _positions(client, ids)
-            errs.append(max(np.linalg.norm(p[a][:3] - p[b][:3] - (slot[a] - slot[b])) for a in ids for b in ids))
-            time.sleep(0.5)
-        assert errs[-1] < 0.05, f"{err0:.3f} then {[round(float(e), 3) for e in errs]}"
-        assert err0 > 5.0  # it really had to fly into formation (about 11 m of error at the start)
-        # leave to HOLD: each stops where it is and stays there, still in formation
-        for vid in ids:
-            assert _ack_from(client, vid, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                             (hold >> 16) & 0xFF, hold >> 24) == M.MAV_RESULT_ACCEPTED
-        time.sleep(6.0 / speed)
-        p1 = _positions(client, ids)
-        time.sleep(4.0 / speed)
-        p2 = _positions(client, ids)
-        assert set(_modes(client, ids).values()) == {hold}
-        for vid in ids:
-            assert np.linalg.norm(p2[vid][:3] - p1[vid][:3]) < 0.05 and np.linalg.norm(p2[vid][3:]) < 0.05
-        err_hold = max(np.linalg.norm(p2[a][:3] - p2[b][:3] - (slot[a] - slot[b])) for a in ids for b in ids)
-        assert err_hold < 0.1, err_hold
-        for vid in ids:
-            assert _ack_from(client, vid, M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
     finally:
         stop_pids([p.pid for p in procs])
         client.close()
-    print(f"formation error: {err0:.2f} m from HOLD, {errs[len(errs) // 2]:.3f} m half way, "
-          f"{errs[-1]:.4f} m after 40 s, {err_hold:.4f} m in HOLD")

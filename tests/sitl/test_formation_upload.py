@@ -133,11 +133,21 @@ def test_upload_start_fly_stop_and_an_upload_that_one_vehicle_misses(tmp_path, c
         code, out = _run(capsys, "--port", port, "formation", "start", "--delay", "1.0")
         assert code == 0 and out.count(f"version {version}") == 4, out
         time.sleep(1.5)
-        code, out = _run(capsys, "--port", port, "mode", "HOLD", "--all")
+        code, out = _run(capsys, "--port", port, "mode", "HOLD", "--all")  # DO_SET_MODE out of formation
         assert code == 0, out
+        code, out = _run(capsys, "--port", port, "mode", "FORMATION", "--sysid", "1")  # ... and back in
+        assert code == 0 and "mode FORMATION ACCEPTED" in out, out
+        assert {v["sysid"]: v["mode"] for v in _watch(capsys, port)["vehicles"]}[1] == "FORMATION"
+        assert _run(capsys, "--port", port, "mode", "HOLD", "--sysid", "1")[0] == 0
         assert _run(capsys, "--port", port, "land", "--all")[0] == 0
-        pos = np.array([v["pos_ned_m"] for v in _watch(capsys, port)["vehicles"]])
-        assert np.all(np.isfinite(pos))
+        end = time.monotonic() + 20
+        while time.monotonic() < end:
+            vs = _watch(capsys, port)["vehicles"]
+            if all(v["landed"] == "on ground" for v in vs):
+                break
+        assert all(v["landed"] == "on ground" for v in vs), vs
+        pos = np.array([v["pos_ned_m"] for v in vs])
+        assert np.all(np.isfinite(pos)) and np.all(np.abs(pos[:, 2]) < 0.1)
     finally:
         for mb in members:
             try:
