@@ -246,7 +246,7 @@ def _param_read_all(link, sysid: int, timeout_s: float, retries: int) -> dict[st
                 break
             link.send(sysid, link.mav.param_request_list_encode(sysid, 1))
     finally:
-        link._handlers.remove(on_msg)
+        link.remove_handler(on_msg)
     return values
 
 
@@ -283,7 +283,7 @@ def _param_exchange(link, sysid: int, name: str, value: float | None, timeout_s:
                     link.poll(0.02)
                 break
     finally:
-        link._handlers.remove(on_msg)
+        link.remove_handler(on_msg)
     return got.get("v"), text["t"]
 
 
@@ -557,8 +557,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "formation" and args.action == "upload":
         return _cmd_formation_upload(args)
     if args.command == "formation" and args.action in ("start", "stop"):
-        if args.action == "start" or not (args.sysid or args.all):
-            args.all = args.all or not args.sysid
+        if not args.sysid:  # start/stop concern the whole swarm unless told otherwise
+            args.all = True
         return _cmd_formation_switch(args)
     if args.command == "vehicles":
         return _cmd_vehicles(args)

@@ -53,7 +53,7 @@ def _collect_acks(link: GroundLink, ids: list[int], stage: int, send, timeout_s:
             if len(acks) == len(ids):
                 break
     finally:
-        link._handlers.remove(on)
+        link.remove_handler(on)
     return acks
 
 
@@ -65,7 +65,6 @@ def upload(link: GroundLink, text: str, ids: list[int], version: int | None = No
     version = version or (int(time.time() * 1000) & 0x7FFFFFFF) or 1
     chunks = [data[k:k + CHUNK] for k in range(0, len(data), CHUNK)] or [b""]
     crc = zlib.crc32(data)
-    mav = link.mav
 
     def on_request(msg) -> None:
         if msg.get_type() == "FORMATION_REQUEST" and msg.version == version and msg.get_srcSystem() in ids:
@@ -83,7 +82,7 @@ def upload(link: GroundLink, text: str, ids: list[int], version: int | None = No
         # the chunks flow while we wait: the timeout is per attempt of the whole transfer
         staged = _collect_acks(link, ids, m.FORMATION_STAGE_UPLOAD, announce, timeout_s, retries, version)
     finally:
-        link._handlers.remove(on_request)
+        link.remove_handler(on_request)
     per: dict[int, str] = {}
     for s in ids:
         if s not in staged:
@@ -106,7 +105,6 @@ def upload(link: GroundLink, text: str, ids: list[int], version: int | None = No
             per[s] = "commit not acknowledged" if r is None else f"commit refused: {r[1]}"
         else:
             per[s] = f"version {version} active"
-    del mav
     return Outcome(ok, per, version, time.monotonic() - t0)
 
 

@@ -12,7 +12,6 @@ No threads: :meth:`GroundLink.poll` reads what has arrived; the commands poll wh
 
 from __future__ import annotations
 
-import math
 import socket
 import time
 from collections.abc import Callable, Iterable
@@ -176,7 +175,11 @@ class GroundLink:
             del v.statustexts[:-50]
 
     def add_handler(self, h: Callable[[object], None]) -> None:
+        """Call ``h(msg)`` for every message :meth:`poll` reads, until :meth:`remove_handler`."""
         self._handlers.append(h)
+
+    def remove_handler(self, h: Callable[[object], None]) -> None:
+        self._handlers.remove(h)
 
     def discover(self, wait_s: float = 3.0, want: set[int] | None = None) -> dict[int, VehicleState]:
         """Listen for ``wait_s``, or until every vehicle of ``want`` has been heard with a position."""
@@ -216,9 +219,9 @@ class GroundLink:
             elif msg.get_type() == "COMMAND_ACK" and msg.command == command and s in pending:
                 if msg.result == m.MAV_RESULT_IN_PROGRESS:
                     return
-                out[s] = (msg.result, texts.get(s, ""), pending.pop(s) )
+                out[s] = (msg.result, texts.get(s, ""), pending.pop(s))
 
-        self._handlers.append(on_msg)
+        self.add_handler(on_msg)
         try:
             for attempt in range(retries):
                 for s in list(pending):
@@ -235,7 +238,7 @@ class GroundLink:
                 if not pending:
                     break
         finally:
-            self._handlers.remove(on_msg)
+            self.remove_handler(on_msg)
         for s, attempts in pending.items():
             out[s] = (None, "no COMMAND_ACK", attempts)
         return out
@@ -247,6 +250,3 @@ class GroundLink:
 def result_name(result: int | None) -> str:
     return "NO ACK" if result is None else RESULTS.get(result, str(result))
 
-
-def finite(*xs: float) -> bool:
-    return all(isinstance(x, float | int) and math.isfinite(x) for x in xs)
