@@ -181,13 +181,21 @@ class FormationBus:
         self.publisher = self.session.declare_publisher(
             f"{self.prefix}/{sysid}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
         )
-        # keep references: an undeclared subscriber stops delivering
-        self.subscribers = [self.session.declare_subscriber(f"{self.prefix}/{j}", self._on_sample)
-                            for j in self.neighbours]
+        # keep references: an undeclared subscriber stops delivering. The callback runs on zenoh's
+        # receive thread (indirect=False): by default zenoh-python hands every sample to one more
+        # Python thread per subscriber, a wake-up per packet that a swarm sharing two cores pays in
+        # tail latency (16 vehicles: p99 about 20 % lower). The callback only queues, and put()
+        # releases the GIL, so the receive thread is never held long (a two-process flood with
+        # BLOCK congestion control and slow callbacks ran without a stall).
+        self.subscribers = [
+            self.session.declare_subscriber(f"{self.prefix}/{j}", zenoh.handlers.Callback(self._on_sample,
+                                                                                          indirect=False))
+            for j in self.neighbours]
 
     def _on_sample(self, sample) -> None:
-        # zenoh thread: keep it short
-        self._queue.append((sample.payload.to_bytes(), str(sample.key_expr), time.time()))
+        # zenoh's receive thread: keep it short; the reception time first
+        t_rx = time.time()
+        self._queue.append((sample.payload.to_bytes(), str(sample.key_expr), t_rx))
         if self.wakeup_fd is not None:
             wake(self.wakeup_fd)
 

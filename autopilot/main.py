@@ -66,7 +66,7 @@ FORMATION_WAKE_PERIOD_S = 0.002
 PHYSICS_RATE_HZ = 1000.0
 VERSION = (0, 1, 0)
 
-# default stream intervals (s); 0 -> TEL_RATE_HZ
+# default stream intervals (s) of the API link; 0 -> TEL_RATE_HZ
 DEFAULT_STREAMS = {
     m.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     m.MAVLINK_MSG_ID_SYS_STATUS: 0.5,
@@ -82,6 +82,23 @@ DEFAULT_STREAMS = {
     m.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 1.0,  # in a swarm: the formation bus's latency (gcs watch)
     m.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,  # the four rotors' thrust (N): gcs plot
+}
+
+# The ground-station link streams at PX4's "normal" MAVLink mode rates (QGroundControl, MAVProxy on
+# 14550), the API link at the "onboard" rates above (MAVSDK on 14540+N), as PX4 SITL configures its
+# two links; LOCAL_POSITION_NED is 10 Hz here (PX4: 1 Hz) so that `gcs watch`/`record` see the
+# formation, ACTUATOR_OUTPUT_STATUS 10 Hz for `gcs plot`. SET_MESSAGE_INTERVAL changes either link.
+GCS_STREAMS = {
+    **DEFAULT_STREAMS,
+    m.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    m.MAVLINK_MSG_ID_ATTITUDE: 1.0 / 15.0,
+    m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.1,
+    m.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
+    m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.2,
+    m.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
+    m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    m.MAVLINK_MSG_ID_VFR_HUD: 0.25,
+    m.MAVLINK_MSG_ID_BATTERY_STATUS: 2.0,
 }
 
 SENSORS_BITS = (
@@ -813,7 +830,7 @@ class Vehicle:
     def _interval(self, link: MavLink, msg_id: int) -> float:
         if msg_id in link.intervals_s:
             return link.intervals_s[msg_id]
-        d = DEFAULT_STREAMS.get(msg_id, -1.0)
+        d = (GCS_STREAMS if link.name == "gcs" else DEFAULT_STREAMS).get(msg_id, -1.0)
         return (1.0 / self.params["TEL_RATE_HZ"]) if d == 0.0 else d
 
     def _reschedule(self) -> None:

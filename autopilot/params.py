@@ -85,7 +85,7 @@ TABLE: tuple[ParamDef, ...] = (
     P("BAT_CAPACITY", 5000, 100, 100000, "mAh", "battery capacity"),
     P("BAT_N_CELLS", 4, 1, 14, "", "cells in series", True),
     # telemetry
-    P("TEL_RATE_HZ", 50, 1, 200, "Hz", "default rate of the fast telemetry streams"),
+    P("TEL_RATE_HZ", 50, 1, 200, "Hz", "fast telemetry rate on the API link (GCS link: PX4 normal-mode rates)"),
 )
 
 BY_NAME: dict[str, ParamDef] = {p.name: p for p in TABLE}
