@@ -24,6 +24,7 @@ os.environ.setdefault("ZENOH_RUNTIME", "(rx: (worker_threads: 1), tx: (worker_th
 
 import argparse
 import csv
+import ctypes
 import gc
 import hashlib
 import json
@@ -59,6 +60,7 @@ FORCE_DISARM_MAGIC = 21196
 SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
 # the main thread's niceness relative to the bus threads (see _yield_to_bus_threads); 0 turns it off
 MAIN_THREAD_NICE = int(os.environ.get("SITL_VEHICLE_NICE", "10"))
+BUS_SLICE_US = int(os.environ.get("SITL_BUS_SLICE_US", "100"))  # 0: the kernel's default slices
 STALE_NEIGHBOUR_S = 0.5  # a link whose data are this much older than its delay (sim s) is dropped
 WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
 # in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
@@ -155,16 +157,60 @@ class FormationConfig:
     active: bool = False
 
 
+class _SchedAttr(ctypes.Structure):
+    """Linux ``struct sched_attr`` (sched_setattr(2))."""
+
+    _fields_ = [("size", ctypes.c_uint32), ("sched_policy", ctypes.c_uint32), ("sched_flags", ctypes.c_uint64),
+                ("sched_nice", ctypes.c_int32), ("sched_priority", ctypes.c_uint32),
+                ("sched_runtime", ctypes.c_uint64), ("sched_deadline", ctypes.c_uint64),
+                ("sched_period", ctypes.c_uint64), ("sched_util_min", ctypes.c_uint32),
+                ("sched_util_max", ctypes.c_uint32)]
+
+
+_SYS_SCHED_SETATTR = {"x86_64": 314, "aarch64": 274}.get(os.uname().machine)
+
+
+def _set_slice(tid: int, nice: int, slice_ns: int) -> bool:
+    """SCHED_OTHER at ``nice`` with a requested time slice (EEVDF, Linux >= 6.12; older kernels
+    ignore the slice). False where the call is not available."""
+    if _SYS_SCHED_SETATTR is None or sys.platform != "linux":
+        return False
+    try:
+        attr = _SchedAttr(size=ctypes.sizeof(_SchedAttr), sched_policy=0, sched_nice=nice, sched_runtime=slice_ns)
+        return ctypes.CDLL(None, use_errno=True).syscall(_SYS_SCHED_SETATTR, tid, ctypes.byref(attr), 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
 def _yield_to_bus_threads() -> None:
-    """Lower this (the main) thread's priority a little below zenoh's threads, which exist by now:
-    on a machine with fewer cores than vehicles a packet is then handed over when it arrives, not
-    when the cores are free of other vehicles' control loops (which have slack: a batch is 10 ms)."""
-    if MAIN_THREAD_NICE <= 0:
+    """Schedule this process for a swarm sharing a few cores, once zenoh's threads exist.
+
+    The main thread runs a little below zenoh's threads (niceness MAIN_THREAD_NICE): a packet is
+    then handed over when it arrives, not when the cores are free of other vehicles' control loops
+    (which have slack: a batch is 10 ms). And every thread asks for a short time slice (BUS_SLICE_US):
+    Linux's EEVDF scheduler lets a running thread finish its slice (1.4 ms by default on 2 cores)
+    before a woken one runs, which is where the bus's latency tail came from; with 0.1 ms slices the
+    16-vehicle p99 fell by a quarter (bench/bus.py, A/B in alternation)."""
+    me = threading.get_native_id()
+    nice = max(0, MAIN_THREAD_NICE)
+    if not _set_slice(me, nice, max(0, BUS_SLICE_US) * 1000) and nice:
+        try:
+            os.setpriority(os.PRIO_PROCESS, me, nice)
+        except (OSError, AttributeError):
+            pass
+    if BUS_SLICE_US <= 0:
         return
     try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), MAIN_THREAD_NICE)
-    except (OSError, AttributeError):
-        pass
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return
+    for t in tasks:
+        try:
+            name = Path(f"/proc/self/task/{t}/comm").read_text().strip()
+        except OSError:
+            continue
+        if int(t) != me and name.split("-")[0] in ("rx", "tx", "app"):  # zenoh's runtime threads
+            _set_slice(int(t), os.getpriority(os.PRIO_PROCESS, int(t)), BUS_SLICE_US * 1000)
 
 
 class Vehicle:

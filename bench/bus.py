@@ -10,10 +10,16 @@ and starved samples, loop slips, and the CPU share of each process. Latency coun
 simulated time on (not the start-up); ``latency_ms_p99_all`` pools every packet of every vehicle
 (from the histograms in loop_stats.json), ``latency_ms_p99_max`` is the worst vehicle's own p99.
 
+With ``--floor`` (default on) the same ring is flown by bare processes first: one zenoh session
+each, configured as a vehicle's (loopback, runtime threads, callback on the receive thread), that
+only publish a packet of the same size every 10 ms and time what they receive. Its p99 is what the
+transport and this machine give at that moment without any vehicle work: on a shared 2-core
+machine the figures of both move together with the load of the host.
+
 Then the lockstep real-time factor: thesis-5.1 (4 vehicles, law at 1 kHz) and the rings of N
 vehicles (law at 100 Hz), on the launcher's clock in steps of --step simulated seconds.
 
-    python bench/bus.py [--sizes 4,16] [--seconds 20] [--rate 100] [--step 0.02] [--json out.json]
+    python bench/bus.py [--sizes 4,16] [--seconds 20] [--rate 100] [--step 0.02] [--no-floor] [--json out.json]
 """
 
 from __future__ import annotations
@@ -106,6 +112,62 @@ def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
     }
 
 
+def _floor_worker(i: int, n: int, port: int, epoch: float, seconds: float, out: str) -> None:
+    """One bare ring member: publish every 10 ms from the epoch on, time what the two neighbours send."""
+    import os
+    import struct
+    from collections import deque
+
+    import zenoh
+
+    os.environ.setdefault("ZENOH_RUNTIME", "(rx: (worker_threads: 1), tx: (worker_threads: 1), "
+                          "app: (worker_threads: 1), acc: (handover: app), net: (handover: app))")
+    from autopilot.bus import zenoh_config
+
+    eps = [f"tcp/127.0.0.1:{port + k}" for k in range(n)]
+    session = zenoh.open(zenoh_config([eps[i]], eps[:i]))
+    lat: deque = deque()
+
+    def on(sample) -> None:
+        t = time.time()
+        lat.append(t - struct.unpack_from("<d", sample.payload.to_bytes(), 8)[0])
+
+    subs = [session.declare_subscriber(f"floor/{j}", zenoh.handlers.Callback(on, indirect=False))
+            for j in {(i - 1) % n, (i + 1) % n}]
+    pub = session.declare_publisher(f"floor/{i}", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+    pad = bytes(8 * 8)  # a Theorem 6.1 sample: header, stamp and six values
+    k = 0
+    while True:
+        t_next = epoch + (k + (i * 0.6180339887) % 1.0) * 0.01
+        if t_next > epoch + seconds:
+            break
+        time.sleep(max(0.0, t_next - time.time()))
+        pub.put(struct.pack("<Qd", k, time.time()) + pad)
+        k += 1
+    Path(out).write_text(json.dumps([x * 1000.0 for x in lat]))
+    del subs
+    session.close()
+
+
+def floor(n: int, seconds: float, tmp: Path) -> dict:
+    """p50/p99 of the bare transport ring of n processes (see the module docstring)."""
+    import subprocess
+
+    epoch = time.time() + 2.0 + 0.1 * n
+    procs = [subprocess.Popen([sys.executable, __file__, "--floor-worker", f"{i},{n},{17500},{epoch!r},{seconds},"
+                               f"{tmp / f'floor{i}.json'}"]) for i in range(n)]
+    try:
+        for p in procs:
+            p.wait(timeout=seconds + 30)
+    finally:
+        stop_pids([p.pid for p in procs if p.poll() is None])
+    skip_s = 1.0  # as for the vehicles: not the start-up
+    lat = np.concatenate([np.array(json.loads((tmp / f"floor{i}.json").read_text()))[int(2 * 100 * skip_s):]
+                          for i in range(n)])
+    return {"floor_vehicles": n, "packets": int(lat.size), "latency_ms_p50": float(np.percentile(lat, 50)),
+            "latency_ms_p99": float(np.percentile(lat, 99)), "latency_ms_p999": float(np.percentile(lat, 99.9))}
+
+
 def lockstep(scenario: str, n: int, sim_s: float, step: float, tmp: Path) -> dict:
     """Lockstep real-time factor: simulated seconds per wall second on the launcher's clock."""
     from sim.launcher import run_clock
@@ -133,10 +195,20 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=100.0)
     ap.add_argument("--json")
     ap.add_argument("--step", type=float, default=0.02, help="lockstep step (simulated s)")
+    ap.add_argument("--no-floor", action="store_true", help="skip the bare-transport ring")
+    ap.add_argument("--floor-worker", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.floor_worker:
+        i, n, port, epoch, seconds, path = args.floor_worker.split(",", 5)
+        _floor_worker(int(i), int(n), int(port), float(epoch), float(seconds), path)
+        return
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
+            if not args.no_floor:
+                r = floor(n, min(args.seconds, 10.0), Path(tmp))
+                out.append(r)
+                print(json.dumps(r), flush=True)
             r = run(n, args.seconds, args.rate, Path(tmp))
             out.append(r)
             print(json.dumps(r), flush=True)
