@@ -14,3 +14,13 @@ def vehicle(tmp_path):
         client.wait_heartbeat()
         yield ap, client
         client.close()
+
+
+@pytest.fixture
+def fast_vehicle(tmp_path):
+    """The same at twice real time, for the tests that fly long legs (missions, RTL)."""
+    with AutopilotProcess(tmp_path / "state", extra=["--speed", "2"]) as ap:
+        client = Client(ap.gcs_port)
+        client.wait_heartbeat()
+        yield ap, client
+        client.close()

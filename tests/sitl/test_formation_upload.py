@@ -82,7 +82,7 @@ def _watch(capsys, port: str) -> dict:
 def test_upload_start_fly_stop_and_an_upload_that_one_vehicle_misses(tmp_path, capsys):
     gport = free_udp_port()
     port = str(gport)
-    speed = 2.0
+    speed = 3.0
     members, procs, epoch = start_swarm(4, tmp_path / "swarm", None, speed, swarm=f"u{_bus_port(0)}",
                                         bus_port=_bus_port(4), gcs_port=gport, api_base=free_udp_port(),
                                         start_delay_s=2.0)

@@ -164,8 +164,8 @@ def test_malformed_frames_are_counted_and_dropped_while_flying(vehicle):
     assert c.latest("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
 
 
-def test_mission_upload_download_fly_and_reached(vehicle):
-    ap, c = vehicle
+def test_mission_upload_download_fly_and_reached(fast_vehicle):
+    ap, c = fast_vehicle
     home = Home()
     wps = [(M.MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 3.0), (M.MAV_CMD_NAV_WAYPOINT, 6.0, 0.0, 3.0),
            (M.MAV_CMD_NAV_WAYPOINT, 6.0, 4.0, 4.0), (M.MAV_CMD_NAV_LAND, 6.0, 4.0, 0.0)]
@@ -224,8 +224,8 @@ def test_mission_upload_download_fly_and_reached(vehicle):
     assert c.recv("MISSION_COUNT", 5).count == 0
 
 
-def test_offboard_velocity_and_rtl(vehicle):
-    ap, c = vehicle
+def test_offboard_velocity_and_rtl(fast_vehicle):
+    ap, c = fast_vehicle
     _takeoff(c)
     mask_vel = 0b110111000111  # use vx, vy, vz only
     for _ in range(10):
