@@ -187,15 +187,16 @@ def _yield_to_bus_threads() -> None:
 
     The main thread runs a little below zenoh's threads (niceness MAIN_THREAD_NICE): a packet is
     then handed over when it arrives, not when the cores are free of other vehicles' control loops
-    (which have slack: a batch is 10 ms). And every thread asks for a short time slice (BUS_SLICE_US):
-    Linux's EEVDF scheduler lets a running thread finish its slice (1.4 ms by default on 2 cores)
-    before a woken one runs, which is where the bus's latency tail came from; with 0.1 ms slices the
-    16-vehicle p99 fell by a quarter (bench/bus.py, A/B in alternation)."""
+    (which have slack: a batch is 10 ms). And zenoh's threads ask for a short time slice
+    (BUS_SLICE_US): Linux's EEVDF scheduler lets a running thread finish its slice (1.4 ms by
+    default on 2 cores) before a woken one runs unless the woken one's slice is shorter, which is
+    where the bus's latency tail came from (bench/bus.py, A/B in alternation). The main thread keeps
+    the default slice: chopped into 0.1 ms slices, the 1 kHz thesis-5.1 formation at 2x real time
+    lost its 5 mm agreement with the runner once in a full test run."""
     me = threading.get_native_id()
-    nice = max(0, MAIN_THREAD_NICE)
-    if not _set_slice(me, nice, max(0, BUS_SLICE_US) * 1000) and nice:
+    if MAIN_THREAD_NICE > 0:
         try:
-            os.setpriority(os.PRIO_PROCESS, me, nice)
+            os.setpriority(os.PRIO_PROCESS, me, MAIN_THREAD_NICE)
         except (OSError, AttributeError):
             pass
     if BUS_SLICE_US <= 0:

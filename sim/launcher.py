@@ -86,6 +86,9 @@ def start_swarm(
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    root = Path(__file__).resolve().parents[1]
+    if (root / "pyproject.toml").exists():  # a checkout: its vehicles import it from any directory
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
     for i, vid in enumerate(vids):
         inst = first_instance + i
         cmd = [sys.executable, "-m", "autopilot.main", "--instance", str(inst), "--sysid", str(vid),
