@@ -38,7 +38,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _proc import cpu_seconds  # noqa: E402
+from _proc import cpu_seconds, emit  # noqa: E402
 
 from sim.launcher import start_swarm, stop_pids  # noqa: E402
 
@@ -207,19 +207,15 @@ def main() -> None:
         for n in (int(s) for s in args.sizes.split(",")):
             if not args.no_floor:
                 r = floor(n, min(args.seconds, 10.0), Path(tmp))
-                out.append(r)
-                print(json.dumps(r), flush=True)
+                emit(out, r)
             r = run(n, args.seconds, args.rate, Path(tmp))
-            out.append(r)
-            print(json.dumps(r), flush=True)
+            emit(out, r)
         r = lockstep("thesis-5.1", 4, 20.0, args.step, Path(tmp))
-        out.append(r)
-        print(json.dumps(r), flush=True)
+        emit(out, r)
         for n in (int(s) for s in args.sizes.split(",")):
             f = Path(tmp) / f"ring{n}.yaml"
             r = lockstep(str(f), n, 20.0, args.step, Path(tmp))
-            out.append(r)
-            print(json.dumps(r), flush=True)
+            emit(out, r)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
 
