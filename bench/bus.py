@@ -130,7 +130,9 @@ def _floor_worker(i: int, n: int, port: int, epoch: float, seconds: float, out: 
 
     def on(sample) -> None:
         t = time.time()
-        lat.append(t - struct.unpack_from("<d", sample.payload.to_bytes(), 8)[0])
+        sent = struct.unpack_from("<d", sample.payload.to_bytes(), 8)[0]
+        if sent >= epoch + 1.0:  # as for the vehicles: not the start-up
+            lat.append(t - sent)
 
     subs = [session.declare_subscriber(f"floor/{j}", zenoh.handlers.Callback(on, indirect=False))
             for j in {(i - 1) % n, (i + 1) % n}]
@@ -153,7 +155,7 @@ def floor(n: int, seconds: float, tmp: Path) -> dict:
     """p50/p99 of the bare transport ring of n processes (see the module docstring)."""
     import subprocess
 
-    epoch = time.time() + 2.0 + 0.1 * n
+    epoch = time.time() + 2.0 + 0.3 * n  # every process up and connected before the first packet
     procs = [subprocess.Popen([sys.executable, __file__, "--floor-worker", f"{i},{n},{17500},{epoch!r},{seconds},"
                                f"{tmp / f'floor{i}.json'}"]) for i in range(n)]
     try:
@@ -161,9 +163,7 @@ def floor(n: int, seconds: float, tmp: Path) -> dict:
             p.wait(timeout=seconds + 30)
     finally:
         stop_pids([p.pid for p in procs if p.poll() is None])
-    skip_s = 1.0  # as for the vehicles: not the start-up
-    lat = np.concatenate([np.array(json.loads((tmp / f"floor{i}.json").read_text()))[int(2 * 100 * skip_s):]
-                          for i in range(n)])
+    lat = np.concatenate([np.array(json.loads((tmp / f"floor{i}.json").read_text())) for i in range(n)])
     return {"floor_vehicles": n, "packets": int(lat.size), "latency_ms_p50": float(np.percentile(lat, 50)),
             "latency_ms_p99": float(np.percentile(lat, 99)), "latency_ms_p999": float(np.percentile(lat, 99.9))}
 
