@@ -88,8 +88,18 @@ def decode(buf: bytes) -> Packet:
     return Packet(sysid, law_id, seq, wall_t, body[:, 0].astype(float), body[:, 1:].astype(float))
 
 
+# Zenoh's default is six runtime threads per process (rx 2, tx, app, acc, net); a swarm of vehicles on
+# a few cores schedules better with three. rx and tx stay apart: with one thread for both, a put
+# waiting for queue space while the receive task waits for the GIL stalled client sessions.
+ZENOH_RUNTIME = ("(rx: (worker_threads: 1), tx: (worker_threads: 1), app: (worker_threads: 1), "
+                 "acc: (handover: app), net: (handover: app))")
+
+
 def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer"):
-    """A loopback-only zenoh configuration (no multicast, no gossip)."""
+    """A loopback-only zenoh configuration (no multicast, no gossip). Also sets this process's zenoh
+    runtime threads (ZENOH_RUNTIME, unless the environment says otherwise): zenoh reads them when it
+    opens the process's first session, which follows this call."""
+    os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
     import zenoh
 
     c = zenoh.Config()
@@ -184,7 +194,8 @@ class FormationBus:
         # keep references: an undeclared subscriber stops delivering. The callback runs on zenoh's
         # receive thread (indirect=False): by default zenoh-python hands every sample to one more
         # Python thread per subscriber, a wake-up per packet that a swarm sharing two cores pays in
-        # tail latency (16 vehicles: p99 about 20 % lower). The callback only queues, and put()
+        # tail latency (16 vehicles, with the GCS link at PX4's rates: p99 about 30 % lower). The
+        # callback only queues, and put()
         # releases the GIL, so the receive thread is never held long (a two-process flood with
         # BLOCK congestion control and slow callbacks ran without a stall).
         self.subscribers = [

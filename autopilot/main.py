@@ -16,11 +16,6 @@ import os
 # The kernels multiply 3x3 matrices: a BLAS thread pool only spins. Must precede the numpy import.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-# Zenoh's default is six runtime threads per process (rx 2, tx, app, acc, net); a swarm of vehicles on
-# a few cores schedules better with three. rx and tx stay apart: with one thread for both, a put
-# waiting for queue space while the receive task waits for the GIL stalled client sessions.
-os.environ.setdefault("ZENOH_RUNTIME", "(rx: (worker_threads: 1), tx: (worker_threads: 1), app: (worker_threads: 1), "
-                      "acc: (handover: app), net: (handover: app))")
 
 import argparse
 import csv

@@ -114,15 +114,12 @@ def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
 
 def _floor_worker(i: int, n: int, port: int, epoch: float, seconds: float, out: str) -> None:
     """One bare ring member: publish every 10 ms from the epoch on, time what the two neighbours send."""
-    import os
     import struct
     from collections import deque
 
     import zenoh
 
-    os.environ.setdefault("ZENOH_RUNTIME", "(rx: (worker_threads: 1), tx: (worker_threads: 1), "
-                          "app: (worker_threads: 1), acc: (handover: app), net: (handover: app))")
-    from autopilot.bus import zenoh_config
+    from autopilot.bus import zenoh_config  # also the vehicles' zenoh runtime threads
 
     eps = [f"tcp/127.0.0.1:{port + k}" for k in range(n)]
     session = zenoh.open(zenoh_config([eps[i]], eps[:i]))
