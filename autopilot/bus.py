@@ -66,17 +66,29 @@ class Packet:
     values: np.ndarray  # (k, d)
 
 
+_FLOATS: dict[int, struct.Struct] = {}
+
+
+def _floats(n: int) -> struct.Struct:
+    """The (cached) struct of n little-endian float64."""
+    st = _FLOATS.get(n)
+    if st is None:
+        st = _FLOATS[n] = struct.Struct(f"<{n}d")
+    return st
+
+
 def encode(law_id: int, sysid: int, seq: int, wall_t: float, sim_t: np.ndarray, values: np.ndarray) -> bytes:
     """One packet of k time-stamped samples of d values (the batch a vehicle computed)."""
-    v = np.ascontiguousarray(values, dtype="<f8").reshape(len(sim_t), -1)
-    k, d = v.shape
-    body = np.empty((k, d + 1), dtype="<f8")
-    body[:, 0] = sim_t
-    body[:, 1:] = v
-    return _HEADER.pack(SCHEMA_VERSION, law_id, sysid, seq & 0xFFFFFFFF, wall_t, k, d) + body.tobytes()
+    rows = np.asarray(values, dtype=float).reshape(len(sim_t), -1).tolist()
+    k, d = len(rows), len(rows[0]) if rows else 0
+    # plain floats through struct: a handful of values per packet, where numpy's per-call cost dominates
+    flat = [x for t, r in zip(np.asarray(sim_t, dtype=float).tolist(), rows, strict=True) for x in (t, *r)]
+    return _HEADER.pack(SCHEMA_VERSION, law_id, sysid, seq & 0xFFFFFFFF, wall_t, k, d) + _floats(len(flat)).pack(*flat)
 
 
-def decode(buf: bytes) -> Packet:
+def parse(buf: bytes) -> tuple[int, int, int, float, int, int, tuple[float, ...]]:
+    """(law_id, sysid, seq, wall_t, k, d, the k*(d+1) floats: stamp then d values per sample);
+    BusFormatError if the packet is malformed."""
     if len(buf) < _HEADER.size:
         raise BusFormatError(f"short packet ({len(buf)} bytes)")
     version, law_id, sysid, seq, wall_t, k, d = _HEADER.unpack_from(buf)
@@ -84,8 +96,18 @@ def decode(buf: bytes) -> Packet:
         raise BusFormatError(f"schema version {version}, expected {SCHEMA_VERSION}")
     if k == 0 or len(buf) != _HEADER.size + 8 * k * (d + 1):
         raise BusFormatError(f"length {len(buf)} does not match {k} samples of {d} values")
-    body = np.frombuffer(buf, dtype="<f8", count=k * (d + 1), offset=_HEADER.size).reshape(k, d + 1)
-    return Packet(sysid, law_id, seq, wall_t, body[:, 0].astype(float), body[:, 1:].astype(float))
+    return law_id, sysid, seq, wall_t, k, d, _floats(k * (d + 1)).unpack_from(buf, _HEADER.size)
+
+
+def decode(buf: bytes) -> Packet:
+    law_id, sysid, seq, wall_t, k, d, f = parse(buf)
+    body = np.array(f, dtype=float).reshape(k, d + 1)
+    return Packet(sysid, law_id, seq, wall_t, body[:, 0].copy(), body[:, 1:].copy())
+
+
+def plausible(stamps: tuple[float, ...], values: tuple[float, ...]) -> bool:
+    """Finite stamps and finite values within MAX_ABS_VALUE (NaN fails every comparison)."""
+    return all(map(math.isfinite, stamps)) and all(-MAX_ABS_VALUE <= v <= MAX_ABS_VALUE for v in values)
 
 
 # Zenoh's default is six runtime threads per process (rx 2, tx, app, acc, net); a swarm of vehicles on
@@ -135,23 +157,34 @@ class Neighbour:
         self.newest_raw = -math.inf  # newest stamp the transport delivered, lost or not (lockstep)
 
     def accept(self, s: Packet, now_wall: float, speed: float) -> None:
-        self.stats.last_rx_wall = now_wall  # the transport delivered: the neighbour is alive
-        self.newest_raw = max(self.newest_raw, float(s.sim_t[-1]))
-        shift = self.emulator.admit(float(s.sim_t[0]), float(s.sim_t[-1]))
+        self.receive(s.wall_t, s.sim_t.tolist(), list(s.values), now_wall, speed)
+
+    def receive(self, wall_t: float, stamps: list[float] | tuple[float, ...], rows, now_wall: float,
+                speed: float) -> None:
+        """A packet's samples (stamps (k,) sim s, rows k x (d,)) sent at wall_t, received at now_wall."""
+        st = self.stats
+        st.last_rx_wall = now_wall  # the transport delivered: the neighbour is alive
+        t_last = stamps[-1]
+        if t_last > self.newest_raw:
+            self.newest_raw = t_last
+        shift = self.emulator.admit(stamps[0], t_last)
         if shift is None:
-            self.stats.lost_emulated += 1
+            st.lost_emulated += 1
             return
-        latency = max(0.0, now_wall - s.wall_t)
-        if s.sim_t[-1] >= LATENCY_FROM_S:  # steady state: not the swarm's start-up
-            self.stats.latency_ms.append(latency * 1000.0)
+        latency = now_wall - wall_t
+        if latency < 0.0:
+            latency = 0.0
+        if t_last >= LATENCY_FROM_S:  # steady state: not the swarm's start-up
+            st.latency_ms.append(latency * 1000.0)
         # late: the transport took longer than the delay the law asks for (hellos sent while waiting
         # for the start, stamped 0, are not law samples)
-        if s.sim_t[-1] > 0.0 and latency * speed > self.emu.delay(float(s.sim_t[-1])) + shift:
-            self.stats.late += 1
+        if t_last > 0.0 and latency * speed > self.emu.delay(t_last) + shift:
+            st.late += 1
         # the jitter is applied by stamping the packet's samples later in simulation time
-        for t, v in zip(s.sim_t, s.values, strict=True):
-            self.line.push(float(t) + shift, v)
-        self.stats.received += 1
+        push = self.line.push
+        for t, v in zip(stamps, rows, strict=True):
+            push(t + shift, v)
+        st.received += 1
 
     def delayed(self, t_sim: float, newest_s: float = math.inf) -> np.ndarray | None:
         return self.line.delayed(t_sim, self.emu.delay, newest_s)
@@ -199,20 +232,27 @@ class FormationBus:
         # releases the GIL, so the receive thread is never held long (a two-process flood with
         # BLOCK congestion control and slow callbacks ran without a stall).
         self.subscribers = [
-            self.session.declare_subscriber(f"{self.prefix}/{j}", zenoh.handlers.Callback(self._on_sample,
+            self.session.declare_subscriber(f"{self.prefix}/{j}", zenoh.handlers.Callback(self._on_sample_from(j),
                                                                                           indirect=False))
             for j in self.neighbours]
 
-    def _on_sample(self, sample) -> None:
-        # zenoh's receive thread: keep it short; the reception time first
-        t_rx = time.time()
-        self._queue.append((sample.payload.to_bytes(), str(sample.key_expr), t_rx))
-        if self.wakeup_fd is not None:
-            wake(self.wakeup_fd)
+    def _on_sample_from(self, key_sysid: int):
+        queue, bus = self._queue, self
+
+        def on_sample(sample) -> None:
+            # zenoh's receive thread: keep it short; the reception time first
+            t_rx = time.time()
+            queue.append((sample.payload.to_bytes(), key_sysid, t_rx))
+            if bus.wakeup_fd is not None:
+                wake(bus.wakeup_fd)
+
+        return on_sample
 
     def inject(self, payload: bytes, key: str) -> None:
-        """Deliver a raw payload as if it had come from the bus (tests of the validation path)."""
-        self._queue.append((payload, key, time.time()))
+        """Deliver a raw payload as if it had come from the bus on ``key`` (tests of the validation path)."""
+        tail = key.rsplit("/", 1)[-1]
+        self._queue.append((payload, int(tail) if key.startswith(self.prefix + "/") and tail.isdigit() else -1,
+                            time.time()))
 
     def publish(self, sim_t: np.ndarray, values: np.ndarray) -> None:
         """Send k samples (stamps (k,), values (k, d)) in one packet."""
@@ -222,23 +262,26 @@ class FormationBus:
     def drain(self, speed: float) -> int:
         """Validate queued samples and push them into the delay lines; returns how many were kept."""
         kept = 0
-        while self._queue:
-            payload, key, t_rx = self._queue.popleft()
+        q = self._queue
+        while q:
+            payload, key_sysid, t_rx = q.popleft()
             try:
-                s = decode(payload)
+                law_id, sysid, _seq, wall_t, k, d, f = parse(payload)
             except BusFormatError:
                 self.rx_bad += 1
                 continue
-            nb = self.neighbours.get(s.sysid)
-            if nb is None or not key.endswith(f"/{s.sysid}"):
+            nb = self.neighbours.get(sysid)
+            if nb is None or sysid != key_sysid:  # not a neighbour, or published under another's key
                 self.rx_foreign += 1
                 continue
-            if (s.law_id != self.law_id or s.values.shape[1] != self.msg_dim or not np.all(np.isfinite(s.sim_t))
-                    or not np.all(np.isfinite(s.values)) or np.max(np.abs(s.values), initial=0.0) > MAX_ABS_VALUE):
+            w = d + 1
+            stamps = f[0::w]
+            rows = [f[i + 1:i + w] for i in range(0, k * w, w)]
+            if law_id != self.law_id or d != self.msg_dim or not plausible(stamps, sum(rows, ())):
                 self.rx_invalid += 1
                 nb.stats.dropped_bad += 1
                 continue
-            nb.accept(s, t_rx, speed)
+            nb.receive(wall_t, stamps, rows, t_rx, speed)
             kept += 1
         return kept
 

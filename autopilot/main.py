@@ -887,12 +887,24 @@ class Vehicle:
 
     def send_streams(self) -> None:
         t = self.sim_t
-        while self.statustexts:
-            sev, text = self.statustexts.pop(0)
-            for ln in self.links:
-                ln.send(ln.mav.statustext_encode(sev, text.encode()))
-        if t + 1e-9 < self._next_due:
+        if not self.statustexts and t + 1e-9 < self._next_due:
             return
+        # what is due now leaves in one datagram per link (as PX4 packs its UDP links): one system
+        # call, and one wake-up of each client, per loop pass
+        for link in self.links:
+            link.hold()
+        try:
+            while self.statustexts:
+                sev, text = self.statustexts.pop(0)
+                for ln in self.links:
+                    ln.send(ln.mav.statustext_encode(sev, text.encode()))
+            if t + 1e-9 >= self._next_due:
+                self._send_due(t)
+        finally:
+            for link in self.links:
+                link.flush()
+
+    def _send_due(self, t: float) -> None:
         soonest = math.inf
         made: dict[int, object] = {}  # a message due on both links is built once (the state is the same)
         for link in self.links:

@@ -6,7 +6,10 @@ clients), and answers every peer that writes to it. ``udpin://HOST:PORT`` instea
 and waits for peers.
 
 Every datagram is parsed on its own (a frame never spans datagrams on UDP): bad CRCs, truncated or
-garbage frames and unknown message ids are counted and dropped, never acted upon.
+garbage frames and unknown message ids are counted and dropped, never acted upon. Outgoing, the
+frames of one loop pass can share a datagram (:meth:`MavLink.hold` / :meth:`MavLink.flush`), as
+PX4 packs its UDP link, and frames are packed by :func:`_pack_v2` (pymavlink's ``_pack`` with the
+same bytes, a quarter of the time).
 
 Heartbeats carry PX4's custom-mode encoding (``MAV_AUTOPILOT_PX4``, main mode in bits 16-23, sub
 mode in 24-31) because MAVSDK and QGroundControl decode flight modes per autopilot family and PX4's
@@ -18,12 +21,41 @@ from __future__ import annotations
 
 import math
 import socket
+import struct
 from dataclasses import dataclass
 from urllib.parse import urlparse
 
 from autopilot.dialect import vtol_formation as mavlink2
 
 from .modes import Mode
+
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_pymavlink_pack = mavlink2.MAVLink_message._pack  # noqa: SLF001
+
+
+def _pack_v2(self: mavlink2.MAVLink_message, mav: mavlink2.MAVLink, crc_extra: int, payload: bytes,
+             force_mavlink1: bool = False) -> bytes:
+    """MAVLink_message._pack for unsigned MAVLink 2 frames: the same bytes and message attributes as
+    pymavlink's (tests/unit/test_mavlink_link.py compares them), without its per-frame objects; every
+    other case goes to pymavlink's."""
+    if force_mavlink1 or mav.signing.sign_outgoing or mavlink2.mcrf4xx is None:
+        return _pymavlink_pack(self, mav, crc_extra, payload, force_mavlink1)
+    # MAVLink 2 drops the payload's trailing zero bytes, keeping at least one
+    body = payload.rstrip(b"\0") or payload[:1]
+    msg_id = self._header.msgId
+    header = _HEADER_V2.pack(253, len(body), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, msg_id & 0xFFFF,
+                             msg_id >> 16)
+    crc = mavlink2.mcrf4xx(header[1:] + body + bytes((crc_extra,)), 0xFFFF)
+    self._payload = body
+    self._header = mavlink2.MAVLink_header(msg_id, 0, 0, len(body), mav.seq, mav.srcSystem, mav.srcComponent)
+    self._crc = crc
+    frame = header + body + _CRC.pack(crc)
+    self._msgbuf = bytearray(frame)
+    return frame
+
+
+mavlink2.MAVLink_message._pack = _pack_v2  # noqa: SLF001
 
 # PX4 main modes and AUTO sub modes (px4_custom_mode.h)
 PX4_MAIN_MANUAL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 1, 3, 4, 6
@@ -103,6 +135,9 @@ def parse_url(url: str) -> tuple[str, tuple[str, int]]:
     return ("in" if u.scheme == "udpin" else "out"), (u.hostname, u.port)
 
 
+MAX_DATAGRAM = 1200  # bytes of frames per datagram: below any loopback or Ethernet MTU
+
+
 class _Sender:
     """File-like object pymavlink writes packed frames to: one sendto per known peer."""
 
@@ -110,6 +145,16 @@ class _Sender:
         self.link = link
 
     def write(self, buf: bytes) -> None:
+        link = self.link
+        if link.held is not None:
+            if len(link.held) + len(buf) > MAX_DATAGRAM:
+                link.flush()
+                link.held = bytearray()
+            link.held += buf
+            return
+        self.send_now(buf)
+
+    def send_now(self, buf: bytes) -> None:
         for peer in list(self.link.peers):
             try:
                 self.link.sock.sendto(buf, peer)
@@ -152,6 +197,7 @@ class MavLink:
         self.intervals_s: dict[int, float] = {}  # per-link SET_MESSAGE_INTERVAL overrides (<0: off)
         self.last_rx_wall: float = -math.inf
         self.peer_sysids: set[int] = set()
+        self.held: bytearray | None = None  # frames waiting for flush() (hold() was called)
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -193,6 +239,17 @@ class MavLink:
 
     def send(self, msg: mavlink2.MAVLink_message) -> None:
         self.mav.send(msg)
+
+    def hold(self) -> None:
+        """Collect the frames sent from now on into datagrams of up to MAX_DATAGRAM bytes, sent by flush()."""
+        if self.held is None:
+            self.held = bytearray()
+
+    def flush(self) -> None:
+        """Send the held frames (one datagram per peer) and stop holding."""
+        held, self.held = self.held, None
+        if held:
+            self.mav.file.send_now(bytes(held))
 
     def close(self) -> None:
         self.sock.close()

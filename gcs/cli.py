@@ -330,7 +330,7 @@ def _cmd_param(args: argparse.Namespace) -> int:
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
-    """A .tlog: each packet as it arrived, after its time (microseconds since 1970, big-endian u64):
+    """A .tlog: each MAVLink frame as it arrived, after its time (microseconds since 1970, big-endian u64):
     the format MAVProxy writes and mavlogdump.py reads."""
     import struct
 

@@ -5,7 +5,7 @@ connection answers whoever spoke last, which is wrong with several vehicles, so 
 one parser per sender address, learns each vehicle's address from its packets, and sends each
 command to the vehicle it is for. Everything heard is folded into a :class:`VehicleState` per
 system id (mode, armed, landed state, position, battery, link quality); a recorder callback gets
-every raw packet (``gcs record``).
+every valid frame as received (``gcs record``).
 
 No threads: :meth:`GroundLink.poll` reads what has arrived; the commands poll while they wait.
 """
@@ -117,8 +117,7 @@ class GroundLink:
                 data, addr = self.sock.recvfrom(65535)
             except BlockingIOError:
                 break
-            if self.recorder is not None:
-                self.recorder(time.time(), data)
+            t_rx = time.time()
             p = self._parsers.get(addr)
             if p is None:
                 p = self._parsers[addr] = m.MAVLink(None)
@@ -132,6 +131,8 @@ class GroundLink:
                 if msg.get_type() == "BAD_DATA":
                     self.bad_packets += 1
                     continue
+                if self.recorder is not None:  # a frame at a time: a datagram may carry several (PX4 packs them)
+                    self.recorder(t_rx, bytes(msg.get_msgbuf()))
                 self._update(msg, addr)
                 for h in self._handlers:
                     h(msg)
