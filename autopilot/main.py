@@ -55,7 +55,7 @@ FORCE_DISARM_MAGIC = 21196
 SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
 # the main thread's niceness relative to the bus threads (see _yield_to_bus_threads); 0 turns it off
 MAIN_THREAD_NICE = int(os.environ.get("SITL_VEHICLE_NICE", "10"))
-BUS_SLICE_US = int(os.environ.get("SITL_BUS_SLICE_US", "0"))  # e.g. 100; 0: the kernel's default slices
+BUS_SLICE_US = int(os.environ.get("SITL_BUS_SLICE_US", "100"))  # 0: the kernel's default slices
 STALE_NEIGHBOUR_S = 0.5  # a link whose data are this much older than its delay (sim s) is dropped
 WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
 # in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
@@ -186,9 +186,11 @@ def _yield_to_bus_threads() -> None:
     (BUS_SLICE_US): Linux's EEVDF scheduler lets a running thread finish its slice (1.4 ms by
     default on 2 cores) before a woken one runs unless the woken one's slice is shorter, which is
     where the bus's latency tail came from (bench/bus.py, A/B in alternation: 16-vehicle p99 about
-    a quarter lower with 100 us). Off by default: with short slices the zero-delay Chapter 5
-    formations at 1 kHz and 2x real time lost their 5 mm agreement with the runner in 2 of 3 full
-    test runs (main and zenoh threads, then zenoh threads only)."""
+    a third lower with 100 us). The zero-delay Chapter 5 formations at 1 kHz and 2x real time
+    lost their 5 mm agreement with the runner in 2 of 3 full test runs with short slices. Those
+    vehicles (2000 law periods and 1500 bus packets a second each) slip behind the swarm's clock
+    by more than 100 ms of sim time 8-14 times a run even when they pass, beyond the 50 ms a
+    zero-delay link is predicted for: the likely cause, so the tests fly them at 1x."""
     me = threading.get_native_id()
     if MAIN_THREAD_NICE > 0:
         try:

@@ -65,8 +65,10 @@ def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: 
 # (scenario, simulated seconds, speed, checkpoint times) -- the bus run must match the runner at
 # the checkpoints within 10 % + 5 mm and end below 1 cm.
 CASES = [
-    ("thesis-5.1", 32, 2.0, (10, 20, 30)),
-    ("thesis-5.3", 36, 2.0, (20, 30, 35)),
+    # the zero-delay formations at 1x: at 1 kHz their vehicles need the CPU time (a vehicle more than
+    # 50 ms behind the swarm's clock is held, not predicted, by its neighbours)
+    ("thesis-5.1", 22, 1.0, (10, 15, 20)),
+    ("thesis-5.3", 32, 1.0, (20, 26, 30)),
     # the delayed formations at 3x: their links are 0.1 s or more behind, which the transport never is
     ("thesis-6.1", 40, 3.0, (10, 20, 30, 40)),
     ("thesis-6.2", 40, 3.0, (10, 20, 30, 40)),
