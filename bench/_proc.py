@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 
 TICK = os.sysconf("SC_CLK_TCK")
@@ -19,3 +20,16 @@ def emit(out: list[dict], r: dict) -> None:
     """Keep a result for --json and print it as one JSON line."""
     out.append(r)
     print(json.dumps(r), flush=True)
+
+
+def host_reference_s(n: int = 2_000_000) -> float:
+    """Seconds one core takes for a fixed pure-Python loop (best of three): on a shared host it
+    tells a busy minute (slower) from a change in the code being measured."""
+    best = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        s = 0
+        for i in range(n):
+            s += i
+        best = min(best, time.perf_counter() - t)
+    return best

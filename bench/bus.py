@@ -18,6 +18,8 @@ machine the figures of both move together with the load of the host.
 
 Then the lockstep real-time factor: thesis-5.1 (4 vehicles, law at 1 kHz) and the rings of N
 vehicles (law at 100 Hz), on the launcher's clock in steps of --step simulated seconds.
+``host_reference_s`` (first and last line) times a fixed Python loop: when it is well above its
+quiet value (0.06 s here) the host is busy and every figure is worse with it.
 
     python bench/bus.py [--sizes 4,16] [--seconds 20] [--rate 100] [--step 0.02] [--no-floor] [--json out.json]
 """
@@ -38,7 +40,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _proc import cpu_seconds, emit  # noqa: E402
+from _proc import cpu_seconds, emit, host_reference_s  # noqa: E402
 
 from sim.launcher import start_swarm, stop_pids  # noqa: E402
 
@@ -200,6 +202,8 @@ def main() -> None:
         _floor_worker(int(i), int(n), int(port), float(epoch), float(seconds), path)
         return
     out = []
+    # the host's speed now (about 0.06 s on the development machine when it is quiet)
+    emit(out, {"host_reference_s": host_reference_s()})
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
             if not args.no_floor:
@@ -213,6 +217,7 @@ def main() -> None:
             f = Path(tmp) / f"ring{n}.yaml"
             r = lockstep(str(f), n, 20.0, args.step, Path(tmp))
             emit(out, r)
+    emit(out, {"host_reference_s": host_reference_s()})
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
 
