@@ -237,14 +237,14 @@ class FormationBus:
             for j in self.neighbours]
 
     def _on_sample_from(self, key_sysid: int):
-        queue, bus = self._queue, self
+        """The callback of the subscriber to neighbour key_sysid's key."""
 
         def on_sample(sample) -> None:
             # zenoh's receive thread: keep it short; the reception time first
             t_rx = time.time()
-            queue.append((sample.payload.to_bytes(), key_sysid, t_rx))
-            if bus.wakeup_fd is not None:
-                wake(bus.wakeup_fd)
+            self._queue.append((sample.payload.to_bytes(), key_sysid, t_rx))
+            if self.wakeup_fd is not None:
+                wake(self.wakeup_fd)
 
         return on_sample
 

@@ -9,7 +9,7 @@ Every datagram is parsed on its own (a frame never spans datagrams on UDP): bad 
 garbage frames and unknown message ids are counted and dropped, never acted upon. Outgoing, the
 frames of one loop pass can share a datagram (:meth:`MavLink.hold` / :meth:`MavLink.flush`), as
 PX4 packs its UDP link, and frames are packed by :func:`_pack_v2` (pymavlink's ``_pack`` with the
-same bytes, a quarter of the time).
+same bytes, a fifth of the time).
 
 Heartbeats carry PX4's custom-mode encoding (``MAV_AUTOPILOT_PX4``, main mode in bits 16-23, sub
 mode in 24-31) because MAVSDK and QGroundControl decode flight modes per autopilot family and PX4's
