@@ -85,13 +85,18 @@ def start_swarm(
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
+    # the vehicles import the very copy of the package this launcher runs from (a checkout, or
+    # site-packages): -P keeps the current directory off their sys.path. Run from a source tree
+    # with the package installed, they would otherwise import the tree, whose compiled kernels
+    # precompile() did not cache, and compile them, four at once, while the swarm's clock runs.
+    import autopilot
+
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    root = Path(__file__).resolve().parents[1]
-    if (root / "pyproject.toml").exists():  # a checkout: its vehicles import it from any directory
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
+    root = Path(autopilot.__file__).resolve().parents[1]
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
     for i, vid in enumerate(vids):
         inst = first_instance + i
-        cmd = [sys.executable, "-m", "autopilot.main", "--instance", str(inst), "--sysid", str(vid),
+        cmd = [sys.executable, "-P", "-m", "autopilot.main", "--instance", str(inst), "--sysid", str(vid),
                "--state-dir", str(state_dir), "--speed", str(speed),
                "--gcs-url", f"udp://127.0.0.1:{gcs_port}", "--api-url", f"udp://127.0.0.1:{api_base + inst}",
                "--swarm", swarm]
