@@ -25,6 +25,7 @@ import os
 import struct
 import time
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -105,9 +106,9 @@ def decode(buf: bytes) -> Packet:
     return Packet(sysid, law_id, seq, wall_t, body[:, 0].copy(), body[:, 1:].copy())
 
 
-def plausible(stamps: tuple[float, ...], values: tuple[float, ...]) -> bool:
-    """Finite stamps and finite values within MAX_ABS_VALUE (NaN fails every comparison)."""
-    return all(map(math.isfinite, stamps)) and all(-MAX_ABS_VALUE <= v <= MAX_ABS_VALUE for v in values)
+def plausible(stamps: Sequence[float], rows: Sequence[Sequence[float]]) -> bool:
+    """Finite stamps and, in every row, finite values within MAX_ABS_VALUE (NaN fails every comparison)."""
+    return all(map(math.isfinite, stamps)) and all(-MAX_ABS_VALUE <= v <= MAX_ABS_VALUE for r in rows for v in r)
 
 
 # Zenoh's default is six runtime threads per process (rx 2, tx, app, acc, net); a swarm of vehicles on
@@ -277,7 +278,7 @@ class FormationBus:
             w = d + 1
             stamps = f[0::w]
             rows = [f[i + 1:i + w] for i in range(0, k * w, w)]
-            if law_id != self.law_id or d != self.msg_dim or not plausible(stamps, sum(rows, ())):
+            if law_id != self.law_id or d != self.msg_dim or not plausible(stamps, rows):
                 self.rx_invalid += 1
                 nb.stats.dropped_bad += 1
                 continue

@@ -330,9 +330,8 @@ def _cmd_param(args: argparse.Namespace) -> int:
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
-    """A .tlog: each MAVLink frame as it arrived, after its time (microseconds since 1970, big-endian u64):
-    the format MAVProxy writes and mavlogdump.py reads."""
-    import struct
+    """A .tlog: each MAVLink frame as it arrived, after its time (:func:`gcs.link.tlog_entry`)."""
+    from .link import tlog_entry
 
     out = Path(args.file)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -340,7 +339,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
     n = {"packets": 0}
 
     def record(t: float, data: bytes) -> None:
-        f.write(struct.pack(">Q", int(t * 1e6)) + data)
+        f.write(tlog_entry(t, data))
         n["packets"] += 1
 
     link = _link(args, recorder=record)

@@ -13,6 +13,7 @@ No threads: :meth:`GroundLink.poll` reads what has arrived; the commands poll wh
 from __future__ import annotations
 
 import socket
+import struct
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -86,6 +87,12 @@ class VehicleState:
                 "alt_m": self.alt_m, "battery_pct": self.battery_pct, "battery_v": self.battery_v,
                 "received": self.received, "lost": self.lost, "link_quality": round(self.link_quality, 4),
                 "age_s": round(time.monotonic() - self.last_heard, 3)}
+
+
+def tlog_entry(t_wall_s: float, frame: bytes) -> bytes:
+    """One .tlog record: the reception time (microseconds since 1970, big-endian u64), then the
+    frame - the format MAVProxy writes and mavlogdump.py reads."""
+    return struct.pack(">Q", int(t_wall_s * 1e6)) + frame
 
 
 class GroundLink:

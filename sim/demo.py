@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import socket
-import struct
 import time
 from pathlib import Path
 
@@ -38,7 +37,7 @@ def run_demo(out: Path, speed: float = 2.0, fly_s: float = 40.0, live: bool = Tr
 
     from autopilot.dialect import vtol_formation as m
     from gcs.formation import switch, upload
-    from gcs.link import GroundLink
+    from gcs.link import GroundLink, tlog_entry
     from gcs.plot import formation_errors, plot, read_tracks
     from gcs.watch import render
 
@@ -50,7 +49,7 @@ def run_demo(out: Path, speed: float = 2.0, fly_s: float = 40.0, live: bool = Tr
     scn = load_scenario(FORMATION)
     port = _free_port(14550)
     tlog = (out / "flight.tlog").open("wb")
-    link = GroundLink(port, recorder=lambda t, data: tlog.write(struct.pack(">Q", int(t * 1e6)) + data))
+    link = GroundLink(port, recorder=lambda t, data: tlog.write(tlog_entry(t, data)))
     console.print(f"[bold]sitl demo[/]: 4 vehicles, {scn.name} ({scn.description}), speed {speed:g}x, "
                   f"ground station on udp 127.0.0.1:{port}")
     members, procs, epoch = start_swarm(4, out / "state", None, speed, swarm="demo", gcs_port=port,

@@ -26,11 +26,11 @@ def test_packet_round_trip_and_malformed():
 def test_plausibility_of_parsed_samples():
     law, sysid, seq, wall, k, d, f = parse(encode(6, 3, 7, 1.5, np.array([0.0, 0.01]), np.ones((2, 3))))
     assert (law, sysid, seq, wall, k, d) == (6, 3, 7, 1.5, 2, 3) and f == (0.0, 1, 1, 1, 0.01, 1, 1, 1)
-    assert plausible(f[0::4], f[1:4] + f[5:8])
+    assert plausible(f[0::4], (f[1:4], f[5:8]))
     for bad in (float("nan"), float("inf"), -float("inf"), 2 * MAX_ABS_VALUE, -2 * MAX_ABS_VALUE):
-        assert not plausible((0.0,), (1.0, bad, 2.0)), bad
-    assert not plausible((float("nan"),), (1.0,)) and not plausible((float("inf"),), (1.0,))
-    assert plausible((1e7,), (MAX_ABS_VALUE, -MAX_ABS_VALUE))  # a long run's stamps are not values
+        assert not plausible((0.0,), ((1.0, bad, 2.0),)), bad
+    assert not plausible((float("nan"),), ((1.0,),)) and not plausible((float("inf"),), ((1.0,),))
+    assert plausible((1e7,), ((MAX_ABS_VALUE, -MAX_ABS_VALUE),))  # a long run's stamps are not values
 
 
 def _feed(emu: LinkEmulation, n: int = 20000) -> Neighbour:
