@@ -17,6 +17,7 @@ import zlib
 from dataclasses import dataclass, field
 
 from autopilot.dialect import vtol_formation as m
+from autopilot.spec import parse_text
 
 REQUEST_RETRY_S = 0.25
 MAX_RETRIES = 12
@@ -77,13 +78,9 @@ class FormationReceiver:
         return [self._ack(t.version, m.FORMATION_STAGE_UPLOAD, result, why)]
 
     def validate(self, text: bytes) -> tuple[int, str, object]:
-        import yaml
-
-        from sim.scenario import ScenarioError, parse_scenario
-
         try:
-            scn = parse_scenario(yaml.safe_load(text.decode()), source="upload")
-        except (ScenarioError, yaml.YAMLError, UnicodeDecodeError, ValueError) as e:
+            scn = parse_text(text, source="upload")
+        except ValueError as e:
             return m.FORMATION_RESULT_INVALID, str(e), None
         bad = [v for v in scn.verdicts if not v.passed]
         if bad:

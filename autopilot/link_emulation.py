@@ -19,50 +19,12 @@ The law interpolates across lost packets (a lost packet is a longer gap between 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control.delay_line import DelaySpec
+from autopilot.spec.latency import LinkEmulation
 
 _EPS_S = 1e-9  # keeps the shifted stamps strictly increasing
-
-
-@dataclass(frozen=True)
-class LinkEmulation:
-    """One direction of a link: what the receiver does to the sender's packets."""
-
-    delay: DelaySpec = field(default_factory=DelaySpec)
-    jitter_s: float = 0.0
-    loss: float = 0.0
-    burst_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.jitter_s) and self.jitter_s >= 0):
-            raise ValueError(f"jitter_s must be >= 0, got {self.jitter_s}")
-        if not (0.0 <= self.loss < 1.0):
-            raise ValueError(f"loss must be in [0, 1), got {self.loss}")
-        if not (math.isfinite(self.burst_s) and self.burst_s >= 0):
-            raise ValueError(f"burst_s must be >= 0, got {self.burst_s}")
-
-    def bound_s(self) -> float:
-        """Largest total delay (s) a sample can see: the delay bound plus the jitter."""
-        return self.delay.bound_s() + self.jitter_s
-
-    @property
-    def is_ideal(self) -> bool:
-        """No delay, no jitter, no loss."""
-        return self.delay.is_constant and self.delay.tau_s == 0 and self.jitter_s == 0 and self.loss == 0
-
-    def describe(self) -> str:
-        d = self.delay
-        s = f"{d.tau_s:g} s" if d.is_constant else (
-            f"{d.tau_s:g}|sin({d.omega_rad_s:g} t)| s" if d.kind == "abs_sine" else f"periodic <= {d.bound_s():g} s")
-        if self.jitter_s:
-            s += f" + jitter {self.jitter_s * 1000:g} ms"
-        if self.loss:
-            s += f", loss {self.loss:.0%}" + (f" in {self.burst_s * 1000:g} ms bursts" if self.burst_s else "")
-        return s
 
 
 class LinkEmulator:

@@ -36,14 +36,14 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control import conditions as cond
+from autopilot.control.packed import AUX_ROWS, exchange_all, pack_gains
 from autopilot.control.quaternion import euler_from_quat
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
+from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
 from sim import engine
-from sim.rotors import QuadXParams
-from sim.vehicle import RigidBodyParams, initial_state
-from sim.world import SensorNoiseParams, Sensors, Wind, WindParams
+from sim.world import Sensors, Wind
 
 from .formation_upload import FormationReceiver, wall_to_sim
 from .mavlink_link import PX4_MODES, Home, MavLink, mode_from_px4, px4_custom_mode
@@ -238,7 +238,7 @@ class Vehicle:
         self._apply_sim_params()
         self.x = initial_state(np.zeros(3))
         self.est = self.x.copy()  # the last estimate the loop produced
-        self.aux = np.zeros((engine.AUX_ROWS, 3))
+        self.aux = np.zeros((AUX_ROWS, 3))
         self.ref = np.zeros((5, 3))
         self.rng = rng
         self.modes = FlightModes()
@@ -318,7 +318,7 @@ class Vehicle:
             k_q=p["CTL_KQ"], k_omega=p["CTL_KOMEGA"], k_beta=p["CTL_KBETA"], k_r=p["CTL_KR"], k_v=p["CTL_KV"],
             k_psi=p["CTL_KPSI"], l_p=p["CTL_LP"], l_v=p["CTL_LV"],
         )
-        self.gain_row = engine.pack_gains(self.gains)
+        self.gain_row = pack_gains(self.gains)
         self.k_axis = np.asarray(self.gains.k_omega_axis, float)
         self.limits = Limits(p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_ACC_MAX"],
                              p["MPC_JERK_MAX"])
@@ -470,7 +470,7 @@ class Vehicle:
                 rows.append((vid, lk.weight, me.slot_ned_m - scn.vehicles[other].slot_ned_m))
                 emus[vid] = lk.emu_ij if lk.i == index else lk.emu_ji
         self.form = FormationConfig(
-            law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=engine.pack_gains(me.gains),
+            law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=pack_gains(me.gains),
             k_axis=np.asarray(me.gains.k_omega_axis, float), dt_ctrl=dt, n_sub=n_sub, rotors=use_rotors,
             ground=ground, rotor_lag=math.exp(-dt / n_sub / tau) if tau > 0 else 0.0, aux0=me.aux0.copy(),
             aux_pos_rows=me.aux_pos_rows, nb_sysids=[r[0] for r in rows],
@@ -525,11 +525,11 @@ class Vehicle:
         self.ref = np.zeros((5, 3))
         self.ref[0] = self.est[0:3]
         self.ref[1] = self.est[3:6]
-        self.aux = np.zeros((engine.AUX_ROWS, 3))
+        self.aux = np.zeros((AUX_ROWS, 3))
 
     def _form_exchange_now(self) -> np.ndarray:
         f = self.form
-        msgs = engine.exchange_all(f.law_id, self.aux[None], self.x[None], self.scn.reference.array(0.0),
+        msgs = exchange_all(f.law_id, self.aux[None], self.x[None], self.scn.reference.array(0.0),
                                    f.gain_row[None], self.body.inertia_kg_m2[None], f.k_axis[None], f.msg_dim)
         return msgs[0]
 
@@ -1437,12 +1437,12 @@ def main(argv: list[str] | None = None) -> int:
     # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
     v.epoch = args.epoch
     if args.epoch is not None:
-        import sim.scenario  # noqa: F401  (loaded now: an upload is validated without a stall)
+        import autopilot.spec  # noqa: F401  (loaded now: an upload is validated without a stall)
     v.bus_config = {"listen": [e for e in args.bus_listen.split(",") if e],
                     "connect": [e for e in args.bus_connect.split(",") if e], "swarm": args.swarm,
                     "mode": args.bus_mode}
     if args.scenario:
-        from sim.scenario import ScenarioError, load_scenario
+        from autopilot.spec import ScenarioError, load_scenario
 
         try:
             scn = load_scenario(args.scenario, latency=args.latency)

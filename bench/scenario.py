@@ -16,11 +16,11 @@ import time
 
 import numpy as np
 
-from autopilot.control._jit import JIT_ENABLED, njit
+from autopilot.control.jit import JIT_ENABLED, njit
 from autopilot.control.laws import LAWS, evaluate
 from autopilot.control.types import AuxState, Estimate, Neighbours
+from autopilot.spec import load_scenario
 from sim.runner import Runner
-from sim.scenario import load_scenario
 from sim.vehicle import rk4_step
 
 

@@ -1,1 +1,1 @@
-../sim/scenarios/thesis-4.1.yaml
+../autopilot/spec/builtin/thesis-4.1.yaml

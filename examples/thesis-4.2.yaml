@@ -1,1 +1,1 @@
-../sim/scenarios/thesis-4.2.yaml
+../autopilot/spec/builtin/thesis-4.2.yaml

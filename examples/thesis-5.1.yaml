@@ -1,1 +1,1 @@
-../sim/scenarios/thesis-5.1.yaml
+../autopilot/spec/builtin/thesis-5.1.yaml

@@ -1,1 +1,1 @@
-../sim/scenarios/thesis-5.3.yaml
+../autopilot/spec/builtin/thesis-5.3.yaml

@@ -1,1 +1,1 @@
-../sim/scenarios/thesis-6.1.yaml
+../autopilot/spec/builtin/thesis-6.1.yaml

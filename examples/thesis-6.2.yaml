@@ -1,1 +1,1 @@
-../sim/scenarios/thesis-6.2.yaml
+../autopilot/spec/builtin/thesis-6.2.yaml

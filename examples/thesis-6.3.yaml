@@ -1,1 +1,1 @@
-../sim/scenarios/thesis-6.3.yaml
+../autopilot/spec/builtin/thesis-6.3.yaml

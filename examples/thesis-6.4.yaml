@@ -1,1 +1,1 @@
-../sim/scenarios/thesis-6.4.yaml
+../autopilot/spec/builtin/thesis-6.4.yaml

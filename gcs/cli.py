@@ -33,7 +33,7 @@ def _cmd_formation_check(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from sim.scenario import ScenarioError, load_scenario
+    from autopilot.spec import ScenarioError, load_scenario
 
     console = Console()
     try:
@@ -72,11 +72,11 @@ def _suggest(file: str) -> dict[str, tuple[float, float]]:
     """The changed gains of the nearest passing set: name -> (suggested, file's)."""
     import yaml
 
-    from sim.scenario import _builtin_path
+    from autopilot.spec import builtin_path
 
     from .suggest import suggest_gains
 
-    data = yaml.safe_load((_builtin_path(file) or Path(file)).read_text())
+    data = yaml.safe_load((builtin_path(file) or Path(file)).read_text())
     g = suggest_gains(data)
     if not g:
         return {}
@@ -360,7 +360,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_formation_upload(args: argparse.Namespace) -> int:
-    from sim.scenario import ScenarioError, _builtin_path, load_scenario
+    from autopilot.spec import ScenarioError, builtin_path, load_scenario
 
     from .formation import upload
 
@@ -377,7 +377,7 @@ def _cmd_formation_upload(args: argparse.Namespace) -> int:
         if sug:
             print("nearest gains that pass: " + ", ".join(f"{k} = {v:.4g} (was {g0:g})" for k, (v, g0) in sug.items()))
         return 2
-    path = _builtin_path(args.file) or Path(args.file)
+    path = builtin_path(args.file) or Path(args.file)
     text = path.read_text()
     ids = [v.vid for v in scn.vehicles]
     link = _link(args)
@@ -418,7 +418,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     scn = None
     if args.formation:
-        from sim.scenario import ScenarioError, load_scenario
+        from autopilot.spec import ScenarioError, load_scenario
 
         try:
             scn = load_scenario(args.formation)
@@ -441,7 +441,7 @@ def _cmd_watch(args: argparse.Namespace) -> int:
 
     scn = None
     if args.formation:
-        from sim.scenario import ScenarioError, load_scenario
+        from autopilot.spec import ScenarioError, load_scenario
 
         try:
             scn = load_scenario(args.formation)

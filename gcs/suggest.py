@@ -20,7 +20,7 @@ FACTORS = (0.5, 0.8, 1.25, 2.0)
 
 
 def _failures(data: dict, gains: dict[str, float]) -> int | None:
-    from sim.scenario import ScenarioError, parse_scenario
+    from autopilot.spec import ScenarioError, parse_scenario
 
     d = copy.deepcopy(data)
     d["formation"]["gains"] = dict(gains)

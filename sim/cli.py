@@ -13,8 +13,9 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
+    from autopilot.spec import ScenarioError, builtin_names, load_scenario
+
     from .runner import Runner, ScenarioRefused, write_outputs
-    from .scenario import ScenarioError, builtin_names, load_scenario
 
     console = Console(stderr=False)
     if args.list:

@@ -36,13 +36,13 @@ def run_demo(out: Path, speed: float = 2.0, fly_s: float = 40.0, live: bool = Tr
     from rich.live import Live
 
     from autopilot.dialect import vtol_formation as m
+    from autopilot.spec import builtin_path, load_scenario
     from gcs.formation import switch, upload
     from gcs.link import GroundLink, tlog_entry
     from gcs.plot import formation_errors, plot, read_tracks
     from gcs.watch import render
 
     from .launcher import start_swarm, stop_pids
-    from .scenario import _builtin_path, load_scenario
 
     console = Console()
     out.mkdir(parents=True, exist_ok=True)
@@ -60,7 +60,7 @@ def run_demo(out: Path, speed: float = 2.0, fly_s: float = 40.0, live: bool = Tr
             link.poll(0.05)
         ids = [mb.sysid for mb in members]
         link.discover(15.0, want=set(ids))
-        res = upload(link, _builtin_path(FORMATION).read_text(), ids)
+        res = upload(link, builtin_path(FORMATION).read_text(), ids)
         console.print(f"upload: {'ok' if res.ok else 'FAILED'} in {res.seconds:.2f} s, version {res.version}")
         if not res.ok:
             raise RuntimeError(f"upload failed: {res.per_vehicle}")

@@ -13,89 +13,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.control._jit import njit
+from autopilot.control.jit import njit
 from autopilot.control.laws import evaluate, exchange
+from autopilot.control.packed import (
+    integrate_aux,
+    unpack_aux,
+    unpack_est,
+    unpack_gains,
+    unpack_ref,
+)
 from autopilot.control.reference import generator_step
-from autopilot.control.types import AuxState, Estimate, Gains, Neighbours, Reference
+from autopilot.control.types import Neighbours
 
 from .rotors import rotor_step
 from .vehicle import rk4_step
 from .world import apply_noise, ground_contact
-
-# Column order of a packed gains row (see pack_gains).
-GAIN_COLUMNS = (
-    "mass_kg", "gravity_m_s2", "k_p", "k_d", "k_v", "k_q", "k_omega", "k_beta", "k_psi", "k_r",
-    "l_p", "l_d", "l_v", "l_psi", "lam",
-)
-AUX_ROWS = 8  # rows of a packed AuxState (theta, theta_dot, alpha, alpha_dot, psi, xi_hat, nu, memo)
-
-
-def pack_gains(g: Gains) -> np.ndarray:
-    """Gains scalars as one float row in :data:`GAIN_COLUMNS` order."""
-    return np.array([float(getattr(g, c)) for c in GAIN_COLUMNS])
-
-
-def pack_aux(a: AuxState) -> np.ndarray:
-    """AuxState as an (8, 3) array."""
-    return np.stack([np.asarray(v, float) for v in a])
-
-
-@njit
-def _gains(row: np.ndarray, inertia: np.ndarray, k_omega_axis: np.ndarray) -> Gains:
-    return Gains(
-        row[0], inertia, row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8], row[9],
-        row[10], row[11], row[12], row[13], row[14], k_omega_axis,
-    )
-
-
-@njit
-def _aux(a: np.ndarray) -> AuxState:
-    return AuxState(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7])
-
-
-@njit
-def _integrate_aux(aux: np.ndarray, rate: AuxState, dt: float) -> None:
-    """Explicit Euler on a packed (8, 3) AuxState in place; the memo row takes its new value."""
-    aux[0] += dt * rate.theta
-    aux[1] += dt * rate.theta_dot
-    aux[2] += dt * rate.alpha
-    aux[3] += dt * rate.alpha_dot
-    aux[4] += dt * rate.psi
-    aux[5] += dt * rate.xi_hat
-    aux[6] += dt * rate.nu
-    aux[7] = rate.memo
-
-
-@njit
-def _est(x: np.ndarray) -> Estimate:
-    return Estimate(x[0:3], x[3:6], x[6:10], x[10:13])
-
-
-@njit
-def _ref(r: np.ndarray) -> Reference:
-    return Reference(r[0], r[1], r[2], r[3], r[4])
-
-
-@njit
-def exchange_all(
-    law_id: int,
-    aux: np.ndarray,
-    est: np.ndarray,
-    ref: np.ndarray,
-    gain_rows: np.ndarray,
-    inertia: np.ndarray,
-    k_omega_axis: np.ndarray,
-    msg_dim: int,
-) -> np.ndarray:
-    """Every vehicle's published variables, (N, msg_dim)."""
-    n = est.shape[0]
-    out = np.zeros((n, msg_dim))
-    r = _ref(ref)
-    for i in range(n):
-        g = _gains(gain_rows[i], inertia[i], k_omega_axis[i])
-        m = exchange(law_id, _aux(aux[i]), _est(est[i]), r, g)
-        out[i, :] = m
-    return out
 
 
 @njit
@@ -176,7 +108,7 @@ def control_period(
     [rotor saturation seen, landed]).
     """
     n = x.shape[0]
-    r = _ref(ref)
+    r = unpack_ref(ref)
     x_new = np.empty_like(x)
     aux_new = aux.copy()
     cmd = np.zeros((n, 4))
@@ -185,12 +117,12 @@ def control_period(
     flags = np.zeros((n, 2))
     dt_phys = dt_ctrl / n_sub
     for i in range(n):
-        g = _gains(gain_rows[i], inertia[i], k_omega_axis[i])
+        g = unpack_gains(gain_rows[i], inertia[i], k_omega_axis[i])
         a0 = nb_ptr[i]
         a1 = nb_ptr[i + 1]
         nb = Neighbours(nb_weight[a0:a1], nb_offset[a0:a1], nb_msg[a0:a1])
-        out = evaluate(law_id, _aux(aux[i]), _est(est[i]), r, nb, g)
-        _integrate_aux(aux_new[i], out.aux_rate, dt_ctrl)
+        out = evaluate(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, nb, g)
+        integrate_aux(aux_new[i], out.aux_rate, dt_ctrl)
         margin[i] = out.extraction_margin
         cmd[i, 0] = out.thrust_n
         cmd[i, 1:] = out.torque_frd_nm
@@ -246,7 +178,7 @@ def vehicle_periods(
     Returns (x, aux, ref, cmd (4,), applied (4,), min margin, rotor saturation seen, landed,
     the last estimate (13,)).
     """
-    g = _gains(gain_row, inertia, k_omega_axis)
+    g = unpack_gains(gain_row, inertia, k_omega_axis)
     nb = Neighbours(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 0)))
     cmd = np.zeros(4)
     applied = np.zeros(4)
@@ -261,8 +193,8 @@ def vehicle_periods(
         if flying:
             ref = generator_step(ref, dt_ctrl, limits[0], limits[1], limits[2], limits[3], limits[4],
                                  target_pos, target_vel)
-            out = evaluate(law_id, _aux(aux), _est(est), _ref(ref), nb, g)
-            _integrate_aux(aux, out.aux_rate, dt_ctrl)
+            out = evaluate(law_id, unpack_aux(aux), unpack_est(est), unpack_ref(ref), nb, g)
+            integrate_aux(aux, out.aux_rate, dt_ctrl)
             cmd[0] = out.thrust_n
             cmd[1:] = out.torque_frd_nm
             if out.extraction_margin < margin:
@@ -321,7 +253,7 @@ def formation_periods(
     estimate at its start, as the single-process runner does. Returns (x, aux, cmd (4,),
     applied (4,), min extraction margin, exchanged (n, d)).
     """
-    g = _gains(gain_row, inertia, k_omega_axis)
+    g = unpack_gains(gain_row, inertia, k_omega_axis)
     cmd = np.zeros(4)
     applied = np.zeros(4)
     margin = np.inf
@@ -330,13 +262,13 @@ def formation_periods(
     aux = aux.copy()
     for k in range(n):
         est = apply_noise(x, noise[k], noise_scales, gyro_bias)
-        r = _ref(refs[k])
-        a = _aux(aux)
-        e = _est(est)
+        r = unpack_ref(refs[k])
+        a = unpack_aux(aux)
+        e = unpack_est(est)
         out_msgs[k, :] = exchange(law_id, a, e, r, g)
         nb = Neighbours(nb_weight, nb_offset, nb_msgs[k])
         out = evaluate(law_id, a, e, r, nb, g)
-        _integrate_aux(aux, out.aux_rate, dt_ctrl)
+        integrate_aux(aux, out.aux_rate, dt_ctrl)
         cmd[0] = out.thrust_n
         cmd[1:] = out.torque_frd_nm
         if out.extraction_margin < margin:

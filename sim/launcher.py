@@ -54,7 +54,7 @@ def start_swarm(
     epoch) or "ground" (on the ground, FORMATION entered from HOLD by command)."""
     vids = list(range(1, (n or 0) + 1))
     if scenario is not None:
-        from .scenario import load_scenario
+        from autopilot.spec import load_scenario
 
         scn = load_scenario(scenario, latency=latency)
         bad = [v for v in scn.verdicts if not v.passed]
@@ -132,8 +132,7 @@ def precompile(scenario: str, state_dir: Path, latency: str | None = None) -> No
     """Compile (or load) the vehicle kernels once here, so that every vehicle process starts from the
     disk cache in about a second and none misses the common start time compiling."""
     from autopilot.main import Vehicle
-
-    from .scenario import load_scenario
+    from autopilot.spec import load_scenario
 
     scn = load_scenario(scenario, latency=latency)
     v = Vehicle(0, sysid=scn.vehicles[0].vid, state_dir=state_dir / "precompile", log=False,

@@ -15,41 +15,9 @@ prioritisation would), then each rotor follows ``f_dot = (f_cmd - f) / tau`` exa
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
-from autopilot.control._jit import njit
-
-
-@dataclass
-class QuadXParams:
-    """Arm length (m), yaw moment per newton of thrust (m), max thrust per rotor (N), lag (s)."""
-
-    arm_m: float = 0.25
-    yaw_moment_per_thrust_m: float = 0.016
-    max_thrust_per_rotor_n: float = 15.0
-    motor_time_constant_s: float = 0.02
-
-    def __post_init__(self) -> None:
-        for name in ("arm_m", "yaw_moment_per_thrust_m", "max_thrust_per_rotor_n"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"rotors.{name} must be finite and > 0, got {v}")
-        if not (math.isfinite(self.motor_time_constant_s) and self.motor_time_constant_s >= 0):
-            raise ValueError("rotors.motor_time_constant_s must be finite and >= 0")
-
-    def allocation(self) -> np.ndarray:
-        """A (4, 4) mapping rotor thrusts to [T, Gx, Gy, Gz]."""
-        d = self.arm_m / math.sqrt(2.0)
-        km = self.yaw_moment_per_thrust_m
-        return np.array(
-            [[1.0, 1.0, 1.0, 1.0], [-d, d, d, -d], [d, -d, d, -d], [km, km, -km, -km]]
-        )
-
-    def max_total_thrust_n(self) -> float:
-        return 4.0 * self.max_thrust_per_rotor_n
+from autopilot.control.jit import njit
 
 
 @njit

@@ -18,11 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control.delay_line import DelayLine
+from autopilot.control.packed import exchange_all, pack_gains
 from autopilot.control.quaternion import xyzw_to_wxyz
 from autopilot.link_emulation import LinkEmulator, link_rng
+from autopilot.spec import Scenario, failed
 
 from . import engine
-from .scenario import Scenario, failed
 from .world import Sensors, Wind
 
 TRAJ_COLUMNS = (
@@ -65,7 +66,7 @@ class Runner:
         self.dt_ctrl = 1.0 / scn.control_rate_hz
         self.x = np.stack([v.x0 for v in scn.vehicles]).astype(float)
         self.aux = np.stack([v.aux0 for v in scn.vehicles]).astype(float)
-        self.gain_rows = np.stack([engine.pack_gains(v.gains) for v in scn.vehicles])
+        self.gain_rows = np.stack([pack_gains(v.gains) for v in scn.vehicles])
         self.inertia = np.stack([v.body.inertia_kg_m2 for v in scn.vehicles])
         self.inertia_inv = np.stack([v.body.inertia_inv for v in scn.vehicles])
         self.k_omega_axis = np.stack([np.asarray(v.gains.k_omega_axis, float) for v in scn.vehicles])
@@ -123,7 +124,7 @@ class Runner:
         """Compile (or load from the disk cache) the kernels on copies of the state, so that a first
         run's compile time is not counted as simulation time. Changes nothing."""
         ref = self.scn.reference.array(0.0)
-        msgs = engine.exchange_all(self.scn.law.law_id, self.aux.copy(), self.x.copy(), ref, self.gain_rows,
+        msgs = exchange_all(self.scn.law.law_id, self.aux.copy(), self.x.copy(), ref, self.gain_rows,
                                    self.inertia, self.k_omega_axis, self.msg_dim)
         nb_msg = msgs[self.nb_src] if self.nb_src.size else np.zeros((0, self.msg_dim))
         self._control(self.aux.copy(), self.x.copy(), self.x.copy(), ref, nb_msg, self.rotor_thrust.copy())
@@ -145,7 +146,7 @@ class Runner:
         ref = scn.reference.array(t)
         est = self.x if self.sensors is None else np.stack(
             [s.measure(xi, self.dt_ctrl) for s, xi in zip(self.sensors, self.x, strict=True)])
-        msgs = engine.exchange_all(scn.law.law_id, self.aux, est, ref, self.gain_rows, self.inertia,
+        msgs = exchange_all(scn.law.law_id, self.aux, est, ref, self.gain_rows, self.inertia,
                                    self.k_omega_axis, self.msg_dim)
         if self.delayed:
             nb_msg = np.empty((len(self.lines), self.msg_dim))

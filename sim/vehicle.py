@@ -1,8 +1,10 @@
 """Rigid-body VTOL of (2.9)-(2.12) in NED with fixed-step RK4 and quaternion renormalisation.
 
-State vector ``x`` (13,) float64: ``pos_ned_m[0:3], vel_ned_m_s[3:6], quat_xyzw[6:10] (body-to-NED,
-document order), rate_frd_rad_s[10:13]``. Inputs held over a step (zero-order hold): thrust T (N,
-along -body z), torque Gamma (FRD, N m), and an external force (NED, N; wind drag, contact).
+State vector ``x`` (13,) float64 in the layout of :mod:`autopilot.spec.plant` (``pos_ned_m[0:3],
+vel_ned_m_s[3:6], quat_xyzw[6:10]`` body-to-NED in document order, ``rate_frd_rad_s[10:13]``); the
+body's parameters are :class:`autopilot.spec.plant.RigidBodyParams`. Inputs held over a step
+(zero-order hold): thrust T (N, along -body z), torque Gamma (FRD, N m), and an external force
+(NED, N; wind drag, contact).
 
     p_dot = v
     v_dot = g e3 - (T/m) R(Q)^T e3 + f_ext/m                  (2.12)
@@ -15,17 +17,10 @@ Deterministic: the same inputs give bit-identical trajectories.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control._jit import njit
-
-POS = slice(0, 3)
-VEL = slice(3, 6)
-QUAT = slice(6, 10)
-RATE = slice(10, 13)
-STATE_DIM = 13
+from autopilot.control.jit import njit
 
 
 @njit
@@ -124,39 +119,4 @@ def rk4_steps(
     """``n_steps`` RK4 steps with the same held inputs (the ZOH interval of one control period)."""
     for _ in range(n_steps):
         x = rk4_step(x, dt, thrust_n, torque_frd_nm, force_ext_ned_n, mass_kg, inertia, inertia_inv, gravity)
-    return x
-
-
-@dataclass
-class RigidBodyParams:
-    """Mass (kg), inertia J_f (kg m^2, FRD) and gravity (m/s^2); defaults of Sections 4.6 and 5.6."""
-
-    mass_kg: float = 3.0
-    inertia_kg_m2: np.ndarray = field(default_factory=lambda: np.diag([0.13, 0.13, 0.04]))
-    gravity_m_s2: float = 9.8
-
-    def __post_init__(self) -> None:
-        self.inertia_kg_m2 = np.ascontiguousarray(self.inertia_kg_m2, dtype=float)
-        if not (self.mass_kg > 0 and math.isfinite(self.mass_kg)):
-            raise ValueError(f"mass_kg must be finite and > 0, got {self.mass_kg}")
-        if self.inertia_kg_m2.shape != (3, 3) or not np.all(np.isfinite(self.inertia_kg_m2)):
-            raise ValueError("inertia_kg_m2 must be a finite 3x3 matrix")
-        if not np.allclose(self.inertia_kg_m2, self.inertia_kg_m2.T) or np.any(
-            np.linalg.eigvalsh(self.inertia_kg_m2) <= 0
-        ):
-            raise ValueError("inertia_kg_m2 must be symmetric positive definite")
-        self.inertia_inv = np.linalg.inv(self.inertia_kg_m2)
-
-
-def initial_state(
-    pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray | None = None, quat_xyzw: np.ndarray | None = None,
-    rate_frd_rad_s: np.ndarray | None = None,
-) -> np.ndarray:
-    """Pack a 13-state vector (defaults: at rest, level, zero rates)."""
-    x = np.zeros(STATE_DIM)
-    x[POS] = pos_ned_m
-    x[VEL] = 0.0 if vel_ned_m_s is None else vel_ned_m_s
-    x[QUAT] = np.array([0.0, 0.0, 0.0, 1.0]) if quat_xyzw is None else quat_xyzw
-    x[RATE] = 0.0 if rate_frd_rad_s is None else rate_frd_rad_s
-    x[QUAT] /= np.linalg.norm(x[QUAT])
     return x

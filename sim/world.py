@@ -7,11 +7,11 @@ and is switched on for flights by configuration.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control._jit import njit
+from autopilot.control.jit import njit
+from autopilot.spec.plant import SensorNoiseParams, WindParams
 
 
 @njit
@@ -46,28 +46,6 @@ def ground_contact(x: np.ndarray, ground_down_m: float, thrust_n: float, weight_
     return out, 0
 
 
-@dataclass
-class WindParams:
-    """Mean wind (NED, m/s), gust intensity (m/s, 1-sigma per axis), gust correlation time (s),
-    and the linear drag coefficient (N per m/s of airspeed)."""
-
-    mean_ned_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    gust_sigma_m_s: float = 0.0
-    gust_time_s: float = 2.0
-    drag_n_per_m_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        self.mean_ned_m_s = np.asarray(self.mean_ned_m_s, dtype=float).reshape(3)
-        if not np.all(np.isfinite(self.mean_ned_m_s)):
-            raise ValueError("wind.mean_ned_m_s must be finite")
-        for name in ("gust_sigma_m_s", "drag_n_per_m_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"wind.{name} must be finite and >= 0, got {v}")
-        if not (math.isfinite(self.gust_time_s) and self.gust_time_s > 0):
-            raise ValueError("wind.gust_time_s must be finite and > 0")
-
-
 class Wind:
     """Mean wind plus first-order Gauss-Markov gusts per axis (a discrete Dryden-like process)."""
 
@@ -89,35 +67,6 @@ class Wind:
     def drag_force_ned_n(self, vel_ned_m_s: np.ndarray, wind_ned_m_s: np.ndarray) -> np.ndarray:
         """Linear aerodynamic drag on the airspeed, NED newtons."""
         return -self.params.drag_n_per_m_s * (vel_ned_m_s - wind_ned_m_s)
-
-
-@dataclass
-class SensorNoiseParams:
-    """1-sigma error on each estimate channel (position m, velocity m/s, attitude rad as a small
-    rotation, body rate rad/s) and a constant gyro bias (rad/s, per axis, drawn once).
-
-    Position, velocity and attitude come from an estimator, whose error is smooth: with
-    ``corr_time_s`` > 0 they are first-order Gauss-Markov processes with that correlation time
-    (0: white, a new draw every period). Body rates are gyro readings: always white. White attitude
-    noise at 1 kHz is not what an estimator gives, and the document's stiff attitude gains turn it
-    into torque noise large enough to clip the rotors (which lifts the vehicle: see errata)."""
-
-    pos_m: float = 0.0
-    vel_m_s: float = 0.0
-    att_rad: float = 0.0
-    rate_rad_s: float = 0.0
-    gyro_bias_rad_s: float = 0.0
-    corr_time_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("pos_m", "vel_m_s", "att_rad", "rate_rad_s", "gyro_bias_rad_s", "corr_time_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"sensor_noise.{name} must be finite and >= 0, got {v}")
-
-    @property
-    def enabled(self) -> bool:
-        return any(getattr(self, n) > 0 for n in ("pos_m", "vel_m_s", "att_rad", "rate_rad_s", "gyro_bias_rad_s"))
 
 
 class Sensors:

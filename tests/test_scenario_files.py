@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from autopilot.spec import ScenarioError, builtin_names, load_scenario, parse_scenario
 from sim.runner import Runner, ScenarioRefused
-from sim.scenario import ScenarioError, builtin_names, load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILTINS = ["thesis-4.1", "thesis-4.2", "thesis-5.1", "thesis-5.2", "thesis-5.3",
@@ -18,7 +18,7 @@ BUILTINS = ["thesis-4.1", "thesis-4.2", "thesis-5.1", "thesis-5.2", "thesis-5.3"
 
 
 def _data(name: str) -> dict:
-    return yaml.safe_load((ROOT / "sim" / "scenarios" / f"{name}.yaml").read_text())
+    return yaml.safe_load((ROOT / "autopilot" / "spec" / "builtin" / f"{name}.yaml").read_text())
 
 
 def test_builtins_listed_and_mirrored_in_examples():
@@ -26,7 +26,7 @@ def test_builtins_listed_and_mirrored_in_examples():
     for n in BUILTINS:
         ex = ROOT / "examples" / f"{n}.yaml"
         assert ex.is_file(), f"examples/{n}.yaml missing"
-        assert ex.read_text() == (ROOT / "sim" / "scenarios" / f"{n}.yaml").read_text()
+        assert ex.read_text() == (ROOT / "autopilot" / "spec" / "builtin" / f"{n}.yaml").read_text()
 
 
 @pytest.mark.parametrize("name", BUILTINS)
@@ -134,7 +134,7 @@ def test_unchecked_runs_anyway():
 
 
 def test_latency_spec_overrides_every_link_and_is_checked():
-    from sim.scenario import parse_latency_spec
+    from autopilot.spec import parse_latency_spec
 
     assert parse_latency_spec("0.2") == {"kind": "constant", "tau_s": 0.2}
     assert parse_latency_spec("abs_sine:0.3:0.5,jitter=0.01,loss=0.05,burst=0.2") == {

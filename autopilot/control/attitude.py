@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 from .quaternion import cross, q_bar, quat_inv, quat_mul, rot_ned_to_body, skew
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 from .saturation import chi, h_diag, h_dot_diag
 
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import njit
 from .formation import _coupling, _rel_coupling, exchange_thm5_1, second_aux_law, thm5_1
+from .jit import njit
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 
 thm6_1 = thm5_1

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 
 # Below this value of gamma2 = |g e3 - F| + g - mu3 the extraction condition (4.8) is violated
 # (gamma2 == 0 exactly on the forbidden half-line F = (0, 0, x >= g)).

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import njit
 from .attitude import attitude_error, beta_and_rate, thrust_perturbation, tracking_torque
 from .auxiliary import theta_force, theta_force_accel, theta_force_rate
 from .extraction import (
@@ -31,6 +30,7 @@ from .extraction import (
     xi_matrix,
     xi_matrix_dot,
 )
+from .jit import njit
 from .quaternion import cross, rot_ned_to_body
 from .saturation import chi, h_diag, h_dot_diag
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
 from .delayed import exchange_thm6_2, exchange_thm6_3, exchange_thm6_4, thm6_2, thm6_3, thm6_4
 from .formation import (
     classical,
@@ -23,6 +22,7 @@ from .formation import (
     thm5_2,
     thm5_3,
 )
+from .jit import njit
 from .tracking import exchange_none, thm4_1, thm4_2
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 

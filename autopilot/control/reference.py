@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 from .types import Reference
 
 

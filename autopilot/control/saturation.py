@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 
 SIGMA_BOUND = 1.0  # sigma_b of property P2 for tanh
 

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import njit
 from .attitude import attitude_error, beta_and_rate, thrust_perturbation, tracking_torque
 from .auxiliary import theta_force, theta_force_accel, theta_force_rate
 from .extraction import extract, extraction_margin, thrust_rate_over_mass, xi_matrix, xi_matrix_dot
+from .jit import njit
 from .quaternion import cross, rot_ned_to_body
 from .saturation import chi, h_diag, h_dot_diag
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference

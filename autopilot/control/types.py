@@ -102,6 +102,12 @@ class LawOutput(NamedTuple):
     extraction_margin: float  # gamma2 of (4.10); must stay > 0
 
 
+# The document's gain symbols, in the order of :class:`Gains` (the one list of gain names).
+GAIN_NAMES = tuple(f for f in Gains._fields if f.startswith(("k_", "l_")) and f != "k_omega_axis") + ("lam",)
+# The integrated auxiliary states a scenario may initialise (``memo`` is not one).
+AUX_NAMES = tuple(f for f in AuxState._fields if f != "memo")
+
+
 def zero_aux() -> AuxState:
     """All-zero auxiliary state (the document's usual initialisation (5.58))."""
     return AuxState(*(np.zeros(3) for _ in AuxState._fields))
@@ -116,7 +122,7 @@ def make_gains(
 ) -> Gains:
     """Build :class:`Gains` with unset gains at 0 and ``k_omega_axis`` defaulting to k_omega."""
     inertia = np.diag([0.13, 0.13, 0.04]) if inertia_kg_m2 is None else np.asarray(inertia_kg_m2, float)
-    names = [f for f in Gains._fields if f.startswith(("k_", "l_")) and f != "k_omega_axis"] + ["lam"]
+    names = GAIN_NAMES
     unknown = set(gains) - set(names)
     if unknown:
         raise TypeError(f"unknown gain(s): {sorted(unknown)}")

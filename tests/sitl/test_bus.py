@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from autopilot.bus import encode, zenoh_config
+from autopilot.spec import load_scenario
 from sim.launcher import start_swarm, stop_pids
 from sim.runner import Runner
-from sim.scenario import load_scenario
 from tests.sitl.harness import Client, free_udp_port
 
 _BUS_PORT = [17600]

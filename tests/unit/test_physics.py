@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from autopilot.control.quaternion import rot_ned_to_body
-from sim.rotors import QuadXParams, rotor_step
-from sim.vehicle import RigidBodyParams, initial_state, rk4_steps
-from sim.world import SensorNoiseParams, Sensors, Wind, WindParams, ground_contact
+from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
+from sim.rotors import rotor_step
+from sim.vehicle import rk4_steps
+from sim.world import Sensors, Wind, ground_contact
 
 RB = RigidBodyParams()
 Z3 = np.zeros(3)

@@ -18,7 +18,8 @@ from autopilot.control.quaternion import (
     wxyz_to_xyzw,
     xyzw_to_wxyz,
 )
-from sim.vehicle import initial_state, rk4_steps, state_derivative
+from autopilot.spec.plant import initial_state
+from sim.vehicle import rk4_steps, state_derivative
 from tests.conftest import random_quat
 
 

@@ -1,0 +1,85 @@
+"""The document's conditions, evaluated on a parsed scenario (the one checker every program uses).
+
+``check_scenario`` returns one :class:`~autopilot.control.conditions.Verdict` per condition the
+scenario's theorem needs: graph connected (Section 2.5); Assumption 4.1 (a)-(d) for Chapters 4-5
+or (6.13) for Chapter 6; the observer conditions (4.42)/(5.38); the delay conditions
+(6.14)/(6.29) against the declared bound; constant delays where 6.1, 6.3, 6.4 need them and none
+for Chapters 4-5; a rest reference for Chapter 6; the a-priori thrust bound (4.14)/(5.26)/(6.7)
+against ``max_thrust_n``; and the loop rate's discrete stability. ``gcs formation check``, the
+vehicle's upload validation, the runner and the launcher all call this one function.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.control import conditions as cond
+
+from .model import Scenario
+
+
+def check_scenario(scn: Scenario) -> list[cond.Verdict]:
+    """Every condition the chosen theorem needs, evaluated on the scenario's numbers."""
+    out: list[cond.Verdict] = []
+    law = scn.law
+    n = scn.n
+    weight_sum = np.zeros(n)
+    for lk in scn.links:
+        weight_sum[lk.i] += lk.weight
+        weight_sum[lk.j] += lk.weight
+    if law.formation and n > 1:
+        out.append(cond.check_connected(n, [(lk.i, lk.j) for lk in scn.links]))
+    acc_sup = scn.reference.acc_sup_norm()
+    chapter6 = law.name.startswith("thm6")
+    if chapter6:
+        rest = scn.reference.acc_sup_norm() == 0 and not np.any(scn.reference.c) and not np.any(scn.reference.amp)
+        out.append(cond.Verdict("reference_rest", "(6.1)", rest,
+                                "Chapter 6 stabilises the formation at rest (v_d = 0)" if rest
+                                else "Chapter 6 laws stabilise at rest: formation.reference must be type 'rest'"))
+    emus = [e for lk in scn.links for e in (lk.emu_ij, lk.emu_ji)]
+    # jitter makes a delay time-varying; loss is outside every theorem and is allowed everywhere
+    delay_kinds = {e.delay.kind for e in emus} | ({"jitter"} if any(e.jitter_s > 0 for e in emus) else set())
+    delayed = any(e.delay.bound_s() > 0 or e.jitter_s > 0 for e in emus)
+    if law.delays == "none" and delayed:
+        out.append(cond.Verdict("delay_free", law.equations, False,
+                                f"{law.name} assumes undelayed communication; use a Chapter 6 law for delays"))
+    if law.delays in ("constant", "arbitrary-constant") and delay_kinds - {"constant"}:
+        out.append(cond.Verdict("constant_delays", law.equations, False,
+                                f"{law.name} assumes constant delays; got {sorted(delay_kinds)} (use thm6.2)"))
+    for k, v in enumerate(scn.vehicles):
+        g = v.gains
+        tag = f"vehicle {v.vid}"
+        sat = cond.saturated_gain_sum(law.name, g.k_p, g.k_d, g.k_v, weight_sum[k])
+        if chapter6:
+            vd = cond.check_6_13(g.k_p, g.k_d, g.gravity_m_s2)
+        else:
+            vd = cond.check_assumption_4_1(scn.reference, sat, g.gravity_m_s2)
+        vd.detail = f"{tag}: {vd.detail}"
+        out.append(vd)
+        t_b = cond.thrust_bound_n(g.mass_kg, g.gravity_m_s2, acc_sup, sat)
+        vt = cond.check_thrust_bound(t_b, v.max_thrust_n)
+        vt.detail = f"{tag}: {vt.detail}"
+        out.append(vt)
+        if law.name in ("thm4.2", "thm5.2"):
+            vo = cond.check_observer_gains(g.l_p, g.l_v, g.k_q, g.k_beta, t_b / g.mass_kg,
+                                           "(4.42)" if law.name == "thm4.2" else "(5.38)")
+            vo.detail = f"{tag}: {vo.detail}"
+            out.append(vo)
+        if law.name in ("thm6.1", "thm6.2", "thm6.4"):
+            vdl = cond.check_delay_condition(g.k_v, weight_sum[k], scn.delay_bound_s,
+                                             "(6.29)" if law.name == "thm6.2" else "(6.14)")
+            vdl.detail = f"{tag}: {vdl.detail}"
+            out.append(vdl)
+        vr = cond.check_loop_rate(g.k_q, g.k_omega, g.k_beta, np.diag(g.inertia_kg_m2), scn.control_rate_hz,
+                                  scn.matched_damping)
+        vr.detail = f"{tag}: {vr.detail}"
+        out.append(vr)
+        needed = {"k_q": g.k_q, "k_omega": g.k_omega}
+        for gname, gv in needed.items():
+            if gv <= 0:
+                out.append(cond.Verdict("gain_positive", law.equations, False, f"{tag}: {gname} must be > 0"))
+    return out
+
+
+def failed(verdicts: list[cond.Verdict]) -> list[cond.Verdict]:
+    return [v for v in verdicts if not v.passed]

@@ -1,0 +1,137 @@
+"""Formation/scenario files: the built-ins, loading, parsing (once) and the theorem checks.
+
+A scenario is YAML (schema in the README) with a ``formation`` section (law, gains, reference,
+slots, links, latency: the same section the ground station uploads) plus initial states and
+simulation settings. :func:`load_scenario` returns a validated :class:`Scenario` or raises
+:class:`ScenarioError` naming the field and the violated condition; nothing runs before that.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from autopilot.control.laws import LAWS
+
+from .checks import check_scenario
+from .fields import ScenarioError, check_finite, known_keys, mapping, number
+from .latency import parse_latency_spec, with_latency
+from .model import Scenario
+from .sections import (
+    FORMATION_KEYS,
+    TOP_KEYS,
+    apply_offsets,
+    parse_gains,
+    parse_initial,
+    parse_links,
+    parse_members,
+    parse_realism,
+    parse_reference,
+    parse_sim,
+    parse_vehicle,
+)
+
+BUILTIN_PACKAGE = "autopilot.spec.builtin"
+
+
+def builtin_names() -> list[str]:
+    """Names of the scenarios shipped with the package (the document's simulations)."""
+    return sorted(p.name[:-5] for p in resources.files(BUILTIN_PACKAGE).iterdir() if p.name.endswith(".yaml"))
+
+
+def builtin_path(name: str) -> Path | None:
+    """The file of built-in scenario ``name`` (None if there is no such built-in)."""
+    p = resources.files(BUILTIN_PACKAGE) / f"{name}.yaml"
+    return Path(str(p)) if p.is_file() else None
+
+
+def resolve(name_or_file: str) -> Path:
+    """A built-in name or a file path -> the file (ScenarioError if neither)."""
+    p = builtin_path(name_or_file)
+    path = p if p is not None else Path(name_or_file)
+    if not path.is_file():
+        raise ScenarioError("scenario", f"{name_or_file!r} is neither a built-in ({', '.join(builtin_names())}) "
+                            "nor a readable file")
+    return path
+
+
+def read_text(name_or_file: str) -> str:
+    """The text of a built-in or a file (what the ground station uploads)."""
+    path = resolve(name_or_file)
+    try:
+        return path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError("scenario", f"{path} cannot be read as text: {e}") from None
+
+
+def parse_yaml(text: str, source: str = "scenario") -> Any:
+    """YAML text -> the mapping (ScenarioError on a syntax error or binary data)."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ScenarioError("scenario", f"{source} is not valid YAML: {e}") from None
+
+
+def load_scenario(name_or_file: str, latency: str | None = None) -> Scenario:
+    """A built-in name (``thesis-5.1``) or a YAML file path -> validated Scenario.
+
+    ``latency`` (a :func:`parse_latency_spec` string) replaces every link's latency; the bound
+    used by the delay conditions is then the spec's."""
+    path = resolve(name_or_file)
+    data = parse_yaml(read_text(str(path)), str(path))
+    if latency is not None:
+        data = with_latency(data, parse_latency_spec(latency))
+    return parse_scenario(data, source=str(path))
+
+
+def parse_text(text: str | bytes, source: str = "upload") -> Scenario:
+    """Scenario text (an uploaded formation) -> validated Scenario."""
+    if isinstance(text, bytes):
+        try:
+            text = text.decode()
+        except UnicodeDecodeError as e:
+            raise ScenarioError("scenario", f"{source} is not UTF-8 text: {e}") from None
+    return parse_scenario(parse_yaml(text, source), source=source)
+
+
+def parse_scenario(data: Any, source: str = "") -> Scenario:
+    """Validate a scenario mapping (already parsed YAML), section by section, and run the checks."""
+    if not isinstance(data, dict):
+        raise ScenarioError("scenario", "the file must hold a mapping")
+    check_finite(data, "")
+    known_keys(data, TOP_KEYS, "")
+    fm = data.get("formation")
+    if not isinstance(fm, dict):
+        raise ScenarioError("formation", "is required (a mapping with law, gains, vehicles, links)")
+    known_keys(fm, FORMATION_KEYS, "formation")
+    law_name = fm.get("law")
+    if not isinstance(law_name, str) or law_name not in LAWS:
+        raise ScenarioError("formation.law", f"unknown law {law_name!r}; known laws: {', '.join(LAWS)}")
+    law = LAWS[law_name]
+    sim = parse_sim(data.get("sim"))
+    duration = number(data, "duration_s", "", 40.0, lo=0, strict_lo=True)
+    defaults = mapping(data.get("vehicle"), "vehicle")
+    known_keys(defaults, {"mass_kg", "inertia_kg_m2", "gravity_m_s2", "max_thrust_n"}, "vehicle")
+    reference = parse_reference(fm.get("reference"), "formation.reference")
+    base_gains = parse_gains(fm.get("gains"), "formation.gains")
+    ids = parse_members(fm.get("vehicles"), law.formation, law.name)
+    init_def, init_by_id = parse_initial(data.get("initial"), ids)
+    vehicles = [parse_vehicle(k, v, defaults, base_gains, init_def, init_by_id.get(v["id"], {}), sim)
+                for k, v in enumerate(fm["vehicles"])]
+    links, bound = parse_links(fm.get("links"), fm.get("latency"), ids)
+    if law.formation and not links and len(vehicles) > 1:
+        raise ScenarioError("formation.links", "a formation needs at least one link")
+    apply_offsets(fm.get("offsets"), vehicles, ids)
+    realism = parse_realism(data.get("realism"))
+    scn = Scenario(
+        name=str(data.get("name", Path(source).stem if source else "scenario")),
+        description=str(data.get("description", "")), law=law, duration_s=duration,
+        control_rate_hz=sim.control_rate_hz, physics_rate_hz=sim.physics_rate_hz,
+        matched_damping=sim.matched_damping, log_rate_hz=sim.log_rate_hz, reference=reference, vehicles=vehicles,
+        links=links, delay_bound_s=bound, realism=realism, source=source,
+    )
+    scn.verdicts = check_scenario(scn)
+    return scn
