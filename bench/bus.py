@@ -40,7 +40,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _proc import cpu_seconds, emit, host_reference_s  # noqa: E402
+from proc import cpu_seconds, emit, host_reference_s  # noqa: E402
 
 from sim.launcher import start_swarm, stop_pids  # noqa: E402
 
@@ -83,7 +83,7 @@ def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
         wall = time.monotonic() - w0
     finally:
         stop_pids([p.pid for p in procs])
-    from autopilot.bus import LATENCY_BINS_MS
+    from autopilot.swarm.bus import LATENCY_BINS_MS
 
     lat_p50, lat_p99, late, starved, slips, received = [], [], 0, 0, 0, 0
     hist = np.zeros(len(LATENCY_BINS_MS) - 1)
@@ -121,7 +121,7 @@ def _floor_worker(i: int, n: int, port: int, epoch: float, seconds: float, out: 
 
     import zenoh
 
-    from autopilot.bus import zenoh_config  # also the vehicles' zenoh runtime threads
+    from autopilot.swarm.bus import zenoh_config  # also the vehicles' zenoh runtime threads
 
     eps = [f"tcp/127.0.0.1:{port + k}" for k in range(n)]
     session = zenoh.open(zenoh_config([eps[i]], eps[:i]))

@@ -22,7 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _proc import cpu_seconds  # noqa: E402
+from proc import cpu_seconds  # noqa: E402
 
 from tests.sitl.harness import NAN, AutopilotProcess, Client, M  # noqa: E402
 

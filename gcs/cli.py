@@ -192,7 +192,7 @@ def _cmd_command(args: argparse.Namespace) -> int:
 
 def _cmd_goto(args: argparse.Namespace) -> int:
     from autopilot.dialect import vtol_formation as m
-    from autopilot.mavlink_link import Home
+    from autopilot.mavlink.geodesy import Home
 
     link = _link(args)
     try:

@@ -14,10 +14,10 @@ import zlib
 from dataclasses import dataclass
 
 from autopilot.dialect import vtol_formation as m
+from autopilot.swarm.upload import chunk_message, split_chunks
 
 from .link import GroundLink
 
-CHUNK = 200
 RESULTS = {v: k[len("FORMATION_RESULT_"):] for k, v in vars(m).items()
            if k.startswith("FORMATION_RESULT_") and isinstance(v, int) and not k.endswith("ENUM_END")}
 
@@ -63,16 +63,14 @@ def upload(link: GroundLink, text: str, ids: list[int], version: int | None = No
     t0 = time.monotonic()
     data = text.encode()
     version = version or (int(time.time() * 1000) & 0x7FFFFFFF) or 1
-    chunks = [data[k:k + CHUNK] for k in range(0, len(data), CHUNK)] or [b""]
+    chunks = split_chunks(data)
     crc = zlib.crc32(data)
 
     def on_request(msg) -> None:
         if msg.get_type() == "FORMATION_REQUEST" and msg.version == version and msg.get_srcSystem() in ids:
             seq = msg.seq
             if 0 <= seq < len(chunks):
-                c = chunks[seq]
-                link.send(msg.get_srcSystem(), m.MAVLink_formation_chunk_message(
-                    msg.get_srcSystem(), 1, version, seq, len(c), list(c.ljust(CHUNK, b"\0"))))
+                link.send(msg.get_srcSystem(), chunk_message(msg.get_srcSystem(), version, seq, chunks[seq]))
 
     def announce(s: int) -> None:
         link.send(s, m.MAVLink_formation_upload_message(s, 1, version, len(data), crc, len(chunks)))

@@ -19,8 +19,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from autopilot.dialect import vtol_formation as m
-from autopilot.mavlink_link import PX4_MODES
-from autopilot.modes import Mode
+from autopilot.mavlink.px4_modes import mode_by_name, mode_name  # noqa: F401 (gcs.link's API)
 
 GCS_SYSID = 255
 GCS_COMPID = m.MAV_COMP_ID_MISSIONPLANNER
@@ -29,25 +28,6 @@ LANDED = {m.MAV_LANDED_STATE_UNDEFINED: "undefined", m.MAV_LANDED_STATE_ON_GROUN
           m.MAV_LANDED_STATE_LANDING: "landing"}
 RESULTS = {v: k[len("MAV_RESULT_"):] for k, v in vars(m).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)
            and k != "MAV_RESULT_ENUM_END"}
-
-
-def mode_name(custom_mode: int) -> str:
-    """PX4 custom mode (main << 16 | sub << 24) -> our mode name, or 'main/sub'."""
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    for mode, (mm, ss) in PX4_MODES.items():
-        if mm == main and (ss == sub or mode == Mode.OFFBOARD):
-            return mode.value
-    return f"{main}/{sub}"
-
-
-def mode_by_name(name: str) -> tuple[int, int]:
-    """Our mode name (case-insensitive; LOITER = HOLD) -> PX4 (main, sub) for DO_SET_MODE."""
-    key = name.strip().upper()
-    key = {"LOITER": "HOLD", "AUTO.LOITER": "HOLD", "AUTO.RTL": "RTL", "AUTO.LAND": "LAND"}.get(key, key)
-    for mode, pair in PX4_MODES.items():
-        if mode.value == key:
-            return pair
-    raise ValueError(f"unknown mode {name!r}; known: {', '.join(mo.value for mo in PX4_MODES)}")
 
 
 @dataclass

@@ -16,8 +16,16 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
+
+import autopilot
+from autopilot.spec import Scenario, load_scenario
+from autopilot.swarm import lockstep
+from autopilot.swarm.bus import zenoh_config
+
+from .sitl_vehicle import build_vehicle
 
 BUS_PORT = 7447
 
@@ -53,9 +61,8 @@ def start_swarm(
     (``sitl up --latency``); ``start`` is "air" (the scenario's initial states, formation at the
     epoch) or "ground" (on the ground, FORMATION entered from HOLD by command)."""
     vids = list(range(1, (n or 0) + 1))
+    scn = None
     if scenario is not None:
-        from autopilot.spec import load_scenario
-
         scn = load_scenario(scenario, latency=latency)
         bad = [v for v in scn.verdicts if not v.passed]
         if bad:
@@ -79,7 +86,7 @@ def start_swarm(
         raise ValueError("--latency needs --formation")
     # compile (or load) every kernel here once, so that no vehicle misses the start compiling (the
     # kernels serve every law: any formation warms them)
-    precompile(scenario if scenario is not None else "thesis-6.1", state_dir, latency)
+    precompile(scn if scn is not None else "thesis-6.1", state_dir)
     if not lockstep and epoch is None:  # one clock for the swarm, formation or not (one may be uploaded)
         epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
     members: list[Member] = []
@@ -89,14 +96,12 @@ def start_swarm(
     # site-packages): -P keeps the current directory off their sys.path. Run from a source tree
     # with the package installed, they would otherwise import the tree, whose compiled kernels
     # precompile() did not cache, and compile them, four at once, while the swarm's clock runs.
-    import autopilot
-
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     root = Path(autopilot.__file__).resolve().parents[1]
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
     for i, vid in enumerate(vids):
         inst = first_instance + i
-        cmd = [sys.executable, "-P", "-m", "autopilot.main", "--instance", str(inst), "--sysid", str(vid),
+        cmd = [sys.executable, "-P", "-m", "sim.sitl_vehicle", "--instance", str(inst), "--sysid", str(vid),
                "--state-dir", str(state_dir), "--speed", str(speed),
                "--gcs-url", f"udp://127.0.0.1:{gcs_port}", "--api-url", f"udp://127.0.0.1:{api_base + inst}",
                "--swarm", swarm]
@@ -128,18 +133,15 @@ def start_swarm(
     return members, procs, epoch
 
 
-def precompile(scenario: str, state_dir: Path, latency: str | None = None) -> None:
+def precompile(scenario: str | Scenario, state_dir: Path, latency: str | None = None) -> None:
     """Compile (or load) the vehicle kernels once here, so that every vehicle process starts from the
     disk cache in about a second and none misses the common start time compiling."""
-    from autopilot.main import Vehicle
-    from autopilot.spec import load_scenario
-
-    scn = load_scenario(scenario, latency=latency)
-    v = Vehicle(0, sysid=scn.vehicles[0].vid, state_dir=state_dir / "precompile", log=False,
-                gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
+    scn = load_scenario(scenario, latency=latency) if isinstance(scenario, str) else scenario
+    v = build_vehicle(0, sysid=scn.vehicles[0].vid, state_dir=state_dir / "precompile", log=False,
+                      gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
     try:
         v.setup_formation(scn, scn.vehicles[0].vid, [], [])
-        v._warm_up()
+        v.warm_up()
     finally:
         v.close()
 
@@ -152,12 +154,7 @@ def run_clock(
 
     Returns (simulated seconds, wall seconds from the first GO). Raises TimeoutError if a vehicle
     does not answer within ``timeout_s``."""
-    import struct
-    from collections import deque
-
-    import zenoh
-
-    from autopilot.bus import zenoh_config
+    import zenoh  # here: the launcher's other commands start without zenoh's runtime
 
     session = zenoh.open(zenoh_config([], endpoints))
     done: deque = deque()
@@ -167,8 +164,8 @@ def run_clock(
         done.append(smp.payload.to_bytes())
         arrived.set()
 
-    sub = session.declare_subscriber(f"sitl/{swarm}/clock/done/*", on_done)
-    pub = session.declare_publisher(f"sitl/{swarm}/clock/go", congestion_control=zenoh.CongestionControl.BLOCK,
+    sub = session.declare_subscriber(lockstep.done_key(swarm), on_done)
+    pub = session.declare_publisher(lockstep.go_key(swarm), congestion_control=zenoh.CongestionControl.BLOCK,
                                     express=True)
     try:
         def wait_for(k: int) -> None:
@@ -177,7 +174,10 @@ def run_clock(
             while True:
                 arrived.clear()  # before reading: a DONE appended after this sets it again
                 while done:
-                    kk, sysid = struct.unpack("<IH", done.popleft())
+                    try:
+                        kk, sysid = lockstep.decode_done(done.popleft())
+                    except lockstep.ClockFormatError:
+                        continue  # not a DONE: dropped
                     if kk == k:
                         seen.add(sysid)
                 if len(seen) >= len(sysids):
@@ -193,7 +193,7 @@ def run_clock(
         steps = int(round(duration_s / step_s))
         wall0 = time.monotonic()
         for k in range(1, steps + 1):
-            pub.put(struct.pack("<Id", k, k * step_s))
+            pub.put(lockstep.encode_go(k, k * step_s))
             wait_for(k)
         return steps * step_s, time.monotonic() - wall0
     finally:
@@ -244,7 +244,7 @@ def stop_swarm(state_dir: Path) -> list[int]:
             cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
         except OSError:
             continue
-        if b"autopilot.main" in cmdline:  # never signal a recycled pid
+        if b"sim.sitl_vehicle" in cmdline:  # never signal a recycled pid
             pids.append(pid)
     stop_pids(pids)
     f.unlink(missing_ok=True)

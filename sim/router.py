@@ -14,7 +14,7 @@ import time
 def serve(listen: list[str]) -> int:
     import zenoh
 
-    from autopilot.bus import zenoh_config
+    from autopilot.swarm.bus import zenoh_config
 
     session = zenoh.open(zenoh_config(listen, [], mode="router"))
     stop = {"flag": False}

@@ -20,8 +20,8 @@ import numpy as np
 from autopilot.control.delay_line import DelayLine
 from autopilot.control.packed import exchange_all, pack_gains
 from autopilot.control.quaternion import xyzw_to_wxyz
-from autopilot.link_emulation import LinkEmulator, link_rng
 from autopilot.spec import Scenario, failed
+from autopilot.swarm.emulation import LinkEmulator, link_rng
 
 from . import engine
 from .world import Sensors, Wind

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .formation import _coupling, _rel_coupling, exchange_thm5_1, second_aux_law, thm5_1
+from .formation import coupling, exchange_thm5_1, rel_coupling, second_aux_law, thm5_1
 from .jit import njit
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 
@@ -41,7 +41,7 @@ def exchange_thm6_2(aux: AuxState, est: Estimate, ref: Reference, gains: Gains) 
 def thm6_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: Gains) -> LawOutput:
     """Theorem 6.2 (bounded time-varying delays): phi of (6.26), u of (6.23)."""
     xi, z = _xi_z(aux, est)
-    phi = -gains.k_v * z - _coupling(xi, nb, 0)
+    phi = -gains.k_v * z - coupling(xi, nb, 0)
     u = -gains.l_p * aux.alpha - gains.l_d * aux.alpha_dot
     return second_aux_law(aux, est, ref, gains, u, phi, -gains.l_p * aux.alpha_dot, gains.l_d, np.zeros(3))
 
@@ -62,8 +62,8 @@ def thm6_3(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
     xi, z = _xi_z(aux, est)
     phi = (
         -gains.k_v * z
-        - gains.k_v * gains.lam * _coupling(xi, nb, 0)
-        - 2.0 * gains.lam * _rel_coupling(z, nb, 3)
+        - gains.k_v * gains.lam * coupling(xi, nb, 0)
+        - 2.0 * gains.lam * rel_coupling(z, nb, 3)
     )
     u = -gains.l_p * aux.alpha - gains.l_d * aux.alpha_dot
     return second_aux_law(aux, est, ref, gains, u, phi, -gains.l_p * aux.alpha_dot, gains.l_d, np.zeros(3))
@@ -84,6 +84,6 @@ def thm6_4(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
     xi = est.pos_ned_m - aux.theta - aux.alpha
     phi = -gains.l_p * xi - gains.l_d * (xi - aux.psi)  # (6.43)
     psi_rate = gains.l_psi * (xi - aux.psi)  # (6.44)
-    u = -gains.k_v * aux.alpha_dot - _coupling(aux.alpha, nb, 0)  # (6.41)
-    u_dot_free = -_rel_coupling(aux.alpha_dot, nb, 3)  # (6.46) without the alpha_ddot term
+    u = -gains.k_v * aux.alpha_dot - coupling(aux.alpha, nb, 0)  # (6.41)
+    u_dot_free = -rel_coupling(aux.alpha_dot, nb, 3)  # (6.46) without the alpha_ddot term
     return second_aux_law(aux, est, ref, gains, u, phi, u_dot_free, gains.k_v, psi_rate)

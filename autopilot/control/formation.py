@@ -37,7 +37,7 @@ from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 
 
 @njit
-def _coupling(xi: np.ndarray, nb: Neighbours, col: int) -> np.ndarray:
+def coupling(xi: np.ndarray, nb: Neighbours, col: int) -> np.ndarray:
     """sum_j k_ij (xi_i - x_j - delta_ij) over received rows, x_j = msg[:, col:col+3]."""
     acc = np.zeros(3)
     for k in range(nb.weight.shape[0]):
@@ -46,7 +46,7 @@ def _coupling(xi: np.ndarray, nb: Neighbours, col: int) -> np.ndarray:
 
 
 @njit
-def _rel_coupling(x: np.ndarray, nb: Neighbours, col: int) -> np.ndarray:
+def rel_coupling(x: np.ndarray, nb: Neighbours, col: int) -> np.ndarray:
     """sum_j k_ij (x_i - x_j) for a rate-like variable in msg[:, col:col+3] (no offset)."""
     acc = np.zeros(3)
     for k in range(nb.weight.shape[0]):
@@ -72,7 +72,7 @@ def thm5_1(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
     theta_dot = aux.theta_dot
     xi = est.pos_ned_m - theta
     z = est.vel_ned_m_s - ref.vel_ned_m_s - theta_dot
-    u = -gains.k_v * z - _coupling(xi, nb, 0)  # (5.7) / (6.4)
+    u = -gains.k_v * z - coupling(xi, nb, 0)  # (5.7) / (6.4)
     force = theta_force(theta, theta_dot, ref.acc_ned_m_s2, gains.k_p, gains.k_d)
     margin = extraction_margin(force, g)
     thrust, quat_d = extract(force, gains.mass_kg, g)
@@ -85,7 +85,7 @@ def thm5_1(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
     err, r_err, rate_err = attitude_error(est.quat_xyzw, est.rate_frd_rad_s, quat_d, rate_d)
     pert = thrust_perturbation(tom, r_body, err)
     z_dot = u - pert  # (5.17)
-    u_dot = -gains.k_v * z_dot - _rel_coupling(z, nb, 3)  # (5.16) / (6.10)
+    u_dot = -gains.k_v * z_dot - rel_coupling(z, nb, 3)  # (5.16) / (6.10)
     theta_dddot = force_dot - u_dot - ref.jerk_ned_m_s3
     force_ddot = theta_force_accel(
         theta, theta_dot, theta_ddot, theta_dddot, ref.snap_ned_m_s4, gains.k_p, gains.k_d
@@ -128,7 +128,7 @@ def thm5_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
     theta_dot = aux.theta_dot
     v_d = ref.vel_ned_m_s
     xi = est.pos_ned_m - theta
-    u = -gains.k_v * (xi - aux.psi) - _coupling(xi, nb, 0)  # (5.27)
+    u = -gains.k_v * (xi - aux.psi) - coupling(xi, nb, 0)  # (5.27)
     psi_rate = v_d + gains.k_psi * (xi - aux.psi)  # (5.28)
     force = theta_force(theta, theta_dot, ref.acc_ned_m_s2, gains.k_p, gains.k_d)
     margin = extraction_margin(force, g)
@@ -146,7 +146,7 @@ def thm5_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
     zeta = z_hat + gains.l_v * xi_err
     # u_dot = u_dot_known - w,  w = k_v z + sum k_ij (z_i - z_j)   (5.29)
     u_dot_known = -gains.k_v * (v_d - psi_rate)
-    w_hat = gains.k_v * (zeta - v_d) + _rel_coupling(zeta, nb, 6)
+    w_hat = gains.k_v * (zeta - v_d) + rel_coupling(zeta, nb, 6)
     theta_dddot_known = force_dot - u_dot_known - ref.jerk_ned_m_s3
     force_ddot_known = theta_force_accel(
         theta, theta_dot, theta_ddot, theta_dddot_known, ref.snap_ned_m_s4, gains.k_p, gains.k_d
@@ -165,7 +165,7 @@ def thm5_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
     # (5.37); neighbours' Upsilon_j^T Omega_j from msg columns 3:6
     nu_dot = (
         u + ref.acc_ned_m_s2 - pert + gains.k_v * ups_omega - gains.l_v * gains.l_v * xi_err
-        + _rel_coupling(ups_omega, nb, 3)
+        + rel_coupling(ups_omega, nb, 3)
     )
     beta, beta_dot = beta_and_rate(
         gains.k_beta, gains.k_q, tom, tom_dot, err, rate_err, r_body, est.rate_frd_rad_s,
@@ -241,7 +241,7 @@ def exchange_thm5_3(aux: AuxState, est: Estimate, ref: Reference, gains: Gains) 
 def thm5_3(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: Gains) -> LawOutput:
     """Theorem 5.3 (no linear velocity, only xi exchanged), equations (5.42)-(5.51)."""
     xi = est.pos_ned_m - aux.theta - aux.alpha
-    phi = -gains.k_v * (xi - aux.psi) - _coupling(xi, nb, 0)  # (5.47)
+    phi = -gains.k_v * (xi - aux.psi) - coupling(xi, nb, 0)  # (5.47)
     psi_rate = ref.vel_ned_m_s + gains.k_psi * (xi - aux.psi)  # (5.48)
     u = -gains.l_p * aux.alpha - gains.l_d * aux.alpha_dot  # (5.46)
     return second_aux_law(aux, est, ref, gains, u, phi, -gains.l_p * aux.alpha_dot, gains.l_d, psi_rate)

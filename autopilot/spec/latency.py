@@ -2,7 +2,7 @@
 
 One direction of a link j -> i is a :class:`LinkEmulation` (the document's delay tau_ij(t), plus
 jitter and loss); the swarm's receivers and the single-process runner apply it the same way
-(``autopilot.link_emulation``). This module only parses and validates.
+(``autopilot.swarm.emulation``). This module only parses and validates.
 """
 
 from __future__ import annotations

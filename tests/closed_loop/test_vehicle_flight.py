@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.main import Vehicle
-from autopilot.modes import Mode
+from autopilot.flight.modes import Mode
+from autopilot.vehicle import Vehicle
+from sim.sitl_vehicle import build_vehicle
 
 
 def _vehicle(tmp_path, **params):
-    return Vehicle(0, state_dir=tmp_path, log=False, param_overrides=params or None,
-                   gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
+    return build_vehicle(0, state_dir=tmp_path, log=False, param_overrides=params or None,
+                         gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
 
 
 def _fly(v: Vehicle, seconds: float) -> None:

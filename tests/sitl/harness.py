@@ -28,6 +28,15 @@ def free_udp_port() -> int:
     return port
 
 
+_BUS_PORT = [17600]
+
+
+def bus_port(n: int) -> int:
+    """The first of n+3 TCP ports for a swarm's bus endpoints, distinct for every call in a session."""
+    _BUS_PORT[0] += n + 3
+    return _BUS_PORT[0]
+
+
 class AutopilotProcess:
     """One ``autopilot`` subprocess with its own ground-station and API ports."""
 
@@ -38,7 +47,7 @@ class AutopilotProcess:
         self.gcs_port = gcs_port or free_udp_port()
         self.api_port = api_port or free_udp_port()
         self.state_dir = state_dir
-        cmd = [sys.executable, "-m", "autopilot.main", "--instance", str(instance), "--state-dir", str(state_dir),
+        cmd = [sys.executable, "-m", "sim.sitl_vehicle", "--instance", str(instance), "--state-dir", str(state_dir),
                "--gcs-url", f"udp://127.0.0.1:{self.gcs_port}", "--api-url", f"udp://127.0.0.1:{self.api_port}",
                *(extra or [])]
         env = dict(os.environ, PYTHONUNBUFFERED="1")

@@ -11,18 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autopilot.bus import encode, zenoh_config
 from autopilot.spec import load_scenario
+from autopilot.swarm.bus import zenoh_config
+from autopilot.swarm.packet import encode
 from sim.launcher import start_swarm, stop_pids
 from sim.runner import Runner
-from tests.sitl.harness import Client, free_udp_port
-
-_BUS_PORT = [17600]
-
-
-def _bus_port(n: int) -> int:
-    _BUS_PORT[0] += n + 3  # distinct endpoints per test in one session
-    return _BUS_PORT[0]
+from tests.sitl.harness import Client, bus_port, free_udp_port
 
 
 def _logs(state: Path, scn) -> dict[int, tuple[np.ndarray, np.ndarray]]:
@@ -47,8 +41,8 @@ def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: 
     scn = load_scenario(name)
     state = tmp_path / "swarm"
     gcs_port = gcs_port or free_udp_port()
-    members, procs, epoch = start_swarm(None, state, name, speed, swarm=f"t{_bus_port(0)}",
-                                        bus_port=_bus_port(scn.n), gcs_port=gcs_port, api_base=free_udp_port())
+    members, procs, epoch = start_swarm(None, state, name, speed, swarm=f"t{bus_port(0)}",
+                                        bus_port=bus_port(scn.n), gcs_port=gcs_port, api_base=free_udp_port())
     try:
         end = epoch + sim_seconds / speed + 1.0
         while time.time() < end:
@@ -127,7 +121,7 @@ def test_bad_bus_input_dropped_and_silent_neighbour_detected(tmp_path):
     state = tmp_path / "swarm"
     gcs = free_udp_port()
     watcher = Client(gcs)
-    port = _bus_port(scn.n)
+    port = bus_port(scn.n)
     swarm = f"t{port}"
     members, procs, epoch = start_swarm(None, state, name, 2.0, swarm=swarm, bus_port=port, gcs_port=gcs,
                                         api_base=free_udp_port())
@@ -168,7 +162,7 @@ def _lockstep(tmp_path: Path, name: str, sim_s: float, step: float, tag: str):
 
     scn = load_scenario(name)
     state = tmp_path / tag
-    port = _bus_port(scn.n)
+    port = bus_port(scn.n)
     members, procs, _ = start_swarm(None, state, name, 1.0, swarm=f"ls{port}", bus_port=port,
                                     gcs_port=free_udp_port(), api_base=free_udp_port(), lockstep=True)
     try:
@@ -204,7 +198,7 @@ def test_two_hosts_meeting_only_through_a_router(tmp_path):
 
     name, sim_s, speed = "thesis-6.1", 24.0, 2.0
     scn = load_scenario(name)
-    port = _bus_port(1)
+    port = bus_port(1)
     router_ep = f"tcp/127.0.0.1:{port}"
     router = subprocess.Popen([sys.executable, "-m", "sim.router", "--listen", router_ep], stdout=subprocess.PIPE,
                               text=True)
@@ -277,8 +271,8 @@ def test_ground_start_spawns_below_the_formation_and_refuses_formation_on_the_gr
     """``sitl up --start ground``: each vehicle on the ground below its scenario position, its home
     there; FORMATION refused until it flies (flying into formation from HOLD and back to HOLD is
     tests/sitl/test_formation_upload.py, at one common time, and DO_SET_MODE there too)."""
-    from autopilot.mavlink_link import px4_custom_mode
-    from autopilot.modes import Mode
+    from autopilot.flight.modes import Mode
+    from autopilot.mavlink.px4_modes import px4_custom_mode
     from tests.sitl.harness import M
 
     name = "thesis-6.1"
@@ -287,7 +281,7 @@ def test_ground_start_spawns_below_the_formation_and_refuses_formation_on_the_gr
     gcs = free_udp_port()
     client = Client(gcs)
     state = tmp_path / "swarm"
-    members, procs, epoch = start_swarm(None, state, name, 2.0, swarm=f"t{_bus_port(0)}", bus_port=_bus_port(4),
+    members, procs, epoch = start_swarm(None, state, name, 2.0, swarm=f"t{bus_port(0)}", bus_port=bus_port(4),
                                         gcs_port=gcs, api_base=free_udp_port(), start="ground", start_delay_s=3.0)
     try:
         while time.time() < epoch + 0.5:

@@ -17,9 +17,7 @@ import yaml
 
 from gcs.cli import main as gcs
 from sim.launcher import start_swarm, stop_pids
-from tests.sitl.harness import free_udp_port
-
-from .test_bus import _bus_port
+from tests.sitl.harness import bus_port, free_udp_port
 
 SQUARE = "thesis-6.1"
 
@@ -83,8 +81,8 @@ def test_upload_start_fly_stop_and_an_upload_that_one_vehicle_misses(tmp_path, c
     gport = free_udp_port()
     port = str(gport)
     speed = 3.0
-    members, procs, epoch = start_swarm(4, tmp_path / "swarm", None, speed, swarm=f"u{_bus_port(0)}",
-                                        bus_port=_bus_port(4), gcs_port=gport, api_base=free_udp_port(),
+    members, procs, epoch = start_swarm(4, tmp_path / "swarm", None, speed, swarm=f"u{bus_port(0)}",
+                                        bus_port=bus_port(4), gcs_port=gport, api_base=free_udp_port(),
                                         start_delay_s=2.0)
     try:
         while time.time() < epoch + 0.5:

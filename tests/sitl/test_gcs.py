@@ -67,7 +67,7 @@ def test_vehicles_commands_and_params(swarm, capsys, tmp_path):
     assert code == 0 and "vehicle 1: CTL_KP = " in out and "vehicle 2: CTL_KP = " in out, out
     code, out = _run(capsys, "--port", p, "param", "list", "--sysid", "2", "--json")
     params = json.loads(out)["2"]
-    from autopilot.params import TABLE
+    from autopilot.flight.params import TABLE
 
     assert code == 0 and set(params) == {q.name for q in TABLE} and params["MPC_XY_VEL_MAX"] == 4.0
     # unknown mode: refused before anything is sent

@@ -17,7 +17,7 @@ def _alive(pid: int) -> bool:
     except ProcessLookupError:
         return False
     try:
-        return b"autopilot.main" in Path(f"/proc/{pid}/cmdline").read_bytes()
+        return b"sim.sitl_vehicle" in Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return False
 

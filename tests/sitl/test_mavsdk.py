@@ -16,7 +16,7 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 from mavsdk.plugins.mission import MissionItem, MissionPlan  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState  # noqa: E402
 
-from autopilot.mavlink_link import Home
+from autopilot.mavlink.geodesy import Home
 from tests.sitl.harness import AutopilotProcess
 
 

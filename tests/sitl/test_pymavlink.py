@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from autopilot.mavlink_link import Home
+from autopilot.mavlink.geodesy import Home
 from tests.sitl.harness import NAN, AutopilotProcess, Client, M
 
 PX4_AUTO, PX4_OFFBOARD = 4, 6

@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.bus import MAX_ABS_VALUE, BusFormatError, LinkEmulation, Neighbour, decode, encode, parse, plausible
 from autopilot.control.delay_line import DelaySpec
-from autopilot.link_emulation import LinkEmulator
+from autopilot.spec import LinkEmulation
+from autopilot.swarm.bus import Neighbour
+from autopilot.swarm.emulation import LinkEmulator
+from autopilot.swarm.packet import MAX_ABS_VALUE, BusFormatError, decode, encode, parse, plausible
 
 
 def test_packet_round_trip_and_malformed():

@@ -4,29 +4,35 @@ leave as shared datagrams that pymavlink parses back frame by frame."""
 from __future__ import annotations
 
 import socket
+from types import MethodType
 
 import numpy as np
 
-from autopilot import mavlink_link
 from autopilot.dialect import vtol_formation as mavlink2
-from autopilot.main import DEFAULT_STREAMS, Vehicle
-from autopilot.mavlink_link import MavLink
+from autopilot.mavlink import link as mavlink_link
+from autopilot.mavlink.link import MavLink
+from autopilot.vehicle import DEFAULT_STREAMS
+from sim.sitl_vehicle import build_vehicle
 
 
 def _both(msg, mav) -> tuple[bytes, bytes]:
+    msg._pack = MethodType(mavlink_link.pack_v2, msg)  # noqa: SLF001 - as MavLink.send binds it
     fast = msg.pack(mav)
     attrs = (msg._payload, msg._crc, msg._header.mlen, msg._header.seq)  # noqa: SLF001
-    mavlink2.MAVLink_message._pack = mavlink_link._pymavlink_pack  # noqa: SLF001
-    try:
-        slow = msg.pack(mav)
-        assert attrs == (msg._payload, msg._crc, msg._header.mlen, msg._header.seq)  # noqa: SLF001
-    finally:
-        mavlink2.MAVLink_message._pack = mavlink_link._pack_v2  # noqa: SLF001
+    del msg._pack  # pymavlink's own
+    slow = msg.pack(mav)
+    assert attrs == (msg._payload, msg._crc, msg._header.mlen, msg._header.seq)  # noqa: SLF001
     return fast, slow
 
 
+def test_pymavlink_is_not_patched():
+    # the vehicle's fast packer is bound per message; a ground station in the same process packs
+    # with pymavlink's own code
+    assert mavlink2.MAVLink_message._pack.__module__ == mavlink2.__name__  # noqa: SLF001
+
+
 def test_fast_pack_gives_pymavlinks_bytes(tmp_path):
-    v = Vehicle(0, state_dir=tmp_path, log=False, gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
+    v = build_vehicle(0, state_dir=tmp_path, log=False, gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
     try:
         link = v.links[0]
         mav = link.mav

@@ -1,4 +1,4 @@
-"""MAVLink 2 over UDP for one vehicle: links, framing, counters, PX4 mode encoding, geodesy.
+"""MAVLink 2 over UDP for one vehicle: links, framing, counters.
 
 Links behave like PX4 SITL's: the vehicle binds a local loopback port and sends to a remote port
 (``udp://127.0.0.1:14550`` for ground stations, ``udp://127.0.0.1:14540+N`` for MAVSDK-style API
@@ -8,13 +8,9 @@ and waits for peers.
 Every datagram is parsed on its own (a frame never spans datagrams on UDP): bad CRCs, truncated or
 garbage frames and unknown message ids are counted and dropped, never acted upon. Outgoing, the
 frames of one loop pass can share a datagram (:meth:`MavLink.hold` / :meth:`MavLink.flush`), as
-PX4 packs its UDP link, and frames are packed by :func:`_pack_v2` (pymavlink's ``_pack`` with the
-same bytes, a fifth of the time).
-
-Heartbeats carry PX4's custom-mode encoding (``MAV_AUTOPILOT_PX4``, main mode in bits 16-23, sub
-mode in 24-31) because MAVSDK and QGroundControl decode flight modes per autopilot family and PX4's
-is the family whose modes (takeoff, hold, mission, RTL, land, offboard) match this vehicle's; a
-generic autopilot would leave every client showing an unknown mode.
+PX4 packs its UDP link, and frames are packed by :func:`pack_v2` (pymavlink's ``_pack`` with the
+same bytes, a fifth of the time). PX4's mode encoding is in :mod:`autopilot.mavlink.px4_modes`,
+the geodesy of the local frame in :mod:`autopilot.mavlink.geodesy`.
 """
 
 from __future__ import annotations
@@ -23,22 +19,22 @@ import math
 import socket
 import struct
 from dataclasses import dataclass
+from types import MethodType
 from urllib.parse import urlparse
 
 from autopilot.dialect import vtol_formation as mavlink2
-
-from .modes import Mode
 
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _pymavlink_pack = mavlink2.MAVLink_message._pack  # noqa: SLF001
 
 
-def _pack_v2(self: mavlink2.MAVLink_message, mav: mavlink2.MAVLink, crc_extra: int, payload: bytes,
-             force_mavlink1: bool = False) -> bytes:
+def pack_v2(self: mavlink2.MAVLink_message, mav: mavlink2.MAVLink, crc_extra: int, payload: bytes,
+            force_mavlink1: bool = False) -> bytes:
     """MAVLink_message._pack for unsigned MAVLink 2 frames: the same bytes and message attributes as
     pymavlink's (tests/unit/test_mavlink_link.py compares them), without its per-frame objects; every
-    other case goes to pymavlink's."""
+    other case goes to pymavlink's. Bound to each message this link sends (never patched into
+    pymavlink's class: a ground station in the same process keeps pymavlink's own packing)."""
     if force_mavlink1 or mav.signing.sign_outgoing or mavlink2.mcrf4xx is None:
         return _pymavlink_pack(self, mav, crc_extra, payload, force_mavlink1)
     # MAVLink 2 drops the payload's trailing zero bytes, keeping at least one
@@ -53,77 +49,6 @@ def _pack_v2(self: mavlink2.MAVLink_message, mav: mavlink2.MAVLink, crc_extra: i
     frame = header + body + _CRC.pack(crc)
     self._msgbuf = bytearray(frame)
     return frame
-
-
-mavlink2.MAVLink_message._pack = _pack_v2  # noqa: SLF001
-
-# PX4 main modes and AUTO sub modes (px4_custom_mode.h)
-PX4_MAIN_MANUAL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 1, 3, 4, 6
-PX4_SUB_READY, PX4_SUB_TAKEOFF, PX4_SUB_LOITER, PX4_SUB_MISSION, PX4_SUB_RTL, PX4_SUB_LAND = 1, 2, 3, 4, 5, 6
-PX4_SUB_FORMATION = 20  # ours: an AUTO sub mode PX4 does not use
-PX4_MODES: dict[Mode, tuple[int, int]] = {
-    Mode.READY: (PX4_MAIN_AUTO, PX4_SUB_READY),
-    Mode.TAKEOFF: (PX4_MAIN_AUTO, PX4_SUB_TAKEOFF),
-    Mode.HOLD: (PX4_MAIN_AUTO, PX4_SUB_LOITER),
-    Mode.MISSION: (PX4_MAIN_AUTO, PX4_SUB_MISSION),
-    Mode.RTL: (PX4_MAIN_AUTO, PX4_SUB_RTL),
-    Mode.LAND: (PX4_MAIN_AUTO, PX4_SUB_LAND),
-    Mode.OFFBOARD: (PX4_MAIN_OFFBOARD, 0),
-    Mode.FORMATION: (PX4_MAIN_AUTO, PX4_SUB_FORMATION),
-}
-
-
-def px4_custom_mode(mode: Mode) -> int:
-    main, sub = PX4_MODES[mode]
-    return (main << 16) | (sub << 24)
-
-
-def mode_from_px4(main: int, sub: int) -> Mode | None:
-    """The mode a DO_SET_MODE / SET_MODE asks for; POSCTL (the joystick mode) maps to HOLD."""
-    if main == PX4_MAIN_POSCTL:
-        return Mode.HOLD
-    for mode, (m, s) in PX4_MODES.items():
-        if m == main and (s == sub or main == PX4_MAIN_OFFBOARD):
-            return mode
-    return None
-
-
-# ----------------------------------------------------------------------------------- geodesy
-EARTH_RADIUS_M = 6_371_000.0
-
-
-@dataclass(frozen=True)
-class Home:
-    """Geodetic origin of the local NED frame: degrees, degrees, metres AMSL."""
-
-    lat_deg: float = 47.397742
-    lon_deg: float = 8.545594
-    alt_m: float = 488.0
-
-    def to_geodetic(self, n: float, e: float, d: float) -> tuple[float, float, float]:
-        """Azimuthal-equidistant projection about home (PX4's map projection), good to mm over km."""
-        lat0 = math.radians(self.lat_deg)
-        lon0 = math.radians(self.lon_deg)
-        x = n / EARTH_RADIUS_M
-        y = e / EARTH_RADIUS_M
-        c = math.hypot(x, y)
-        if c == 0.0:
-            return self.lat_deg, self.lon_deg, self.alt_m - d
-        sin_c, cos_c = math.sin(c), math.cos(c)
-        lat = math.asin(cos_c * math.sin(lat0) + x * sin_c * math.cos(lat0) / c)
-        lon = lon0 + math.atan2(y * sin_c, c * math.cos(lat0) * cos_c - x * math.sin(lat0) * sin_c)
-        return math.degrees(lat), math.degrees(lon), self.alt_m - d
-
-    def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
-        lat0 = math.radians(self.lat_deg)
-        lat = math.radians(lat_deg)
-        dlon = math.radians(lon_deg - self.lon_deg)
-        cos_c = math.sin(lat0) * math.sin(lat) + math.cos(lat0) * math.cos(lat) * math.cos(dlon)
-        c = math.acos(max(-1.0, min(1.0, cos_c)))
-        k = c / math.sin(c) if c > 0 else 1.0
-        n = k * (math.cos(lat0) * math.sin(lat) - math.sin(lat0) * math.cos(lat) * math.cos(dlon)) * EARTH_RADIUS_M
-        e = k * math.cos(lat) * math.sin(dlon) * EARTH_RADIUS_M
-        return n, e, self.alt_m - alt_m
 
 
 # ----------------------------------------------------------------------------------- links
@@ -238,6 +163,7 @@ class MavLink:
         return out
 
     def send(self, msg: mavlink2.MAVLink_message) -> None:
+        msg._pack = MethodType(pack_v2, msg)  # noqa: SLF001 - this message only
         self.mav.send(msg)
 
     def hold(self) -> None:

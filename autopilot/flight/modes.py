@@ -19,7 +19,7 @@ import numpy as np
 
 
 class Mode(enum.Enum):
-    """Navigation modes (PX4 main/sub modes in ``mavlink_link.PX4_MODES``)."""
+    """Navigation modes (PX4 main/sub modes in ``autopilot.mavlink.px4_modes``)."""
 
     READY = "READY"  # on the ground (armed idle or disarmed)
     TAKEOFF = "TAKEOFF"

@@ -1,6 +1,6 @@
 """Emulated communication links: delay, jitter and loss of one direction of a formation link.
 
-Pure (no I/O, no clock): the bus receiver (``autopilot.bus``) and the single-process runner
+Pure (no I/O, no clock): the bus receiver (``autopilot.swarm.bus``) and the single-process runner
 (``sim.runner``) apply the same emulation, so a scenario means the same thing in both.
 
 A link direction j -> i is described by :class:`LinkEmulation`:

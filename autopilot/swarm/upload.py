@@ -21,6 +21,21 @@ from autopilot.spec import parse_text
 
 REQUEST_RETRY_S = 0.25
 MAX_RETRIES = 12
+_CHUNK_FIELDS = m.MAVLink_formation_chunk_message
+# bytes of formation text per FORMATION_CHUNK: the dialect's data[] length (vtol_formation.xml)
+CHUNK_BYTES = dict(zip(_CHUNK_FIELDS.ordered_fieldnames, _CHUNK_FIELDS.array_lengths, strict=True))["data"]
+MAX_CHUNKS = 2000  # 400 kB of text: far beyond any formation file
+
+
+def split_chunks(data: bytes) -> list[bytes]:
+    """The formation text as the FORMATION_CHUNKs carry it (at least one, possibly empty)."""
+    return [data[k:k + CHUNK_BYTES] for k in range(0, len(data), CHUNK_BYTES)] or [b""]
+
+
+def chunk_message(target_system: int, version: int, seq: int, chunk: bytes) -> m.MAVLink_formation_chunk_message:
+    """FORMATION_CHUNK ``seq`` of ``version`` (data zero-padded to CHUNK_BYTES)."""
+    return m.MAVLink_formation_chunk_message(target_system, 1, version, seq, len(chunk),
+                                             list(chunk.ljust(CHUNK_BYTES, b"\0")))
 
 
 @dataclass
@@ -51,7 +66,7 @@ class FormationReceiver:
 
     def on_upload(self, msg, now: float) -> list:
         """FORMATION_UPLOAD: start (or restart) a transfer; returns the messages to send."""
-        if msg.version == 0 or msg.count == 0 or msg.size > 200 * msg.count or msg.count > 2000:
+        if msg.version == 0 or msg.count == 0 or msg.size > CHUNK_BYTES * msg.count or msg.count > MAX_CHUNKS:
             return [self._ack(msg.version, m.FORMATION_STAGE_UPLOAD, m.FORMATION_RESULT_INVALID,
                               "bad upload header")]
         self.transfer = Transfer(msg.version, msg.size, msg.crc32, msg.count, next_retry=now + REQUEST_RETRY_S)
@@ -59,7 +74,7 @@ class FormationReceiver:
 
     def on_chunk(self, msg, now: float) -> list:
         t = self.transfer
-        if t is None or msg.version != t.version or not (0 <= msg.seq < t.count) or msg.len > 200:
+        if t is None or msg.version != t.version or not (0 <= msg.seq < t.count) or msg.len > CHUNK_BYTES:
             return []
         t.chunks[msg.seq] = bytes(msg.data[: msg.len])
         t.retries = 0

@@ -1,31 +1,26 @@
-"""The vehicle process: one simulated VTOL behind a MAVLink interface.
+"""The vehicle: flight software composed of its parts, over an injected plant and injected links.
 
-Owns the loop. Each control period (``CTL_RATE_HZ``, sim time) it measures the physics through the
-sensor model, runs the flight-mode logic and the reference generator, evaluates the tracking law
-(Theorem 4.1 or 4.2, the same compiled kernel the scenario runner uses) and advances the physics
-(RK4 at about 1 kHz, rotors, ground, wind) under a zero-order hold. Between batches of periods it
-sleeps in ``select`` on its MAVLink sockets, so commands are handled within one batch (10 ms).
+Owns the loop. Each control period (``CTL_RATE_HZ``, sim time) the plant measures itself through
+its sensor model, the flight-mode logic and the reference generator set the target, the law
+(Theorem 4.1 or 4.2, or the formation law; the same compiled kernel the scenario runner uses)
+gives the command, and the plant advances under a zero-order hold (see
+:mod:`autopilot.flight.plant`). Between batches of periods it sleeps in ``select`` on its MAVLink
+links, so commands are handled within one batch (10 ms).
 
-    autopilot --instance N [--sysid S] [--gcs-url URL] [--api-url URL] [--home LAT,LON,ALT] [--speed K]
+The process entry point (the ``autopilot`` command, which builds the simulated plant and the UDP
+links) is :mod:`sim.sitl_vehicle`.
 """
 
 from __future__ import annotations
 
-import os
-
-# The kernels multiply 3x3 matrices: a BLAS thread pool only spins. Must precede the numpy import.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-import argparse
 import csv
 import ctypes
 import gc
 import hashlib
 import json
 import math
+import os
 import select
-import signal
 import sys
 import threading
 import time
@@ -41,15 +36,17 @@ from autopilot.control.quaternion import euler_from_quat
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
-from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
-from sim import engine
-from sim.world import Sensors, Wind
+from autopilot.spec.plant import initial_state
 
-from .formation_upload import FormationReceiver, wall_to_sim
-from .mavlink_link import PX4_MODES, Home, MavLink, mode_from_px4, px4_custom_mode
-from .mission import MissionServer
-from .modes import FlightModes, Limits, MissionItem, Mode, target_arrays
-from .params import ParamStore
+from .flight.modes import FlightModes, Limits, MissionItem, Mode, target_arrays
+from .flight.params import ParamStore
+from .flight.plant import Plant
+from .mavlink.geodesy import Home
+from .mavlink.link import MavLink
+from .mavlink.mission import MissionServer
+from .mavlink.px4_modes import PX4_MODES, custom_mode_parts, mode_from_px4, px4_custom_mode
+from .swarm import lockstep
+from .swarm.upload import FormationReceiver, wall_to_sim
 
 FORCE_DISARM_MAGIC = 21196
 SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
@@ -140,9 +137,6 @@ class FormationConfig:
     k_axis: np.ndarray
     dt_ctrl: float  # the formation law's control period (s)
     n_sub: int
-    rotors: bool
-    ground: bool
-    rotor_lag: float
     aux0: np.ndarray  # (AUX_ROWS, 3) initial law states
     aux_pos_rows: tuple[int, ...]  # rows of aux0 that start at the vehicle's position
     nb_sysids: list[int]
@@ -216,10 +210,11 @@ class Vehicle:
     """One simulated VTOL and its autopilot."""
 
     def __init__(
-        self, instance: int, sysid: int | None = None, gcs_url: str | None = None, api_url: str | None = None,
-        home: Home | None = None, speed: float = 1.0, state_dir: Path | None = None,
-        param_overrides: dict[str, float] | None = None, log: bool = True,
+        self, instance: int, plant: Plant, links: list[MavLink], params: ParamStore, sysid: int | None = None,
+        home: Home | None = None, speed: float = 1.0, state_dir: Path | None = None, log: bool = True,
     ) -> None:
+        """``links``: the ground-station link first, then the API link; ``params`` loaded from
+        ``vehicle_state_dir(state_dir, sysid)``; ``plant`` built from those parameters."""
         if not (speed > 0 and math.isfinite(speed)):
             raise ValueError(f"--speed must be > 0, got {speed}")
         self.instance = instance
@@ -227,20 +222,12 @@ class Vehicle:
         if not 1 <= self.sysid <= 250:
             raise ValueError(f"sysid must be in 1..250, got {self.sysid}")
         self.speed = speed
-        self.state_dir = Path(state_dir or os.environ.get("SITL_STATE_DIR", "sitl_state")) / f"vehicle-{self.sysid}"
-        self.params = ParamStore(self.state_dir / "params.json", param_overrides)
+        self.state_dir = vehicle_state_dir(state_dir, self.sysid)
+        self.params = params
         self.home = home or Home()
-        p = self.params
-        self.body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
-        rng = np.random.default_rng(int(p["SIM_SEED"]) * 1000 + instance)
-        self.wind = Wind(WindParams(), rng)
-        self.sensors = Sensors(SensorNoiseParams(), rng)
-        self._apply_sim_params()
-        self.x = initial_state(np.zeros(3))
-        self.est = self.x.copy()  # the last estimate the loop produced
+        self.plant = plant
         self.aux = np.zeros((AUX_ROWS, 3))
         self.ref = np.zeros((5, 3))
-        self.rng = rng
         self.modes = FlightModes()
         self.sim_t = 0.0
         self.cmd = np.zeros(4)
@@ -248,10 +235,7 @@ class Vehicle:
         self.margin = math.inf
         self.rotor_saturated = False
         self._apply_control_params()
-        self.links = [
-            MavLink("gcs", gcs_url or "udp://127.0.0.1:14550", self.sysid),
-            MavLink("api", api_url or f"udp://127.0.0.1:{14540 + instance}", self.sysid),
-        ]
+        self.links = links
         self.mission = MissionServer(self.links[0].mav)
         self._mission_version = -1
         self._seq_index: dict[int, int] = {}
@@ -290,19 +274,20 @@ class Vehicle:
             self.say(m.MAV_SEVERITY_WARNING, e)
 
     # ------------------------------------------------------------------------------ parameters
-    def _apply_sim_params(self) -> None:
-        p = self.params
-        noise = p["SIM_NOISE"]
-        # an RTK-grade estimator's errors (smooth, correlated over 0.2 s) and white gyro noise
-        self.sensors.params = SensorNoiseParams(0.01 * noise, 0.005 * noise, 0.0005 * noise, 0.002 * noise, 0.0,
-                                                corr_time_s=0.2)
-        self.wind.params = WindParams(np.array([p["SIM_WIND_N"], p["SIM_WIND_E"], 0.0]), p["SIM_GUST"], 2.0,
-                                      p["SIM_DRAG"])
-        self.rotors = QuadXParams(max_thrust_per_rotor_n=p["SIM_ROTOR_FMAX"], motor_time_constant_s=p["SIM_MOTOR_TAU"])
-        self.alloc = self.rotors.allocation()
-        self.alloc_inv = np.linalg.inv(self.alloc)
-        if not hasattr(self, "rotor_thrust"):
-            self.rotor_thrust = np.zeros(4)
+    @property
+    def body(self):
+        """The rigid body flown (mass, inertia, gravity): the plant's."""
+        return self.plant.body
+
+    @property
+    def x(self) -> np.ndarray:
+        """The plant's true state (13,): what telemetry reports, as PX4 SITL's ground truth."""
+        return self.plant.x
+
+    @property
+    def est(self) -> np.ndarray:
+        """The last estimate the loop produced (13,)."""
+        return self.plant.est
 
     def _apply_control_params(self) -> None:
         p = self.params
@@ -324,8 +309,6 @@ class Vehicle:
                              p["MPC_JERK_MAX"])
         lim = self.limits
         self.limits_arr = np.array([lim.vel_xy, lim.vel_up, lim.vel_down, lim.acc, lim.jerk])
-        self.rotor_lag = math.exp(-self.dt_ctrl / self.n_sub / self.rotors.motor_time_constant_s) if (
-            self.rotors.motor_time_constant_s > 0) else 0.0
 
     def check_params(self, values: dict[str, float]) -> list[cond.Verdict]:
         """The conditions the tracking law needs, for a candidate set of parameter values."""
@@ -385,22 +368,15 @@ class Vehicle:
             for e in fm.update(self.sim_t, est[0:3], est[3:6], p["MPC_LAND_SPEED"], p["NAV_ACC_RAD"],
                                p["COM_DISARM_LAND"]):
                 self._mode_event(e)
-        wind = self.wind.step(n * self.dt_ctrl)
-        force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)
-        noise = self.sensors.draw(n, self.dt_ctrl)
         tp, tv = target_arrays(fm.target_pos, fm.target_vel)
         flying = fm.flying
         idle = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
-        x, aux, ref, cmd, applied, margin, sat, landed, self.est = engine.vehicle_periods(
-            n, self.law_id, flying, idle, self.aux, self.x, self.ref, tp, tv, self.limits_arr, self.gain_row,
-            self.body.inertia_kg_m2, self.body.inertia_inv, self.k_axis, force_ext, self.dt_ctrl, self.n_sub,
-            bool(p["SIM_ROTORS"]), self.rotor_thrust, self.alloc, self.alloc_inv, p["SIM_ROTOR_FMAX"],
-            self.rotor_lag, noise, self.sensors.scales(), self.sensors.gyro_bias,
-        )
-        self.x, self.aux, self.ref, self.cmd, self.applied = x, aux, ref, cmd, applied
+        step = self.plant.tracking_periods(n, self.dt_ctrl, self.n_sub, self.law_id, flying, idle, self.aux,
+                                           self.ref, tp, tv, self.limits_arr, self.gain_row, self.k_axis)
+        self.aux, self.ref, self.cmd, self.applied = step.aux, step.ref, step.cmd, step.applied
         if flying:
-            self.margin = margin
-        self.rotor_saturated = bool(sat)
+            self.margin = step.margin
+        self.rotor_saturated = step.rotor_saturated
         if not np.all(np.isfinite(self.x)):
             self._crash("state became non-finite")
         self._battery(n * self.dt_ctrl)
@@ -432,7 +408,7 @@ class Vehicle:
         gains, rates and realism, formation engaged at sim time 0. ``start="ground"``: on the ground
         below the initial position (home there), the vehicle's own physics; FORMATION is entered from
         HOLD by a mode command and left to HOLD (or LAND, RTL) like any other mode."""
-        from .bus import FormationBus
+        from .swarm.bus import FormationBus
 
         if start not in ("air", "ground", "keep"):
             raise ValueError(f"start must be 'air', 'ground' or 'keep', got {start!r}")
@@ -443,25 +419,13 @@ class Vehicle:
             raise ValueError(f"law {scn.law.name} is not a formation law")
         me = scn.vehicles[index]
         self.scn = scn
-        self.body = me.body
-        self._apply_control_params()  # the tracking law's gains for this body
-        rz = scn.realism
         air = start == "air"
+        # air: the scenario's realism, as the single-process runner has it; otherwise the vehicle's own
+        # physics (parameters), always with the ground
+        self.plant.use_realism(scn.realism if air else None, me.body)
+        self._apply_control_params()  # the tracking law's gains for this body
         n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
         dt = 1.0 / scn.control_rate_hz
-        if air:  # the scenario's realism, as the single-process runner has it
-            rotors = rz.rotors
-            if rotors is not None:
-                self.rotors = rotors
-                self.alloc = rotors.allocation()
-                self.alloc_inv = np.linalg.inv(self.alloc)
-                self.rotor_thrust = np.full(4, me.body.mass_kg * me.body.gravity_m_s2 / 4)
-            self.wind.params = rz.wind if rz.wind is not None else WindParams()
-            self.sensors.params = rz.sensor_noise if rz.sensor_noise is not None else SensorNoiseParams()
-            use_rotors, ground = rotors is not None, rz.ground_down_m is not None
-        else:  # the vehicle's own physics (parameters), always with the ground
-            use_rotors, ground = bool(self.params["SIM_ROTORS"]), True
-        tau = self.rotors.motor_time_constant_s
         rows, emus = [], {}
         for lk in scn.links:
             if index in (lk.i, lk.j):
@@ -471,8 +435,7 @@ class Vehicle:
                 emus[vid] = lk.emu_ij if lk.i == index else lk.emu_ji
         self.form = FormationConfig(
             law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=pack_gains(me.gains),
-            k_axis=np.asarray(me.gains.k_omega_axis, float), dt_ctrl=dt, n_sub=n_sub, rotors=use_rotors,
-            ground=ground, rotor_lag=math.exp(-dt / n_sub / tau) if tau > 0 else 0.0, aux0=me.aux0.copy(),
+            k_axis=np.asarray(me.gains.k_omega_axis, float), dt_ctrl=dt, n_sub=n_sub, aux0=me.aux0.copy(),
             aux_pos_rows=me.aux_pos_rows, nb_sysids=[r[0] for r in rows],
             nb_weight=np.array([r[1] for r in rows], float),
             nb_offset=np.array([r[2] for r in rows], float).reshape(-1, 3),
@@ -483,15 +446,13 @@ class Vehicle:
         self.epoch = epoch
         self._silent_reported: set[int] = set()
         if air:
-            self.x = me.x0.copy()
-            self.est = self.x.copy()
+            self.plant.reset(me.x0)
             self.modes.armed = True
             self.modes.landed = False
             self.engage_formation(t0=0.0, aux=me.aux0)
         elif start == "ground":
             spawn = np.array([me.x0[0], me.x0[1], 0.0])
-            self.x = initial_state(spawn)
-            self.est = self.x.copy()
+            self.plant.reset(initial_state(spawn))
             self.modes.home_ned_m = spawn
         self.bus_config = {"listen": listen, "connect": connect, "swarm": swarm, "mode": bus_mode}
 
@@ -557,19 +518,10 @@ class Vehicle:
                     weight[r] = 0.0  # nothing received yet: the link is not used
                     break
                 nb_msgs[k, r] = v
-        noise = self.sensors.draw(n, f.dt_ctrl)
-        wind = self.wind.step(n * f.dt_ctrl)
-        force_ext = self.wind.drag_force_ned_n(self.x[3:6], wind)
-        x, aux, cmd, applied, margin, msgs = engine.formation_periods(
-            n, f.law_id, self.aux, self.x, refs, weight, f.nb_offset, nb_msgs, f.gain_row,
-            self.body.inertia_kg_m2, self.body.inertia_inv, f.k_axis, force_ext, f.dt_ctrl, f.n_sub,
-            f.msg_dim, f.rotors, self.rotor_thrust, self.alloc, self.alloc_inv,
-            self.rotors.max_thrust_per_rotor_n, f.rotor_lag, f.ground, noise, self.sensors.scales(),
-            self.sensors.gyro_bias,
-        )
-        self.bus.publish(ts, msgs)
-        self.x, self.aux, self.cmd, self.applied, self.margin = x, aux, cmd, applied, margin
-        self.est = x
+        step = self.plant.formation_periods(n, f.dt_ctrl, f.n_sub, f.law_id, self.aux, refs, weight, f.nb_offset,
+                                            nb_msgs, f.gain_row, f.k_axis, f.msg_dim)
+        self.bus.publish(ts, step.msgs)
+        self.aux, self.cmd, self.applied, self.margin = step.aux, step.cmd, step.applied, step.margin
         if not np.all(np.isfinite(self.x)):
             self._crash("state became non-finite")
         self._battery(n * f.dt_ctrl)
@@ -591,7 +543,7 @@ class Vehicle:
     def _crash(self, why: str) -> None:
         self.say(m.MAV_SEVERITY_CRITICAL, f"crash: {why}; vehicle reset to home")
         home = self.modes.home_ned_m.copy()
-        self.x = initial_state(home)
+        self.plant.reset(initial_state(home))
         self.modes = FlightModes(home)
         if self.form is not None:
             self.form.active = False
@@ -624,7 +576,7 @@ class Vehicle:
     def run(self, duration_s: float | None = None) -> None:
         """Real-time loop at ``speed``; returns after duration_s of wall time or on stop()."""
         self.running = True
-        self._warm_up()
+        self.warm_up()
         if self.bus is not None:
             _yield_to_bus_threads()
         wall0 = time.monotonic()
@@ -709,12 +661,10 @@ class Vehicle:
         """Advance only when the swarm's clock says so (``sitl up --lockstep``): on GO(k, T_k) wait
         for every neighbour's samples up to T_(k-1), fly to T_k using only those (deterministic
         whatever the transport did), publish, answer DONE(k). MAVLink is served between steps."""
-        import struct
-
-        from .bus import wake
+        from .swarm.bus import wake
 
         self.running = True
-        self._warm_up()
+        self.warm_up()
         _yield_to_bus_threads()
         go: deque = deque()
         # a self-pipe woken by every bus sample and every GO: the loop blocks in select() on it and
@@ -735,9 +685,9 @@ class Vehicle:
             except BlockingIOError:
                 pass
 
-        clock = f"sitl/{self.bus.prefix.split('/')[1]}/clock"
-        sub = self.bus.session.declare_subscriber(f"{clock}/go", on_go)
-        done_pub = self.bus.session.declare_publisher(f"{clock}/done/{self.sysid}")
+        swarm = self.bus.prefix.split("/")[1]
+        sub = self.bus.session.declare_subscriber(lockstep.go_key(swarm), on_go)
+        done_pub = self.bus.session.declare_publisher(lockstep.done_key(swarm, self.sysid))
         t_prev = 0.0
         next_ready = 0.0
         started = False
@@ -762,9 +712,13 @@ class Vehicle:
                     next_ready = now + 0.05
                     self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
                     if all(nb.newest_raw >= 0.0 for nb in self.bus.neighbours.values()):
-                        done_pub.put(struct.pack("<IH", 0, self.sysid))
+                        done_pub.put(lockstep.encode_done(0, self.sysid))
                 while go:
-                    k, t_k = struct.unpack("<Id", go.popleft())
+                    try:
+                        k, t_k = lockstep.decode_go(go.popleft())
+                    except lockstep.ClockFormatError as e:
+                        self.say(m.MAV_SEVERITY_WARNING, f"lockstep: {e}")
+                        continue
                     started = True
                     deadline = time.monotonic() + timeout_s
                     # every neighbour's last sample of the previous step (stamped t_prev - dt) must be
@@ -784,7 +738,7 @@ class Vehicle:
                     n = int(round((t_k - self.sim_t) / dt))
                     self.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
                     t_prev = t_k
-                    done_pub.put(struct.pack("<IH", k, self.sysid))
+                    done_pub.put(lockstep.encode_done(k, self.sysid))
                 self.send_streams()
         finally:
             self.bus.wakeup_fd = None
@@ -793,7 +747,7 @@ class Vehicle:
             os.close(wfd)
         self.close()
 
-    def _warm_up(self) -> None:
+    def warm_up(self) -> None:
         """Load the compiled kernel (from the disk cache) before the clock starts, on copies; then
         move every object made so far out of the garbage collector's reach: a full collection
         over the imported libraries holds the GIL for milliseconds, which the bus callbacks and
@@ -803,29 +757,18 @@ class Vehicle:
         gc.freeze()
 
     def _load_kernels(self) -> None:
-        p = self.params
         f = self.form
         if f is not None:
             self._form_exchange_now()
             self.scn.reference.arrays(np.zeros(2))
             L = len(f.nb_sysids)
-            engine.formation_periods(
-                1, f.law_id, self.aux.copy(), self.x.copy(), self.scn.reference.array(0.0)[None],
-                np.zeros(L), f.nb_offset, np.zeros((1, L, f.msg_dim)), f.gain_row, self.body.inertia_kg_m2,
-                self.body.inertia_inv, f.k_axis, np.zeros(3), f.dt_ctrl, f.n_sub, f.msg_dim,
-                f.rotors, self.rotor_thrust.copy(), self.alloc, self.alloc_inv,
-                self.rotors.max_thrust_per_rotor_n, f.rotor_lag, f.ground, np.zeros((1, 12)),
-                self.sensors.scales(), self.sensors.gyro_bias,
-            )
+            self.plant.formation_periods(1, f.dt_ctrl, f.n_sub, f.law_id, self.aux, self.scn.reference.array(0.0)[None],
+                                         np.zeros(L), f.nb_offset, np.zeros((1, L, f.msg_dim)), f.gain_row, f.k_axis,
+                                         f.msg_dim, dry=True)
         tp, tv = target_arrays(None, None)
         for flying in (False, True):
-            engine.vehicle_periods(
-                1, self.law_id, flying, 0.0, self.aux.copy(), self.x.copy(), self.ref.copy(), tp, tv,
-                self.limits_arr, self.gain_row, self.body.inertia_kg_m2, self.body.inertia_inv, self.k_axis,
-                np.zeros(3), self.dt_ctrl, self.n_sub, bool(p["SIM_ROTORS"]), self.rotor_thrust.copy(), self.alloc,
-                self.alloc_inv, p["SIM_ROTOR_FMAX"], self.rotor_lag, np.zeros((1, 12)), self.sensors.scales(),
-                self.sensors.gyro_bias,
-            )
+            self.plant.tracking_periods(1, self.dt_ctrl, self.n_sub, self.law_id, flying, 0.0, self.aux, self.ref, tp,
+                                        tv, self.limits_arr, self.gain_row, self.k_axis, dry=True)
 
     def stop(self, *_: object) -> None:
         self.running = False
@@ -990,7 +933,7 @@ class Vehicle:
             hdg = int(math.degrees(euler_from_quat(x[6:10])[2]) % 360.0)
             thr = int(min(100, max(0, 100 * self.applied[0] / max(1e-6, 4 * self.params["SIM_ROTOR_FMAX"]))))
             vg = math.hypot(x[3], x[4])
-            air = float(np.linalg.norm(x[3:6] - self.wind.params.mean_ned_m_s))
+            air = self.plant.airspeed_m_s()
             return mav.vfr_hud_encode(air, vg, hdg, thr, alt, -x[5])
         if msg_id == m.MAVLINK_MSG_ID_BATTERY_STATUS:
             volts, amps, pct = self.battery_state()
@@ -1007,7 +950,7 @@ class Vehicle:
         if msg_id == m.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS:
             # actuator[0..3]: rotor thrusts (N) of the quad-X (the applied total split evenly when the
             # rotor model is off)
-            rot = self.rotor_thrust if np.any(self.rotor_thrust) and self.modes.armed else np.full(
+            rot = self.plant.rotor_thrust_n if np.any(self.plant.rotor_thrust_n) and self.modes.armed else np.full(
                 4, float(self.applied[0]) / 4)
             vals = [float(v) for v in rot] + [0.0] * 28
             return mav.actuator_output_status_encode(int(max(self.sim_t, 0.0) * 1e6), 0b1111, vals)
@@ -1065,9 +1008,7 @@ class Vehicle:
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             self._setpoint(msg)
         elif t == "SET_MODE":
-            main = (msg.custom_mode >> 16) & 0xFF
-            sub = (msg.custom_mode >> 24) & 0xFF
-            self._set_mode(main, sub)
+            self._set_mode(*custom_mode_parts(msg.custom_mode))
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 link.send(link.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
@@ -1078,7 +1019,7 @@ class Vehicle:
 
     # ------------------------------------------------------------------------------ formation upload
     def _formation_protocol(self, msg, link: MavLink, now: float) -> None:
-        """FORMATION_UPLOAD / _CHUNK / _COMMAND (see autopilot.formation_upload)."""
+        """FORMATION_UPLOAD / _CHUNK / _COMMAND (see autopilot.swarm.upload)."""
         t = msg.get_type()
         rx = self.receiver
         out: list = []
@@ -1377,106 +1318,7 @@ class Vehicle:
             self.modes.mission_seq = self._seq_index[self.mission.current]
 
 
-
-
-def _parse_home(s: str) -> Home:
-    try:
-        lat, lon, alt = (float(v) for v in s.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--home must be LAT,LON,ALT, got {s!r}") from None
-    if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(alt)):
-        raise argparse.ArgumentTypeError(f"--home out of range: {s}")
-    return Home(lat, lon, alt)
-
-
-def _parse_param(s: str) -> tuple[str, float]:
-    name, _, value = s.partition("=")
-    try:
-        return name, float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--param must be NAME=VALUE, got {s!r}") from None
-
-
-def main(argv: list[str] | None = None) -> int:
-    # the bus callbacks run on a zenoh thread that needs the GIL: hand it over within 0.5 ms, not 5
-    sys.setswitchinterval(0.0005)
-    ap = argparse.ArgumentParser(prog="autopilot", description="one simulated VTOL behind MAVLink (PX4-style SITL)")
-    ap.add_argument("--instance", type=int, default=0, help="instance N: API port 14540+N, sysid N+1")
-    ap.add_argument("--sysid", type=int, help="MAVLink system id (default N+1)")
-    ap.add_argument("--gcs-url", default="udp://127.0.0.1:14550", help="ground-station link (default %(default)s)")
-    ap.add_argument("--api-url", help="API link for MAVSDK-style clients (default udp://127.0.0.1:14540+N)")
-    ap.add_argument("--home", type=_parse_home, default=Home(), help="home LAT,LON,ALT (deg, deg, m AMSL)")
-    ap.add_argument("--speed", type=float, default=1.0, help="simulation speed factor K")
-    ap.add_argument("--state-dir", type=Path, help="parameters and flight logs (default ./sitl_state)")
-    ap.add_argument("--param", type=_parse_param, action="append", default=[], help="NAME=VALUE at start")
-    ap.add_argument("--duration", type=float, help="stop after this many wall seconds")
-    ap.add_argument("--no-log", action="store_true", help="no flight log")
-    ap.add_argument("--scenario", help="fly this vehicle of a scenario (built-in name or YAML) in formation mode")
-    ap.add_argument("--vehicle-id", type=int, help="the scenario's vehicle id this process flies (default: sysid)")
-    ap.add_argument("--epoch", type=float, help="wall-clock time (time.time()) at which the swarm's sim time is 0")
-    ap.add_argument("--bus-listen", default="", help="zenoh endpoints to listen on, comma separated")
-    ap.add_argument("--bus-connect", default="", help="zenoh endpoints to connect to, comma separated")
-    ap.add_argument("--swarm", default="default", help="swarm name in the bus key space")
-    ap.add_argument("--bus-mode", choices=("peer", "client"), default="peer",
-                    help="zenoh mode: peer (mesh, default) or client (through a router)")
-    ap.add_argument("--lockstep", action="store_true", help="advance on the swarm's shared clock (sitl up --lockstep)")
-    ap.add_argument("--start", choices=("air", "ground"), default="air",
-                    help="air: the scenario's initial state, in formation at the epoch (the document's runs); "
-                         "ground: on the ground below it, FORMATION entered from HOLD by a mode command")
-    ap.add_argument("--latency", help="replace every link's latency: DELAY[,jitter=S][,loss=P][,burst=S] "
-                                      "(DELAY: seconds or abs_sine:TAU[:OMEGA])")
-    args = ap.parse_args(argv)
-    if args.instance < 0 or args.instance > 249:
-        ap.error("--instance must be in 0..249")
-    try:
-        v = Vehicle(args.instance, args.sysid, args.gcs_url, args.api_url, args.home, args.speed, args.state_dir,
-                    dict(args.param), log=not args.no_log)
-    except (ValueError, OSError) as e:
-        print(f"autopilot: {e}", file=sys.stderr)
-        return 2
-    # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
-    v.epoch = args.epoch
-    if args.epoch is not None:
-        import autopilot.spec  # noqa: F401  (loaded now: an upload is validated without a stall)
-    v.bus_config = {"listen": [e for e in args.bus_listen.split(",") if e],
-                    "connect": [e for e in args.bus_connect.split(",") if e], "swarm": args.swarm,
-                    "mode": args.bus_mode}
-    if args.scenario:
-        from autopilot.spec import ScenarioError, load_scenario
-
-        try:
-            scn = load_scenario(args.scenario, latency=args.latency)
-            bad = [x for x in scn.verdicts if not x.passed]
-            if bad:
-                raise ValueError(f"scenario refused: {bad[0].equation}: {bad[0].detail}")
-            listen = [e for e in args.bus_listen.split(",") if e]
-            connect = [e for e in args.bus_connect.split(",") if e]
-            v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, listen, connect,
-                              args.swarm, args.epoch, args.bus_mode, start=args.start)
-        except (ScenarioError, ValueError) as e:
-            print(f"autopilot: {e}", file=sys.stderr)
-            v.close()
-            return 2
-    signal.signal(signal.SIGTERM, v.stop)
-    signal.signal(signal.SIGINT, v.stop)
-    gcs, api = v.links
-    print(f"autopilot instance {v.instance} sysid {v.sysid}: gcs link 127.0.0.1:{gcs.local_port} -> "
-          f"{gcs.remote[0]}:{gcs.remote[1]}, api link 127.0.0.1:{api.local_port} -> {api.remote[0]}:{api.remote[1]}, "
-          f"speed {v.speed:g}x, log {v.log_path}", flush=True)
-    if args.lockstep:
-        if v.bus is None:
-            print("autopilot: --lockstep needs --scenario", file=sys.stderr)
-            v.close()
-            return 2
-        if args.start != "air":
-            print("autopilot: --lockstep flies the scenario from its initial state (--start air)", file=sys.stderr)
-            v.close()
-            return 2
-        v.run_lockstep()
-    else:
-        v.run(args.duration)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def vehicle_state_dir(state_dir: Path | None, sysid: int) -> Path:
+    """A vehicle's folder (parameters, flight logs, loop statistics) under the swarm's state folder
+    (default ``$SITL_STATE_DIR`` or ``./sitl_state``)."""
+    return Path(state_dir or os.environ.get("SITL_STATE_DIR", "sitl_state")) / f"vehicle-{sysid}"

@@ -1,0 +1,82 @@
+"""The formation bus's packet: one schema, versioned and time-stamped, defined once.
+
+A vehicle publishes, per batch of control periods, the variables its theorem exchanges: k samples
+of d float64 values, each stamped with the swarm's sim time (s), after a header (schema version,
+law id, sender sysid, sequence number, wall send time). Little-endian. :func:`parse` refuses what
+is not such a packet (BusFormatError); :func:`plausible` refuses non-finite or absurd values.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+SCHEMA_VERSION = 1
+# version, law id, sender sysid, seq, wall send time (s), samples k, values per sample d;
+# then k x (sim time, d values), little-endian float64
+_HEADER = struct.Struct("<BBHIdBB")
+MAX_ABS_VALUE = 1.0e5  # metres or m/s: anything larger is not a vehicle state
+
+
+class BusFormatError(ValueError):
+    """A packet that is not a formation-bus sample (counted and dropped by the receiver)."""
+
+
+@dataclass(frozen=True)
+class Packet:
+    """A decoded packet: k samples of d values, stamped in the swarm's sim time (s)."""
+
+    sysid: int
+    law_id: int
+    seq: int
+    wall_t: float
+    sim_t: np.ndarray  # (k,)
+    values: np.ndarray  # (k, d)
+
+
+_FLOATS: dict[int, struct.Struct] = {}
+
+
+def _floats(n: int) -> struct.Struct:
+    """The (cached) struct of n little-endian float64."""
+    st = _FLOATS.get(n)
+    if st is None:
+        st = _FLOATS[n] = struct.Struct(f"<{n}d")
+    return st
+
+
+def encode(law_id: int, sysid: int, seq: int, wall_t: float, sim_t: np.ndarray, values: np.ndarray) -> bytes:
+    """One packet of k time-stamped samples of d values (the batch a vehicle computed)."""
+    rows = np.asarray(values, dtype=float).reshape(len(sim_t), -1).tolist()
+    k, d = len(rows), len(rows[0]) if rows else 0
+    # plain floats through struct: a handful of values per packet, where numpy's per-call cost dominates
+    flat = [x for t, r in zip(np.asarray(sim_t, dtype=float).tolist(), rows, strict=True) for x in (t, *r)]
+    return _HEADER.pack(SCHEMA_VERSION, law_id, sysid, seq & 0xFFFFFFFF, wall_t, k, d) + _floats(len(flat)).pack(*flat)
+
+
+def parse(buf: bytes) -> tuple[int, int, int, float, int, int, tuple[float, ...]]:
+    """(law_id, sysid, seq, wall_t, k, d, the k*(d+1) floats: stamp then d values per sample);
+    BusFormatError if the packet is malformed."""
+    if len(buf) < _HEADER.size:
+        raise BusFormatError(f"short packet ({len(buf)} bytes)")
+    version, law_id, sysid, seq, wall_t, k, d = _HEADER.unpack_from(buf)
+    if version != SCHEMA_VERSION:
+        raise BusFormatError(f"schema version {version}, expected {SCHEMA_VERSION}")
+    if k == 0 or len(buf) != _HEADER.size + 8 * k * (d + 1):
+        raise BusFormatError(f"length {len(buf)} does not match {k} samples of {d} values")
+    return law_id, sysid, seq, wall_t, k, d, _floats(k * (d + 1)).unpack_from(buf, _HEADER.size)
+
+
+def decode(buf: bytes) -> Packet:
+    law_id, sysid, seq, wall_t, k, d, f = parse(buf)
+    body = np.array(f, dtype=float).reshape(k, d + 1)
+    return Packet(sysid, law_id, seq, wall_t, body[:, 0].copy(), body[:, 1:].copy())
+
+
+def plausible(stamps: Sequence[float], rows: Sequence[Sequence[float]]) -> bool:
+    """Finite stamps and, in every row, finite values within MAX_ABS_VALUE (NaN fails every comparison)."""
+    return all(map(math.isfinite, stamps)) and all(-MAX_ABS_VALUE <= v <= MAX_ABS_VALUE for r in rows for v in r)

@@ -1,0 +1,270 @@
+"""The ``autopilot`` process: one simulated VTOL (the plant) under the flight software, behind MAVLink.
+
+Composition root: builds the plant (:class:`SimPlant`: rigid body with RK4, quad-X rotors, ground,
+wind and sensor noise, advanced by the fused kernels of :mod:`sim.engine`), the two MAVLink links
+and the :class:`autopilot.vehicle.Vehicle`, then runs the real-time or the lockstep clock.
+
+    autopilot --instance N [--sysid S] [--gcs-url URL] [--api-url URL] [--home LAT,LON,ALT] [--speed K]
+"""
+
+from __future__ import annotations
+
+import os
+
+# The kernels multiply 3x3 matrices: a BLAS thread pool only spins. Must precede the numpy import.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse
+import math
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.flight.params import ParamStore
+from autopilot.flight.plant import FormationStep, TrackingStep
+from autopilot.mavlink.geodesy import Home
+from autopilot.mavlink.link import MavLink
+from autopilot.spec import Realism, ScenarioError, load_scenario
+from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
+from autopilot.vehicle import Vehicle, vehicle_state_dir
+
+from . import engine
+from .world import Sensors, Wind
+
+NO_NOISE = np.zeros((1, 12))
+
+
+class SimPlant:
+    """The simulated body of one vehicle process (see :class:`autopilot.flight.plant.Plant`).
+
+    The vehicle's own parameters (SIM_*) set the realism layers; a formation flown from a
+    scenario's initial state (``use_realism``) takes the scenario's instead, as the single-process
+    runner has them. ``seed`` makes the wind and the sensor noise repeatable."""
+
+    def __init__(self, body: RigidBodyParams, seed: int) -> None:
+        self.body = body
+        rng = np.random.default_rng(seed)
+        self.wind = Wind(WindParams(), rng)
+        self.sensors = Sensors(SensorNoiseParams(), rng)
+        self.x = initial_state(np.zeros(3))
+        self.est = self.x.copy()
+        self.rotor_thrust_n = np.zeros(4)
+        self._set_rotors(QuadXParams())
+        self.rotors_on = False  # SIM_ROTORS: the tracking flight's rotor model
+        self.formation_rotors_on = False
+        self.formation_ground_on = True
+
+    def _set_rotors(self, rotors: QuadXParams) -> None:
+        self.rotors = rotors
+        self.alloc = rotors.allocation()
+        self.alloc_inv = np.linalg.inv(self.alloc)
+
+    def apply_params(self, values: dict[str, float]) -> None:
+        p = values
+        noise = p["SIM_NOISE"]
+        # an RTK-grade estimator's errors (smooth, correlated over 0.2 s) and white gyro noise
+        self.sensors.params = SensorNoiseParams(0.01 * noise, 0.005 * noise, 0.0005 * noise, 0.002 * noise, 0.0,
+                                                corr_time_s=0.2)
+        self.wind.params = WindParams(np.array([p["SIM_WIND_N"], p["SIM_WIND_E"], 0.0]), p["SIM_GUST"], 2.0,
+                                      p["SIM_DRAG"])
+        self._set_rotors(QuadXParams(max_thrust_per_rotor_n=p["SIM_ROTOR_FMAX"],
+                                     motor_time_constant_s=p["SIM_MOTOR_TAU"]))
+        self.rotors_on = bool(p["SIM_ROTORS"])
+        self.formation_rotors_on = self.rotors_on
+        self.formation_ground_on = True
+
+    def use_realism(self, realism: Realism | None, body: RigidBodyParams | None = None) -> None:
+        if body is not None:
+            self.body = body
+        if realism is None:  # the vehicle's own physics, always with the ground
+            self.formation_rotors_on = self.rotors_on
+            self.formation_ground_on = True
+            return
+        if realism.rotors is not None:
+            self._set_rotors(realism.rotors)
+            self.rotor_thrust_n = np.full(4, self.body.mass_kg * self.body.gravity_m_s2 / 4)
+        self.wind.params = realism.wind if realism.wind is not None else WindParams()
+        self.sensors.params = realism.sensor_noise if realism.sensor_noise is not None else SensorNoiseParams()
+        self.formation_rotors_on = realism.rotors is not None
+        self.formation_ground_on = realism.ground_down_m is not None
+
+    def reset(self, x: np.ndarray) -> None:
+        self.x = np.array(x, float)
+        self.est = self.x.copy()
+
+    def airspeed_m_s(self) -> float:
+        return float(np.linalg.norm(self.x[3:6] - self.wind.params.mean_ned_m_s))
+
+    def _lag(self, dt_ctrl: float, n_sub: int) -> float:
+        tau = self.rotors.motor_time_constant_s
+        return math.exp(-dt_ctrl / n_sub / tau) if tau > 0 else 0.0
+
+    def _environment(self, n: int, dt_ctrl: float, dry: bool) -> tuple[np.ndarray, np.ndarray]:
+        if dry:
+            return np.zeros(3), np.zeros((n, 12))
+        wind = self.wind.step(n * dt_ctrl)
+        return self.wind.drag_force_ned_n(self.x[3:6], wind), self.sensors.draw(n, dt_ctrl)
+
+    def tracking_periods(self, n: int, dt_ctrl: float, n_sub: int, law_id: int, flying: bool, idle_n: float,
+                         aux: np.ndarray, ref: np.ndarray, target_pos: np.ndarray, target_vel: np.ndarray,
+                         limits: np.ndarray, gain_row: np.ndarray, k_axis: np.ndarray,
+                         dry: bool = False) -> TrackingStep:
+        force_ext, noise = self._environment(n, dt_ctrl, dry)
+        b = self.body
+        rt = self.rotor_thrust_n.copy() if dry else self.rotor_thrust_n
+        x, aux, ref, cmd, applied, margin, sat, landed, est = engine.vehicle_periods(
+            n, law_id, flying, idle_n, aux.copy() if dry else aux, self.x.copy() if dry else self.x,
+            ref.copy() if dry else ref, target_pos, target_vel, limits, gain_row, b.inertia_kg_m2, b.inertia_inv,
+            k_axis, force_ext, dt_ctrl, n_sub, self.rotors_on, rt, self.alloc, self.alloc_inv,
+            self.rotors.max_thrust_per_rotor_n, self._lag(dt_ctrl, n_sub), noise, self.sensors.scales(),
+            self.sensors.gyro_bias,
+        )
+        if not dry:
+            self.x, self.est = x, est
+        return TrackingStep(aux, ref, cmd, applied, margin, bool(sat), bool(landed))
+
+    def formation_periods(self, n: int, dt_ctrl: float, n_sub: int, law_id: int, aux: np.ndarray, refs: np.ndarray,
+                          weight: np.ndarray, nb_offset: np.ndarray, nb_msgs: np.ndarray, gain_row: np.ndarray,
+                          k_axis: np.ndarray, msg_dim: int, dry: bool = False) -> FormationStep:
+        force_ext, noise = self._environment(n, dt_ctrl, dry)
+        b = self.body
+        rt = self.rotor_thrust_n.copy() if dry else self.rotor_thrust_n
+        x, aux, cmd, applied, margin, msgs = engine.formation_periods(
+            n, law_id, aux.copy() if dry else aux, self.x.copy() if dry else self.x, refs, weight, nb_offset,
+            nb_msgs, gain_row, b.inertia_kg_m2, b.inertia_inv, k_axis, force_ext, dt_ctrl, n_sub, msg_dim,
+            self.formation_rotors_on, rt, self.alloc, self.alloc_inv, self.rotors.max_thrust_per_rotor_n,
+            self._lag(dt_ctrl, n_sub), self.formation_ground_on, noise, self.sensors.scales(),
+            self.sensors.gyro_bias,
+        )
+        if not dry:
+            self.x = x
+            self.est = x
+        return FormationStep(aux, cmd, applied, margin, msgs)
+
+
+def build_vehicle(
+    instance: int, sysid: int | None = None, gcs_url: str | None = None, api_url: str | None = None,
+    home: Home | None = None, speed: float = 1.0, state_dir: Path | None = None,
+    param_overrides: dict[str, float] | None = None, log: bool = True,
+) -> Vehicle:
+    """A simulated vehicle with its parameters (persisted in its state folder), its plant and its two
+    UDP links: the ground-station link (``udp://127.0.0.1:14550``) and the API link
+    (``udp://127.0.0.1:14540+N``), as PX4 SITL has them."""
+    sysid = sysid if sysid is not None else instance + 1
+    if not 1 <= sysid <= 250:
+        raise ValueError(f"sysid must be in 1..250, got {sysid}")
+    params = ParamStore(vehicle_state_dir(state_dir, sysid) / "params.json", param_overrides)
+    p = params.values
+    body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
+    plant = SimPlant(body, int(p["SIM_SEED"]) * 1000 + instance)
+    plant.apply_params(p)
+    links = [MavLink("gcs", gcs_url or "udp://127.0.0.1:14550", sysid),
+             MavLink("api", api_url or f"udp://127.0.0.1:{14540 + instance}", sysid)]
+    try:
+        return Vehicle(instance, plant, links, params, sysid, home, speed, state_dir, log)
+    except Exception:
+        for link in links:
+            link.close()
+        raise
+
+
+def _parse_home(s: str) -> Home:
+    try:
+        lat, lon, alt = (float(v) for v in s.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--home must be LAT,LON,ALT, got {s!r}") from None
+    if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(alt)):
+        raise argparse.ArgumentTypeError(f"--home out of range: {s}")
+    return Home(lat, lon, alt)
+
+
+def _parse_param(s: str) -> tuple[str, float]:
+    name, _, value = s.partition("=")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param must be NAME=VALUE, got {s!r}") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    # the bus callbacks run on a zenoh thread that needs the GIL: hand it over within 0.5 ms, not 5
+    sys.setswitchinterval(0.0005)
+    ap = argparse.ArgumentParser(prog="autopilot", description="one simulated VTOL behind MAVLink (PX4-style SITL)")
+    ap.add_argument("--instance", type=int, default=0, help="instance N: API port 14540+N, sysid N+1")
+    ap.add_argument("--sysid", type=int, help="MAVLink system id (default N+1)")
+    ap.add_argument("--gcs-url", default="udp://127.0.0.1:14550", help="ground-station link (default %(default)s)")
+    ap.add_argument("--api-url", help="API link for MAVSDK-style clients (default udp://127.0.0.1:14540+N)")
+    ap.add_argument("--home", type=_parse_home, default=Home(), help="home LAT,LON,ALT (deg, deg, m AMSL)")
+    ap.add_argument("--speed", type=float, default=1.0, help="simulation speed factor K")
+    ap.add_argument("--state-dir", type=Path, help="parameters and flight logs (default ./sitl_state)")
+    ap.add_argument("--param", type=_parse_param, action="append", default=[], help="NAME=VALUE at start")
+    ap.add_argument("--duration", type=float, help="stop after this many wall seconds")
+    ap.add_argument("--no-log", action="store_true", help="no flight log")
+    ap.add_argument("--scenario", help="fly this vehicle of a scenario (built-in name or YAML) in formation mode")
+    ap.add_argument("--vehicle-id", type=int, help="the scenario's vehicle id this process flies (default: sysid)")
+    ap.add_argument("--epoch", type=float, help="wall-clock time (time.time()) at which the swarm's sim time is 0")
+    ap.add_argument("--bus-listen", default="", help="zenoh endpoints to listen on, comma separated")
+    ap.add_argument("--bus-connect", default="", help="zenoh endpoints to connect to, comma separated")
+    ap.add_argument("--swarm", default="default", help="swarm name in the bus key space")
+    ap.add_argument("--bus-mode", choices=("peer", "client"), default="peer",
+                    help="zenoh mode: peer (mesh, default) or client (through a router)")
+    ap.add_argument("--lockstep", action="store_true", help="advance on the swarm's shared clock (sitl up --lockstep)")
+    ap.add_argument("--start", choices=("air", "ground"), default="air",
+                    help="air: the scenario's initial state, in formation at the epoch (the document's runs); "
+                         "ground: on the ground below it, FORMATION entered from HOLD by a mode command")
+    ap.add_argument("--latency", help="replace every link's latency: DELAY[,jitter=S][,loss=P][,burst=S] "
+                                      "(DELAY: seconds or abs_sine:TAU[:OMEGA])")
+    args = ap.parse_args(argv)
+    if args.instance < 0 or args.instance > 249:
+        ap.error("--instance must be in 0..249")
+    try:
+        v = build_vehicle(args.instance, args.sysid, args.gcs_url, args.api_url, args.home, args.speed,
+                          args.state_dir, dict(args.param), log=not args.no_log)
+    except (ValueError, OSError) as e:
+        print(f"autopilot: {e}", file=sys.stderr)
+        return 2
+    # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
+    v.epoch = args.epoch
+    v.bus_config = {"listen": [e for e in args.bus_listen.split(",") if e],
+                    "connect": [e for e in args.bus_connect.split(",") if e], "swarm": args.swarm,
+                    "mode": args.bus_mode}
+    if args.scenario:
+        try:
+            scn = load_scenario(args.scenario, latency=args.latency)
+            bad = [x for x in scn.verdicts if not x.passed]
+            if bad:
+                raise ValueError(f"scenario refused: {bad[0].equation}: {bad[0].detail}")
+            listen = [e for e in args.bus_listen.split(",") if e]
+            connect = [e for e in args.bus_connect.split(",") if e]
+            v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, listen, connect,
+                              args.swarm, args.epoch, args.bus_mode, start=args.start)
+        except (ScenarioError, ValueError) as e:
+            print(f"autopilot: {e}", file=sys.stderr)
+            v.close()
+            return 2
+    signal.signal(signal.SIGTERM, v.stop)
+    signal.signal(signal.SIGINT, v.stop)
+    gcs, api = v.links
+    print(f"autopilot instance {v.instance} sysid {v.sysid}: gcs link 127.0.0.1:{gcs.local_port} -> "
+          f"{gcs.remote[0]}:{gcs.remote[1]}, api link 127.0.0.1:{api.local_port} -> {api.remote[0]}:{api.remote[1]}, "
+          f"speed {v.speed:g}x, log {v.log_path}", flush=True)
+    if args.lockstep:
+        if v.bus is None:
+            print("autopilot: --lockstep needs --scenario", file=sys.stderr)
+            v.close()
+            return 2
+        if args.start != "air":
+            print("autopilot: --lockstep flies the scenario from its initial state (--start air)", file=sys.stderr)
+            v.close()
+            return 2
+        v.run_lockstep()
+    else:
+        v.run(args.duration)
+    return 0
+
+
+if __name__ == "__main__":  # python -m sim.sitl_vehicle (what the launcher starts)
+    sys.exit(main())
