@@ -32,23 +32,24 @@ import numpy as np
 
 from autopilot.control import conditions as cond
 from autopilot.control.packed import AUX_ROWS, exchange_all, pack_gains
-from autopilot.control.quaternion import euler_from_quat
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
 from autopilot.spec.plant import initial_state
 
+from .flight.commander import Commander
 from .flight.modes import FlightModes, Limits, MissionItem, Mode, target_arrays
 from .flight.params import ParamStore
 from .flight.plant import Plant
+from .mavlink import commands, streams
 from .mavlink.geodesy import Home
 from .mavlink.link import MavLink
 from .mavlink.mission import MissionServer
-from .mavlink.px4_modes import PX4_MODES, custom_mode_parts, mode_from_px4, px4_custom_mode
+from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
+from .mavlink.streams import StreamScheduler
 from .swarm import lockstep
 from .swarm.upload import FormationReceiver, wall_to_sim
 
-FORCE_DISARM_MAGIC = 21196
 SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
 # the main thread's niceness relative to the bus threads (see _yield_to_bus_threads); 0 turns it off
 MAIN_THREAD_NICE = int(os.environ.get("SITL_VEHICLE_NICE", "10"))
@@ -58,56 +59,6 @@ WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at
 # in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
 FORMATION_WAKE_PERIOD_S = 0.002
 PHYSICS_RATE_HZ = 1000.0
-VERSION = (0, 1, 0)
-
-# default stream intervals (s) of the API link; 0 -> TEL_RATE_HZ
-DEFAULT_STREAMS = {
-    m.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    m.MAVLINK_MSG_ID_SYS_STATUS: 0.5,
-    m.MAVLINK_MSG_ID_ATTITUDE: 0.0,
-    m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,
-    m.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.0,
-    m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.0,
-    m.MAVLINK_MSG_ID_GPS_RAW_INT: 0.2,
-    m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2,
-    m.MAVLINK_MSG_ID_VFR_HUD: 0.1,
-    m.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
-    m.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
-    m.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
-    m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 1.0,  # in a swarm: the formation bus's latency (gcs watch)
-    m.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,  # the four rotors' thrust (N): gcs plot
-}
-
-# The ground-station link streams at PX4's "normal" MAVLink mode rates (QGroundControl, MAVProxy on
-# 14550), the API link at the "onboard" rates above (MAVSDK on 14540+N), as PX4 SITL configures its
-# two links; LOCAL_POSITION_NED is 10 Hz here (PX4: 1 Hz) so that `gcs watch`/`record` see the
-# formation, ACTUATOR_OUTPUT_STATUS 10 Hz for `gcs plot`. SET_MESSAGE_INTERVAL changes either link.
-GCS_STREAMS = {
-    **DEFAULT_STREAMS,
-    m.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    m.MAVLINK_MSG_ID_ATTITUDE: 1.0 / 15.0,
-    m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.1,
-    m.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
-    m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.2,
-    m.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
-    m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-    m.MAVLINK_MSG_ID_VFR_HUD: 0.25,
-    m.MAVLINK_MSG_ID_BATTERY_STATUS: 2.0,
-}
-
-SENSORS_BITS = (
-    m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL | m.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | m.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | m.MAV_SYS_STATUS_SENSOR_GPS
-    | m.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | m.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | m.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | m.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-)
-CAPABILITIES = (
-    m.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | m.MAV_PROTOCOL_CAPABILITY_MISSION_INT | m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-    | m.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    | m.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
-)
-
 
 @dataclass
 class LoopStats:
@@ -228,7 +179,9 @@ class Vehicle:
         self.plant = plant
         self.aux = np.zeros((AUX_ROWS, 3))
         self.ref = np.zeros((5, 3))
-        self.modes = FlightModes()
+        self.commander = Commander(FlightModes(), self.params, self.pre_arm_ok, lambda: self.x[0:3],
+                                   self._stop_point, self.begin_flight, self.engage_formation, self.leave_formation,
+                                   lambda: self.sim_t)
         self.sim_t = 0.0
         self.cmd = np.zeros(4)
         self.applied = np.zeros(4)
@@ -241,8 +194,7 @@ class Vehicle:
         self._seq_index: dict[int, int] = {}
         self._t_start = time.monotonic()
         self._current_a = 0.1
-        self.stream_next: dict[tuple[str, int], float] = {}
-        self._reschedule()
+        self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
         self.statustexts: list[tuple[int, str]] = []
         self.stats = LoopStats()
         self.rejected_setpoints = 0
@@ -307,8 +259,16 @@ class Vehicle:
         self.k_axis = np.asarray(self.gains.k_omega_axis, float)
         self.limits = Limits(p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_ACC_MAX"],
                              p["MPC_JERK_MAX"])
+        self.limits_arr = self._limits_array()
+
+    def _limits_array(self) -> np.ndarray:
         lim = self.limits
-        self.limits_arr = np.array([lim.vel_xy, lim.vel_up, lim.vel_down, lim.acc, lim.jerk])
+        return np.array([lim.vel_xy, lim.vel_up, lim.vel_down, lim.acc, lim.jerk])
+
+    @property
+    def modes(self) -> FlightModes:
+        """The mode state machine (the commander's)."""
+        return self.commander.modes
 
     def check_params(self, values: dict[str, float]) -> list[cond.Verdict]:
         """The conditions the tracking law needs, for a candidate set of parameter values."""
@@ -362,12 +322,12 @@ class Vehicle:
         if n <= 0:
             return
         fm = self.modes
-        p = self.params
         if fm.flying or (fm.armed and fm.touchdown_t is not None):
             est = self.est
-            for e in fm.update(self.sim_t, est[0:3], est[3:6], p["MPC_LAND_SPEED"], p["NAV_ACC_RAD"],
-                               p["COM_DISARM_LAND"]):
+            for e in self.commander.update_modes(self.sim_t, est[0:3], est[3:6]):
                 self._mode_event(e)
+        for e in self.commander.tick(self.sim_t):  # the failsafes
+            self._mode_event(e)
         tp, tv = target_arrays(fm.target_pos, fm.target_vel)
         flying = fm.flying
         idle = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
@@ -544,7 +504,7 @@ class Vehicle:
         self.say(m.MAV_SEVERITY_CRITICAL, f"crash: {why}; vehicle reset to home")
         home = self.modes.home_ned_m.copy()
         self.plant.reset(initial_state(home))
-        self.modes = FlightModes(home)
+        self.commander.modes = FlightModes(home)
         if self.form is not None:
             self.form.active = False
         self.begin_flight()
@@ -641,7 +601,7 @@ class Vehicle:
                     self.say(m.MAV_SEVERITY_WARNING, f"loop slipping: {1 / dt:g} Hz not held in real time")
             for tick_note in self.mission.tick(now):
                 self.say(m.MAV_SEVERITY_WARNING, tick_note)
-            self._sync_mission()
+            self.sync_mission()
             self.send_streams()
             self.stats.busy_s += time.monotonic() - busy0
             if end is not None and now >= end:
@@ -815,24 +775,13 @@ class Vehicle:
         self.params.save()
 
     # ------------------------------------------------------------------------------ telemetry
-    def _interval(self, link: MavLink, msg_id: int) -> float:
-        if msg_id in link.intervals_s:
-            return link.intervals_s[msg_id]
-        d = (GCS_STREAMS if link.name == "gcs" else DEFAULT_STREAMS).get(msg_id, -1.0)
-        return (1.0 / self.params["TEL_RATE_HZ"]) if d == 0.0 else d
-
-    def _reschedule(self) -> None:
-        """Recompute every link's (message id, interval) list after a rate change."""
-        self._schedule = {
-            link.name: [(mid, iv) for mid in sorted(set(DEFAULT_STREAMS) | set(link.intervals_s))
-                        if (iv := self._interval(link, mid)) >= 0]
-            for link in self.links
-        }
-        self._next_due = 0.0
+    def load_fraction(self) -> float:
+        """Share of wall time the loop has been busy since the start (SYS_STATUS load)."""
+        return self.stats.busy_s / max(1e-9, time.monotonic() - self._t_start)
 
     def send_streams(self) -> None:
         t = self.sim_t
-        if not self.statustexts and t + 1e-9 < self._next_due:
+        if not self.statustexts and t + 1e-9 < self.streams.next_due:
             return
         # what is due now leaves in one datagram per link (as PX4 packs its UDP links): one system
         # call, and one wake-up of each client, per loop pass
@@ -843,135 +792,23 @@ class Vehicle:
                 sev, text = self.statustexts.pop(0)
                 for ln in self.links:
                     ln.send(ln.mav.statustext_encode(sev, text.encode()))
-            if t + 1e-9 >= self._next_due:
-                self._send_due(t)
+            if t + 1e-9 >= self.streams.next_due:
+                made: dict[int, object] = {}  # a message due on both links is built once (same state)
+                for link, msg_id in self.streams.due(t, self.speed):
+                    msg = made[msg_id] if msg_id in made else streams.encode(self, link.mav, msg_id)
+                    made[msg_id] = msg
+                    if msg is not None:
+                        link.send(msg)
         finally:
             for link in self.links:
                 link.flush()
 
-    def _send_due(self, t: float) -> None:
-        soonest = math.inf
-        made: dict[int, object] = {}  # a message due on both links is built once (the state is the same)
-        for link in self.links:
-            for msg_id, iv in self._schedule[link.name]:
-                key = (link.name, msg_id)
-                # first send at a phase of the interval that differs between vehicles and messages, so
-                # that a swarm on a common clock does not send its low-rate streams all at once
-                nxt = self.stream_next.get(key)
-                if nxt is None:
-                    nxt = ((self.instance * 0.6180339887 + msg_id * 0.3819660113) % 1.0) * iv * self.speed
-                if t + 1e-9 >= nxt:
-                    # intervals are wall-clock intervals (sim time advances `speed` times faster)
-                    nxt = max(nxt + iv * self.speed, t)
-                    self.stream_next[key] = nxt
-                    msg = made[msg_id] if msg_id in made else self.encode(link, msg_id)
-                    made[msg_id] = msg
-                    if msg is not None:
-                        link.send(msg)
-                soonest = min(soonest, nxt)
-        self._next_due = soonest
-
     def time_boot_ms(self) -> int:
-        return int(self.sim_t * 1000) & 0xFFFFFFFF
+        return streams.time_boot_ms(self)
 
     def encode(self, link: MavLink, msg_id: int):
-        mav = link.mav
-        x = self.x
-        fm = self.modes
-        if msg_id == m.MAVLINK_MSG_ID_HEARTBEAT:
-            base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_AUTO_ENABLED | m.MAV_MODE_FLAG_GUIDED_ENABLED
-            base |= m.MAV_MODE_FLAG_STABILIZE_ENABLED
-            if fm.armed:
-                base |= m.MAV_MODE_FLAG_SAFETY_ARMED
-            state = m.MAV_STATE_ACTIVE if fm.armed else m.MAV_STATE_STANDBY
-            return mav.heartbeat_encode(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4, base, px4_custom_mode(fm.mode),
-                                        state)
-        if msg_id == m.MAVLINK_MSG_ID_SYS_STATUS:
-            ok, _ = self.pre_arm_ok()
-            health = SENSORS_BITS | (m.MAV_SYS_STATUS_PREARM_CHECK if ok else 0)
-            volts, amps, pct = self.battery_state()
-            load = int(min(1000, 1000 * self.stats.busy_s / max(1e-9, time.monotonic() - self._t_start)))
-            bad = sum(ln.stats.rx_bad + ln.stats.rx_unknown for ln in self.links)
-            return mav.sys_status_encode(SENSORS_BITS | m.MAV_SYS_STATUS_PREARM_CHECK,
-                                         SENSORS_BITS | m.MAV_SYS_STATUS_PREARM_CHECK, health, load,
-                                         int(volts * 1000), int(amps * 100), pct, 0, min(bad, 65535),
-                                         min(self.stats.slips, 65535), 0, 0, 0)
-        if msg_id == m.MAVLINK_MSG_ID_ATTITUDE:
-            r, pch, y = euler_from_quat(x[6:10])
-            return mav.attitude_encode(self.time_boot_ms(), r, pch, y, x[10], x[11], x[12])
-        if msg_id == m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-            q = x[6:10]
-            return mav.attitude_quaternion_encode(self.time_boot_ms(), q[3], q[0], q[1], q[2], x[10], x[11], x[12])
-        if msg_id == m.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            return mav.local_position_ned_encode(self.time_boot_ms(), *x[0:6])
-        if msg_id == m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            lat, lon, alt = self.home.to_geodetic(*x[0:3])
-            hdg = math.degrees(euler_from_quat(x[6:10])[2]) % 360.0
-            return mav.global_position_int_encode(self.time_boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                                  int(round(alt * 1000)), int(round(-x[2] * 1000)),
-                                                  int(round(x[3] * 100)), int(round(x[4] * 100)),
-                                                  int(round(x[5] * 100)), int(round(hdg * 100)) % 36000)
-        if msg_id == m.MAVLINK_MSG_ID_GPS_RAW_INT:
-            lat, lon, alt = self.home.to_geodetic(*x[0:3])
-            vg = math.hypot(x[3], x[4])
-            cog = math.degrees(math.atan2(x[4], x[3])) % 360.0
-            return mav.gps_raw_int_encode(int(self.sim_t * 1e6), m.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
-                                          int(round(lon * 1e7)), int(round(alt * 1000)), 80, 120,
-                                          int(round(vg * 100)), int(round(cog * 100)), 12)
-        if msg_id == m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            if fm.landed:
-                ls = m.MAV_LANDED_STATE_ON_GROUND
-            elif fm.mode == Mode.TAKEOFF:
-                ls = m.MAV_LANDED_STATE_TAKEOFF
-            elif fm.mode == Mode.LAND or (fm.mode == Mode.RTL and fm.rtl_phase == 2):
-                ls = m.MAV_LANDED_STATE_LANDING
-            else:
-                ls = m.MAV_LANDED_STATE_IN_AIR
-            return mav.extended_sys_state_encode(m.MAV_VTOL_STATE_UNDEFINED, ls)
-        if msg_id == m.MAVLINK_MSG_ID_VFR_HUD:
-            lat, lon, alt = self.home.to_geodetic(*x[0:3])
-            hdg = int(math.degrees(euler_from_quat(x[6:10])[2]) % 360.0)
-            thr = int(min(100, max(0, 100 * self.applied[0] / max(1e-6, 4 * self.params["SIM_ROTOR_FMAX"]))))
-            vg = math.hypot(x[3], x[4])
-            air = self.plant.airspeed_m_s()
-            return mav.vfr_hud_encode(air, vg, hdg, thr, alt, -x[5])
-        if msg_id == m.MAVLINK_MSG_ID_BATTERY_STATUS:
-            volts, amps, pct = self.battery_state()
-            cells = [int(volts * 1000)] + [65535] * 9
-            return mav.battery_status_encode(0, m.MAV_BATTERY_FUNCTION_ALL, m.MAV_BATTERY_TYPE_LIPO, 32767, cells,
-                                             int(amps * 100), int(self.battery_used_mah), -1, pct)
-        if msg_id == m.MAVLINK_MSG_ID_HOME_POSITION:
-            # where RTL returns (a swarm member's spawn point) in the swarm's common local frame
-            hn = self.modes.home_ned_m
-            lat, lon, alt = self.home.to_geodetic(*hn)
-            return mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-                                            float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0],
-                                            0.0, 0.0, 0.0, int(max(self.sim_t, 0.0) * 1e6))
-        if msg_id == m.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS:
-            # actuator[0..3]: rotor thrusts (N) of the quad-X (the applied total split evenly when the
-            # rotor model is off)
-            rot = self.plant.rotor_thrust_n if np.any(self.plant.rotor_thrust_n) and self.modes.armed else np.full(
-                4, float(self.applied[0]) / 4)
-            vals = [float(v) for v in rot] + [0.0] * 28
-            return mav.actuator_output_status_encode(int(max(self.sim_t, 0.0) * 1e6), 0b1111, vals)
-        if msg_id == m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT:
-            if self.bus is None:
-                return None
-            lat = self.bus.latency_percentiles(recent=500)
-            if not lat:
-                return None
-            # one-way transport latency of the last 500 samples received, p99 (ms)
-            return mav.named_value_float_encode(self.time_boot_ms(), b"BUS_P99_MS", lat["p99_ms"])
-        if msg_id == m.MAVLINK_MSG_ID_MISSION_CURRENT:
-            return mav.mission_current_encode(self.mission.current)
-        if msg_id == m.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            sw = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8)
-            return mav.autopilot_version_encode(CAPABILITIES, sw,
-                                                0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.uid,
-                                                list(self.uid.to_bytes(8, "little")) + [self.sysid] + [0] * 9)
-        if msg_id == m.MAVLINK_MSG_ID_TIMESYNC:
-            return None
-        return None
+        """Message ``msg_id`` for this vehicle's state as ``link`` would send it (None: none)."""
+        return streams.encode(self, link.mav, msg_id)
 
     def _send_mission_current(self, link: MavLink) -> None:
         link.send(link.mav.mission_current_encode(self.mission.current))
@@ -989,7 +826,10 @@ class Vehicle:
         if target_sys not in (None, 0, self.sysid):
             return
         if t in ("COMMAND_LONG", "COMMAND_INT"):
-            self._command(msg, link, t == "COMMAND_INT")
+            reply = commands.dispatch(self, msg, link)
+            self.ack(link, msg, msg.command, reply.result, reply.text)
+            for out in reply.then:
+                link.send(out)
         elif t == "PARAM_REQUEST_LIST":
             for i, name in enumerate(self.params.values):
                 link.send(self._param_value(link, name, i))
@@ -1004,11 +844,13 @@ class Vehicle:
         elif t.startswith("MISSION_"):
             for note in self.mission.handle(msg, link, now):
                 self.say(m.MAV_SEVERITY_INFO, note)
-            self._sync_mission()
+            self.sync_mission()
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             self._setpoint(msg)
         elif t == "SET_MODE":
-            self._set_mode(*custom_mode_parts(msg.custom_mode))
+            mode = mode_from_px4(*custom_mode_parts(msg.custom_mode))
+            if mode is not None:
+                self.commander.request_mode(mode)
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 link.send(link.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
@@ -1092,7 +934,7 @@ class Vehicle:
             ok, why = self.engage_formation(t0=t_sim)
             self.say(m.MAV_SEVERITY_INFO if ok else m.MAV_SEVERITY_WARNING, why)
         elif self.modes.mode == Mode.FORMATION:
-            self._set_mode(*PX4_MODES[Mode.HOLD])
+            self.commander.request_mode(Mode.HOLD)
 
     def _param_value(self, link: MavLink, name: str, index: int):
         return link.mav.param_value_encode(name.encode(), float(self.params[name]), m.MAV_PARAM_TYPE_REAL32,
@@ -1113,47 +955,11 @@ class Vehicle:
                 self._apply_sim_params()
                 self._apply_control_params()
             if name == "TEL_RATE_HZ":
-                self._reschedule()
+                self.streams.reschedule()
         link.send(self._param_value(link, name, self.params.index(name)))
         for other in self.links:
             if other is not link:
                 other.send(self._param_value(other, name, self.params.index(name)))
-
-    def _set_mode(self, main: int, sub: int) -> tuple[int, str]:
-        mode = mode_from_px4(main, sub)
-        est = self.x[0:3]
-        fm = self.modes
-        if mode is None:
-            return m.MAV_RESULT_DENIED, f"mode {main}/{sub} not supported"
-        if mode == fm.mode:
-            return m.MAV_RESULT_ACCEPTED, ""
-        if mode == Mode.FORMATION:
-            ok, why = self.engage_formation()
-            return (m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED), why
-        self.leave_formation()  # any other mode: the generator takes over from the current state
-        if mode == Mode.HOLD:
-            ok, why = fm.hold(est, self._stop_point())
-        elif mode == Mode.LAND:
-            ok, why = fm.land(est)
-        elif mode == Mode.RTL:
-            ok, why = fm.rtl(est, self.params["RTL_RETURN_ALT"])
-        elif mode == Mode.TAKEOFF:
-            ok, why = fm.takeoff(est, self.params["MIS_TAKEOFF_ALT"])
-        elif mode == Mode.MISSION:
-            was_landed = fm.landed
-            ok, why = fm.start_mission(est)
-            if ok and was_landed:
-                self.begin_flight()
-        elif mode == Mode.OFFBOARD:
-            was_landed = fm.landed
-            ok, why = fm.start_offboard(self.sim_t)
-            if ok and was_landed:
-                self.begin_flight()
-        elif mode == Mode.READY:
-            ok, why = (fm.landed, "ready" if fm.landed else "READY only on the ground")
-        else:
-            ok, why = False, "unsupported"
-        return (m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED), why
 
     def _stop_point(self) -> np.ndarray:
         """Where the reference comes to rest if braked now (keeps hold entry smooth)."""
@@ -1161,103 +967,20 @@ class Vehicle:
         a = max(0.5, self.limits.acc)
         return self.ref[0] + v * np.linalg.norm(v) / (2 * a)
 
-    def _command(self, msg, link: MavLink, is_int: bool) -> None:
-        cmd = msg.command
-        p = [msg.param1, msg.param2, msg.param3, msg.param4]
-        if is_int:
-            p += [msg.x, msg.y, msg.z]  # degE7, degE7, m
-        else:
-            p += [msg.param5, msg.param6, msg.param7]
-        fm = self.modes
-        est = self.x[0:3]
-        if cmd == m.MAV_CMD_COMPONENT_ARM_DISARM:
-            if not math.isfinite(p[0]) or p[0] not in (0.0, 1.0):
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "arm: param1 must be 0 or 1")
-            if p[0] == 1.0:
-                pre_ok, why = self.pre_arm_ok()
-                ok, text = fm.arm(pre_ok)
-                if not pre_ok:
-                    text = f"arm refused: {why}"
-            else:
-                ok, text = fm.disarm(force=p[1] == FORCE_DISARM_MAGIC)
-                if ok and not fm.landed:
-                    fm.landed = True  # forced: the motors stop, it falls
-            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
-        if cmd == m.MAV_CMD_NAV_TAKEOFF:
-            alt_amsl = p[6]
-            if math.isnan(alt_amsl):
-                alt = self.params["MIS_TAKEOFF_ALT"]
-            elif not math.isfinite(alt_amsl):
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "takeoff: altitude not finite")
-            elif alt_amsl < self.home.alt_m:
-                alt = alt_amsl  # below home as AMSL: a height above home, as ArduPilot/MAVProxy send it
-            else:
-                alt = alt_amsl - self.home.alt_m
-            if not (0.5 <= alt <= 1000):
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, f"takeoff: altitude {alt:.1f} m out of range")
-            was_landed = fm.landed
-            ok, text = fm.takeoff(est, alt)
-            if ok and was_landed:
-                self.begin_flight()
-            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
-        if cmd == m.MAV_CMD_NAV_LAND:
-            ok, text = fm.land(est)
-            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
-        if cmd == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            ok, text = fm.rtl(est, self.params["RTL_RETURN_ALT"])
-            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
-        if cmd == m.MAV_CMD_DO_SET_MODE:
-            if not all(math.isfinite(v) for v in p[:3]):
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "set mode: non-finite parameter")
-            result, text = self._set_mode(int(p[1]), int(p[2]))
-            return self.ack(link, msg, cmd, result, text)
-        if cmd == m.MAV_CMD_DO_REPOSITION:
-            lat, lon, alt = p[4], p[5], p[6]
-            if is_int:
-                lat, lon = lat / 1e7, lon / 1e7
-            if not all(math.isfinite(v) for v in (lat, lon, alt)) or abs(lat) > 90 or abs(lon) > 180:
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "reposition: position not finite")
-            n, e, d = self.home.to_ned(lat, lon, alt)
-            if math.hypot(n, e) > 10000 or not (-1000 < d < 0.5):
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "reposition: target out of range")
-            ok, text = fm.goto(np.array([n, e, d]))
-            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
-        if cmd == m.MAV_CMD_MISSION_START:
-            was_landed = fm.landed
-            ok, text = fm.start_mission(est)
-            if ok and was_landed:
-                self.begin_flight()
-            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_TEMPORARILY_REJECTED, text)
-        if cmd == m.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msg_id, interval_us = p[0], p[1]
-            if not (math.isfinite(msg_id) and math.isfinite(interval_us)) or int(msg_id) not in m.mavlink_map:
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED, "")
-            mid = int(msg_id)
-            if interval_us == 0:
-                link.intervals_s.pop(mid, None)
-            elif interval_us < 0:
-                link.intervals_s[mid] = -1.0
-            else:
-                link.intervals_s[mid] = max(interval_us * 1e-6, 1.0 / 250.0)
-            self._reschedule()
-            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED)
-        if cmd in (m.MAV_CMD_REQUEST_MESSAGE, m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            mid = m.MAVLINK_MSG_ID_AUTOPILOT_VERSION if cmd != m.MAV_CMD_REQUEST_MESSAGE else (
-                int(p[0]) if math.isfinite(p[0]) else -1)
-            out = self.encode(link, mid) if mid >= 0 else None
-            if out is None:
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED)
-            self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED)
-            link.send(out)
-            return None
-        if cmd == m.MAV_CMD_DO_SET_MISSION_CURRENT:
-            seq = int(p[0]) if math.isfinite(p[0]) else -1
-            if not (0 <= seq < len(self.mission.items)):
-                return self.ack(link, msg, cmd, m.MAV_RESULT_DENIED)
-            self.mission.current = seq
-            self._sync_mission(force=True)
-            return self.ack(link, msg, cmd, m.MAV_RESULT_ACCEPTED)
-        return self.ack(link, msg, cmd, m.MAV_RESULT_UNSUPPORTED)
+    def set_speed(self, kind: int, speed_m_s: float) -> tuple[bool, str]:
+        """DO_CHANGE_SPEED: the reference's horizontal (kind 0, 1), climb (2) or descent (3) speed,
+        up to its MPC_* parameter; the flight's setting, not persisted (as PX4)."""
+        p = self.params
+        cap, attr = {0: (p["MPC_XY_VEL_MAX"], "vel_xy"), 1: (p["MPC_XY_VEL_MAX"], "vel_xy"),
+                     2: (p["MPC_Z_VEL_MAX_UP"], "vel_up"), 3: (p["MPC_Z_VEL_MAX_DN"], "vel_down")}[kind]
+        v = min(speed_m_s, cap)
+        setattr(self.limits, attr, v)
+        self.limits_arr = self._limits_array()
+        return True, f"speed {v:.1f} m/s" + (f" (limit {cap:g})" if speed_m_s > cap else "")
+
+    def reply_message(self, link: MavLink, msg_id: int, args: tuple = ()):
+        """REQUEST_MESSAGE: the message ``msg_id`` now (None: not one this vehicle sends)."""
+        return streams.encode(self, link.mav, msg_id)
 
     def _setpoint(self, msg) -> None:
         """SET_POSITION_TARGET_LOCAL_NED: position and/or velocity in LOCAL_NED; bad ones are dropped."""
@@ -1281,7 +1004,7 @@ class Vehicle:
             return
         self.modes.offboard_setpoint(self.sim_t, pos, vel)
 
-    def _sync_mission(self, force: bool = False) -> None:
+    def sync_mission(self, force: bool = False) -> None:
         """Turn the stored MAVLink items into the mode machine's local-NED mission."""
         if self.mission.version == self._mission_version and not force:
             return

@@ -215,7 +215,8 @@ class GroundLink:
                 for s in list(pending):
                     pending[s] = attempt + 1
                     if use_int:
-                        msg = self._out.command_int_encode(s, 1, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0,
+                        # the altitude is AMSL (GLOBAL_INT); the vehicle reads a relative frame as above home
+                        msg = self._out.command_int_encode(s, 1, m.MAV_FRAME_GLOBAL_INT, command, 0,
                                                            0, p[0], p[1], p[2], p[3], int(p[4]), int(p[5]), p[6])
                     else:
                         msg = self._out.command_long_encode(s, 1, command, attempt, *p)

@@ -75,8 +75,8 @@ def test_accelerating_north_reports_negative_pitch(vehicle):
 
 def test_commands_that_make_no_sense_are_refused(vehicle):
     ap, c = vehicle
-    assert c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN) == M.MAV_RESULT_TEMPORARILY_REJECTED
-    assert c.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_TEMPORARILY_REJECTED
+    assert c.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_TEMPORARILY_REJECTED  # on the ground
+    assert c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, -5) == M.MAV_RESULT_DENIED  # below ground
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, NAN) == M.MAV_RESULT_DENIED
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 7) == M.MAV_RESULT_DENIED
     assert c.command(M.MAV_CMD_DO_SET_MODE, 1, 99, 0) == M.MAV_RESULT_DENIED
@@ -84,7 +84,9 @@ def test_commands_that_make_no_sense_are_refused(vehicle):
     _takeoff(c)
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_TEMPORARILY_REJECTED  # in the air
     assert c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, math.inf) == M.MAV_RESULT_DENIED
-    assert c.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, 8.5, 500) == M.MAV_RESULT_DENIED
+    assert c.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, 8.5, 500) == M.MAV_RESULT_DENIED  # half a position
+    assert c.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, 47.4, math.inf, 500) == M.MAV_RESULT_DENIED
+    assert c.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, 488 + 5000) == M.MAV_RESULT_DENIED  # too high
     assert c.latest("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     # forced disarm is obeyed
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == M.MAV_RESULT_ACCEPTED

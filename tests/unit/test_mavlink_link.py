@@ -11,7 +11,7 @@ import numpy as np
 from autopilot.dialect import vtol_formation as mavlink2
 from autopilot.mavlink import link as mavlink_link
 from autopilot.mavlink.link import MavLink
-from autopilot.vehicle import DEFAULT_STREAMS
+from autopilot.mavlink.streams import STREAMS
 from sim.sitl_vehicle import build_vehicle
 
 
@@ -37,7 +37,8 @@ def test_fast_pack_gives_pymavlinks_bytes(tmp_path):
         link = v.links[0]
         mav = link.mav
         rng = np.random.default_rng(1)
-        ids = [*DEFAULT_STREAMS, mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION]
+        ids = list(STREAMS)
+        assert mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION in ids
         for trial in range(40):
             # a state that moves, including the all-zero one (payloads that end in zeros)
             v.x[:] = 0.0 if trial == 0 else rng.normal(0, 3, v.x.shape)

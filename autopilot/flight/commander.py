@@ -1,0 +1,185 @@
+"""The commander: modes and arming with PX4's semantics, over the mode state machine.
+
+What a command or a mode request does, whoever sent it (the MAVLink command table, SET_MODE, the
+formation protocol, a failsafe): arming behind the pre-arm checks, takeoff and mission requested
+on the ground before arming (as QGroundControl's Takeoff and Start Mission buttons do: PX4 switches
+mode first and the climb starts when the vehicle arms), land, return, hold, reposition, offboard,
+formation. Pure: time and the estimate come in as arguments or callables; the results are
+``(accepted, text)`` and the vehicle turns them into COMMAND_ACK and STATUSTEXT.
+
+Failsafes plug in at :attr:`Commander.failsafes`: each is called every loop pass with the
+commander and the sim time, and returns None or the mode to switch to with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .modes import FlightModes, Mode, ModeEvent
+
+FORCE_DISARM_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: disarm in the air (the vehicle falls)
+
+
+@dataclass(frozen=True)
+class FailsafeAction:
+    """What a failsafe asks for: switch to ``mode`` (HOLD, RTL, LAND), saying ``reason``."""
+
+    mode: Mode
+    reason: str
+
+
+Failsafe = Callable[["Commander", float], "FailsafeAction | None"]
+
+
+class Commander:
+    """Turns requests into mode changes. ``params`` is read for MIS_TAKEOFF_ALT, RTL_RETURN_ALT,
+    MPC_LAND_SPEED, NAV_ACC_RAD, COM_DISARM_LAND; ``pre_arm()`` -> (ok, why); ``position()`` -> the
+    position estimate (NED m); ``stop_point()`` -> where the reference comes to rest if braked now;
+    ``on_liftoff()`` is called when the vehicle leaves the ground (the reference restarts there);
+    ``engage_formation()`` -> (ok, why) and ``leave_formation()`` switch the formation law in/out;
+    ``sim_time()`` -> the vehicle's sim time (s)."""
+
+    def __init__(self, modes: FlightModes, params, pre_arm: Callable[[], tuple[bool, str]],
+                 position: Callable[[], np.ndarray], stop_point: Callable[[], np.ndarray],
+                 on_liftoff: Callable[[], None], engage_formation: Callable[[], tuple[bool, str]],
+                 leave_formation: Callable[[], None], sim_time: Callable[[], float]) -> None:
+        self.modes = modes
+        self.params = params
+        self.pre_arm = pre_arm
+        self.position = position
+        self.stop_point = stop_point
+        self.on_liftoff = on_liftoff
+        self.engage_formation = engage_formation
+        self.leave_formation = leave_formation
+        self.sim_time = sim_time
+        self.failsafes: list[Failsafe] = []
+
+    # ------------------------------------------------------------------------------ helpers
+    def _lifting(self, was_landed: bool, result: tuple[bool, str]) -> tuple[bool, str]:
+        if result[0] and was_landed and not self.modes.landed:
+            self.on_liftoff()
+        return result
+
+    # ------------------------------------------------------------------------------ requests
+    def arm(self) -> tuple[bool, str]:
+        """Arm on the ground behind the pre-arm checks; a takeoff or mission requested before
+        arming starts now."""
+        fm = self.modes
+        pre_ok, why = self.pre_arm()
+        pending = fm.mode if fm.landed and not fm.armed else None
+        ok, text = fm.arm(pre_ok)
+        if not pre_ok:
+            return False, f"arm refused: {why}"
+        if not ok:
+            return ok, text
+        fm.touchdown_t = None  # a new flight: the auto-disarm timer of the last landing is gone
+        if pending == Mode.TAKEOFF:
+            return self._lifting(True, fm.takeoff(self.position(), fm.takeoff_alt_m))
+        if pending == Mode.MISSION:
+            if fm.mission:
+                return self._lifting(True, fm.start_mission(self.position()))
+            fm.mode = Mode.READY  # the mission was cleared since MISSION was selected
+        return ok, text
+
+    def disarm(self, force: bool = False) -> tuple[bool, str]:
+        fm = self.modes
+        ok, text = fm.disarm(force=force)
+        if ok and not fm.landed:
+            fm.landed = True  # forced: the motors stop, it falls
+        return ok, text
+
+    def takeoff(self, alt_m: float) -> tuple[bool, str]:
+        """Climb to ``alt_m`` above home. Disarmed on the ground: TAKEOFF is selected and the climb
+        starts on arming (PX4; QGroundControl sends NAV_TAKEOFF first, then arms)."""
+        fm = self.modes
+        if not (math.isfinite(alt_m) and alt_m > 0):
+            return False, f"takeoff refused: altitude {alt_m}"
+        if not fm.armed:
+            if not fm.landed:
+                return False, "takeoff refused: disarmed in the air"
+            self.leave_formation()
+            fm.mode = Mode.TAKEOFF
+            fm.takeoff_alt_m = alt_m
+            return True, f"takeoff to {alt_m:.1f} m when armed"
+        self.leave_formation()
+        return self._lifting(fm.landed, fm.takeoff(self.position(), alt_m))
+
+    def land(self) -> tuple[bool, str]:
+        self.leave_formation()
+        return self.modes.land(self.position())
+
+    def rtl(self) -> tuple[bool, str]:
+        self.leave_formation()
+        return self.modes.rtl(self.position(), self.params["RTL_RETURN_ALT"])
+
+    def hold(self) -> tuple[bool, str]:
+        self.leave_formation()
+        return self.modes.hold(self.position(), self.stop_point())
+
+    def goto(self, pos_ned_m: np.ndarray) -> tuple[bool, str]:
+        self.leave_formation()
+        return self.modes.goto(pos_ned_m)
+
+    def start_mission(self) -> tuple[bool, str]:
+        """MISSION: armed, fly the mission from the current item (lifting off if on the ground);
+        disarmed on the ground, MISSION is selected and the mission starts on arming (PX4;
+        QGroundControl's Start Mission switches mode, then arms)."""
+        fm = self.modes
+        if not fm.mission:
+            return False, "no mission"
+        self.leave_formation()
+        if not fm.armed:
+            if not fm.landed:
+                return False, "mission refused: disarmed in the air"
+            fm.mode = Mode.MISSION
+            return True, "mission starts when armed"
+        return self._lifting(fm.landed, fm.start_mission(self.position()))
+
+    def request_mode(self, mode: Mode) -> tuple[bool, str]:
+        """A mode change (DO_SET_MODE, SET_MODE, a failsafe)."""
+        fm = self.modes
+        if mode == fm.mode:
+            return True, ""
+        if mode == Mode.FORMATION:
+            return self.engage_formation()
+        if mode == Mode.HOLD:
+            return self.hold()
+        if mode == Mode.LAND:
+            return self.land()
+        if mode == Mode.RTL:
+            return self.rtl()
+        if mode == Mode.TAKEOFF:
+            return self.takeoff(self.params["MIS_TAKEOFF_ALT"])
+        if mode == Mode.MISSION:
+            return self.start_mission()
+        if mode == Mode.OFFBOARD:
+            self.leave_formation()
+            return self._lifting(fm.landed, fm.start_offboard(self.sim_time()))
+        if mode == Mode.READY:
+            if not fm.landed:
+                return False, "READY only on the ground"
+            self.leave_formation()
+            fm.mode = Mode.READY
+            return True, "ready"
+        return False, "unsupported"
+
+    # ------------------------------------------------------------------------------ the loop
+    def tick(self, t_s: float) -> list[ModeEvent]:
+        """Run the failsafes at sim time ``t_s`` (every loop pass); returns the events to report."""
+        events: list[ModeEvent] = []
+        for check in self.failsafes:
+            action = check(self, t_s)
+            if action is not None and action.mode != self.modes.mode:
+                ok, text = self.request_mode(action.mode)
+                events.append(ModeEvent("statustext", f"failsafe: {action.reason}: "
+                                                      f"{action.mode.value if ok else 'refused: ' + text}"))
+        return events
+
+    def update_modes(self, t_s: float, est_pos: np.ndarray, est_vel: np.ndarray) -> list[ModeEvent]:
+        """The mode machine's own progress (takeoff done, waypoints, landing, auto-disarm)."""
+        p = self.params
+        return self.modes.update(t_s, est_pos, est_vel, p["MPC_LAND_SPEED"], p["NAV_ACC_RAD"], p["COM_DISARM_LAND"])

@@ -1,0 +1,268 @@
+"""Telemetry streams: one small encoder per message, a default rate per link, and the scheduler.
+
+As PX4's ``src/modules/mavlink/streams/``: each stream turns the vehicle's state into one MAVLink
+message. The ground-station link streams at PX4's "normal" MAVLink mode rates (QGroundControl,
+MAVProxy on 14550), the API link at the "onboard" rates (MAVSDK on 14540+N), as PX4 SITL configures
+its two links; LOCAL_POSITION_NED is 10 Hz on both (PX4: 1 Hz) so that ``gcs watch``/``record``
+see the formation, ACTUATOR_OUTPUT_STATUS 10 Hz for ``gcs plot``. SET_MESSAGE_INTERVAL changes
+either link. An interval of 0 means TEL_RATE_HZ, < 0 off (requestable by REQUEST_MESSAGE).
+
+An encoder reads the vehicle through the attributes named in :class:`VehicleView` and returns a
+message or None (nothing to say); it never sends.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from autopilot.control.quaternion import euler_from_quat
+from autopilot.dialect import vtol_formation as m
+from autopilot.flight.modes import Mode
+
+from .px4_modes import px4_custom_mode
+
+VehicleView = Any  # autopilot.vehicle.Vehicle: x, modes, home, params, plant, links, sim_t, ...
+Encoder = Callable[[VehicleView, m.MAVLink], "m.MAVLink_message | None"]
+
+SENSORS_BITS = (
+    m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL | m.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | m.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | m.MAV_SYS_STATUS_SENSOR_GPS
+    | m.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | m.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | m.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | m.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+)
+CAPABILITIES = (
+    m.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | m.MAV_PROTOCOL_CAPABILITY_MISSION_INT | m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | m.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | m.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+)
+VERSION = (0, 1, 0)
+
+
+@dataclass(frozen=True)
+class Stream:
+    """One message: its encoder and default intervals (s) on the API (onboard) and GCS (normal) links."""
+
+    msg_id: int
+    onboard_s: float
+    normal_s: float
+    encode: Encoder
+
+
+STREAMS: dict[int, Stream] = {}
+
+
+def stream(msg_id: int, onboard_s: float = -1.0, normal_s: float | None = None) -> Callable[[Encoder], Encoder]:
+    """Register an encoder (``normal_s`` defaults to ``onboard_s``)."""
+
+    def register(fn: Encoder) -> Encoder:
+        STREAMS[msg_id] = Stream(msg_id, onboard_s, onboard_s if normal_s is None else normal_s, fn)
+        return fn
+
+    return register
+
+
+def encode(v: VehicleView, mav: m.MAVLink, msg_id: int) -> m.MAVLink_message | None:
+    """The message ``msg_id`` for the vehicle's current state (None: not one of ours, or nothing to say)."""
+    s = STREAMS.get(msg_id)
+    return None if s is None else s.encode(v, mav)
+
+
+def time_boot_ms(v: VehicleView) -> int:
+    return int(v.sim_t * 1000) & 0xFFFFFFFF
+
+
+@stream(m.MAVLINK_MSG_ID_HEARTBEAT, 1.0)
+def heartbeat(v: VehicleView, mav: m.MAVLink):
+    fm = v.modes
+    base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_AUTO_ENABLED | m.MAV_MODE_FLAG_GUIDED_ENABLED
+    base |= m.MAV_MODE_FLAG_STABILIZE_ENABLED
+    if fm.armed:
+        base |= m.MAV_MODE_FLAG_SAFETY_ARMED
+    state = m.MAV_STATE_ACTIVE if fm.armed else m.MAV_STATE_STANDBY
+    return mav.heartbeat_encode(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4, base, px4_custom_mode(fm.mode), state)
+
+
+@stream(m.MAVLINK_MSG_ID_SYS_STATUS, 0.5, 1.0)
+def sys_status(v: VehicleView, mav: m.MAVLink):
+    ok, _ = v.pre_arm_ok()
+    health = SENSORS_BITS | (m.MAV_SYS_STATUS_PREARM_CHECK if ok else 0)
+    volts, amps, pct = v.battery_state()
+    load = int(min(1000, 1000 * v.load_fraction()))
+    bad = sum(ln.stats.rx_bad + ln.stats.rx_unknown for ln in v.links)
+    present = SENSORS_BITS | m.MAV_SYS_STATUS_PREARM_CHECK
+    return mav.sys_status_encode(present, present, health, load, int(volts * 1000), int(amps * 100), pct, 0,
+                                 min(bad, 65535), min(v.stats.slips, 65535), 0, 0, 0)
+
+
+@stream(m.MAVLINK_MSG_ID_ATTITUDE, 0.0, 1.0 / 15.0)
+def attitude(v: VehicleView, mav: m.MAVLink):
+    x = v.x
+    r, p, y = euler_from_quat(x[6:10])
+    return mav.attitude_encode(time_boot_ms(v), r, p, y, x[10], x[11], x[12])
+
+
+@stream(m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 0.0, 0.1)
+def attitude_quaternion(v: VehicleView, mav: m.MAVLink):
+    x = v.x
+    q = x[6:10]  # xyzw (document order) -> MAVLink's w, x, y, z
+    return mav.attitude_quaternion_encode(time_boot_ms(v), q[3], q[0], q[1], q[2], x[10], x[11], x[12])
+
+
+@stream(m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 0.0, 0.1)
+def local_position_ned(v: VehicleView, mav: m.MAVLink):
+    return mav.local_position_ned_encode(time_boot_ms(v), *v.x[0:6])
+
+
+@stream(m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 0.0, 0.2)
+def global_position_int(v: VehicleView, mav: m.MAVLink):
+    x = v.x
+    lat, lon, alt = v.home.to_geodetic(*x[0:3])
+    hdg = math.degrees(euler_from_quat(x[6:10])[2]) % 360.0
+    return mav.global_position_int_encode(time_boot_ms(v), int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                          int(round(alt * 1000)), int(round(-x[2] * 1000)), int(round(x[3] * 100)),
+                                          int(round(x[4] * 100)), int(round(x[5] * 100)),
+                                          int(round(hdg * 100)) % 36000)
+
+
+@stream(m.MAVLINK_MSG_ID_GPS_RAW_INT, 0.2, 1.0)
+def gps_raw_int(v: VehicleView, mav: m.MAVLink):
+    x = v.x
+    lat, lon, alt = v.home.to_geodetic(*x[0:3])
+    vg = math.hypot(x[3], x[4])
+    cog = math.degrees(math.atan2(x[4], x[3])) % 360.0
+    return mav.gps_raw_int_encode(int(v.sim_t * 1e6), m.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
+                                  int(round(lon * 1e7)), int(round(alt * 1000)), 80, 120, int(round(vg * 100)),
+                                  int(round(cog * 100)), 12)
+
+
+@stream(m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 0.2, 1.0)
+def extended_sys_state(v: VehicleView, mav: m.MAVLink):
+    fm = v.modes
+    if fm.landed:
+        ls = m.MAV_LANDED_STATE_ON_GROUND
+    elif fm.mode == Mode.TAKEOFF:
+        ls = m.MAV_LANDED_STATE_TAKEOFF
+    elif fm.mode == Mode.LAND or (fm.mode == Mode.RTL and fm.rtl_phase == 2):
+        ls = m.MAV_LANDED_STATE_LANDING
+    else:
+        ls = m.MAV_LANDED_STATE_IN_AIR
+    return mav.extended_sys_state_encode(m.MAV_VTOL_STATE_UNDEFINED, ls)
+
+
+@stream(m.MAVLINK_MSG_ID_VFR_HUD, 0.1, 0.25)
+def vfr_hud(v: VehicleView, mav: m.MAVLink):
+    x = v.x
+    _lat, _lon, alt = v.home.to_geodetic(*x[0:3])
+    hdg = int(math.degrees(euler_from_quat(x[6:10])[2]) % 360.0)
+    thr = int(min(100, max(0, 100 * v.applied[0] / max(1e-6, 4 * v.params["SIM_ROTOR_FMAX"]))))
+    return mav.vfr_hud_encode(v.plant.airspeed_m_s(), math.hypot(x[3], x[4]), hdg, thr, alt, -x[5])
+
+
+@stream(m.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, 2.0)
+def battery_status(v: VehicleView, mav: m.MAVLink):
+    volts, amps, pct = v.battery_state()
+    cells = [int(volts * 1000)] + [65535] * 9
+    return mav.battery_status_encode(0, m.MAV_BATTERY_FUNCTION_ALL, m.MAV_BATTERY_TYPE_LIPO, 32767, cells,
+                                     int(amps * 100), int(v.battery_used_mah), -1, pct)
+
+
+@stream(m.MAVLINK_MSG_ID_HOME_POSITION, 2.0)
+def home_position(v: VehicleView, mav: m.MAVLink):
+    # where RTL returns (a swarm member's spawn point) in the swarm's common local frame
+    hn = v.modes.home_ned_m
+    lat, lon, alt = v.home.to_geodetic(*hn)
+    return mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+                                    float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+                                    int(max(v.sim_t, 0.0) * 1e6))
+
+
+@stream(m.MAVLINK_MSG_ID_MISSION_CURRENT, 1.0)
+def mission_current(v: VehicleView, mav: m.MAVLink):
+    return mav.mission_current_encode(v.mission.current)
+
+
+@stream(m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, 1.0)
+def bus_latency(v: VehicleView, mav: m.MAVLink):
+    """In a swarm: the formation bus's one-way transport latency over the last 500 samples, p99 (ms)."""
+    if v.bus is None:
+        return None
+    lat = v.bus.latency_percentiles(recent=500)
+    if not lat:
+        return None
+    return mav.named_value_float_encode(time_boot_ms(v), b"BUS_P99_MS", lat["p99_ms"])
+
+
+@stream(m.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, 0.1)
+def actuator_output_status(v: VehicleView, mav: m.MAVLink):
+    # actuator[0..3]: rotor thrusts (N) of the quad-X (the applied total split evenly when the rotor
+    # model is off)
+    rt = v.plant.rotor_thrust_n
+    rot = rt if np.any(rt) and v.modes.armed else np.full(4, float(v.applied[0]) / 4)
+    return mav.actuator_output_status_encode(int(max(v.sim_t, 0.0) * 1e6), 0b1111, [float(r) for r in rot] + [0.0] * 28)
+
+
+@stream(m.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+def autopilot_version(v: VehicleView, mav: m.MAVLink):
+    sw = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8)
+    return mav.autopilot_version_encode(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.uid,
+                                        list(v.uid.to_bytes(8, "little")) + [v.sysid] + [0] * 9)
+
+
+def default_interval_s(link_name: str, msg_id: int) -> float:
+    """The link's default interval for ``msg_id`` (0: TEL_RATE_HZ, < 0: not streamed)."""
+    s = STREAMS.get(msg_id)
+    if s is None:
+        return -1.0
+    return s.normal_s if link_name == "gcs" else s.onboard_s
+
+
+class StreamScheduler:
+    """When each stream is due on each link (sim time; intervals are wall-clock, so they advance
+    ``speed`` times faster in sim time). First sends are phased by vehicle and message, so that a
+    swarm on a common clock does not send its low-rate streams all at once."""
+
+    def __init__(self, links: list, instance: int, tel_rate_hz: Callable[[], float]) -> None:
+        self.links = links
+        self.instance = instance
+        self.tel_rate_hz = tel_rate_hz
+        self.next_send: dict[tuple[str, int], float] = {}
+        self.next_due = 0.0
+        self.reschedule()
+
+    def interval_s(self, link, msg_id: int) -> float:
+        """Current interval (s) of ``msg_id`` on ``link`` (< 0: off)."""
+        d = link.intervals_s.get(msg_id, default_interval_s(link.name, msg_id))
+        return (1.0 / self.tel_rate_hz()) if d == 0.0 else d
+
+    def reschedule(self) -> None:
+        """Recompute every link's (message id, interval) list after a rate change."""
+        self.schedule = {
+            link.name: [(mid, iv) for mid in sorted(set(STREAMS) | set(link.intervals_s))
+                        if (iv := self.interval_s(link, mid)) >= 0]
+            for link in self.links
+        }
+        self.next_due = 0.0
+
+    def due(self, t: float, speed: float) -> list[tuple[Any, int]]:
+        """The (link, message id) pairs to send at sim time ``t``; advances their next times."""
+        out = []
+        soonest = math.inf
+        for link in self.links:
+            for msg_id, iv in self.schedule[link.name]:
+                key = (link.name, msg_id)
+                nxt = self.next_send.get(key)
+                if nxt is None:
+                    nxt = ((self.instance * 0.6180339887 + msg_id * 0.3819660113) % 1.0) * iv * speed
+                if t + 1e-9 >= nxt:
+                    nxt = max(nxt + iv * speed, t)
+                    self.next_send[key] = nxt
+                    out.append((link, msg_id))
+                soonest = min(soonest, nxt)
+        self.next_due = soonest
+        return out
