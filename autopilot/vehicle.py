@@ -38,13 +38,13 @@ from autopilot.dialect import vtol_formation as m
 from autopilot.spec.plant import initial_state
 
 from .flight.commander import Commander
-from .flight.modes import FlightModes, Limits, MissionItem, Mode, target_arrays
+from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore
 from .flight.plant import Plant
 from .mavlink import commands, streams
 from .mavlink.geodesy import Home
 from .mavlink.link import MavLink
-from .mavlink.mission import MissionServer
+from .mavlink.mission import MissionServer, to_mission_items
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from .mavlink.streams import StreamScheduler
 from .swarm import lockstep
@@ -189,9 +189,8 @@ class Vehicle:
         self.rotor_saturated = False
         self._apply_control_params()
         self.links = links
-        self.mission = MissionServer(self.links[0].mav)
+        self.mission = MissionServer(self.links[0].mav, self.home.alt_m)
         self._mission_version = -1
-        self._seq_index: dict[int, int] = {}
         self._t_start = time.monotonic()
         self._current_a = 0.1
         self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
@@ -530,6 +529,9 @@ class Vehicle:
             self.mission.current = e.seq
             for link in self.links:
                 self._send_mission_current(link)
+        elif e.kind == "speed":
+            ok, text = self.set_speed(e.speed_kind, e.value)
+            self.say(m.MAV_SEVERITY_INFO, f"mission: {text}")
         elif e.text:
             self.say(m.MAV_SEVERITY_INFO, e.text)
 
@@ -811,7 +813,7 @@ class Vehicle:
         return streams.encode(self, link.mav, msg_id)
 
     def _send_mission_current(self, link: MavLink) -> None:
-        link.send(link.mav.mission_current_encode(self.mission.current))
+        link.send(streams.encode(self, link.mav, m.MAVLINK_MSG_ID_MISSION_CURRENT))
 
     # ------------------------------------------------------------------------------ commands
     def ack(self, link: MavLink, msg, command: int, result: int, text: str = "") -> None:
@@ -1005,40 +1007,19 @@ class Vehicle:
         self.modes.offboard_setpoint(self.sim_t, pos, vel)
 
     def sync_mission(self, force: bool = False) -> None:
-        """Turn the stored MAVLink items into the mode machine's local-NED mission."""
+        """Turn the stored MAVLink items into the mode machine's local-NED mission (after an upload,
+        a clear or a change of the current item; in MISSION the vehicle goes on from there)."""
         if self.mission.version == self._mission_version and not force:
             return
         self._mission_version = self.mission.version
-        items = []
-        self._seq_index = {}
-        last_alt = -self.params["MIS_TAKEOFF_ALT"]
-        for it in self.mission.items:
-            if it.command == m.MAV_CMD_DO_CHANGE_SPEED:
-                continue
-            if it.frame == m.MAV_FRAME_LOCAL_NED:
-                n, e, d = it.x / 1e4, it.y / 1e4, it.z
-            elif it.x == 0 and it.y == 0:
-                n, e = (self.modes.home_ned_m[0], self.modes.home_ned_m[1])
-                d = -it.z if it.frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else (
-                    self.home.alt_m - it.z)
-            else:
-                alt = it.z + self.home.alt_m if it.frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                                              m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else it.z
-                n, e, d = self.home.to_ned(it.x / 1e7, it.y / 1e7, alt)
-            kind = {m.MAV_CMD_NAV_TAKEOFF: "takeoff", m.MAV_CMD_NAV_LAND: "land",
-                    m.MAV_CMD_NAV_RETURN_TO_LAUNCH: "land"}.get(it.command, "waypoint")
-            if kind == "takeoff":
-                n, e = self.modes.home_ned_m[0], self.modes.home_ned_m[1]
-            if kind == "land" and it.command == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                n, e = self.modes.home_ned_m[0], self.modes.home_ned_m[1]
-            if not math.isfinite(d) or kind == "land":
-                d = last_alt if kind != "land" else 0.0
-            last_alt = d
-            self._seq_index[it.seq] = len(items)
-            items.append(MissionItem(kind, np.array([n, e, d]), it.seq))
-        self.modes.mission = items
-        if self.mission.current in self._seq_index:
-            self.modes.mission_seq = self._seq_index[self.mission.current]
+        p = self.params
+        items = to_mission_items(self.mission.items, self.home, self.modes.home_ned_m, p["MIS_TAKEOFF_ALT"],
+                                 p["RTL_RETURN_ALT"])
+        index = {it.seq: k for k, it in enumerate(items)}
+        # the current MAVLink item, or the next flyable one after it (a DO item has no local twin)
+        cur = next((index[s] for s in sorted(index) if s >= self.mission.current), len(items) - 1)
+        for e in self.modes.set_mission(items, cur, self.x[0:3]):
+            self._mode_event(e)
 
 
 def vehicle_state_dir(state_dir: Path | None, sysid: int) -> Path:

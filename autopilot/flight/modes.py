@@ -49,22 +49,35 @@ def target_arrays(target_pos: np.ndarray | None, target_vel: np.ndarray | None) 
     return tp, tv
 
 
+MISSION_KINDS = ("takeoff", "waypoint", "loiter", "delay", "speed", "rtl", "land")
+
+
 @dataclass
 class MissionItem:
-    """One mission item in local NED about home. kind: "takeoff" | "waypoint" | "land"."""
+    """One mission item in local NED about home.
+
+    kind: "takeoff" | "waypoint" (fly to ``pos_ned_m``, then wait ``hold_s``) | "loiter" (the same,
+    NAV_LOITER_TIME) | "delay" (wait ``hold_s`` where the vehicle is) | "speed" (set the
+    horizontal speed to ``speed_m_s``, at once) | "rtl" (return to launch and land) | "land"
+    (descend at ``pos_ned_m``'s north/east). ``seq`` is the MAVLink item's sequence number."""
 
     kind: str
     pos_ned_m: np.ndarray
     seq: int = 0
+    hold_s: float = 0.0
+    speed_m_s: float = 0.0
+    speed_kind: int = 1  # DO_CHANGE_SPEED param1: 0/1 horizontal, 2 climb, 3 descent
 
 
 @dataclass
 class ModeEvent:
     """Something the vehicle process should report (STATUSTEXT, MISSION_ITEM_REACHED)."""
 
-    kind: str  # "statustext" | "item_reached" | "mission_current" | "landed" | "disarm"
+    kind: str  # "statustext" | "item_reached" | "mission_current" | "landed" | "disarm" | "speed"
     text: str = ""
     seq: int = -1
+    value: float = 0.0  # "speed": m/s
+    speed_kind: int = 1
 
 
 class FlightModes:
@@ -83,6 +96,10 @@ class FlightModes:
         self.target_vel: np.ndarray | None = None
         self.mission: list[MissionItem] = []
         self.mission_seq = 0
+        self.mission_finished = False  # the last item is done (MISSION_CURRENT: seq == total)
+        self.mission_started = False  # MISSION was flown since this mission was set (else: not started)
+        self._hold_until: float | None = None  # end of a waypoint's hold time, delay or loiter (sim s)
+        self._mission_rtl_phase = 0
         self.offboard_last_t = -math.inf
         self.touchdown_t: float | None = None
         self.rtl_phase = 0
@@ -169,8 +186,12 @@ class FlightModes:
             return False, "no mission"
         if not self.armed:
             return False, "mission refused: disarmed"
-        if self.mission_seq >= len(self.mission):
+        if self.mission_seq >= len(self.mission) or self.mission_finished:
             self.mission_seq = 0
+        self.mission_finished = False
+        self.mission_started = True
+        self._hold_until = None
+        self._mission_rtl_phase = 0
         self.mode = Mode.MISSION
         # started on the ground, the vehicle lifts off toward the current item (a takeoff item, or
         # straight to the first waypoint)
@@ -196,12 +217,87 @@ class FlightModes:
     # ------------------------------------------------------------------------------ the loop
     def _mission_target(self, est_pos: np.ndarray) -> None:
         item = self.mission[self.mission_seq]
+        self._hold_until = None
+        self._mission_rtl_phase = 0
         if item.kind == "land":
             self.target_pos = None
-            self._land_xy = np.array(item.pos_ned_m[:2], float)
+            xy = item.pos_ned_m[:2]
+            self._land_xy = np.array(est_pos[:2] if not np.all(np.isfinite(xy)) else xy, float)  # no lat/lon: here
+        elif item.kind == "rtl":
+            self._rtl_alt = min(est_pos[2], item.pos_ned_m[2])  # climb first if below the return altitude
+            self.target_pos = np.array([est_pos[0], est_pos[1], self._rtl_alt])
+        elif item.kind in ("delay", "speed"):
+            if self.target_pos is None or not np.all(np.isfinite(self.target_pos)):
+                self.target_pos = np.array(est_pos, float)
+        elif item.kind == "takeoff" and not self.landed:
+            # airborne: a takeoff item climbs (or holds) at the current position
+            self.target_pos = np.array([est_pos[0], est_pos[1], min(est_pos[2], item.pos_ned_m[2])])
         else:
             self.target_pos = np.array(item.pos_ned_m, float)
         self.target_vel = None
+
+    def set_mission(self, items: list[MissionItem], current: int, est_pos: np.ndarray) -> list[ModeEvent]:
+        """A new or changed mission (upload, clear, set current). In MISSION the vehicle goes on
+        with item ``current`` of the new list; with nothing left to fly it holds where it is."""
+        self.mission = items
+        self.mission_seq = max(0, min(current, len(items) - 1)) if items else 0
+        self.mission_finished = False
+        self.mission_started = self.mode == Mode.MISSION
+        if self.mode != Mode.MISSION:
+            return []
+        if not items:
+            self.mode = Mode.HOLD
+            self.target_pos = np.array(est_pos, float)
+            self.target_vel = None
+            return [ModeEvent("statustext", "mission cleared: holding")]
+        self._mission_target(est_pos)
+        return [ModeEvent("mission_current", seq=items[self.mission_seq].seq)]
+
+    def _advance(self, t_s: float, est_pos: np.ndarray, ev: list[ModeEvent]) -> None:
+        item = self.mission[self.mission_seq]
+        ev.append(ModeEvent("item_reached", seq=item.seq))
+        if self.mission_seq + 1 < len(self.mission):
+            self.mission_seq += 1
+            ev.append(ModeEvent("mission_current", seq=self.mission[self.mission_seq].seq))
+            self._mission_target(est_pos)
+        else:
+            self.mission_finished = True
+            self.mode = Mode.HOLD
+            self.target_pos = np.array(est_pos, float) if self.target_pos is None else self.target_pos
+            ev.append(ModeEvent("mission_current", seq=item.seq))
+            ev.append(ModeEvent("statustext", "mission complete, holding"))
+
+    def _mission_step(self, t_s: float, est_pos: np.ndarray, accept_radius: float, ev: list[ModeEvent]) -> None:
+        """Progress through the items that are not landings (the landing logic handles those)."""
+        for _ in range(len(self.mission) + 1):  # immediate items (speed) chain within one pass
+            if self.mode != Mode.MISSION:
+                return
+            item = self.mission[self.mission_seq]
+            if item.kind == "land" or (item.kind == "rtl" and self._mission_rtl_phase == 2):
+                return
+            if item.kind == "speed":
+                ev.append(ModeEvent("speed", value=item.speed_m_s, speed_kind=item.speed_kind))
+                self._advance(t_s, est_pos, ev)
+                continue
+            if item.kind == "rtl":
+                if self._mission_rtl_phase == 0 and abs(est_pos[2] - self._rtl_alt) < accept_radius:
+                    self._mission_rtl_phase = 1
+                    self.target_pos = np.array([self.home_ned_m[0], self.home_ned_m[1], self._rtl_alt])
+                elif self._mission_rtl_phase == 1 and np.linalg.norm(est_pos[:2] - self.home_ned_m[:2]) < accept_radius:
+                    self._mission_rtl_phase = 2
+                    self.target_pos = None
+                    self._land_xy = self.home_ned_m[:2].copy()
+                return
+            arrived = item.kind == "delay" or np.linalg.norm(est_pos - self.target_pos) < accept_radius
+            if not arrived:
+                return
+            if self._hold_until is None:
+                self._hold_until = t_s + item.hold_s
+            if t_s + 1e-9 < self._hold_until:
+                return
+            self._advance(t_s, est_pos, ev)
+            if self.mode != Mode.MISSION or self.mission[self.mission_seq].kind != "speed":
+                return
 
     def update(
         self, t_s: float, est_pos: np.ndarray, est_vel: np.ndarray, land_speed: float, accept_radius: float,
@@ -233,18 +329,16 @@ class FlightModes:
                 self.land(est_pos)
                 self.mode = Mode.RTL
                 self._land_xy = self.home_ned_m[:2].copy()
-        elif self.mode == Mode.MISSION and self.mission[self.mission_seq].kind != "land":
-            if np.linalg.norm(est_pos - self.target_pos) < accept_radius:
-                ev.append(ModeEvent("item_reached", seq=self.mission[self.mission_seq].seq))
-                if self.mission_seq + 1 < len(self.mission):
-                    self.mission_seq += 1
-                    ev.append(ModeEvent("mission_current", seq=self.mission[self.mission_seq].seq))
-                    self._mission_target(est_pos)
-                else:
-                    self.mode = Mode.HOLD
-                    ev.append(ModeEvent("statustext", "mission complete, holding"))
+        elif self.mode == Mode.MISSION:
+            if not self.mission or self.mission_seq >= len(self.mission):  # never index a mission gone
+                self.mode = Mode.HOLD
+                self.target_pos = est_pos.copy()
+                self.target_vel = None
+                ev.append(ModeEvent("statustext", "mission gone: holding"))
+            else:
+                self._mission_step(t_s, est_pos, accept_radius, ev)
         landing = self.mode == Mode.LAND or (self.mode == Mode.RTL and self.rtl_phase == 2) or (
-            self.mode == Mode.MISSION and self.mission[self.mission_seq].kind == "land"
+            self.mode == Mode.MISSION and self._mission_landing()
         )
         if landing and not self.landed:
             xy = self._land_xy if self._land_xy is not None else est_pos[:2]
@@ -259,6 +353,8 @@ class FlightModes:
                     ev.append(ModeEvent("landed", "landed"))
                     if self.mode == Mode.MISSION:
                         ev.append(ModeEvent("item_reached", seq=self.mission[self.mission_seq].seq))
+                        ev.append(ModeEvent("mission_current", seq=self.mission[self.mission_seq].seq))
+                        self.mission_finished = self.mission_seq == len(self.mission) - 1
                     self.mode = Mode.READY
             else:
                 self.touchdown_t = None
@@ -268,6 +364,12 @@ class FlightModes:
                 self.touchdown_t = None
                 ev.append(ModeEvent("disarm", "disarmed after landing"))
         return ev
+
+    def _mission_landing(self) -> bool:
+        if not self.mission or self.mission_seq >= len(self.mission):
+            return False
+        item = self.mission[self.mission_seq]
+        return item.kind == "land" or (item.kind == "rtl" and self._mission_rtl_phase == 2)
 
     @property
     def flying(self) -> bool:

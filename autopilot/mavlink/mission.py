@@ -1,9 +1,16 @@
-"""The vehicle side of the MAVLink mission protocol: upload, download, clear, set current.
+"""The vehicle side of the MAVLink mission protocol: upload, download, clear, set current; and the
+conversion of stored items into the flight software's local-NED mission.
 
 Upload (MISSION_COUNT -> MISSION_REQUEST_INT / MISSION_ITEM_INT ... -> MISSION_ACK) builds the new
 mission aside and replaces the stored one only when the last item has arrived and every item is
 valid, so a failed or abandoned upload leaves the previous mission in place. Requests are retried
 on timeout (the vehicle drives the upload, as the protocol says).
+
+Items as QGroundControl's plan editor and MAVSDK write them: TAKEOFF, WAYPOINT (hold time),
+LOITER_TIME, LOITER_UNLIM, LAND, RETURN_TO_LAUNCH, DELAY, DO_CHANGE_SPEED, in the global frames
+(altitude AMSL or above home), LOCAL_NED, or MAV_FRAME_MISSION for items without a position.
+Terrain-relative frames are refused (no terrain model). Altitudes must be finite and within
+MAX_ALT_M of home.
 """
 
 from __future__ import annotations
@@ -11,13 +18,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.dialect import vtol_formation as m
+import numpy as np
 
-SUPPORTED_NAV = {m.MAV_CMD_NAV_WAYPOINT, m.MAV_CMD_NAV_TAKEOFF, m.MAV_CMD_NAV_LAND, m.MAV_CMD_NAV_RETURN_TO_LAUNCH}
+from autopilot.dialect import vtol_formation as m
+from autopilot.flight.modes import MissionItem
+
+POSITIONED = {m.MAV_CMD_NAV_WAYPOINT, m.MAV_CMD_NAV_LOITER_TIME, m.MAV_CMD_NAV_LOITER_UNLIM}  # need lat/lon
+SUPPORTED_NAV = POSITIONED | {m.MAV_CMD_NAV_TAKEOFF, m.MAV_CMD_NAV_LAND, m.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                              m.MAV_CMD_NAV_DELAY}
 SUPPORTED_DO = {m.MAV_CMD_DO_CHANGE_SPEED}
-GLOBAL_FRAMES = {
-    m.MAV_FRAME_GLOBAL, m.MAV_FRAME_GLOBAL_INT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-}
+RELATIVE_FRAMES = {m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+GLOBAL_FRAMES = {m.MAV_FRAME_GLOBAL, m.MAV_FRAME_GLOBAL_INT} | RELATIVE_FRAMES
+TERRAIN_FRAMES = {m.MAV_FRAME_GLOBAL_TERRAIN_ALT, m.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+MAX_ALT_M = 1000.0  # an item's altitude above (or below) home beyond this is refused
+HOME_AMSL_RANGE_M = (-500.0, 9000.0)  # an AMSL altitude must lie here to be one
 REQUEST_TIMEOUT_S = 0.5
 REQUEST_RETRIES = 6
 
@@ -40,27 +54,101 @@ class Item:
     z: float
 
 
-def validate_item(it: Item) -> str | None:
+def validate_item(it: Item, home_alt_m: float) -> str | None:
     """None if the vehicle can fly this item, else why not (becomes a MISSION_ACK error)."""
-    if it.command in SUPPORTED_DO:
+    where = f"item {it.seq}"
+    if it.command not in SUPPORTED_NAV | SUPPORTED_DO:
+        return f"{where}: command {it.command} not supported"
+    params = (it.param1, it.param2, it.param3)
+    if it.command == m.MAV_CMD_DO_CHANGE_SPEED:
+        if not all(math.isfinite(v) for v in params[:2]) or int(it.param1) not in (0, 1, 2, 3):
+            return f"{where}: change speed needs speed type 0..3 and a finite speed"
         return None
-    if it.command not in SUPPORTED_NAV:
-        return f"command {it.command} not supported"
-    if it.frame not in GLOBAL_FRAMES and it.frame != m.MAV_FRAME_LOCAL_NED:
-        return f"frame {it.frame} not supported"
-    if it.command in (m.MAV_CMD_NAV_WAYPOINT,) and not (math.isfinite(it.z) and abs(it.z) < 10000):
-        return f"item {it.seq}: altitude {it.z} invalid"
-    if it.frame in GLOBAL_FRAMES and it.command == m.MAV_CMD_NAV_WAYPOINT:
-        if not (-90e7 <= it.x <= 90e7 and -180e7 <= it.y <= 180e7) or (it.x == 0 and it.y == 0):
-            return f"item {it.seq}: latitude/longitude {it.x}, {it.y} invalid"
+    if it.frame in TERRAIN_FRAMES:
+        return f"{where}: frame {it.frame} (terrain) not supported"
+    if it.frame not in GLOBAL_FRAMES | {m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_MISSION}:
+        return f"{where}: frame {it.frame} not supported"
+    if it.command in (m.MAV_CMD_NAV_LOITER_TIME, m.MAV_CMD_NAV_DELAY, m.MAV_CMD_NAV_WAYPOINT) and not (
+            math.isfinite(it.param1) and 0 <= it.param1 <= 86400):
+        if not (it.command == m.MAV_CMD_NAV_DELAY and it.param1 == -1):
+            return f"{where}: time {it.param1} s invalid"
+        return f"{where}: a delay until a time of day is not supported"
+    if it.command in (m.MAV_CMD_NAV_RETURN_TO_LAUNCH, m.MAV_CMD_NAV_DELAY):
+        return None  # no position
+    if it.frame == m.MAV_FRAME_MISSION:
+        if it.command in POSITIONED or it.command == m.MAV_CMD_NAV_TAKEOFF:
+            return f"{where}: command {it.command} needs a position frame, got MAV_FRAME_MISSION"
+        return None
+    if it.command != m.MAV_CMD_NAV_LAND:
+        if not math.isfinite(it.z):
+            return f"{where}: altitude {it.z} not finite"
+        above = it.z if it.frame in RELATIVE_FRAMES else (-it.z if it.frame == m.MAV_FRAME_LOCAL_NED
+                                                          else it.z - home_alt_m)
+        if it.frame in (m.MAV_FRAME_GLOBAL, m.MAV_FRAME_GLOBAL_INT) and not (
+                HOME_AMSL_RANGE_M[0] <= it.z <= HOME_AMSL_RANGE_M[1]):
+            return f"{where}: altitude {it.z:g} m AMSL out of range"
+        if abs(above) > MAX_ALT_M:
+            return f"{where}: altitude {above:g} m above home out of range (|h| <= {MAX_ALT_M:g})"
+        if it.command == m.MAV_CMD_NAV_TAKEOFF and above <= 0:
+            return f"{where}: takeoff altitude {above:g} m above home must be > 0"
+    if it.frame in GLOBAL_FRAMES:
+        if not (-90e7 <= it.x <= 90e7 and -180e7 <= it.y <= 180e7):
+            return f"{where}: latitude/longitude {it.x}, {it.y} invalid"
+        if it.command in POSITIONED and it.x == 0 and it.y == 0:
+            return f"{where}: latitude/longitude 0, 0"
     return None
+
+
+def to_mission_items(items: list[Item], home, home_ned_m: np.ndarray, takeoff_alt_m: float,
+                     rtl_alt_m: float) -> list[MissionItem]:
+    """Stored items -> the flight software's mission in local NED about home (``home``: the
+    geodetic origin; ``home_ned_m``: where RTL and takeoff happen). A takeoff or land item without
+    lat/lon (0, 0 or MAV_FRAME_MISSION) acts where the vehicle is (takeoff: above home)."""
+    out: list[MissionItem] = []
+    last_d = float(home_ned_m[2]) - takeoff_alt_m
+    for it in items:
+        cmd = it.command
+        if cmd == m.MAV_CMD_DO_CHANGE_SPEED:
+            if it.param2 != -1 and it.param2 > 0:
+                out.append(MissionItem("speed", np.full(3, np.nan), it.seq, speed_m_s=float(it.param2),
+                                       speed_kind=int(it.param1)))
+            continue
+        if cmd == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            out.append(MissionItem("rtl", np.array([home_ned_m[0], home_ned_m[1], home_ned_m[2] - rtl_alt_m]), it.seq))
+            continue
+        if cmd == m.MAV_CMD_NAV_DELAY:
+            out.append(MissionItem("delay", np.full(3, np.nan), it.seq, hold_s=float(it.param1)))
+            continue
+        no_xy = it.frame == m.MAV_FRAME_MISSION or (it.frame in GLOBAL_FRAMES and it.x == 0 and it.y == 0)
+        if it.frame == m.MAV_FRAME_LOCAL_NED:
+            n, e, d = it.x / 1e4, it.y / 1e4, it.z
+        elif no_xy:
+            n, e = math.nan, math.nan
+            d = last_d if it.frame == m.MAV_FRAME_MISSION else (
+                home_ned_m[2] - it.z if it.frame in RELATIVE_FRAMES else home.alt_m - it.z)
+        else:
+            alt = it.z + home.alt_m - home_ned_m[2] if it.frame in RELATIVE_FRAMES else it.z
+            n, e, d = home.to_ned(it.x / 1e7, it.y / 1e7, alt)
+        if cmd == m.MAV_CMD_NAV_TAKEOFF:
+            n, e = home_ned_m[0], home_ned_m[1]
+            out.append(MissionItem("takeoff", np.array([n, e, d]), it.seq))
+        elif cmd == m.MAV_CMD_NAV_LAND:
+            out.append(MissionItem("land", np.array([n, e, home_ned_m[2]]), it.seq))
+            continue
+        else:
+            kind = "waypoint" if cmd == m.MAV_CMD_NAV_WAYPOINT else "loiter"
+            hold = math.inf if cmd == m.MAV_CMD_NAV_LOITER_UNLIM else float(it.param1)
+            out.append(MissionItem(kind, np.array([n, e, d]), it.seq, hold_s=hold))
+        last_d = d
+    return out
 
 
 class MissionServer:
     """Holds the mission and runs the protocol; ``send`` is called with a built message."""
 
-    def __init__(self, mav: m.MAVLink) -> None:
+    def __init__(self, mav: m.MAVLink, home_alt_m: float = 0.0) -> None:
         self.mav = mav  # only used to build messages (encode), never to send
+        self.home_alt_m = home_alt_m  # AMSL altitude of home (validates AMSL item altitudes)
         self.items: list[Item] = []
         self.current = 0
         self.version = 0  # bumped on every accepted change
@@ -106,7 +194,7 @@ class MissionServer:
                 x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
             item = Item(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
                         msg.param3, msg.param4, x, y, float(msg.z))
-            err = validate_item(item)
+            err = validate_item(item, self.home_alt_m)
             if err is not None:
                 code = m.MAV_MISSION_UNSUPPORTED if "supported" in err else m.MAV_MISSION_INVALID
                 link.send(self.mav.mission_ack_encode(src[0], src[1], code, 0))

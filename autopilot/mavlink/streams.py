@@ -184,7 +184,20 @@ def home_position(v: VehicleView, mav: m.MAVLink):
 
 @stream(m.MAVLINK_MSG_ID_MISSION_CURRENT, 1.0)
 def mission_current(v: VehicleView, mav: m.MAVLink):
-    return mav.mission_current_encode(v.mission.current)
+    """The current item, the item count, the mission state and whether MISSION runs it; once the
+    last item is done, seq == total (as PX4 reports it, and MAVSDK's mission_progress reads it)."""
+    fm = v.modes
+    total = len(v.mission.items)
+    if total == 0:
+        return mav.mission_current_encode(0, 0xFFFF, m.MISSION_STATE_NO_MISSION, 0)
+    in_mission = fm.mode == Mode.MISSION
+    if fm.mission_finished:
+        return mav.mission_current_encode(total, total, m.MISSION_STATE_COMPLETE, 1 if in_mission else 2)
+    if in_mission:
+        state = m.MISSION_STATE_ACTIVE
+    else:
+        state = m.MISSION_STATE_PAUSED if fm.mission_started else m.MISSION_STATE_NOT_STARTED
+    return mav.mission_current_encode(v.mission.current, total, state, 1 if in_mission else 2)
 
 
 @stream(m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, 1.0)
