@@ -45,6 +45,7 @@ from .mavlink import commands, streams
 from .mavlink.geodesy import Home
 from .mavlink.link import MavLink
 from .mavlink.mission import MissionServer, to_mission_items
+from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from .mavlink.streams import StreamScheduler
 from .swarm import lockstep
@@ -194,6 +195,8 @@ class Vehicle:
         self._t_start = time.monotonic()
         self._current_a = 0.1
         self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
+        self.param_protocol = ParamProtocol(self.params, self.links, self._extra_param_check, self._param_changed,
+                                            self.say)
         self.statustexts: list[tuple[int, str]] = []
         self.stats = LoopStats()
         self.rejected_setpoints = 0
@@ -832,17 +835,8 @@ class Vehicle:
             self.ack(link, msg, msg.command, reply.result, reply.text)
             for out in reply.then:
                 link.send(out)
-        elif t == "PARAM_REQUEST_LIST":
-            for i, name in enumerate(self.params.values):
-                link.send(self._param_value(link, name, i))
-        elif t == "PARAM_REQUEST_READ":
-            names = list(self.params.values)
-            name = msg.param_id if msg.param_index < 0 else (names[msg.param_index] if msg.param_index < len(names)
-                                                               else None)
-            if name in self.params.values:
-                link.send(self._param_value(link, name, names.index(name)))
-        elif t == "PARAM_SET":
-            self._param_set(msg, link)
+        elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            self.param_protocol.handle(msg, link)
         elif t.startswith("MISSION_"):
             for note in self.mission.handle(msg, link, now):
                 self.say(m.MAV_SEVERITY_INFO, note)
@@ -938,30 +932,14 @@ class Vehicle:
         elif self.modes.mode == Mode.FORMATION:
             self.commander.request_mode(Mode.HOLD)
 
-    def _param_value(self, link: MavLink, name: str, index: int):
-        return link.mav.param_value_encode(name.encode(), float(self.params[name]), m.MAV_PARAM_TYPE_REAL32,
-                                           len(self.params.values), index)
-
-    def _param_set(self, msg, link: MavLink) -> None:
-        name = msg.param_id
-        if name not in self.params.values:
-            self.say(m.MAV_SEVERITY_WARNING, f"unknown parameter {name}")
-            return
-        ok, kept, reason = self.params.set(name, float(msg.param_value), self._extra_param_check)
-        if not ok:
-            self.say(m.MAV_SEVERITY_WARNING, reason)
-        else:
-            if name.startswith(("CTL_", "MPC_", "VEH_")):
-                self._apply_control_params()
-            if name.startswith("SIM_"):
-                self._apply_sim_params()
-                self._apply_control_params()
-            if name == "TEL_RATE_HZ":
-                self.streams.reschedule()
-        link.send(self._param_value(link, name, self.params.index(name)))
-        for other in self.links:
-            if other is not link:
-                other.send(self._param_value(other, name, self.params.index(name)))
+    def _param_changed(self, name: str) -> None:
+        """A parameter was set: apply it where it acts."""
+        if name.startswith("SIM_"):
+            self.plant.apply_params(self.params.values)
+        if name.startswith(("CTL_", "MPC_", "VEH_", "SIM_")):
+            self._apply_control_params()
+        if name == "TEL_RATE_HZ":
+            self.streams.reschedule()
 
     def _stop_point(self) -> np.ndarray:
         """Where the reference comes to rest if braked now (keeps hold entry smooth)."""

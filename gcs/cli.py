@@ -28,6 +28,8 @@ import threading
 import time
 from pathlib import Path
 
+from autopilot.mavlink.params_protocol import from_wire
+
 
 def _cmd_formation_check(args: argparse.Namespace) -> int:
     from rich.console import Console
@@ -232,7 +234,7 @@ def _param_read_all(link, sysid: int, timeout_s: float, retries: int) -> dict[st
 
     def on_msg(msg) -> None:
         if msg.get_type() == "PARAM_VALUE" and msg.get_srcSystem() == sysid:
-            values[msg.param_id] = msg.param_value
+            values[msg.param_id] = from_wire(msg.param_value, msg.param_type)
             count["n"] = msg.param_count
 
     link.add_handler(on_msg)
@@ -262,7 +264,7 @@ def _param_exchange(link, sysid: int, name: str, value: float | None, timeout_s:
         if msg.get_srcSystem() != sysid:
             return
         if msg.get_type() == "PARAM_VALUE" and msg.param_id == name:
-            got["v"] = msg.param_value
+            got["v"] = from_wire(msg.param_value, msg.param_type)
         elif msg.get_type() == "STATUSTEXT" and name in msg.text:
             text["t"] = msg.text
 

@@ -1,9 +1,13 @@
 """The vehicle's parameters, declared once: name, default, min, max, unit, description.
 
-Exposed as MAVLink parameters (all as MAV_PARAM_TYPE_REAL32, names <= 16 characters; PX4 names
-where a client such as MAVSDK asks for them, e.g. MIS_TAKEOFF_ALT), validated on load and on
-PARAM_SET, and persisted per vehicle atomically (temp file, fsync, rename). A set that fails
-validation is refused and the kept value is reported back.
+Exposed as MAVLink parameters (integers as INT32, the rest REAL32, names <= 16 characters; PX4
+names and meanings where PX4 has them, e.g. MIS_TAKEOFF_ALT, COM_DISARM_LAND), validated on load
+and on PARAM_SET, and persisted per vehicle atomically (temp file, fsync, rename). A set that fails
+validation is refused and the kept value is reported back (``autopilot.mavlink.params_protocol``).
+
+The PX4 setup parameters (SYS_AUTOSTART, CAL_*_ID, COM_RC_IN_MODE) are here because
+QGroundControl's PX4 pages read them to decide whether the vehicle is set up; they describe the
+simulated vehicle and change nothing in it.
 """
 
 from __future__ import annotations
@@ -84,6 +88,13 @@ TABLE: tuple[ParamDef, ...] = (
     # battery
     P("BAT_CAPACITY", 5000, 100, 100000, "mAh", "battery capacity"),
     P("BAT_N_CELLS", 4, 1, 14, "", "cells in series", True),
+    # PX4 setup state, as QGroundControl reads it (the simulated vehicle is set up and calibrated)
+    P("SYS_AUTOSTART", 4001, 0, 9999999, "", "airframe (PX4 4001: generic quadcopter X); informational", True),
+    P("SYS_AUTOCONFIG", 0, 0, 2, "", "PX4 airframe auto-configuration request; informational", True),
+    P("CAL_ACC0_ID", 1310988, 0, 16777215, "", "accelerometer 0 device id (non-zero: calibrated)", True),
+    P("CAL_GYRO0_ID", 1310988, 0, 16777215, "", "gyroscope 0 device id (non-zero: calibrated)", True),
+    P("CAL_MAG0_ID", 197388, 0, 16777215, "", "magnetometer 0 device id (non-zero: calibrated)", True),
+    P("COM_RC_IN_MODE", 1, 0, 4, "", "manual control input (PX4: 1 = MAVLink joystick only; no RC in SITL)", True),
     # telemetry
     P("TEL_RATE_HZ", 50, 1, 200, "Hz", "fast telemetry rate on the API link (GCS link: PX4 normal-mode rates)"),
 )
