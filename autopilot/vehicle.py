@@ -959,8 +959,16 @@ class Vehicle:
         return True, f"speed {v:.1f} m/s" + (f" (limit {cap:g})" if speed_m_s > cap else "")
 
     def reply_message(self, link: MavLink, msg_id: int, args: tuple = ()):
-        """REQUEST_MESSAGE: the message ``msg_id`` now (None: not one this vehicle sends)."""
+        """REQUEST_MESSAGE: the message(s) ``msg_id`` now, ``args`` = param2..param7 (None: not one
+        this vehicle sends). AVAILABLE_MODES takes the mode index in param2 (0: all)."""
+        if msg_id == m.MAVLINK_MSG_ID_AVAILABLE_MODES:
+            index = int(args[0]) if args and math.isfinite(args[0]) else 0
+            return streams.available_modes(self, link.mav, index) or None
         return streams.encode(self, link.mav, msg_id)
+
+    def capabilities(self) -> int:
+        """AUTOPILOT_VERSION's capability bits."""
+        return streams.CAPABILITIES
 
     def _setpoint(self, msg) -> None:
         """SET_POSITION_TARGET_LOCAL_NED: position and/or velocity in LOCAL_NED; bad ones are dropped."""

@@ -117,8 +117,13 @@ class Commander:
         return self.modes.rtl(self.position(), self.params["RTL_RETURN_ALT"])
 
     def hold(self) -> tuple[bool, str]:
+        """HOLD where the reference comes to rest; on the ground (PX4's Hold there) stay READY."""
         self.leave_formation()
-        return self.modes.hold(self.position(), self.stop_point())
+        fm = self.modes
+        if fm.landed:
+            fm.mode = Mode.READY
+            return True, "hold (on the ground)"
+        return fm.hold(self.position(), self.stop_point())
 
     def goto(self, pos_ned_m: np.ndarray) -> tuple[bool, str]:
         self.leave_formation()

@@ -219,6 +219,11 @@ def handle_request_message(v: VehicleView, a: CommandArgs, link) -> Reply:
     return Reply(m.MAV_RESULT_ACCEPTED, then=out if isinstance(out, list) else [out])
 
 
+@command(m.MAV_CMD_REQUEST_PROTOCOL_VERSION)
+def handle_request_protocol_version(v: VehicleView, a: CommandArgs, link) -> Reply:
+    return Reply(m.MAV_RESULT_ACCEPTED, then=[streams.encode(v, link.mav, m.MAVLINK_MSG_ID_PROTOCOL_VERSION)])
+
+
 @command(m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
 def handle_request_capabilities(v: VehicleView, a: CommandArgs, link) -> Reply:
     return Reply(m.MAV_RESULT_ACCEPTED, then=[streams.encode(v, link.mav, m.MAVLINK_MSG_ID_AUTOPILOT_VERSION)])

@@ -14,8 +14,10 @@ from autopilot.flight.modes import Mode
 PX4_MAIN_MANUAL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 1, 3, 4, 6
 PX4_SUB_READY, PX4_SUB_TAKEOFF, PX4_SUB_LOITER, PX4_SUB_MISSION, PX4_SUB_RTL, PX4_SUB_LAND = 1, 2, 3, 4, 5, 6
 PX4_SUB_FORMATION = 20  # ours: an AUTO sub mode PX4 does not use
+# what the heartbeat says: on the ground PX4 reports AUTO.LOITER (no PX4 state is AUTO.READY, which
+# pymavlink and MAVProxy show as UNKNOWN), so READY goes out as Hold
 PX4_MODES: dict[Mode, tuple[int, int]] = {
-    Mode.READY: (PX4_MAIN_AUTO, PX4_SUB_READY),
+    Mode.READY: (PX4_MAIN_AUTO, PX4_SUB_LOITER),
     Mode.TAKEOFF: (PX4_MAIN_AUTO, PX4_SUB_TAKEOFF),
     Mode.HOLD: (PX4_MAIN_AUTO, PX4_SUB_LOITER),
     Mode.MISSION: (PX4_MAIN_AUTO, PX4_SUB_MISSION),
@@ -31,15 +33,34 @@ def px4_custom_mode(mode: Mode) -> int:
     return (main << 16) | (sub << 24)
 
 
+# what a mode request (or a heartbeat) means: AUTO.LOITER is HOLD (on the ground too: the commander
+# keeps a landed vehicle READY); AUTO.READY, which MAVSDK knows, still asks for READY
+DECODE: dict[tuple[int, int], Mode] = {
+    **{pair: mode for mode, pair in PX4_MODES.items() if mode != Mode.READY},
+    (PX4_MAIN_AUTO, PX4_SUB_READY): Mode.READY,
+}
+
+# AVAILABLE_MODES, in QGroundControl's order: (name, MAV_STANDARD_MODE, mode); PX4's standard-mode
+# mapping (RTL is SAFE_RECOVERY)
+AVAILABLE: tuple[tuple[str, int, Mode], ...] = (
+    ("Hold", 0, Mode.HOLD),
+    ("Takeoff", 8, Mode.TAKEOFF),
+    ("Mission", 6, Mode.MISSION),
+    ("Return", 5, Mode.RTL),
+    ("Land", 7, Mode.LAND),
+    ("Offboard", 0, Mode.OFFBOARD),
+    ("Formation", 0, Mode.FORMATION),
+)
+
+
 def mode_from_px4(main: int, sub: int, exact: bool = False) -> Mode | None:
     """The mode a DO_SET_MODE / SET_MODE asks for; POSCTL (the joystick mode) maps to HOLD unless
     ``exact`` (decoding a heartbeat: only the table's own pairs)."""
     if main == PX4_MAIN_POSCTL and not exact:
         return Mode.HOLD
-    for mode, (m, s) in PX4_MODES.items():
-        if m == main and (s == sub or main == PX4_MAIN_OFFBOARD):
-            return mode
-    return None
+    if main == PX4_MAIN_OFFBOARD:
+        return Mode.OFFBOARD
+    return DECODE.get((main, sub))
 
 
 def custom_mode_parts(custom_mode: int) -> tuple[int, int]:

@@ -13,6 +13,7 @@ message or None (nothing to say); it never sends.
 
 from __future__ import annotations
 
+import importlib.metadata
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from autopilot.control.quaternion import euler_from_quat
 from autopilot.dialect import vtol_formation as m
 from autopilot.flight.modes import Mode
 
+from . import px4_modes
 from .px4_modes import px4_custom_mode
 
 VehicleView = Any  # autopilot.vehicle.Vehicle: x, modes, home, params, plant, links, sim_t, ...
@@ -38,10 +40,24 @@ SENSORS_BITS = (
 )
 CAPABILITIES = (
     m.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | m.MAV_PROTOCOL_CAPABILITY_MISSION_INT | m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-    | m.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    | m.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | m.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | m.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | m.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | m.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
-VERSION = (0, 1, 0)
+# The PX4 release whose MAVLink interface this vehicle follows (modes, parameters, missions, commands):
+# QGroundControl checks flight_sw_version against PX4's (>= 1.4.1) and MAVSDK picks its PX4 code paths
+PX4_INTERFACE_VERSION = (1, 15, 0)
+
+
+def _project_version() -> tuple[int, int, int]:
+    try:
+        parts = importlib.metadata.version("vtol-formation-sitl").split(".")
+        return tuple(int("".join(c for c in x if c.isdigit()) or 0) for x in (parts + ["0", "0"])[:3])
+    except importlib.metadata.PackageNotFoundError:  # a source tree that is not installed
+        return (0, 0, 0)
+
+
+PROJECT_VERSION = _project_version()  # in AUTOPILOT_VERSION's custom version (QGC: "Custom Fw. Ver.")
 
 
 @dataclass(frozen=True)
@@ -222,9 +238,36 @@ def actuator_output_status(v: VehicleView, mav: m.MAVLink):
 
 @stream(m.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
 def autopilot_version(v: VehicleView, mav: m.MAVLink):
-    sw = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8)
-    return mav.autopilot_version_encode(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.uid,
+    major, minor, patch = PX4_INTERFACE_VERSION
+    sw = (major << 24) | (minor << 16) | (patch << 8) | m.FIRMWARE_VERSION_TYPE_OFFICIAL
+    pmaj, pmin, ppatch = PROJECT_VERSION
+    custom = [ppatch, pmin, pmaj, 0, 0, 0, 0, 0]  # QGC shows [2].[1].[0]
+    return mav.autopilot_version_encode(v.capabilities(), sw, 0, 0, 0, custom, [0] * 8, [0] * 8, 0, 0, v.uid,
                                         list(v.uid.to_bytes(8, "little")) + [v.sysid] + [0] * 9)
+
+
+@stream(m.MAVLINK_MSG_ID_PROTOCOL_VERSION)
+def protocol_version(v: VehicleView, mav: m.MAVLink):
+    """MAVLink 2 (200), back to 1 (100): a QGroundControl that gets no answer falls back to MAVLink 1."""
+    return mav.protocol_version_encode(200, 100, 200, [0] * 8, [0] * 8)
+
+
+def available_modes(v: VehicleView, mav: m.MAVLink, index: int) -> list:
+    """AVAILABLE_MODES for mode ``index`` (1-based), or all of them for 0; [] if out of range."""
+    n = len(px4_modes.AVAILABLE)
+    picks = range(1, n + 1) if index == 0 else ([index] if 1 <= index <= n else [])
+    out = []
+    for k in picks:
+        name, standard, mode = px4_modes.AVAILABLE[k - 1]
+        out.append(mav.available_modes_encode(n, k, standard, px4_custom_mode(mode), 0, name.encode()))
+    return out
+
+
+@stream(m.MAVLINK_MSG_ID_CURRENT_MODE)
+def current_mode(v: VehicleView, mav: m.MAVLink):
+    cm = px4_custom_mode(v.modes.mode)
+    standard = next((st for _n, st, mo in px4_modes.AVAILABLE if mo == v.modes.mode), 0)
+    return mav.current_mode_encode(standard, cm, cm)
 
 
 def default_interval_s(link_name: str, msg_id: int) -> float:

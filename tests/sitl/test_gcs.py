@@ -48,7 +48,8 @@ def test_vehicles_commands_and_params(swarm, capsys, tmp_path):
     vs = _vehicles(capsys, port)
     assert sorted(vs) == [1, 2]
     for v in vs.values():
-        assert v["mode"] == "READY" and not v["armed"] and v["landed"] == "on ground"
+        # on the ground PX4 reports AUTO.LOITER (Hold); "landed" tells the ground apart
+        assert v["mode"] == "HOLD" and not v["armed"] and v["landed"] == "on ground"
         assert v["link_quality"] > 0.99 and v["battery_pct"] == 100 and abs(v["pos_ned_m"][2]) < 0.1
     # a vehicle that is not there: named, nothing sent
     code, out = _run(capsys, "--port", p, "arm", "--sysid", "7", "--wait", "1")
