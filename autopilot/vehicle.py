@@ -42,8 +42,10 @@ from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore
 from .flight.plant import Plant
 from .mavlink import commands, streams
+from .mavlink.ftp import FtpServer
 from .mavlink.geodesy import Home
 from .mavlink.link import MavLink
+from .mavlink.metadata import ComponentMetadata
 from .mavlink.mission import MissionServer, to_mission_items
 from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
@@ -195,6 +197,8 @@ class Vehicle:
         self._t_start = time.monotonic()
         self._current_a = 0.1
         self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
+        self.metadata = ComponentMetadata()
+        self.ftp = FtpServer(self.metadata.file)
         self.param_protocol = ParamProtocol(self.params, self.links, self._extra_param_check, self._param_changed,
                                             self.say)
         self.statustexts: list[tuple[int, str]] = []
@@ -850,6 +854,10 @@ class Vehicle:
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 link.send(link.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
+        elif t == "FILE_TRANSFER_PROTOCOL":
+            if msg.target_network == 0:
+                for out in self.ftp.handle(msg, link.mav):
+                    link.send(out)
         elif t.startswith("FORMATION_"):
             self._formation_protocol(msg, link, now)
         elif t == "HEARTBEAT":
@@ -961,6 +969,8 @@ class Vehicle:
     def reply_message(self, link: MavLink, msg_id: int, args: tuple = ()):
         """REQUEST_MESSAGE: the message(s) ``msg_id`` now, ``args`` = param2..param7 (None: not one
         this vehicle sends). AVAILABLE_MODES takes the mode index in param2 (0: all)."""
+        if msg_id == m.MAVLINK_MSG_ID_COMPONENT_METADATA:
+            return self.metadata.message(link.mav, self.time_boot_ms())
         if msg_id == m.MAVLINK_MSG_ID_AVAILABLE_MODES:
             index = int(args[0]) if args and math.isfinite(args[0]) else 0
             return streams.available_modes(self, link.mav, index) or None
@@ -968,7 +978,7 @@ class Vehicle:
 
     def capabilities(self) -> int:
         """AUTOPILOT_VERSION's capability bits."""
-        return streams.CAPABILITIES
+        return streams.CAPABILITIES | m.MAV_PROTOCOL_CAPABILITY_FTP
 
     def _setpoint(self, msg) -> None:
         """SET_POSITION_TARGET_LOCAL_NED: position and/or velocity in LOCAL_NED; bad ones are dropped."""

@@ -84,3 +84,22 @@ def test_mavproxy_arm_takeoff_mode_land(tmp_path):
         finally:
             mp.stop()
             watcher.close()
+
+
+def test_mavproxy_loads_parameters_without_ftp_wait_and_knows_the_ground_mode(tmp_path):
+    # MAVProxy asks for @PARAM/param.pck over MAVLink FTP first: the vehicle says "file not found"
+    # at once (PX4 has no param.pck), so MAVProxy falls back to PARAM_REQUEST_LIST instead of
+    # timing out ten times; integer parameters arrive as PX4's bytewise INT32
+    with AutopilotProcess(tmp_path / "state") as ap:
+        mp = MavProxy(ap.gcs_port, tmp_path)
+        try:
+            mp.wait_output("Detected vehicle 1:1", 30)
+            mp.wait_output("Mode LOITER", 15)  # PX4's ground mode, not UNKNOWN (AUTO.READY)
+            mp.wait_output("Received", 30)
+            assert not any("Mode UNKNOWN" in ln for ln in mp.lines)
+            assert not any("timed out" in ln.lower() for ln in mp.lines), mp.lines[-20:]
+            mp.send("param show CTL_LAW")
+            shown = mp.wait_output("CTL_LAW ", 10)
+            assert shown.split()[-1] in ("1", "1.0"), shown
+        finally:
+            mp.stop()
