@@ -204,6 +204,7 @@ class Vehicle:
         self.statustexts: list[tuple[int, str]] = []
         self.stats = LoopStats()
         self.rejected_setpoints = 0
+        self.loop_faults = 0  # faults caught in the mode logic (each reported)
         self.battery_used_mah = 0.0
         self.running = False
         self.scn = None
@@ -327,13 +328,8 @@ class Vehicle:
         times in one compiled call (the target is held over the batch, at most a few ms)."""
         if n <= 0:
             return
+        self._mode_logic()
         fm = self.modes
-        if fm.flying or (fm.armed and fm.touchdown_t is not None):
-            est = self.est
-            for e in self.commander.update_modes(self.sim_t, est[0:3], est[3:6]):
-                self._mode_event(e)
-        for e in self.commander.tick(self.sim_t):  # the failsafes
-            self._mode_event(e)
         tp, tv = target_arrays(fm.target_pos, fm.target_vel)
         flying = fm.flying
         idle = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
@@ -349,6 +345,25 @@ class Vehicle:
         self.sim_t += n * self.dt_ctrl
         self.stats.periods += n
         self._write_log_row()
+
+    def _mode_logic(self) -> None:
+        """The mode machine and the failsafes, once per batch. A fault in them must not stop the
+        loop: it is reported and the vehicle holds (in the air) where the reference is."""
+        fm = self.modes
+        try:
+            if fm.flying or (fm.armed and fm.touchdown_t is not None):
+                est = self.est
+                for e in self.commander.update_modes(self.sim_t, est[0:3], est[3:6]):
+                    self._mode_event(e)
+            for e in self.commander.tick(self.sim_t):  # the failsafes
+                self._mode_event(e)
+        except Exception as e:  # noqa: BLE001 - the loop flies on; the fault is reported
+            self.loop_faults += 1
+            self.say(m.MAV_SEVERITY_CRITICAL, f"mode logic fault ({type(e).__name__}: {e}); holding")
+            if fm.flying:
+                fm.mode = Mode.HOLD
+                fm.target_pos = np.array(self.ref[0], float)
+                fm.target_vel = None
 
     def _write_log_row(self) -> None:
         if self._log is None or self.sim_t < self._log_next:
@@ -754,7 +769,7 @@ class Vehicle:
             "wake_lateness_ms_max": float(lat.max()), "busy_fraction": self.stats.busy_s / wall,
             "rx_bad": sum(ln.stats.rx_bad for ln in self.links),
             "rx_unknown": sum(ln.stats.rx_unknown for ln in self.links),
-            "rejected_setpoints": self.rejected_setpoints,
+            "rejected_setpoints": self.rejected_setpoints, "loop_faults": self.loop_faults,
             "bus": None if self.bus is None else {
                 "rx_bad": self.bus.rx_bad, "rx_foreign": self.bus.rx_foreign, "rx_invalid": self.bus.rx_invalid,
                 "latency": self.bus.latency_percentiles(),

@@ -79,17 +79,22 @@ class GroundLink:
     """UDP MAVLink endpoint bound on ``host:port`` (127.0.0.1:14550 by default)."""
 
     def __init__(self, port: int = 14550, host: str = "127.0.0.1", sysid: int = GCS_SYSID,
-                 recorder: Callable[[float, bytes], None] | None = None) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((host, port))
-        self.sock.setblocking(False)
-        self.port = self.sock.getsockname()[1]
+                 recorder: Callable[[float, bytes], None] | None = None, bind: bool = True) -> None:
+        """``bind=False``: no socket; datagrams come in through :meth:`ingest` (tests, replay)."""
+        self.sock: socket.socket | None = None
+        self.port = port
+        if bind:
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.sock.bind((host, port))
+            self.sock.setblocking(False)
+            self.port = self.sock.getsockname()[1]
         self._out = m.MAVLink(None, srcSystem=sysid, srcComponent=GCS_COMPID)
         self._parsers: dict[tuple[str, int], m.MAVLink] = {}
         self.vehicles: dict[int, VehicleState] = {}
         self.recorder = recorder
         self.bad_packets = 0
         self._handlers: list[Callable[[object], None]] = []
+        self.sent: list[tuple[tuple[str, int], bytes]] = []  # without a socket: what send() would have sent
 
     # ------------------------------------------------------------------------------ receive
     def poll(self, timeout: float = 0.0) -> list:
@@ -97,33 +102,46 @@ class GroundLink:
         returns the messages, after updating the vehicle table."""
         import select
 
-        out = []
+        out: list = []
+        if self.sock is None:
+            return out
         ready = select.select([self.sock], [], [], max(0.0, timeout))[0]
         while ready:
             try:
                 data, addr = self.sock.recvfrom(65535)
             except BlockingIOError:
                 break
-            t_rx = time.time()
-            p = self._parsers.get(addr)
-            if p is None:
-                p = self._parsers[addr] = m.MAVLink(None)
-                p.robust_parsing = True
-            try:
-                msgs = p.parse_buffer(data) or []
-            except Exception:  # a malformed datagram: counted, never fatal
+            out += self.ingest(data, addr, time.time())
+        return out
+
+    def ingest(self, data: bytes, addr: tuple[str, int], t_rx: float) -> list:
+        """One datagram from ``addr`` received at wall time ``t_rx``: its messages, after updating
+        the vehicle table, the recorder and the handlers; malformed bytes are counted."""
+        p = self._parsers.get(addr)
+        if p is None:
+            p = self._parsers[addr] = m.MAVLink(None)
+            p.robust_parsing = True
+        try:
+            msgs = p.parse_buffer(data) or []
+        except Exception:  # a malformed datagram: counted, never fatal
+            self.bad_packets += 1
+            msgs = []
+        if len(p.buf) - p.buf_index > 0:  # a frame never spans UDP datagrams: the rest is garbage
+            self.bad_packets += 1
+            p.buf = bytearray()
+            p.buf_index = 0
+            p.expected_length = m.HEADER_LEN_V1 + 2
+        out = []
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
                 self.bad_packets += 1
                 continue
-            for msg in msgs:
-                if msg.get_type() == "BAD_DATA":
-                    self.bad_packets += 1
-                    continue
-                if self.recorder is not None:  # a frame at a time: a datagram may carry several (PX4 packs them)
-                    self.recorder(t_rx, bytes(msg.get_msgbuf()))
-                self._update(msg, addr)
-                for h in self._handlers:
-                    h(msg)
-                out.append(msg)
+            if self.recorder is not None:  # a frame at a time: a datagram may carry several (PX4 packs them)
+                self.recorder(t_rx, bytes(msg.get_msgbuf()))
+            self._update(msg, addr)
+            for h in self._handlers:
+                h(msg)
+            out.append(msg)
         return out
 
     def _update(self, msg, addr: tuple[str, int]) -> None:
@@ -183,8 +201,12 @@ class GroundLink:
         v = self.vehicles.get(sysid)
         if v is None:
             raise KeyError(f"vehicle {sysid} not heard")
-        self.sock.sendto(msg.pack(self._out), v.addr)
+        frame = msg.pack(self._out)
         self._out.seq = (self._out.seq + 1) % 256
+        if self.sock is not None:
+            self.sock.sendto(frame, v.addr)
+        else:
+            self.sent.append((v.addr, bytes(frame)))
 
     @property
     def mav(self) -> m.MAVLink:
@@ -233,7 +255,8 @@ class GroundLink:
         return out
 
     def close(self) -> None:
-        self.sock.close()
+        if self.sock is not None:
+            self.sock.close()
 
 
 def result_name(result: int | None) -> str:

@@ -246,6 +246,9 @@ class FlightModes:
         if self.mode != Mode.MISSION:
             return []
         if not items:
+            if self.landed:  # selected on the ground, not flown: nothing to hold
+                self.mode = Mode.READY
+                return [ModeEvent("statustext", "mission cleared")]
             self.mode = Mode.HOLD
             self.target_pos = np.array(est_pos, float)
             self.target_vel = None

@@ -64,9 +64,9 @@ MAX_DATAGRAM = 1200  # bytes of frames per datagram: below any loopback or Ether
 
 
 class _Sender:
-    """File-like object pymavlink writes packed frames to: one sendto per known peer."""
+    """File-like object pymavlink writes packed frames to: held for a shared datagram, or emitted."""
 
-    def __init__(self, link: MavLink) -> None:
+    def __init__(self, link: Link) -> None:
         self.link = link
 
     def write(self, buf: bytes) -> None:
@@ -77,15 +77,7 @@ class _Sender:
                 link.held = bytearray()
             link.held += buf
             return
-        self.send_now(buf)
-
-    def send_now(self, buf: bytes) -> None:
-        for peer in list(self.link.peers):
-            try:
-                self.link.sock.sendto(buf, peer)
-                self.link.tx_bytes += len(buf)
-            except OSError:
-                self.link.tx_errors += 1
+        link.emit(buf)
 
 
 @dataclass
@@ -96,24 +88,12 @@ class LinkStats:
     rx_handler_errors: int = 0  # a decoded message whose handling raised (bug guard)
 
 
-class MavLink:
-    """One UDP MAVLink endpoint of a vehicle."""
+class Link:
+    """What the vehicle needs of a MAVLink link: framing, counters, per-link stream intervals;
+    the transport (``emit`` and the datagrams handed to ``parse_datagram``) is the subclass's."""
 
-    def __init__(self, name: str, url: str, sysid: int, compid: int = mavlink2.MAV_COMP_ID_AUTOPILOT1) -> None:
+    def __init__(self, name: str, sysid: int, compid: int = mavlink2.MAV_COMP_ID_AUTOPILOT1) -> None:
         self.name = name
-        self.url = url
-        direction, addr = parse_url(url)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        if direction == "in":
-            self.sock.bind(addr)
-            self.peers: set[tuple[str, int]] = set()
-        else:
-            self.sock.bind(("127.0.0.1", 0))
-            self.peers = {addr}
-        self.sock.setblocking(False)
-        self.local_port = self.sock.getsockname()[1]
-        self.remote = addr
         self.mav = mavlink2.MAVLink(_Sender(self), srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.stats = LinkStats()
@@ -124,43 +104,33 @@ class MavLink:
         self.peer_sysids: set[int] = set()
         self.held: bytearray | None = None  # frames waiting for flush() (hold() was called)
 
-    def fileno(self) -> int:
-        return self.sock.fileno()
+    def emit(self, buf: bytes) -> None:
+        raise NotImplementedError
 
-    def receive(self, now_wall: float, max_datagrams: int = 256) -> list[mavlink2.MAVLink_message]:
-        """Drain the socket; returns the valid decoded messages, counting and dropping the rest."""
-        out = []
-        for _ in range(max_datagrams):
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                break
-            self.peers.add(addr)
-            self.last_rx_wall = now_wall
-            try:
-                msgs = self.mav.parse_buffer(data) or []
-            except Exception:  # a parser exception is one more malformed datagram
-                msgs = []
+    def parse_datagram(self, data: bytes, addr, now_wall: float, out: list) -> None:
+        """One datagram's frames -> ``out`` (valid messages); the rest counted and dropped."""
+        self.last_rx_wall = now_wall
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # a parser exception is one more malformed datagram
+            msgs = []
+            self.stats.rx_bad += 1
+        if len(self.mav.buf) - self.mav.buf_index > 0:
+            self.stats.rx_bad += 1  # a truncated frame at the end of the datagram
+        self.mav.buf = bytearray()
+        self.mav.buf_index = 0
+        self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        for msg in msgs:
+            t = msg.get_type()
+            if t == "BAD_DATA":
                 self.stats.rx_bad += 1
-            if len(self.mav.buf) - self.mav.buf_index > 0:
-                self.stats.rx_bad += 1  # a truncated frame at the end of the datagram
-            self.mav.buf = bytearray()
-            self.mav.buf_index = 0
-            self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
-            for m in msgs:
-                t = m.get_type()
-                if t == "BAD_DATA":
-                    self.stats.rx_bad += 1
-                elif t == "UNKNOWN" or m.get_msgId() < 0:
-                    self.stats.rx_unknown += 1
-                else:
-                    self.stats.rx_packets += 1
-                    self.peer_sysids.add(m.get_srcSystem())
-                    m._link_addr = addr  # noqa: SLF001 - reply-to address
-                    out.append(m)
-        return out
+            elif t == "UNKNOWN" or msg.get_msgId() < 0:
+                self.stats.rx_unknown += 1
+            else:
+                self.stats.rx_packets += 1
+                self.peer_sysids.add(msg.get_srcSystem())
+                msg._link_addr = addr  # noqa: SLF001 - reply-to address
+                out.append(msg)
 
     def send(self, msg: mavlink2.MAVLink_message) -> None:
         msg._pack = MethodType(pack_v2, msg)  # noqa: SLF001 - this message only
@@ -175,7 +145,103 @@ class MavLink:
         """Send the held frames (one datagram per peer) and stop holding."""
         held, self.held = self.held, None
         if held:
-            self.mav.file.send_now(bytes(held))
+            self.emit(bytes(held))
+
+    def close(self) -> None:
+        pass
+
+
+class MavLink(Link):
+    """One UDP MAVLink endpoint of a vehicle."""
+
+    def __init__(self, name: str, url: str, sysid: int, compid: int = mavlink2.MAV_COMP_ID_AUTOPILOT1) -> None:
+        super().__init__(name, sysid, compid)
+        self.url = url
+        direction, addr = parse_url(url)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if direction == "in":
+            self.sock.bind(addr)
+            self.peers: set[tuple[str, int]] = set()
+        else:
+            self.sock.bind(("127.0.0.1", 0))
+            self.peers = {addr}
+        self.sock.setblocking(False)
+        self.local_port = self.sock.getsockname()[1]
+        self.remote = addr
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def emit(self, buf: bytes) -> None:
+        for peer in list(self.peers):
+            try:
+                self.sock.sendto(buf, peer)
+                self.tx_bytes += len(buf)
+            except OSError:
+                self.tx_errors += 1
+
+    def receive(self, now_wall: float, max_datagrams: int = 256) -> list[mavlink2.MAVLink_message]:
+        """Drain the socket; returns the valid decoded messages, counting and dropping the rest."""
+        out: list[mavlink2.MAVLink_message] = []
+        for _ in range(max_datagrams):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                break
+            self.peers.add(addr)
+            self.parse_datagram(data, addr, now_wall, out)
+        return out
 
     def close(self) -> None:
         self.sock.close()
+
+
+class MemoryLink(Link):
+    """A link in memory: ``feed()`` hands the vehicle frames as a client would send them,
+    ``sent()`` returns what the vehicle sent since the last call, decoded. For unit tests and for
+    embedding a vehicle in another program without sockets."""
+
+    def __init__(self, name: str, sysid: int, client_sysid: int = 255,
+                 client_compid: int = mavlink2.MAV_COMP_ID_MISSIONPLANNER) -> None:
+        super().__init__(name, sysid)
+        self.url = f"memory://{name}"
+        self.local_port = 0
+        self.remote = ("memory", 0)
+        self.peers = {self.remote}
+        self.inbox: list[bytes] = []
+        self.outbox: list[bytes] = []
+        self.client = mavlink2.MAVLink(None, srcSystem=client_sysid, srcComponent=client_compid)
+        self._reader = mavlink2.MAVLink(None)
+        self._reader.robust_parsing = True
+        self._unread: list[mavlink2.MAVLink_message] = []
+
+    def emit(self, buf: bytes) -> None:
+        self.outbox.append(bytes(buf))
+        self.tx_bytes += len(buf)
+
+    def feed(self, msg_or_bytes) -> None:
+        """Queue one datagram: a message (packed as the client, MAVLink 2) or raw bytes."""
+        if isinstance(msg_or_bytes, bytes | bytearray):
+            self.inbox.append(bytes(msg_or_bytes))
+        else:
+            self.inbox.append(bytes(msg_or_bytes.pack(self.client)))
+            self.client.seq = (self.client.seq + 1) % 256
+
+    def receive(self, now_wall: float, max_datagrams: int = 256) -> list[mavlink2.MAVLink_message]:
+        out: list[mavlink2.MAVLink_message] = []
+        batch, self.inbox = self.inbox[:max_datagrams], self.inbox[max_datagrams:]
+        for data in batch:
+            self.parse_datagram(data, self.remote, now_wall, out)
+        return out
+
+    def sent(self, kind: str | None = None) -> list[mavlink2.MAVLink_message]:
+        """The messages sent and not read yet (of type ``kind`` if given, which are then read), in order."""
+        for data in self.outbox:
+            self._unread += [x for x in self._reader.parse_buffer(data) or [] if x.get_type() != "BAD_DATA"]
+        self.outbox = []
+        out = [x for x in self._unread if kind is None or x.get_type() == kind]
+        self._unread = [x for x in self._unread if not (kind is None or x.get_type() == kind)]
+        return out
