@@ -14,17 +14,12 @@ links) is :mod:`sim.sitl_vehicle`.
 from __future__ import annotations
 
 import csv
-import ctypes
 import gc
 import hashlib
 import json
 import math
 import os
-import select
-import sys
-import threading
 import time
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +32,7 @@ from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
 from autopilot.spec.plant import initial_state
 
+from . import clocks
 from .flight.commander import Commander
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore
@@ -50,17 +46,10 @@ from .mavlink.mission import MissionServer, to_mission_items
 from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from .mavlink.streams import StreamScheduler
-from .swarm import lockstep
 from .swarm.upload import FormationReceiver, wall_to_sim
 
 SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
-# the main thread's niceness relative to the bus threads (see _yield_to_bus_threads); 0 turns it off
-MAIN_THREAD_NICE = int(os.environ.get("SITL_VEHICLE_NICE", "10"))
-BUS_SLICE_US = int(os.environ.get("SITL_BUS_SLICE_US", "100"))  # 0: the kernel's default slices
 STALE_NEIGHBOUR_S = 0.5  # a link whose data are this much older than its delay (sim s) is dropped
-WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
-# in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
-FORMATION_WAKE_PERIOD_S = 0.002
 PHYSICS_RATE_HZ = 1000.0
 
 @dataclass
@@ -98,66 +87,6 @@ class FormationConfig:
     nb_offset: np.ndarray  # (L, 3) delta_ij NED m
     t0: float = 0.0  # sim time at which the reference's t = 0
     active: bool = False
-
-
-class _SchedAttr(ctypes.Structure):
-    """Linux ``struct sched_attr`` (sched_setattr(2))."""
-
-    _fields_ = [("size", ctypes.c_uint32), ("sched_policy", ctypes.c_uint32), ("sched_flags", ctypes.c_uint64),
-                ("sched_nice", ctypes.c_int32), ("sched_priority", ctypes.c_uint32),
-                ("sched_runtime", ctypes.c_uint64), ("sched_deadline", ctypes.c_uint64),
-                ("sched_period", ctypes.c_uint64), ("sched_util_min", ctypes.c_uint32),
-                ("sched_util_max", ctypes.c_uint32)]
-
-
-_SYS_SCHED_SETATTR = {"x86_64": 314, "aarch64": 274}.get(os.uname().machine)
-
-
-def _set_slice(tid: int, nice: int, slice_ns: int) -> bool:
-    """SCHED_OTHER at ``nice`` with a requested time slice (EEVDF, Linux >= 6.12; older kernels
-    ignore the slice). False where the call is not available."""
-    if _SYS_SCHED_SETATTR is None or sys.platform != "linux":
-        return False
-    try:
-        attr = _SchedAttr(size=ctypes.sizeof(_SchedAttr), sched_policy=0, sched_nice=nice, sched_runtime=slice_ns)
-        return ctypes.CDLL(None, use_errno=True).syscall(_SYS_SCHED_SETATTR, tid, ctypes.byref(attr), 0) == 0
-    except (OSError, AttributeError):
-        return False
-
-
-def _yield_to_bus_threads() -> None:
-    """Schedule this process for a swarm sharing a few cores, once zenoh's threads exist.
-
-    The main thread runs a little below zenoh's threads (niceness MAIN_THREAD_NICE): a packet is
-    then handed over when it arrives, not when the cores are free of other vehicles' control loops
-    (which have slack: a batch is 10 ms). And zenoh's threads ask for a short time slice
-    (BUS_SLICE_US): Linux's EEVDF scheduler lets a running thread finish its slice (1.4 ms by
-    default on 2 cores) before a woken one runs unless the woken one's slice is shorter, which is
-    where the bus's latency tail came from (bench/bus.py, A/B in alternation: 16-vehicle p99 about
-    a third lower with 100 us). The zero-delay Chapter 5 formations at 1 kHz and 2x real time
-    lost their 5 mm agreement with the runner in 2 of 3 full test runs with short slices. Those
-    vehicles (2000 law periods and 1500 bus packets a second each) slip behind the swarm's clock
-    by more than 100 ms of sim time 8-14 times a run even when they pass, beyond the 50 ms a
-    zero-delay link is predicted for: the likely cause, so the tests fly them at 1x."""
-    me = threading.get_native_id()
-    if MAIN_THREAD_NICE > 0:
-        try:
-            os.setpriority(os.PRIO_PROCESS, me, MAIN_THREAD_NICE)
-        except (OSError, AttributeError):
-            pass
-    if BUS_SLICE_US <= 0:
-        return
-    try:
-        tasks = os.listdir("/proc/self/task")
-    except OSError:
-        return
-    for t in tasks:
-        try:
-            name = Path(f"/proc/self/task/{t}/comm").read_text().strip()
-        except OSError:
-            continue
-        if int(t) != me and name.split("-")[0] in ("rx", "tx", "app"):  # zenoh's runtime threads
-            _set_slice(int(t), os.getpriority(os.PRIO_PROCESS, int(t)), BUS_SLICE_US * 1000)
 
 
 class Vehicle:
@@ -469,7 +398,7 @@ class Vehicle:
         self.ref[1] = self.est[3:6]
         self.aux = np.zeros((AUX_ROWS, 3))
 
-    def _form_exchange_now(self) -> np.ndarray:
+    def form_exchange_now(self) -> np.ndarray:
         f = self.form
         msgs = exchange_all(f.law_id, self.aux[None], self.x[None], self.scn.reference.array(0.0),
                                    f.gain_row[None], self.body.inertia_kg_m2[None], f.k_axis[None], f.msg_dim)
@@ -558,178 +487,27 @@ class Vehicle:
             self.say(m.MAV_SEVERITY_INFO, e.text)
 
     def run(self, duration_s: float | None = None) -> None:
-        """Real-time loop at ``speed``; returns after duration_s of wall time or on stop()."""
-        self.running = True
-        self.warm_up()
-        if self.bus is not None:
-            _yield_to_bus_threads()
-        wall0 = time.monotonic()
-        sim0 = self.sim_t
-        # sim time is the swarm's (shared from the epoch, never dropped) when it has one
-        swarm = self.bus is not None or self.epoch is not None
-        if self.epoch is not None:
-            wall0 += self.epoch - time.time()
-        next_hello = 0.0
-        end = None if duration_s is None else wall0 + duration_s
-        # a swarm shares one clock: spread the vehicles' wake-ups over the period so that they do not
-        # all compete for the cores at the same instant (a packet is then read while its receiver idles)
-        spread = (self.instance * 0.6180339887) % 1.0 if swarm else 0.0
-        next_wake = wall0
-        slip_reported = -math.inf
-        readable: list[MavLink] = []
-        while self.running:
-            now = time.monotonic()
-            self.stats.add_lateness(max(0.0, (now - next_wake) * 1000.0))
-            self.stats.wakes += 1
-            busy0 = now
-            for link in readable:
-                for msg in link.receive(now):
-                    try:
-                        self.handle(msg, link, now)
-                    except Exception as e:  # a message must never stop the vehicle
-                        link.stats.rx_handler_errors += 1
-                        self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
-            self._switch_due()
-            for out in self.receiver.tick(now):
-                self.links[0].send(out)
-            in_form = self.form is not None and self.form.active
-            if self.form is not None and self.form.active and self.modes.mode != Mode.FORMATION:
-                self.leave_formation()  # a command (land, RTL, reposition) took the vehicle out
-                in_form = False
-            dt = self.form.dt_ctrl if in_form else self.dt_ctrl
-            # formation: wake every control period (but not more often than every 2 ms wall)
-            wake = max(FORMATION_WAKE_PERIOD_S, dt / self.speed) if in_form else WAKE_PERIOD_S
-            batch = max(1, int(round(wake * self.speed / dt)))
-            target = sim0 + (now - wall0) * self.speed
-            due = int((target - self.sim_t) / dt + 0.5)
-            if swarm and target < 0.0:
-                # before the start: neighbours get our initial values
-                if in_form and self.bus is not None and now >= next_hello:
-                    next_hello = now + 0.05
-                    self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
-                if self.bus is not None:
-                    self.bus.drain(self.speed)
-            elif in_form:
-                self.formation_batch(min(max(due, 0), 4 * batch))
-            else:
-                if self.bus is not None:
-                    self.bus.drain(self.speed)  # keep the queue short while not in formation
-                self.control_batch(min(max(due, 0), 4 * batch))
-            if target - self.sim_t > 0.05 * self.speed:
-                self.stats.slips += 1
-                if not swarm:  # do not spiral: drop the backlog (a swarm keeps its common clock)
-                    sim0 = self.sim_t
-                    wall0 = now
-                if now - slip_reported > 5.0:
-                    slip_reported = now
-                    self.say(m.MAV_SEVERITY_WARNING, f"loop slipping: {1 / dt:g} Hz not held in real time")
-            for tick_note in self.mission.tick(now):
-                self.say(m.MAV_SEVERITY_WARNING, tick_note)
-            self.sync_mission()
-            self.send_streams()
-            self.stats.busy_s += time.monotonic() - busy0
-            if end is not None and now >= end:
-                break
-            phase = spread * batch * dt / self.speed
-            next_wake = wall0 + (self.sim_t - sim0 + batch * dt) / self.speed + phase
-            if target < 0.0:  # before the swarm's start: serve MAVLink, say hello, wait for the epoch
-                next_wake = min(now + max(wake, 0.01), wall0 - sim0 / self.speed)
-            timeout = max(0.0, next_wake - time.monotonic())
-            try:
-                readable = select.select(self.links, [], [], timeout)[0]
-            except InterruptedError:
-                readable = []
-        self.close()
+        """The real-time clock (see :func:`autopilot.clocks.run_realtime`)."""
+        clocks.run_realtime(self, duration_s)
 
     def run_lockstep(self, timeout_s: float = 30.0) -> None:
-        """Advance only when the swarm's clock says so (``sitl up --lockstep``): on GO(k, T_k) wait
-        for every neighbour's samples up to T_(k-1), fly to T_k using only those (deterministic
-        whatever the transport did), publish, answer DONE(k). MAVLink is served between steps."""
-        from .swarm.bus import wake
+        """The swarm's lockstep clock (see :func:`autopilot.clocks.run_lockstep`)."""
+        clocks.run_lockstep(self, timeout_s)
 
-        self.running = True
-        self.warm_up()
-        _yield_to_bus_threads()
-        go: deque = deque()
-        # a self-pipe woken by every bus sample and every GO: the loop blocks in select() on it and
-        # on the MAVLink sockets instead of polling (the cores are the vehicles')
-        rfd, wfd = os.pipe()
-        os.set_blocking(rfd, False)
-        os.set_blocking(wfd, False)
-        self.bus.wakeup_fd = wfd
-
-        def on_go(smp) -> None:
-            go.append(smp.payload.to_bytes())
-            wake(wfd)
-
-        def drain_pipe() -> None:
-            try:
-                while os.read(rfd, 4096):
-                    pass
-            except BlockingIOError:
-                pass
-
-        swarm = self.bus.prefix.split("/")[1]
-        sub = self.bus.session.declare_subscriber(lockstep.go_key(swarm), on_go)
-        done_pub = self.bus.session.declare_publisher(lockstep.done_key(swarm, self.sysid))
-        t_prev = 0.0
-        next_ready = 0.0
-        started = False
-        try:
-            while self.running:
-                now = time.monotonic()
-                readable = select.select([*self.links, rfd], [], [], 0.05 if started else 0.01)[0]
-                if rfd in readable:
-                    drain_pipe()
-                for link in readable:
-                    if link is rfd:
-                        continue
-                    for msg in link.receive(now):
-                        try:
-                            self.handle(msg, link, now)
-                        except Exception as e:
-                            link.stats.rx_handler_errors += 1
-                            self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
-                self.bus.drain(1.0)
-                if not started and now >= next_ready:
-                    # initial values for the neighbours, and "ready" for the clock, until the first GO
-                    next_ready = now + 0.05
-                    self.bus.publish(np.array([0.0]), self._form_exchange_now()[None, :])
-                    if all(nb.newest_raw >= 0.0 for nb in self.bus.neighbours.values()):
-                        done_pub.put(lockstep.encode_done(0, self.sysid))
-                while go:
-                    try:
-                        k, t_k = lockstep.decode_go(go.popleft())
-                    except lockstep.ClockFormatError as e:
-                        self.say(m.MAV_SEVERITY_WARNING, f"lockstep: {e}")
-                        continue
-                    started = True
-                    deadline = time.monotonic() + timeout_s
-                    # every neighbour's last sample of the previous step (stamped t_prev - dt) must be
-                    # here; nothing newer is used, whether or not it has arrived
-                    dt = self.form.dt_ctrl
-                    need = t_prev - 1.5 * dt
-                    cutoff = t_prev - 0.5 * dt
-                    # newest_raw: a packet the emulation drops still tells that the sender got that far
-                    while any(nb.newest_raw < need for nb in self.bus.neighbours.values()):
-                        left = deadline - time.monotonic()
-                        if left <= 0:
-                            self.say(m.MAV_SEVERITY_WARNING, f"lockstep: neighbour data for {t_prev:.3f} s missing")
-                            break
-                        if select.select([rfd], [], [], min(left, 0.05))[0]:
-                            drain_pipe()
-                        self.bus.drain(1.0)
-                    n = int(round((t_k - self.sim_t) / dt))
-                    self.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
-                    t_prev = t_k
-                    done_pub.put(lockstep.encode_done(k, self.sysid))
-                self.send_streams()
-        finally:
-            self.bus.wakeup_fd = None
-            del sub
-            os.close(rfd)
-            os.close(wfd)
-        self.close()
+    def serve(self, links: list, now: float) -> None:
+        """The loop body both clocks share: the readable links' messages (a message never stops the
+        vehicle: a handler that raises is counted and reported), the pending formation switch, the
+        upload receiver's retries."""
+        for link in links:
+            for msg in link.receive(now):
+                try:
+                    self.handle(msg, link, now)
+                except Exception as e:  # noqa: BLE001 - reported, the vehicle flies on
+                    link.stats.rx_handler_errors += 1
+                    self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
+        self._switch_due()
+        for out in self.receiver.tick(now):
+            self.links[0].send(out)
 
     def warm_up(self) -> None:
         """Load the compiled kernel (from the disk cache) before the clock starts, on copies; then
@@ -743,7 +521,7 @@ class Vehicle:
     def _load_kernels(self) -> None:
         f = self.form
         if f is not None:
-            self._form_exchange_now()
+            self.form_exchange_now()
             self.scn.reference.arrays(np.zeros(2))
             L = len(f.nb_sysids)
             self.plant.formation_periods(1, f.dt_ctrl, f.n_sub, f.law_id, self.aux, self.scn.reference.array(0.0)[None],
@@ -938,7 +716,7 @@ class Vehicle:
                              start="keep")
         self.form_version = version
         self._load_kernels()  # now, not at the start time
-        _yield_to_bus_threads()  # the new session's threads exist now
+        clocks.yield_to_bus_threads()  # the new session's threads exist now
         self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} committed")
 
     def _switch_due(self) -> None:

@@ -1,0 +1,257 @@
+"""The vehicle's clocks: real time (at a speed factor, a swarm on its common epoch) and lockstep (the
+swarm's GO/DONE clock), sharing one loop body (``Vehicle.serve``: MAVLink, the formation switch,
+the upload receiver), and the scheduling a swarm on a few cores needs.
+
+Scheduling: the main thread runs a little below zenoh's threads (niceness MAIN_THREAD_NICE, env
+SITL_VEHICLE_NICE) and zenoh's threads ask for short time slices (BUS_SLICE_US, env
+SITL_BUS_SLICE_US, 0 = the kernel's default); the README's bus benchmark section has the figures.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import select
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from autopilot.dialect import vtol_formation as m
+
+from .flight.modes import Mode
+from .swarm import lockstep
+from .swarm.bus import wake
+
+if TYPE_CHECKING:  # the composition imports this module; the type only is needed here
+    from .vehicle import Vehicle
+
+# the main thread's niceness relative to the bus threads (see yield_to_bus_threads); 0 turns it off
+MAIN_THREAD_NICE = int(os.environ.get("SITL_VEHICLE_NICE", "10"))
+BUS_SLICE_US = int(os.environ.get("SITL_BUS_SLICE_US", "100"))  # 0: the kernel's default slices
+WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
+# in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
+FORMATION_WAKE_PERIOD_S = 0.002
+
+
+class _SchedAttr(ctypes.Structure):
+    """Linux ``struct sched_attr`` (sched_setattr(2))."""
+
+    _fields_ = [("size", ctypes.c_uint32), ("sched_policy", ctypes.c_uint32), ("sched_flags", ctypes.c_uint64),
+                ("sched_nice", ctypes.c_int32), ("sched_priority", ctypes.c_uint32),
+                ("sched_runtime", ctypes.c_uint64), ("sched_deadline", ctypes.c_uint64),
+                ("sched_period", ctypes.c_uint64), ("sched_util_min", ctypes.c_uint32),
+                ("sched_util_max", ctypes.c_uint32)]
+
+
+_SYS_SCHED_SETATTR = {"x86_64": 314, "aarch64": 274}.get(os.uname().machine)
+
+
+def _set_slice(tid: int, nice: int, slice_ns: int) -> bool:
+    """SCHED_OTHER at ``nice`` with a requested time slice (EEVDF, Linux >= 6.12; older kernels
+    ignore the slice). False where the call is not available."""
+    if _SYS_SCHED_SETATTR is None or sys.platform != "linux":
+        return False
+    try:
+        attr = _SchedAttr(size=ctypes.sizeof(_SchedAttr), sched_policy=0, sched_nice=nice, sched_runtime=slice_ns)
+        return ctypes.CDLL(None, use_errno=True).syscall(_SYS_SCHED_SETATTR, tid, ctypes.byref(attr), 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def yield_to_bus_threads() -> None:
+    """Schedule this process for a swarm sharing a few cores, once zenoh's threads exist.
+
+    The main thread runs a little below zenoh's threads (niceness MAIN_THREAD_NICE): a packet is
+    then handed over when it arrives, not when the cores are free of other vehicles' control loops
+    (which have slack: a batch is 10 ms). And zenoh's threads ask for a short time slice
+    (BUS_SLICE_US): Linux's EEVDF scheduler lets a running thread finish its slice (1.4 ms by
+    default on 2 cores) before a woken one runs unless the woken one's slice is shorter, which is
+    where the bus's latency tail came from (bench/bus.py, A/B in alternation: 16-vehicle p99 about
+    a third lower with 100 us). The zero-delay Chapter 5 formations at 1 kHz and 2x real time
+    lost their 5 mm agreement with the runner in 2 of 3 full test runs with short slices. Those
+    vehicles (2000 law periods and 1500 bus packets a second each) slip behind the swarm's clock
+    by more than 100 ms of sim time 8-14 times a run even when they pass, beyond the 50 ms a
+    zero-delay link is predicted for: the likely cause, so the tests fly them at 1x."""
+    me = threading.get_native_id()
+    if MAIN_THREAD_NICE > 0:
+        try:
+            os.setpriority(os.PRIO_PROCESS, me, MAIN_THREAD_NICE)
+        except (OSError, AttributeError):
+            pass
+    if BUS_SLICE_US <= 0:
+        return
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return
+    for t in tasks:
+        try:
+            name = Path(f"/proc/self/task/{t}/comm").read_text().strip()
+        except OSError:
+            continue
+        if int(t) != me and name.split("-")[0] in ("rx", "tx", "app"):  # zenoh's runtime threads
+            _set_slice(int(t), os.getpriority(os.PRIO_PROCESS, int(t)), BUS_SLICE_US * 1000)
+
+
+def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
+    """The real-time clock at the vehicle's ``speed``: batches of control periods paced by the wall
+    clock (a swarm's sim time runs from its common epoch and is never dropped), MAVLink served
+    between them in ``select``; returns after ``duration_s`` of wall time or on ``stop()``."""
+    v.running = True
+    v.warm_up()
+    if v.bus is not None:
+        yield_to_bus_threads()
+    wall0 = time.monotonic()
+    sim0 = v.sim_t
+    # sim time is the swarm's (shared from the epoch, never dropped) when it has one
+    swarm = v.bus is not None or v.epoch is not None
+    if v.epoch is not None:
+        wall0 += v.epoch - time.time()
+    next_hello = 0.0
+    end = None if duration_s is None else wall0 + duration_s
+    # a swarm shares one clock: spread the vehicles' wake-ups over the period so that they do not
+    # all compete for the cores at the same instant (a packet is then read while its receiver idles)
+    spread = (v.instance * 0.6180339887) % 1.0 if swarm else 0.0
+    next_wake = wall0
+    slip_reported = -math.inf
+    readable: list = []
+    while v.running:
+        now = time.monotonic()
+        v.stats.add_lateness(max(0.0, (now - next_wake) * 1000.0))
+        v.stats.wakes += 1
+        busy0 = now
+        v.serve(readable, now)
+        in_form = v.form is not None and v.form.active
+        if v.form is not None and v.form.active and v.modes.mode != Mode.FORMATION:
+            v.leave_formation()  # a command (land, RTL, reposition) took the vehicle out
+            in_form = False
+        dt = v.form.dt_ctrl if in_form else v.dt_ctrl
+        # formation: wake every control period (but not more often than every 2 ms wall)
+        wake = max(FORMATION_WAKE_PERIOD_S, dt / v.speed) if in_form else WAKE_PERIOD_S
+        batch = max(1, int(round(wake * v.speed / dt)))
+        target = sim0 + (now - wall0) * v.speed
+        due = int((target - v.sim_t) / dt + 0.5)
+        if swarm and target < 0.0:
+            # before the start: neighbours get our initial values
+            if in_form and v.bus is not None and now >= next_hello:
+                next_hello = now + 0.05
+                v.bus.publish(np.array([0.0]), v.form_exchange_now()[None, :])
+            if v.bus is not None:
+                v.bus.drain(v.speed)
+        elif in_form:
+            v.formation_batch(min(max(due, 0), 4 * batch))
+        else:
+            if v.bus is not None:
+                v.bus.drain(v.speed)  # keep the queue short while not in formation
+            v.control_batch(min(max(due, 0), 4 * batch))
+        if target - v.sim_t > 0.05 * v.speed:
+            v.stats.slips += 1
+            if not swarm:  # do not spiral: drop the backlog (a swarm keeps its common clock)
+                sim0 = v.sim_t
+                wall0 = now
+            if now - slip_reported > 5.0:
+                slip_reported = now
+                v.say(m.MAV_SEVERITY_WARNING, f"loop slipping: {1 / dt:g} Hz not held in real time")
+        for tick_note in v.mission.tick(now):
+            v.say(m.MAV_SEVERITY_WARNING, tick_note)
+        v.sync_mission()
+        v.send_streams()
+        v.stats.busy_s += time.monotonic() - busy0
+        if end is not None and now >= end:
+            break
+        phase = spread * batch * dt / v.speed
+        next_wake = wall0 + (v.sim_t - sim0 + batch * dt) / v.speed + phase
+        if target < 0.0:  # before the swarm's start: serve MAVLink, say hello, wait for the epoch
+            next_wake = min(now + max(wake, 0.01), wall0 - sim0 / v.speed)
+        timeout = max(0.0, next_wake - time.monotonic())
+        try:
+            readable = select.select(v.links, [], [], timeout)[0]
+        except InterruptedError:
+            readable = []
+    v.close()
+
+def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
+    """Advance only when the swarm's clock says so (``sitl up --lockstep``): on GO(k, T_k) wait
+    for every neighbour's samples up to T_(k-1), fly to T_k using only those (deterministic
+    whatever the transport did), publish, answer DONE(k). MAVLink is served between steps."""
+    v.running = True
+    v.warm_up()
+    yield_to_bus_threads()
+    go: deque = deque()
+    # a v-pipe woken by every bus sample and every GO: the loop blocks in select() on it and
+    # on the MAVLink sockets instead of polling (the cores are the vehicles')
+    rfd, wfd = os.pipe()
+    os.set_blocking(rfd, False)
+    os.set_blocking(wfd, False)
+    v.bus.wakeup_fd = wfd
+
+    def on_go(smp) -> None:
+        go.append(smp.payload.to_bytes())
+        wake(wfd)
+
+    def drain_pipe() -> None:
+        try:
+            while os.read(rfd, 4096):
+                pass
+        except BlockingIOError:
+            pass
+
+    swarm = v.bus.prefix.split("/")[1]
+    sub = v.bus.session.declare_subscriber(lockstep.go_key(swarm), on_go)
+    done_pub = v.bus.session.declare_publisher(lockstep.done_key(swarm, v.sysid))
+    t_prev = 0.0
+    next_ready = 0.0
+    started = False
+    try:
+        while v.running:
+            now = time.monotonic()
+            readable = select.select([*v.links, rfd], [], [], 0.05 if started else 0.01)[0]
+            if rfd in readable:
+                drain_pipe()
+            v.serve([ln for ln in readable if ln is not rfd], now)
+            v.bus.drain(1.0)
+            if not started and now >= next_ready:
+                # initial values for the neighbours, and "ready" for the clock, until the first GO
+                next_ready = now + 0.05
+                v.bus.publish(np.array([0.0]), v.form_exchange_now()[None, :])
+                if all(nb.newest_raw >= 0.0 for nb in v.bus.neighbours.values()):
+                    done_pub.put(lockstep.encode_done(0, v.sysid))
+            while go:
+                try:
+                    k, t_k = lockstep.decode_go(go.popleft())
+                except lockstep.ClockFormatError as e:
+                    v.say(m.MAV_SEVERITY_WARNING, f"lockstep: {e}")
+                    continue
+                started = True
+                deadline = time.monotonic() + timeout_s
+                # every neighbour's last sample of the previous step (stamped t_prev - dt) must be
+                # here; nothing newer is used, whether or not it has arrived
+                dt = v.form.dt_ctrl
+                need = t_prev - 1.5 * dt
+                cutoff = t_prev - 0.5 * dt
+                # newest_raw: a packet the emulation drops still tells that the sender got that far
+                while any(nb.newest_raw < need for nb in v.bus.neighbours.values()):
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        v.say(m.MAV_SEVERITY_WARNING, f"lockstep: neighbour data for {t_prev:.3f} s missing")
+                        break
+                    if select.select([rfd], [], [], min(left, 0.05))[0]:
+                        drain_pipe()
+                    v.bus.drain(1.0)
+                n = int(round((t_k - v.sim_t) / dt))
+                v.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
+                t_prev = t_k
+                done_pub.put(lockstep.encode_done(k, v.sysid))
+            v.send_streams()
+    finally:
+        v.bus.wakeup_fd = None
+        del sub
+        os.close(rfd)
+        os.close(wfd)
+    v.close()
