@@ -92,16 +92,10 @@ def start_swarm(
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
-    # the vehicles import the very copy of the package this launcher runs from (a checkout, or
-    # site-packages): -P keeps the current directory off their sys.path. Run from a source tree
-    # with the package installed, they would otherwise import the tree, whose compiled kernels
-    # precompile() did not cache, and compile them, four at once, while the swarm's clock runs.
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    root = Path(autopilot.__file__).resolve().parents[1]
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
+    prefix, env = vehicle_command()
     for i, vid in enumerate(vids):
         inst = first_instance + i
-        cmd = [sys.executable, "-P", "-m", "sim.sitl_vehicle", "--instance", str(inst), "--sysid", str(vid),
+        cmd = [*prefix, "--instance", str(inst), "--sysid", str(vid),
                "--state-dir", str(state_dir), "--speed", str(speed),
                "--gcs-url", f"udp://127.0.0.1:{gcs_port}", "--api-url", f"udp://127.0.0.1:{api_base + inst}",
                "--swarm", swarm]
@@ -131,6 +125,19 @@ def start_swarm(
         {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start, "epoch": epoch,
          "members": [m.__dict__ for m in members]}, indent=1))
     return members, procs, epoch
+
+
+def vehicle_command() -> tuple[list[str], dict[str, str]]:
+    """The command (without its options) and environment of a vehicle process.
+
+    The vehicles import the very copy of the package this launcher runs from (a checkout, or
+    site-packages): -P keeps the current directory off their sys.path. Run from a source tree
+    with the package installed, they would otherwise import the tree, whose compiled kernels
+    precompile() did not cache, and compile them, four at once, while the swarm's clock runs."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    root = Path(autopilot.__file__).resolve().parents[1]
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
+    return [sys.executable, "-P", "-m", "sim.sitl_vehicle"], env
 
 
 def precompile(scenario: str | Scenario, state_dir: Path, latency: str | None = None) -> None:

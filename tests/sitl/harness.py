@@ -7,15 +7,13 @@ timeout (SIGTERM, then SIGKILL).
 from __future__ import annotations
 
 import math
-import os
-import signal
 import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 from pymavlink import mavutil
+
+from sim.sitl import VehicleProcess
 
 M = mavutil.mavlink
 
@@ -37,43 +35,14 @@ def bus_port(n: int) -> int:
     return _BUS_PORT[0]
 
 
-class AutopilotProcess:
-    """One ``autopilot`` subprocess with its own ground-station and API ports."""
+class AutopilotProcess(VehicleProcess):
+    """One ``autopilot`` subprocess with its own ground-station and API ports (the package's public
+    :class:`sim.sitl.VehicleProcess`, which the plugin's fixtures use too)."""
 
     def __init__(self, state_dir: Path, instance: int = 0, extra: list[str] | None = None,
                  gcs_port: int | None = None, api_port: int | None = None) -> None:
-        self.instance = instance
-        self.sysid = instance + 1
-        self.gcs_port = gcs_port or free_udp_port()
-        self.api_port = api_port or free_udp_port()
-        self.state_dir = state_dir
-        cmd = [sys.executable, "-m", "sim.sitl_vehicle", "--instance", str(instance), "--state-dir", str(state_dir),
-               "--gcs-url", f"udp://127.0.0.1:{self.gcs_port}", "--api-url", f"udp://127.0.0.1:{self.api_port}",
-               *(extra or [])]
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-        self.banner = self.proc.stdout.readline().strip()
-        if not self.banner.startswith("autopilot instance"):
-            self.stop()
-            raise RuntimeError(f"autopilot did not start: {self.banner}")
-
-    def stop(self, timeout: float = 10.0) -> int | None:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout)
-        if self.proc.stdout:
-            self.proc.stdout.close()
-        return self.proc.returncode
-
-    def __enter__(self) -> AutopilotProcess:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
+        super().__init__(state_dir, instance, extra=extra, gcs_port=gcs_port or free_udp_port(),
+                         api_port=api_port or free_udp_port())
 
 
 class Client:

@@ -1,0 +1,61 @@
+"""The public SITL API and its pytest plugin, as a user's own test suite uses them: the README's
+example test, run by pytest in a folder outside the checkout with only the installed package."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from pymavlink import mavutil
+
+from sim.sitl import Swarm
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return b"sim.sitl_vehicle" in Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+
+
+def test_sitl_vehicle_fixture_flies(sitl_vehicle):
+    conn = mavutil.mavlink_connection(sitl_vehicle.gcs_url, source_system=255)
+    try:
+        assert conn.wait_heartbeat(timeout=10) is not None
+        conn.mav.command_long_send(sitl_vehicle.sysid, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0,
+                                   0, 0, 0, 0)
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        conn.close()
+
+
+def test_swarm_starts_heartbeats_and_stops_every_pid(tmp_path):
+    with Swarm(3, state_dir=tmp_path, log=False) as swarm:
+        waited = swarm.wait_heartbeats()
+        pids = swarm.pids
+        assert sorted(v.sysid for v in swarm.vehicles) == [1, 2, 3] and waited < 60
+        assert all(_alive(p) for p in pids)
+        assert len({v.api_port for v in swarm.vehicles}) == 3
+    assert not any(_alive(p) for p in pids)
+
+
+def _readme_example() -> str:
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"<!-- sitl-test-example -->\s*```python\n(.*?)```", text, re.S)
+    assert block, "README: the user's SITL test example (marked <!-- sitl-test-example -->) is missing"
+    return block.group(1)
+
+
+def test_the_readme_example_passes_outside_the_checkout(tmp_path):
+    (tmp_path / "test_my_swarm.py").write_text(_readme_example())
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(tmp_path)],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert re.search(r"\b2 passed\b", r.stdout), r.stdout[-2000:]
