@@ -444,6 +444,13 @@ class Vehicle:
                 self._silent_reported.add(j)
                 self.say(m.MAV_SEVERITY_WARNING, f"neighbour {j} silent for {SILENT_NEIGHBOUR_S:g} s")
 
+    def place_at_home(self, pos_ned_m: np.ndarray) -> None:
+        """On the ground at ``pos_ned_m`` (the swarm's frame), which becomes home (RTL, HOME_POSITION)."""
+        if not self.modes.landed:
+            raise ValueError("the vehicle is flying")
+        self.plant.reset(initial_state(np.asarray(pos_ned_m, float)))
+        self.modes.home_ned_m = np.array(pos_ned_m, float)
+
     def begin_flight(self) -> None:
         """Lift-off: the reference starts at rest where the vehicle is, the law's states at zero."""
         self.ref = np.zeros((5, 3))

@@ -30,7 +30,7 @@ sys.path.insert(0, str(_HERE.parent))
 def _ring_formation(n: int, rate: float) -> dict:
     import importlib.util
 
-    sys.path.insert(1, str(_HERE))  # bench/bus.py imports _proc from here
+    sys.path.insert(1, str(_HERE))  # bench/bus.py imports proc from here
     spec = importlib.util.spec_from_file_location("bench_bus", _HERE / "bus.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

@@ -80,7 +80,8 @@ def _cmd_up(args: argparse.Namespace) -> int:
         members, procs, epoch = start_swarm(args.n, state, args.formation, args.speed, args.swarm,
                                             log=not args.no_log, lockstep=args.lockstep, router=args.router,
                                             ids=ids, epoch=args.epoch, first_instance=args.first_instance,
-                                            latency=args.latency, start=args.start)
+                                            latency=args.latency, start=args.start, spawn=args.spawn,
+                                            spacing_m=args.spacing)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
@@ -152,6 +153,9 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--no-log", action="store_true")
     up.add_argument("--latency", help="every link's latency: DELAY[,jitter=S][,loss=P][,burst=S], DELAY in "
                                       "seconds or abs_sine:TAU[:OMEGA] (default: the formation file's)")
+    up.add_argument("--spawn", choices=("line", "grid", "point"), default="line",
+                    help="without a formation: where the vehicles spawn, each with its home (default: a line east)")
+    up.add_argument("--spacing", type=float, default=3.0, help="spawn spacing in metres (default 3, as PX4)")
     up.add_argument("--start", choices=("air", "ground"), default="air",
                     help="air: the formation's initial states, flying it at once (default); ground: vehicles on "
                          "the ground, FORMATION entered from HOLD by a mode command")

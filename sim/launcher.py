@@ -10,6 +10,7 @@ no scouting). The swarm's processes and ports are written to ``STATE_DIR/swarm.j
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -28,6 +29,7 @@ from autopilot.swarm.bus import zenoh_config
 from .sitl_vehicle import build_vehicle
 
 BUS_PORT = 7447
+SPAWN_SPACING_M = 3.0  # PX4's multi-vehicle SITL scripts: 3 m apart
 
 
 @dataclass
@@ -51,7 +53,7 @@ def start_swarm(
     bus_port: int = BUS_PORT, gcs_port: int = 14550, api_base: int = 14540, log: bool = True,
     start_delay_s: float | None = None, lockstep: bool = False, router: str | None = None,
     ids: list[int] | None = None, epoch: float | None = None, first_instance: int = 0,
-    latency: str | None = None, start: str = "air",
+    latency: str | None = None, start: str = "air", spawn: str = "line", spacing_m: float = SPAWN_SPACING_M,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
     """Start the processes; returns the members, their Popen objects and the formation epoch.
 
@@ -59,7 +61,9 @@ def start_swarm(
     ``ids`` starts only those vehicles of the formation (this host's share) and ``epoch`` gives the
     swarm's common start time (the same on every host). ``latency`` replaces every link's latency
     (``sitl up --latency``); ``start`` is "air" (the scenario's initial states, formation at the
-    epoch) or "ground" (on the ground, FORMATION entered from HOLD by command)."""
+    epoch) or "ground" (on the ground, FORMATION entered from HOLD by command). Without a formation
+    the vehicles spawn on a ``spawn`` layout ("line", "grid" or "point") ``spacing_m`` apart, each
+    with its home there (a formation's vehicles spawn below their initial positions)."""
     vids = list(range(1, (n or 0) + 1))
     scn = None
     if scenario is not None:
@@ -93,6 +97,7 @@ def start_swarm(
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
     prefix, env = vehicle_command()
+    spots = spawn_positions(len(vids), spawn, spacing_m)
     for i, vid in enumerate(vids):
         inst = first_instance + i
         cmd = [*prefix, "--instance", str(inst), "--sysid", str(vid),
@@ -111,7 +116,7 @@ def start_swarm(
             cmd += ["--lockstep"] if lockstep else ["--epoch", repr(epoch)]
             cmd += ["--start", start] + (["--latency", latency] if latency is not None else [])
         else:  # bus endpoints for a formation that gcs uploads later
-            cmd += ["--epoch", repr(epoch)]
+            cmd += ["--epoch", repr(epoch), "--spawn", f"{spots[i][0]!r},{spots[i][1]!r}"]
             cmd += (["--bus-connect", router, "--bus-mode", "client"] if router is not None else
                     ["--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])])
         out = (state_dir / f"vehicle-{vid}.out").open("w")
@@ -125,6 +130,21 @@ def start_swarm(
         {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start, "epoch": epoch,
          "members": [m.__dict__ for m in members]}, indent=1))
     return members, procs, epoch
+
+
+def spawn_positions(n: int, layout: str = "line", spacing_m: float = SPAWN_SPACING_M) -> list[tuple[float, float]]:
+    """Where ``n`` vehicles spawn (north, east in metres of the swarm's frame), as PX4's multi-vehicle
+    scripts place them: on a line eastwards, on a square-ish grid, or all at one point."""
+    if layout not in ("line", "grid", "point"):
+        raise ValueError(f"spawn layout must be line, grid or point, got {layout!r}")
+    if not (math.isfinite(spacing_m) and spacing_m >= 0):
+        raise ValueError(f"spawn spacing must be >= 0 m, got {spacing_m}")
+    if layout == "point":
+        return [(0.0, 0.0)] * n
+    if layout == "line":
+        return [(0.0, k * spacing_m) for k in range(n)]
+    cols = math.ceil(math.sqrt(n))
+    return [(float((k // cols) * spacing_m), float((k % cols) * spacing_m)) for k in range(n)]
 
 
 def vehicle_command() -> tuple[list[str], dict[str, str]]:

@@ -184,16 +184,19 @@ class Swarm:
     ``speed``: sim time per wall second; ``lockstep``: the vehicles advance only on the swarm's
     clock (:meth:`run_clock`); ``start``: "air" (a formation's initial states, in formation at the
     epoch) or "ground"; ``latency``: replaces every link's latency (``sitl up --latency`` syntax);
+    without a formation the vehicles spawn on ``spawn`` ("line", "grid", "point") ``spacing_m`` apart;
     ``state_dir``: parameters and flight logs (default: a temporary folder); ``log``: flight logs."""
 
     def __init__(self, n: int | None = None, formation: str | None = None, speed: float = 1.0,
                  lockstep: bool = False, start: str = "air", latency: str | None = None,
                  state_dir: Path | None = None, gcs_port: int | None = None, api_base: int | None = None,
-                 log: bool = True, start_delay_s: float | None = None) -> None:
+                 log: bool = True, start_delay_s: float | None = None, spawn: str = "line",
+                 spacing_m: float = 3.0) -> None:
         if n is None and formation is None:
             raise ValueError("give a vehicle count or a formation")
         self.n, self.formation, self.speed, self.lockstep = n, formation, speed, lockstep
         self.start_mode, self.latency, self.log, self.start_delay_s = start, latency, log, start_delay_s
+        self.spawn, self.spacing_m = spawn, spacing_m
         self._tmp = None
         if state_dir is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="sitl-swarm-")
@@ -219,7 +222,8 @@ class Swarm:
         self.members, self._procs, self.epoch = start_swarm(
             self.n, self.state_dir, self.formation, self.speed, swarm=self.swarm_name, bus_port=bus,
             gcs_port=self.gcs_port, api_base=self.api_base, log=self.log, start_delay_s=self.start_delay_s,
-            lockstep=self.lockstep, latency=self.latency, start=self.start_mode)
+            lockstep=self.lockstep, latency=self.latency, start=self.start_mode, spawn=self.spawn,
+            spacing_m=self.spacing_m)
         self.bus_endpoints = [mb.bus_endpoint for mb in self.members]
         return self
 

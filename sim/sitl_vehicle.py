@@ -181,6 +181,16 @@ def _parse_home(s: str) -> Home:
     return Home(lat, lon, alt)
 
 
+def _parse_spawn(s: str) -> tuple[float, float]:
+    try:
+        n, e = (float(v) for v in s.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--spawn must be N,E in metres, got {s!r}") from None
+    if not (math.isfinite(n) and math.isfinite(e) and math.hypot(n, e) <= 10000):
+        raise argparse.ArgumentTypeError(f"--spawn out of range: {s}")
+    return n, e
+
+
 def _parse_param(s: str) -> tuple[str, float]:
     name, _, value = s.partition("=")
     try:
@@ -215,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--start", choices=("air", "ground"), default="air",
                     help="air: the scenario's initial state, in formation at the epoch (the document's runs); "
                          "ground: on the ground below it, FORMATION entered from HOLD by a mode command")
+    ap.add_argument("--spawn", type=_parse_spawn, help="N,E: where the vehicle spawns (m, swarm frame; its home)")
     ap.add_argument("--latency", help="replace every link's latency: DELAY[,jitter=S][,loss=P][,burst=S] "
                                       "(DELAY: seconds or abs_sine:TAU[:OMEGA])")
     args = ap.parse_args(argv)
@@ -231,6 +242,13 @@ def main(argv: list[str] | None = None) -> int:
     v.bus_config = {"listen": [e for e in args.bus_listen.split(",") if e],
                     "connect": [e for e in args.bus_connect.split(",") if e], "swarm": args.swarm,
                     "mode": args.bus_mode}
+    if args.spawn is not None:
+        if args.scenario:
+            print("autopilot: --spawn is for a vehicle without --scenario (a formation spawns its own)",
+                  file=sys.stderr)
+            v.close()
+            return 2
+        v.place_at_home(np.array([args.spawn[0], args.spawn[1], 0.0]))
     if args.scenario:
         try:
             scn = load_scenario(args.scenario, latency=args.latency)

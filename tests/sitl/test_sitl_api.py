@@ -7,10 +7,13 @@ import os
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import pytest
 from pymavlink import mavutil
 
+from sim.launcher import spawn_positions
 from sim.sitl import Swarm
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -35,14 +38,36 @@ def test_sitl_vehicle_fixture_flies(sitl_vehicle):
         conn.close()
 
 
-def test_swarm_starts_heartbeats_and_stops_every_pid(tmp_path):
-    with Swarm(3, state_dir=tmp_path, log=False) as swarm:
+def test_swarm_spawns_on_a_line_heartbeats_and_stops_every_pid(tmp_path):
+    with Swarm(3, state_dir=tmp_path, log=False, spacing_m=4.0) as swarm:
         waited = swarm.wait_heartbeats()
         pids = swarm.pids
         assert sorted(v.sysid for v in swarm.vehicles) == [1, 2, 3] and waited < 60
         assert all(_alive(p) for p in pids)
         assert len({v.api_port for v in swarm.vehicles}) == 3
+        # each vehicle on the ground at its own spawn point, which is its home (PX4's 3 m line, here 4 m)
+        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{swarm.gcs_port}", source_system=255)
+        try:
+            pos, home = {}, {}
+            end = time.monotonic() + 20
+            while (len(pos) < 3 or len(home) < 3) and time.monotonic() < end:
+                msg = conn.recv_match(type=["LOCAL_POSITION_NED", "HOME_POSITION"], blocking=True, timeout=1)
+                if msg is not None:
+                    (pos if msg.get_type() == "LOCAL_POSITION_NED" else home)[msg.get_srcSystem()] = msg
+        finally:
+            conn.close()
+        for k, sysid in enumerate((1, 2, 3)):
+            assert abs(pos[sysid].x) < 0.05 and abs(pos[sysid].y - 4.0 * k) < 0.05 and abs(pos[sysid].z) < 0.05
+            assert abs(home[sysid].x) < 1e-3 and abs(home[sysid].y - 4.0 * k) < 1e-3
     assert not any(_alive(p) for p in pids)
+
+
+def test_spawn_layouts():
+    assert spawn_positions(3, "line", 3.0) == [(0.0, 0.0), (0.0, 3.0), (0.0, 6.0)]
+    assert spawn_positions(5, "grid", 2.0) == [(0.0, 0.0), (0.0, 2.0), (0.0, 4.0), (2.0, 0.0), (2.0, 2.0)]
+    assert spawn_positions(2, "point") == [(0.0, 0.0)] * 2
+    with pytest.raises(ValueError):
+        spawn_positions(2, "circle")
 
 
 def _readme_example() -> str:
