@@ -33,14 +33,14 @@ from .launcher import Member, run_clock, start_swarm, stop_pids, vehicle_command
 HEARTBEAT_TIMEOUT_S = 60.0  # a first run compiles the laws (about a minute on two cores)
 
 
-def _free_udp_ports(n: int, start: int = 20000, stop: int = 60000) -> int:
-    """The first of ``n`` consecutive UDP ports that are free on 127.0.0.1 now."""
+def _free_ports(n: int, start: int, kind: int = socket.SOCK_DGRAM, stop: int = 60000) -> int:
+    """The first of ``n`` consecutive ports (UDP, or TCP for ``SOCK_STREAM``) free on 127.0.0.1 now."""
     base = start
     while base + n < stop:
         socks = []
         try:
             for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                s = socket.socket(socket.AF_INET, kind)
                 socks.append(s)
                 s.bind(("127.0.0.1", base + k))
             return base
@@ -49,25 +49,15 @@ def _free_udp_ports(n: int, start: int = 20000, stop: int = 60000) -> int:
         finally:
             for s in socks:
                 s.close()
-    raise OSError(f"no {n} consecutive free UDP ports in {start}..{stop}")
+    raise OSError(f"no {n} consecutive free ports in {start}..{stop}")
 
 
-def _free_tcp_ports(n: int, start: int = 30000, stop: int = 60000) -> int:
-    base = start
-    while base + n < stop:
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + k))
-            return base
-        except OSError:
-            base += len(socks) + 1
-        finally:
-            for s in socks:
-                s.close()
-    raise OSError(f"no {n} consecutive free TCP ports in {start}..{stop}")
+def _free_udp_ports(n: int, start: int = 20000) -> int:
+    return _free_ports(n, start, socket.SOCK_DGRAM)
+
+
+def _free_tcp_ports(n: int, start: int = 30000) -> int:
+    return _free_ports(n, start, socket.SOCK_STREAM)
 
 
 @dataclass(frozen=True)
