@@ -284,8 +284,9 @@ class Vehicle:
                 est = self.est
                 for e in self.commander.update_modes(self.sim_t, est[0:3], est[3:6]):
                     self._mode_event(e)
-            for e in self.commander.tick(self.sim_t):  # the failsafes
-                self._mode_event(e)
+            if self.commander.failsafes:
+                for e in self.commander.tick(self.sim_t):
+                    self._mode_event(e)
         except Exception as e:  # noqa: BLE001 - the loop flies on; the fault is reported
             self.loop_faults += 1
             self.say(m.MAV_SEVERITY_CRITICAL, f"mode logic fault ({type(e).__name__}: {e}); holding")
@@ -603,9 +604,11 @@ class Vehicle:
                     ln.send(ln.mav.statustext_encode(sev, text.encode()))
             if t + 1e-9 >= self.streams.next_due:
                 made: dict[int, object] = {}  # a message due on both links is built once (same state)
-                for link, msg_id in self.streams.due(t, self.speed):
-                    msg = made[msg_id] if msg_id in made else streams.encode(self, link.mav, msg_id)
-                    made[msg_id] = msg
+                for link, msg_id, fn in self.streams.due(t, self.speed):
+                    if msg_id in made:
+                        msg = made[msg_id]
+                    else:
+                        msg = made[msg_id] = None if fn is None else fn(self, link.mav)
                     if msg is not None:
                         link.send(msg)
         finally:

@@ -56,6 +56,8 @@ class SimPlant:
         self.rotors_on = False  # SIM_ROTORS: the tracking flight's rotor model
         self.formation_rotors_on = False
         self.formation_ground_on = True
+        self._lag_key: tuple = ()
+        self._lag_value = 0.0
 
     def _set_rotors(self, rotors: QuadXParams) -> None:
         self.rotors = rotors
@@ -99,8 +101,11 @@ class SimPlant:
         return float(np.linalg.norm(self.x[3:6] - self.wind.params.mean_ned_m_s))
 
     def _lag(self, dt_ctrl: float, n_sub: int) -> float:
-        tau = self.rotors.motor_time_constant_s
-        return math.exp(-dt_ctrl / n_sub / tau) if tau > 0 else 0.0
+        key = (dt_ctrl, n_sub, self.rotors.motor_time_constant_s)
+        if key != self._lag_key:  # exp once per setting, not per batch
+            tau = key[2]
+            self._lag_key, self._lag_value = key, (math.exp(-dt_ctrl / n_sub / tau) if tau > 0 else 0.0)
+        return self._lag_value
 
     def _environment(self, n: int, dt_ctrl: float, dry: bool) -> tuple[np.ndarray, np.ndarray]:
         if dry:

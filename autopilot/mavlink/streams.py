@@ -299,26 +299,30 @@ class StreamScheduler:
     def reschedule(self) -> None:
         """Recompute every link's (message id, interval) list after a rate change."""
         self.schedule = {
-            link.name: [(mid, iv) for mid in sorted(set(STREAMS) | set(link.intervals_s))
+            link.name: [(mid, iv, STREAMS[mid].encode if mid in STREAMS else None)
+                        for mid in sorted(set(STREAMS) | set(link.intervals_s))
                         if (iv := self.interval_s(link, mid)) >= 0]
             for link in self.links
         }
         self.next_due = 0.0
 
-    def due(self, t: float, speed: float) -> list[tuple[Any, int]]:
-        """The (link, message id) pairs to send at sim time ``t``; advances their next times."""
+    def due(self, t: float, speed: float) -> list[tuple[Any, int, Encoder | None]]:
+        """The (link, message id, encoder) triples to send at sim time ``t``; advances their next times."""
         out = []
         soonest = math.inf
+        next_send = self.next_send
         for link in self.links:
-            for msg_id, iv in self.schedule[link.name]:
-                key = (link.name, msg_id)
-                nxt = self.next_send.get(key)
+            name = link.name
+            for msg_id, iv, fn in self.schedule[name]:
+                key = (name, msg_id)
+                nxt = next_send.get(key)
                 if nxt is None:
                     nxt = ((self.instance * 0.6180339887 + msg_id * 0.3819660113) % 1.0) * iv * speed
                 if t + 1e-9 >= nxt:
                     nxt = max(nxt + iv * speed, t)
-                    self.next_send[key] = nxt
-                    out.append((link, msg_id))
-                soonest = min(soonest, nxt)
+                    next_send[key] = nxt
+                    out.append((link, msg_id, fn))
+                if nxt < soonest:
+                    soonest = nxt
         self.next_due = soonest
         return out

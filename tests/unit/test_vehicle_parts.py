@@ -311,7 +311,7 @@ def test_stream_rates_per_link_and_message_interval(tmp_path):
         assert _cmd(v, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, -1) == m.MAV_RESULT_ACCEPTED
         assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_ATTITUDE) < 0 and sch.interval_s(api, m.MAVLINK_MSG_ID_ATTITUDE) > 0
         s2 = StreamScheduler([MemoryLink("gcs", 1)], 0, lambda: 50.0)
-        due = [mid for _link, mid in s2.due(10.0, 1.0)]
+        due = [mid for _link, mid, _fn in s2.due(10.0, 1.0)]
         assert m.MAVLINK_MSG_ID_HEARTBEAT in due and m.MAVLINK_MSG_ID_AUTOPILOT_VERSION not in due
         hb = v.encode(gcs, m.MAVLINK_MSG_ID_HEARTBEAT)
         assert hb.custom_mode == px4_custom_mode(Mode.HOLD) and hb.autopilot == m.MAV_AUTOPILOT_PX4  # PX4's ground
