@@ -646,7 +646,11 @@ class Vehicle:
             self.param_protocol.handle(msg, link)
         elif t.startswith("MISSION_"):
             for note in self.mission.handle(msg, link, now):
-                self.say(m.MAV_SEVERITY_INFO, note)
+                if note == "current item changed":
+                    self.sync_mission()
+                    self._send_mission_current(link)  # seq, total and the mission state, as streamed
+                else:
+                    self.say(m.MAV_SEVERITY_INFO, note)
             self.sync_mission()
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             self._setpoint(msg)

@@ -237,7 +237,7 @@ class MissionServer:
             if 0 <= msg.seq < len(self.items):
                 self.current = msg.seq
                 self.version += 1
-            link.send(self.mav.mission_current_encode(self.current))
+            notes.append("current item changed")  # the vehicle answers with its full MISSION_CURRENT
         return notes
 
     def _request(self, now: float) -> None:

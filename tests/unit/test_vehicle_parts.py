@@ -282,6 +282,12 @@ def test_mission_clear_and_replace_during_mission_never_kill_the_loop(tmp_path):
 
         upload([(8, 0), (8, 8), (0, 8)])
         assert len(v.mission.items) == 4
+        gcs.feed(gcs.client.mission_set_current_encode(1, 1, 2))  # answered with the full MISSION_CURRENT
+        _pump(v)
+        mc = gcs.sent("MISSION_CURRENT")[-1]
+        assert mc.seq == 2 and mc.total == 4 and mc.mission_state == m.MISSION_STATE_NOT_STARTED
+        gcs.feed(gcs.client.mission_set_current_encode(1, 1, 0))
+        _pump(v)
         assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
         assert _cmd(v, m.MAV_CMD_MISSION_START) == m.MAV_RESULT_ACCEPTED
         _fly(v, 10)
