@@ -268,10 +268,14 @@ class Vehicle:
         if flying:
             self.margin = step.margin
         self.rotor_saturated = step.rotor_saturated
+        self._after_periods(n, self.dt_ctrl)
+
+    def _after_periods(self, n: int, dt: float) -> None:
+        """Bookkeeping after ``n`` periods of ``dt`` s (either law): crash check, battery, clock, log."""
         if not np.all(np.isfinite(self.x)):
             self._crash("state became non-finite")
-        self._battery(n * self.dt_ctrl)
-        self.sim_t += n * self.dt_ctrl
+        self._battery(n * dt)
+        self.sim_t += n * dt
         self.stats.periods += n
         self._write_log_row()
 
@@ -433,12 +437,7 @@ class Vehicle:
                                             nb_msgs, f.gain_row, f.k_axis, f.msg_dim)
         self.bus.publish(ts, step.msgs)
         self.aux, self.cmd, self.applied, self.margin = step.aux, step.cmd, step.applied, step.margin
-        if not np.all(np.isfinite(self.x)):
-            self._crash("state became non-finite")
-        self._battery(n * f.dt_ctrl)
-        self.sim_t += n * f.dt_ctrl
-        self.stats.periods += n
-        self._write_log_row()
+        self._after_periods(n, f.dt_ctrl)
         now = time.time()
         for j in self.bus.silent(now, SILENT_NEIGHBOUR_S):
             if j not in self._silent_reported:
@@ -782,10 +781,6 @@ class Vehicle:
             index = int(args[0]) if args and math.isfinite(args[0]) else 0
             return streams.available_modes(self, link.mav, index) or None
         return streams.encode(self, link.mav, msg_id)
-
-    def capabilities(self) -> int:
-        """AUTOPILOT_VERSION's capability bits."""
-        return streams.CAPABILITIES | m.MAV_PROTOCOL_CAPABILITY_FTP
 
     def _setpoint(self, msg) -> None:
         """SET_POSITION_TARGET_LOCAL_NED: position and/or velocity in LOCAL_NED; bad ones are dropped."""

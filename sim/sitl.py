@@ -52,6 +52,16 @@ def _free_ports(n: int, start: int, kind: int = socket.SOCK_DGRAM, stop: int = 6
     raise OSError(f"no {n} consecutive free ports in {start}..{stop}")
 
 
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that the kernel says is free now (its own choice, so that vehicles
+    started together do not pick the same one)."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
 def _free_udp_ports(n: int, start: int = 20000) -> int:
     return _free_ports(n, start, socket.SOCK_DGRAM)
 
@@ -94,8 +104,8 @@ class VehicleProcess:
         self.state_dir = Path(state_dir if state_dir is not None else self._tmp.name)
         self.instance = instance
         self.sysid = instance + 1
-        self.gcs_port = gcs_port or _free_udp_ports(1)
-        self.api_port = api_port or _free_udp_ports(1, self.gcs_port + 1)
+        self.gcs_port = gcs_port or free_udp_port()
+        self.api_port = api_port or free_udp_port()
         prefix, env = vehicle_command()
         cmd = [*prefix, "--instance", str(instance), "--state-dir", str(self.state_dir), "--speed", repr(speed),
                "--gcs-url", f"udp://127.0.0.1:{self.gcs_port}", "--api-url", f"udp://127.0.0.1:{self.api_port}",
@@ -205,9 +215,9 @@ class Swarm:
         """Start every vehicle (returns at once; see :meth:`wait_heartbeats`)."""
         count = self.n if self.n is not None else 250
         if self.gcs_port is None:
-            self.gcs_port = _free_udp_ports(1, 14600)
+            self.gcs_port = free_udp_port()
         if self.api_base is None:
-            self.api_base = _free_udp_ports(min(count, 250), self.gcs_port + 1)
+            self.api_base = _free_udp_ports(min(count, 250))
         bus = _free_tcp_ports(min(count, 250) + 1)
         self.members, self._procs, self.epoch = start_swarm(
             self.n, self.state_dir, self.formation, self.speed, swarm=self.swarm_name, bus_port=bus,

@@ -78,11 +78,12 @@ class ParamProtocol:
         self.on_change = on_change
         self.say = say
         self.names = list(store.values)
+        self.index = {name: k for k, name in enumerate(self.names)}
 
     def value_message(self, mav: m.MAVLink, name: str):
         d = BY_NAME[name]
         return mav.param_value_encode(name.encode(), to_wire(d, self.store[name]), param_type(d), len(self.names),
-                                      self.names.index(name))
+                                      self.index[name])
 
     def hash_message(self, mav: m.MAVLink):
         h = _F.unpack(_U.pack(params_hash(self.store)))[0]
@@ -122,9 +123,7 @@ class ParamProtocol:
             self.on_change(name)
         else:
             self.say(m.MAV_SEVERITY_WARNING, reason)
-        for ln in self.links:  # the sender first, then everyone else hears the value kept
-            if ln is link:
-                ln.send(self.value_message(ln.mav, name))
+        link.send(self.value_message(link.mav, name))  # the sender first, then every other link
         for ln in self.links:
             if ln is not link:
                 ln.send(self.value_message(ln.mav, name))

@@ -42,7 +42,7 @@ CAPABILITIES = (
     m.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | m.MAV_PROTOCOL_CAPABILITY_MISSION_INT | m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | m.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | m.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | m.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-    | m.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+    | m.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | m.MAV_PROTOCOL_CAPABILITY_FTP
 )
 # The PX4 release whose MAVLink interface this vehicle follows (modes, parameters, missions, commands):
 # QGroundControl checks flight_sw_version against PX4's (>= 1.4.1) and MAVSDK picks its PX4 code paths
@@ -242,7 +242,7 @@ def autopilot_version(v: VehicleView, mav: m.MAVLink):
     sw = (major << 24) | (minor << 16) | (patch << 8) | m.FIRMWARE_VERSION_TYPE_OFFICIAL
     pmaj, pmin, ppatch = PROJECT_VERSION
     custom = [ppatch, pmin, pmaj, 0, 0, 0, 0, 0]  # QGC shows [2].[1].[0]
-    return mav.autopilot_version_encode(v.capabilities(), sw, 0, 0, 0, custom, [0] * 8, [0] * 8, 0, 0, v.uid,
+    return mav.autopilot_version_encode(CAPABILITIES, sw, 0, 0, 0, custom, [0] * 8, [0] * 8, 0, 0, v.uid,
                                         list(v.uid.to_bytes(8, "little")) + [v.sysid] + [0] * 9)
 
 

@@ -7,23 +7,14 @@ timeout (SIGTERM, then SIGKILL).
 from __future__ import annotations
 
 import math
-import socket
 import time
 from pathlib import Path
 
 from pymavlink import mavutil
 
-from sim.sitl import VehicleProcess
+from sim.sitl import VehicleProcess, free_udp_port  # noqa: F401 (the tests' port helper)
 
 M = mavutil.mavlink
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 _BUS_PORT = [17600]
@@ -41,8 +32,7 @@ class AutopilotProcess(VehicleProcess):
 
     def __init__(self, state_dir: Path, instance: int = 0, extra: list[str] | None = None,
                  gcs_port: int | None = None, api_port: int | None = None) -> None:
-        super().__init__(state_dir, instance, extra=extra, gcs_port=gcs_port or free_udp_port(),
-                         api_port=api_port or free_udp_port())
+        super().__init__(state_dir, instance, extra=extra, gcs_port=gcs_port, api_port=api_port)
 
 
 class Client:
