@@ -20,8 +20,6 @@ from collections import deque
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from autopilot.dialect import vtol_formation as m
 
 from .flight.modes import Mode
@@ -105,12 +103,13 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
     between them in ``select``; returns after ``duration_s`` of wall time or on ``stop()``."""
     v.running = True
     v.warm_up()
-    if v.bus is not None:
+    bus = v.member.bus
+    if bus is not None:
         yield_to_bus_threads()
     wall0 = time.monotonic()
     sim0 = v.sim_t
     # sim time is the swarm's (shared from the epoch, never dropped) when it has one
-    swarm = v.bus is not None or v.epoch is not None
+    swarm = bus is not None or v.epoch is not None
     if v.epoch is not None:
         wall0 += v.epoch - time.time()
     next_hello = 0.0
@@ -127,11 +126,12 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
         v.stats.wakes += 1
         busy0 = now
         v.serve(readable, now)
-        in_form = v.form is not None and v.form.active
-        if v.form is not None and v.form.active and v.modes.mode != Mode.FORMATION:
+        bus = v.member.bus  # a committed upload opens a new session
+        in_form = v.member.active
+        if in_form and v.modes.mode != Mode.FORMATION:
             v.leave_formation()  # a command (land, RTL, reposition) took the vehicle out
             in_form = False
-        dt = v.form.dt_ctrl if in_form else v.dt_ctrl
+        dt = v.member.dt_ctrl if in_form else v.dt_ctrl
         # formation: wake every control period (but not more often than every 2 ms wall)
         wake = max(FORMATION_WAKE_PERIOD_S, dt / v.speed) if in_form else WAKE_PERIOD_S
         batch = max(1, int(round(wake * v.speed / dt)))
@@ -139,16 +139,16 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
         due = int((target - v.sim_t) / dt + 0.5)
         if swarm and target < 0.0:
             # before the start: neighbours get our initial values
-            if in_form and v.bus is not None and now >= next_hello:
+            if in_form and bus is not None and now >= next_hello:
                 next_hello = now + 0.05
-                v.bus.publish(np.array([0.0]), v.form_exchange_now()[None, :])
-            if v.bus is not None:
-                v.bus.drain(v.speed)
+                v.say_hello()
+            if bus is not None:
+                bus.drain(v.speed)
         elif in_form:
             v.formation_batch(min(max(due, 0), 4 * batch))
         else:
-            if v.bus is not None:
-                v.bus.drain(v.speed)  # keep the queue short while not in formation
+            if bus is not None:
+                bus.drain(v.speed)  # keep the queue short while not in formation
             v.control_batch(min(max(due, 0), 4 * batch))
         if target - v.sim_t > 0.05 * v.speed:
             v.stats.slips += 1
@@ -189,7 +189,8 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
     rfd, wfd = os.pipe()
     os.set_blocking(rfd, False)
     os.set_blocking(wfd, False)
-    v.bus.wakeup_fd = wfd
+    bus = v.member.bus
+    bus.wakeup_fd = wfd
 
     def on_go(smp) -> None:
         go.append(smp.payload.to_bytes())
@@ -202,9 +203,9 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
         except BlockingIOError:
             pass
 
-    swarm = v.bus.prefix.split("/")[1]
-    sub = v.bus.session.declare_subscriber(lockstep.go_key(swarm), on_go)
-    done_pub = v.bus.session.declare_publisher(lockstep.done_key(swarm, v.sysid))
+    swarm = bus.prefix.split("/")[1]
+    sub = bus.session.declare_subscriber(lockstep.go_key(swarm), on_go)
+    done_pub = bus.session.declare_publisher(lockstep.done_key(swarm, v.sysid))
     t_prev = 0.0
     next_ready = 0.0
     started = False
@@ -215,12 +216,12 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
             if rfd in readable:
                 drain_pipe()
             v.serve([ln for ln in readable if ln is not rfd], now)
-            v.bus.drain(1.0)
+            bus.drain(1.0)
             if not started and now >= next_ready:
                 # initial values for the neighbours, and "ready" for the clock, until the first GO
                 next_ready = now + 0.05
-                v.bus.publish(np.array([0.0]), v.form_exchange_now()[None, :])
-                if all(nb.newest_raw >= 0.0 for nb in v.bus.neighbours.values()):
+                v.say_hello()
+                if all(nb.newest_raw >= 0.0 for nb in bus.neighbours.values()):
                     done_pub.put(lockstep.encode_done(0, v.sysid))
             while go:
                 try:
@@ -232,25 +233,25 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
                 deadline = time.monotonic() + timeout_s
                 # every neighbour's last sample of the previous step (stamped t_prev - dt) must be
                 # here; nothing newer is used, whether or not it has arrived
-                dt = v.form.dt_ctrl
+                dt = v.member.dt_ctrl
                 need = t_prev - 1.5 * dt
                 cutoff = t_prev - 0.5 * dt
                 # newest_raw: a packet the emulation drops still tells that the sender got that far
-                while any(nb.newest_raw < need for nb in v.bus.neighbours.values()):
+                while any(nb.newest_raw < need for nb in bus.neighbours.values()):
                     left = deadline - time.monotonic()
                     if left <= 0:
                         v.say(m.MAV_SEVERITY_WARNING, f"lockstep: neighbour data for {t_prev:.3f} s missing")
                         break
                     if select.select([rfd], [], [], min(left, 0.05))[0]:
                         drain_pipe()
-                    v.bus.drain(1.0)
+                    bus.drain(1.0)
                 n = int(round((t_k - v.sim_t) / dt))
                 v.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
                 t_prev = t_k
                 done_pub.put(lockstep.encode_done(k, v.sysid))
             v.send_streams()
     finally:
-        v.bus.wakeup_fd = None
+        bus.wakeup_fd = None
         del sub
         os.close(rfd)
         os.close(wfd)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control import conditions as cond
-from autopilot.control.packed import AUX_ROWS, exchange_all, pack_gains
+from autopilot.control.packed import AUX_ROWS, pack_gains
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
@@ -34,10 +34,12 @@ from autopilot.spec.plant import initial_state
 
 from . import clocks
 from .flight.commander import Commander
+from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore
 from .flight.plant import Plant
 from .mavlink import commands, streams
+from .mavlink.formation import FormationServer
 from .mavlink.ftp import FtpServer
 from .mavlink.geodesy import Home
 from .mavlink.link import MavLink
@@ -46,10 +48,7 @@ from .mavlink.mission import MissionServer, to_mission_items
 from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from .mavlink.streams import StreamScheduler
-from .swarm.upload import FormationReceiver, wall_to_sim
 
-SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
-STALE_NEIGHBOUR_S = 0.5  # a link whose data are this much older than its delay (sim s) is dropped
 PHYSICS_RATE_HZ = 1000.0
 
 @dataclass
@@ -68,25 +67,6 @@ class LoopStats:
         if len(self.lateness_ms) >= 20000:
             del self.lateness_ms[:10000]
         self.lateness_ms.append(ms)
-
-
-@dataclass
-class FormationConfig:
-    """The formation law this vehicle flies (from a scenario or an uploaded formation)."""
-
-    law_id: int
-    msg_dim: int
-    gain_row: np.ndarray
-    k_axis: np.ndarray
-    dt_ctrl: float  # the formation law's control period (s)
-    n_sub: int
-    aux0: np.ndarray  # (AUX_ROWS, 3) initial law states
-    aux_pos_rows: tuple[int, ...]  # rows of aux0 that start at the vehicle's position
-    nb_sysids: list[int]
-    nb_weight: np.ndarray  # (L,) k_ij
-    nb_offset: np.ndarray  # (L, 3) delta_ij NED m
-    t0: float = 0.0  # sim time at which the reference's t = 0
-    active: bool = False
 
 
 class Vehicle:
@@ -136,13 +116,9 @@ class Vehicle:
         self.loop_faults = 0  # faults caught in the mode logic (each reported)
         self.battery_used_mah = 0.0
         self.running = False
-        self.scn = None
-        self.bus = None
-        self.form: FormationConfig | None = None
-        self.form_version = 0
-        self.receiver = FormationReceiver(self.sysid)
-        self._pending_switch: tuple[int, float, int] | None = None  # (stage, sim time, version)
-        self.bus_config: dict = {"listen": [], "connect": [], "swarm": "default", "mode": "peer"}
+        self.scn = None  # the formation's scenario (None: not a formation member)
+        self.member = FormationMember(self.sysid, _open_bus, lambda text: self.say(m.MAV_SEVERITY_WARNING, text))
+        self.formation_server = FormationServer(self)
         self._prearm: tuple = (None, (False, ""))
         self.epoch: float | None = None
         self.uid = int.from_bytes(hashlib.sha256(f"vtol-sitl/{self.sysid}/{instance}".encode()).digest()[:8], "little")
@@ -313,53 +289,28 @@ class Vehicle:
                             f"{self.applied[0]:.5g}", f"{self.margin:.4g}"])
 
     # ------------------------------------------------------------------------------ formation
-    def setup_formation(self, scn, vehicle_id: int, listen: list[str], connect: list[str], swarm: str = "default",
-                        epoch: float | None = None, bus_mode: str = "peer", start: str = "air") -> None:
+    def setup_formation(self, scn, vehicle_id: int, endpoints: BusEndpoints | None = None,
+                        epoch: float | None = None, start: str = "air") -> None:
         """Load vehicle ``vehicle_id`` of scenario ``scn`` for the document's formation law, its
-        neighbours over the Zenoh bus; the sim clock starts at the wall-clock ``epoch`` shared by the
-        whole swarm (sim time is swarm time, so the delays are measured in one clock).
+        neighbours over the Zenoh bus (``endpoints``; default: the member's, as given at start-up);
+        the sim clock starts at the wall-clock ``epoch`` shared by the whole swarm (sim time is swarm
+        time, so the delays are measured in one clock).
 
         ``start="air"``: as in the document's simulation: in flight at the scenario's initial state,
         gains, rates and realism, formation engaged at sim time 0. ``start="ground"``: on the ground
         below the initial position (home there), the vehicle's own physics; FORMATION is entered from
-        HOLD by a mode command and left to HOLD (or LAND, RTL) like any other mode."""
-        from .swarm.bus import FormationBus
-
+        HOLD by a mode command and left to HOLD (or LAND, RTL) like any other mode. ``start="keep"``:
+        where the vehicle is (an uploaded formation)."""
         if start not in ("air", "ground", "keep"):
             raise ValueError(f"start must be 'air', 'ground' or 'keep', got {start!r}")
-        index = next((k for k, v in enumerate(scn.vehicles) if v.vid == vehicle_id), None)
-        if index is None:
-            raise ValueError(f"vehicle id {vehicle_id} is not in scenario {scn.name}")
-        if not scn.law.formation:
-            raise ValueError(f"law {scn.law.name} is not a formation law")
-        me = scn.vehicles[index]
+        me = self.member.load(scn, vehicle_id, endpoints)
         self.scn = scn
         air = start == "air"
         # air: the scenario's realism, as the single-process runner has it; otherwise the vehicle's own
         # physics (parameters), always with the ground
         self.plant.use_realism(scn.realism if air else None, me.body)
         self._apply_control_params()  # the tracking law's gains for this body
-        n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
-        dt = 1.0 / scn.control_rate_hz
-        rows, emus = [], {}
-        for lk in scn.links:
-            if index in (lk.i, lk.j):
-                other = lk.j if lk.i == index else lk.i
-                vid = scn.vehicles[other].vid
-                rows.append((vid, lk.weight, me.slot_ned_m - scn.vehicles[other].slot_ned_m))
-                emus[vid] = lk.emu_ij if lk.i == index else lk.emu_ji
-        self.form = FormationConfig(
-            law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=pack_gains(me.gains),
-            k_axis=np.asarray(me.gains.k_omega_axis, float), dt_ctrl=dt, n_sub=n_sub, aux0=me.aux0.copy(),
-            aux_pos_rows=me.aux_pos_rows, nb_sysids=[r[0] for r in rows],
-            nb_weight=np.array([r[1] for r in rows], float),
-            nb_offset=np.array([r[2] for r in rows], float).reshape(-1, 3),
-        )
-        horizon = scn.delay_bound_s + 1.0
-        self.bus = FormationBus(swarm, scn.name, vehicle_id, scn.law.law_id, scn.law.msg_dim, emus, listen, connect,
-                                horizon, seed=scn.realism.seed, mode=bus_mode)
         self.epoch = epoch
-        self._silent_reported: set[int] = set()
         if air:
             self.plant.reset(me.x0)
             self.modes.armed = True
@@ -369,80 +320,52 @@ class Vehicle:
             spawn = np.array([me.x0[0], me.x0[1], 0.0])
             self.plant.reset(initial_state(spawn))
             self.modes.home_ned_m = spawn
-        self.bus_config = {"listen": listen, "connect": connect, "swarm": swarm, "mode": bus_mode}
 
     def engage_formation(self, t0: float | None = None, aux: np.ndarray | None = None) -> tuple[bool, str]:
         """Switch to the formation law from the current state (from HOLD: in the air, armed). The
         law's states start from the scenario's initial values, those given as "pos" at the vehicle's
         position; the reference v_d(t) is evaluated from ``t0`` (default: now)."""
         fm = self.modes
-        if self.form is None:
+        if self.member.config is None:
             return False, "no formation loaded"
         if not fm.flying:
             return False, "formation refused: not flying"
-        f = self.form
-        a = f.aux0.copy() if aux is None else np.array(aux, float)
-        for r in f.aux_pos_rows:
-            a[r] = self.x[0:3]
-        self.aux = a
-        f.t0 = self.sim_t if t0 is None else float(t0)
-        f.active = True
+        self.aux = self.member.engage(self.x[0:3], self.sim_t, t0, aux)
         fm.mode = Mode.FORMATION
         fm.target_pos = None
         fm.target_vel = None
-        self._silent_reported = set()
         return True, f"formation {self.scn.law.name} engaged"
 
     def leave_formation(self) -> None:
         """Back to the tracking law: the reference generator starts where the vehicle is, at its velocity."""
-        if self.form is None or not self.form.active:
+        if not self.member.leave():
             return
-        self.form.active = False
         self.ref = np.zeros((5, 3))
         self.ref[0] = self.est[0:3]
         self.ref[1] = self.est[3:6]
         self.aux = np.zeros((AUX_ROWS, 3))
 
-    def form_exchange_now(self) -> np.ndarray:
-        f = self.form
-        msgs = exchange_all(f.law_id, self.aux[None], self.x[None], self.scn.reference.array(0.0),
-                                   f.gain_row[None], self.body.inertia_kg_m2[None], f.k_axis[None], f.msg_dim)
-        return msgs[0]
-
     def formation_batch(self, n: int, newest_s: float = math.inf) -> None:
-        """n periods of the formation law; neighbours' data from the bus, delayed per link (samples
-        stamped after ``newest_s`` ignored: lockstep). A link with nothing received, or whose data
-        are older than STALE_NEIGHBOUR_S (the neighbour left formation or went silent), is not used."""
+        """n periods of the formation law (see :meth:`FormationMember.periods`; samples stamped after
+        ``newest_s`` ignored: lockstep)."""
         if n <= 0:
             return
-        f = self.form
-        self.bus.drain(self.speed)
-        ts = self.sim_t + f.dt_ctrl * np.arange(n)
-        refs = self.scn.reference.arrays(ts - f.t0)
-        L = len(f.nb_sysids)
-        nb_msgs = np.zeros((n, L, f.msg_dim))
-        weight = f.nb_weight.copy()
-        for r, j in enumerate(f.nb_sysids):
-            nbr = self.bus.neighbours[j]
-            if ts[-1] - nbr.emu.bound_s() - min(nbr.newest, newest_s) > STALE_NEIGHBOUR_S:
-                weight[r] = 0.0
-                continue
-            for k in range(n):
-                v = nbr.delayed(float(ts[k]), newest_s)
-                if v is None:
-                    weight[r] = 0.0  # nothing received yet: the link is not used
-                    break
-                nb_msgs[k, r] = v
-        step = self.plant.formation_periods(n, f.dt_ctrl, f.n_sub, f.law_id, self.aux, refs, weight, f.nb_offset,
-                                            nb_msgs, f.gain_row, f.k_axis, f.msg_dim)
-        self.bus.publish(ts, step.msgs)
+        step = self.member.periods(self.plant, n, self.sim_t, self.aux, self.speed, time.time(), newest_s)
         self.aux, self.cmd, self.applied, self.margin = step.aux, step.cmd, step.applied, step.margin
-        self._after_periods(n, f.dt_ctrl)
-        now = time.time()
-        for j in self.bus.silent(now, SILENT_NEIGHBOUR_S):
-            if j not in self._silent_reported:
-                self._silent_reported.add(j)
-                self.say(m.MAV_SEVERITY_WARNING, f"neighbour {j} silent for {SILENT_NEIGHBOUR_S:g} s")
+        self._after_periods(n, self.member.dt_ctrl)
+
+    def say_hello(self) -> None:
+        """Before the swarm's start: the neighbours get this vehicle's initial values."""
+        self.member.hello(self.aux, self.x, self.body.inertia_kg_m2)
+
+    def fly_uploaded(self, version: int, scn) -> None:
+        """Fly a committed formation (FORMATION_COMMAND COMMIT): same bus endpoints, the vehicle stays
+        where it is; the kernels loaded now, not at the start time."""
+        self.setup_formation(scn, self.sysid, epoch=self.epoch, start="keep")
+        self.member.version = version
+        self._load_kernels()
+        clocks.yield_to_bus_threads()  # the new session's threads exist now
+        self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} committed")
 
     def place_at_home(self, pos_ned_m: np.ndarray) -> None:
         """On the ground at ``pos_ned_m`` (the swarm's frame), which becomes home (RTL, HOME_POSITION)."""
@@ -462,8 +385,7 @@ class Vehicle:
         home = self.modes.home_ned_m.copy()
         self.plant.reset(initial_state(home))
         self.commander.modes = FlightModes(home)
-        if self.form is not None:
-            self.form.active = False
+        self.member.leave()
         self.begin_flight()
 
     def _battery(self, dt: float) -> None:
@@ -512,8 +434,7 @@ class Vehicle:
                 except Exception as e:  # noqa: BLE001 - reported, the vehicle flies on
                     link.stats.rx_handler_errors += 1
                     self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
-        self._switch_due()
-        for out in self.receiver.tick(now):
+        for out in self.formation_server.tick(now):
             self.links[0].send(out)
 
     def warm_up(self) -> None:
@@ -526,14 +447,8 @@ class Vehicle:
         gc.freeze()
 
     def _load_kernels(self) -> None:
-        f = self.form
-        if f is not None:
-            self.form_exchange_now()
-            self.scn.reference.arrays(np.zeros(2))
-            L = len(f.nb_sysids)
-            self.plant.formation_periods(1, f.dt_ctrl, f.n_sub, f.law_id, self.aux, self.scn.reference.array(0.0)[None],
-                                         np.zeros(L), f.nb_offset, np.zeros((1, L, f.msg_dim)), f.gain_row, f.k_axis,
-                                         f.msg_dim, dry=True)
+        if self.member.config is not None:
+            self.member.warm_up(self.plant, self.aux, self.x, self.body.inertia_kg_m2)
         tp, tv = target_arrays(None, None)
         for flying in (False, True):
             self.plant.tracking_periods(1, self.dt_ctrl, self.n_sub, self.law_id, flying, 0.0, self.aux, self.ref, tp,
@@ -555,14 +470,7 @@ class Vehicle:
             "rx_bad": sum(ln.stats.rx_bad for ln in self.links),
             "rx_unknown": sum(ln.stats.rx_unknown for ln in self.links),
             "rejected_setpoints": self.rejected_setpoints, "loop_faults": self.loop_faults,
-            "bus": None if self.bus is None else {
-                "rx_bad": self.bus.rx_bad, "rx_foreign": self.bus.rx_foreign, "rx_invalid": self.bus.rx_invalid,
-                "latency": self.bus.latency_percentiles(),
-                "neighbours": {str(j): {"received": nb.stats.received, "late": nb.stats.late,
-                                        "lost_emulated": nb.stats.lost_emulated, "starved": nb.line.starved}
-                               for j, nb in self.bus.neighbours.items()},
-                "silent_reported": sorted(self._silent_reported),
-            },
+            "bus": self.member.report(),
         }
 
     def close(self) -> None:
@@ -576,8 +484,7 @@ class Vehicle:
             pass
         for link in self.links:
             link.close()
-        if self.bus is not None:
-            self.bus.close()
+        self.member.close()
         if self._log is not None:
             self._log_file.close()
             self._log = None
@@ -665,86 +572,9 @@ class Vehicle:
                 for out in self.ftp.handle(msg, link.mav):
                     link.send(out)
         elif t.startswith("FORMATION_"):
-            self._formation_protocol(msg, link, now)
+            self.formation_server.handle(msg, link, now)
         elif t == "HEARTBEAT":
             pass
-
-    # ------------------------------------------------------------------------------ formation upload
-    def _formation_protocol(self, msg, link: MavLink, now: float) -> None:
-        """FORMATION_UPLOAD / _CHUNK / _COMMAND (see autopilot.swarm.upload)."""
-        t = msg.get_type()
-        rx = self.receiver
-        out: list = []
-        if t == "FORMATION_UPLOAD":
-            out = rx.on_upload(msg, now)
-        elif t == "FORMATION_CHUNK":
-            out = rx.on_chunk(msg, now)
-        elif t == "FORMATION_COMMAND":
-            out = [self._formation_command(msg)]
-        for o in out:
-            o.target_system = msg.get_srcSystem()
-            o.target_component = msg.get_srcComponent()
-            link.send(o)
-
-    def _formation_command(self, msg):
-        rx = self.receiver
-        stage, version = msg.stage, msg.version
-        result, why = m.FORMATION_RESULT_ACCEPTED, ""
-        if stage == m.FORMATION_STAGE_COMMIT:
-            if self.form is not None and self.form.active:
-                result, why = m.FORMATION_RESULT_DENIED, "in FORMATION: stop it before a new version"
-            else:
-                result, why = rx.commit(version)
-                if result == m.FORMATION_RESULT_ACCEPTED and (self.form is None or self.form_version != version):
-                    try:
-                        self._load_uploaded()
-                    except (ValueError, OSError) as e:
-                        rx.active = None
-                        result, why = m.FORMATION_RESULT_INVALID, str(e)
-        elif stage == m.FORMATION_STAGE_ABORT:
-            result, why = rx.abort(version)
-            if self._pending_switch is not None and self._pending_switch[2] == version:
-                self._pending_switch = None  # a start that not every vehicle accepted is called off
-        elif stage in (m.FORMATION_STAGE_START, m.FORMATION_STAGE_STOP):
-            active = rx.active[0] if rx.active is not None else (self.form_version if self.form is not None else 0)
-            if version not in (0, active) or self.form is None:
-                result, why = m.FORMATION_RESULT_NO_SUCH_VERSION, f"active version is {active}"
-            elif stage == m.FORMATION_STAGE_START and not self.modes.flying:
-                result, why = m.FORMATION_RESULT_DENIED, "not flying: take off first"
-            else:
-                t_wall = msg.start_time_us * 1e-6 if msg.start_time_us else time.time()
-                t_sim = wall_to_sim(t_wall, time.time(), self.sim_t, self.speed)
-                self._pending_switch = (stage, max(t_sim, self.sim_t), active)
-            version = active
-        return m.MAVLink_formation_ack_message(0, 0, version, stage, result, why[:50].encode())
-
-    def _load_uploaded(self) -> None:
-        """Fly the committed formation: same bus endpoints, the vehicle stays where it is."""
-        version, scn, _text = self.receiver.active
-        if self.bus is not None:
-            self.bus.close()
-            self.bus = None
-        b = self.bus_config
-        self.setup_formation(scn, self.sysid, b["listen"], b["connect"], b["swarm"], self.epoch, b["mode"],
-                             start="keep")
-        self.form_version = version
-        self._load_kernels()  # now, not at the start time
-        clocks.yield_to_bus_threads()  # the new session's threads exist now
-        self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} committed")
-
-    def _switch_due(self) -> None:
-        """Enter or leave FORMATION at the common time a START / STOP gave."""
-        if self._pending_switch is None:
-            return
-        stage, t_sim, _version = self._pending_switch
-        if self.sim_t + 1e-9 < t_sim:
-            return
-        self._pending_switch = None
-        if stage == m.FORMATION_STAGE_START:
-            ok, why = self.engage_formation(t0=t_sim)
-            self.say(m.MAV_SEVERITY_INFO if ok else m.MAV_SEVERITY_WARNING, why)
-        elif self.modes.mode == Mode.FORMATION:
-            self.commander.request_mode(Mode.HOLD)
 
     def _param_changed(self, name: str) -> None:
         """A parameter was set: apply it where it acts."""
@@ -818,6 +648,13 @@ class Vehicle:
         cur = next((index[s] for s in sorted(index) if s >= self.mission.current), len(items) - 1)
         for e in self.modes.set_mission(items, cur, self.x[0:3]):
             self._mode_event(e)
+
+
+def _open_bus(*args, **kwargs):
+    """A formation bus session (zenoh is imported with the first formation, not with the vehicle)."""
+    from .swarm.bus import FormationBus
+
+    return FormationBus(*args, **kwargs)
 
 
 def vehicle_state_dir(state_dir: Path | None, sysid: int) -> Path:

@@ -167,7 +167,7 @@ def precompile(scenario: str | Scenario, state_dir: Path, latency: str | None = 
     v = build_vehicle(0, sysid=scn.vehicles[0].vid, state_dir=state_dir / "precompile", log=False,
                       gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
     try:
-        v.setup_formation(scn, scn.vehicles[0].vid, [], [])
+        v.setup_formation(scn, scn.vehicles[0].vid)
         v.warm_up()
     finally:
         v.close()

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import ParamStore
 from autopilot.flight.plant import FormationStep, TrackingStep
 from autopilot.mavlink.geodesy import Home
@@ -244,9 +245,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
     v.epoch = args.epoch
-    v.bus_config = {"listen": [e for e in args.bus_listen.split(",") if e],
-                    "connect": [e for e in args.bus_connect.split(",") if e], "swarm": args.swarm,
-                    "mode": args.bus_mode}
+    v.member.endpoints = BusEndpoints([e for e in args.bus_listen.split(",") if e],
+                                      [e for e in args.bus_connect.split(",") if e], args.swarm, args.bus_mode)
     if args.spawn is not None:
         if args.scenario:
             print("autopilot: --spawn is for a vehicle without --scenario (a formation spawns its own)",
@@ -260,10 +260,8 @@ def main(argv: list[str] | None = None) -> int:
             bad = [x for x in scn.verdicts if not x.passed]
             if bad:
                 raise ValueError(f"scenario refused: {bad[0].equation}: {bad[0].detail}")
-            listen = [e for e in args.bus_listen.split(",") if e]
-            connect = [e for e in args.bus_connect.split(",") if e]
-            v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, listen, connect,
-                              args.swarm, args.epoch, args.bus_mode, start=args.start)
+            v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, epoch=args.epoch,
+                              start=args.start)
         except (ScenarioError, ValueError) as e:
             print(f"autopilot: {e}", file=sys.stderr)
             v.close()
@@ -275,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{gcs.remote[0]}:{gcs.remote[1]}, api link 127.0.0.1:{api.local_port} -> {api.remote[0]}:{api.remote[1]}, "
           f"speed {v.speed:g}x, log {v.log_path}", flush=True)
     if args.lockstep:
-        if v.bus is None:
+        if v.member.bus is None:
             print("autopilot: --lockstep needs --scenario", file=sys.stderr)
             v.close()
             return 2

@@ -219,9 +219,9 @@ def mission_current(v: VehicleView, mav: m.MAVLink):
 @stream(m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, 1.0)
 def bus_latency(v: VehicleView, mav: m.MAVLink):
     """In a swarm: the formation bus's one-way transport latency over the last 500 samples, p99 (ms)."""
-    if v.bus is None:
+    if v.member.bus is None:
         return None
-    lat = v.bus.latency_percentiles(recent=500)
+    lat = v.member.bus.latency_percentiles(recent=500)
     if not lat:
         return None
     return mav.named_value_float_encode(time_boot_ms(v), b"BUS_P99_MS", lat["p99_ms"])

@@ -49,7 +49,7 @@ def _pump(v: Vehicle, now: float = 0.0) -> None:
     for link in v.links:
         for msg in link.receive(now):
             v.handle(msg, link, now)
-    for out in v.receiver.tick(now):
+    for out in v.formation_server.tick(now):
         v.links[0].send(out)
 
 

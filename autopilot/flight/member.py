@@ -1,0 +1,226 @@
+"""The formation member: this vehicle's place in a formation, as ArduPilot's ``AP_Follow`` owns its
+target, its estimates and its messages.
+
+It holds which law the vehicle flies (Theorem 5.1 / 5.2 / 6.1 / 6.2: the compiled kernels of
+:mod:`autopilot.control.packed`), the vehicle's gains, its neighbours j with their weights k_ij and
+offsets delta_ij = slot_i - slot_j (NED, m), and the bus session they speak on. It engages and leaves
+the law, and runs its control periods: the neighbours' delayed values from the bus, the law and the
+plant over the batch, the vehicle's own values published.
+
+No I/O of its own: the bus session is opened through the injected ``open_bus`` (the vehicle hands
+in :class:`autopilot.swarm.bus.FormationBus`), and the wall clock is passed in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from autopilot.control.packed import exchange_all, pack_gains
+
+from .plant import FormationStep, Plant
+
+SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
+STALE_NEIGHBOUR_S = 0.5  # a link whose data are this much older than its delay (sim s) is dropped
+
+Warn = Callable[[str], None]  # reports a warning to the ground station (STATUSTEXT)
+# open_bus(swarm, scenario, vehicle_id, law_id, msg_dim, emulations {sysid: LinkEmulation}, listen,
+# connect, horizon_s, seed, mode) -> a bus session (autopilot.swarm.bus.FormationBus)
+OpenBus = Callable[..., Any]
+
+
+@dataclass
+class FormationConfig:
+    """The formation law this vehicle flies (from a scenario or an uploaded formation)."""
+
+    law_id: int
+    msg_dim: int
+    gain_row: np.ndarray
+    k_axis: np.ndarray
+    dt_ctrl: float  # the formation law's control period (s)
+    n_sub: int
+    aux0: np.ndarray  # (AUX_ROWS, 3) initial law states
+    aux_pos_rows: tuple[int, ...]  # rows of aux0 that start at the vehicle's position
+    nb_sysids: list[int]
+    nb_weight: np.ndarray  # (L,) k_ij
+    nb_offset: np.ndarray  # (L, 3) delta_ij NED m
+    t0: float = 0.0  # sim time at which the reference's t = 0
+    active: bool = False
+
+
+@dataclass
+class BusEndpoints:
+    """Where the member's bus session listens and connects (Zenoh locators), its swarm's name, and
+    peer or client mode. Kept so that a formation uploaded later opens its session on the same ones."""
+
+    listen: list[str] = field(default_factory=list)
+    connect: list[str] = field(default_factory=list)
+    swarm: str = "default"
+    mode: str = "peer"
+
+
+class FormationMember:
+    """Vehicle ``sysid``'s membership of a formation (none loaded until :meth:`load`)."""
+
+    def __init__(self, sysid: int, open_bus: OpenBus, warn: Warn) -> None:
+        self.sysid = sysid
+        self.open_bus = open_bus
+        self.warn = warn
+        self.scn = None
+        self.config: FormationConfig | None = None
+        self.bus = None
+        self.version = 0  # the uploaded formation version flown (0: from the command line)
+        self.endpoints = BusEndpoints()
+        self.silent_reported: set[int] = set()
+
+    @property
+    def active(self) -> bool:
+        """The formation law is flying."""
+        return self.config is not None and self.config.active
+
+    @property
+    def dt_ctrl(self) -> float:
+        return self.config.dt_ctrl
+
+    def load(self, scn, vehicle_id: int, endpoints: BusEndpoints | None = None):
+        """Take vehicle ``vehicle_id``'s place in scenario ``scn`` (its law, gains, neighbours and a
+        bus session for them; a previous session is closed). Returns the scenario's VehicleSetup."""
+        index = next((k for k, v in enumerate(scn.vehicles) if v.vid == vehicle_id), None)
+        if index is None:
+            raise ValueError(f"vehicle id {vehicle_id} is not in scenario {scn.name}")
+        if not scn.law.formation:
+            raise ValueError(f"law {scn.law.name} is not a formation law")
+        me = scn.vehicles[index]
+        rows, emus = [], {}
+        for lk in scn.links:
+            if index in (lk.i, lk.j):
+                other = lk.j if lk.i == index else lk.i
+                vid = scn.vehicles[other].vid
+                rows.append((vid, lk.weight, me.slot_ned_m - scn.vehicles[other].slot_ned_m))
+                emus[vid] = lk.emu_ij if lk.i == index else lk.emu_ji
+        config = FormationConfig(
+            law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=pack_gains(me.gains),
+            k_axis=np.asarray(me.gains.k_omega_axis, float), dt_ctrl=1.0 / scn.control_rate_hz,
+            n_sub=int(round(scn.physics_rate_hz / scn.control_rate_hz)), aux0=me.aux0.copy(),
+            aux_pos_rows=me.aux_pos_rows, nb_sysids=[r[0] for r in rows],
+            nb_weight=np.array([r[1] for r in rows], float),
+            nb_offset=np.array([r[2] for r in rows], float).reshape(-1, 3),
+        )
+        if endpoints is not None:
+            self.endpoints = endpoints
+        self.close()
+        e = self.endpoints
+        self.bus = self.open_bus(e.swarm, scn.name, vehicle_id, scn.law.law_id, scn.law.msg_dim, emus, e.listen,
+                                 e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode)
+        self.scn = scn
+        self.config = config
+        self.silent_reported = set()
+        return me
+
+    def engage(self, pos_ned_m: np.ndarray, sim_t: float, t0: float | None = None,
+               aux: np.ndarray | None = None) -> np.ndarray:
+        """Start the law: returns its initial states (AUX_ROWS, 3): the scenario's (or ``aux``), the
+        rows given as "pos" at ``pos_ned_m``; the reference v_d(t) is evaluated from ``t0`` (sim s,
+        default ``sim_t``)."""
+        f = self.config
+        a = f.aux0.copy() if aux is None else np.array(aux, float)
+        for r in f.aux_pos_rows:
+            a[r] = pos_ned_m
+        f.t0 = sim_t if t0 is None else float(t0)
+        f.active = True
+        self.silent_reported = set()
+        return a
+
+    def leave(self) -> bool:
+        """Stop the law; False if it was not flying."""
+        if not self.active:
+            return False
+        self.config.active = False
+        return True
+
+    def exchange(self, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> np.ndarray:
+        """What this vehicle tells its neighbours now (msg_dim,), from its law states and true state (13,)."""
+        f = self.config
+        msgs = exchange_all(f.law_id, aux[None], x[None], self.scn.reference.array(0.0), f.gain_row[None],
+                            inertia_kg_m2[None], f.k_axis[None], f.msg_dim)
+        return msgs[0]
+
+    def hello(self, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
+        """Publish the initial values, stamped sim time 0 (before the swarm's start)."""
+        self.bus.publish(np.array([0.0]), self.exchange(aux, x, inertia_kg_m2)[None, :])
+
+    def neighbour_inputs(self, ts: np.ndarray, newest_s: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+        """The law's neighbour inputs at sim times ``ts`` (n,): weights (L,) and delayed values (n, L,
+        msg_dim). A link with nothing received, or whose data are older than STALE_NEIGHBOUR_S past its
+        delay bound (the neighbour left formation or went silent), gets weight 0; samples stamped after
+        ``newest_s`` are not used (lockstep)."""
+        f = self.config
+        n = len(ts)
+        nb_msgs = np.zeros((n, len(f.nb_sysids), f.msg_dim))
+        weight = f.nb_weight.copy()
+        for r, j in enumerate(f.nb_sysids):
+            nbr = self.bus.neighbours[j]
+            if ts[-1] - nbr.emu.bound_s() - min(nbr.newest, newest_s) > STALE_NEIGHBOUR_S:
+                weight[r] = 0.0
+                continue
+            for k in range(n):
+                v = nbr.delayed(float(ts[k]), newest_s)
+                if v is None:
+                    weight[r] = 0.0  # nothing received yet: the link is not used
+                    break
+                nb_msgs[k, r] = v
+        return weight, nb_msgs
+
+    def periods(self, plant: Plant, n: int, sim_t: float, aux: np.ndarray, speed: float, wall_now: float,
+                newest_s: float = math.inf) -> FormationStep:
+        """``n`` control periods of the law from ``sim_t``: the bus drained (``speed``: the swarm's
+        sim-time rate), the plant advanced, this vehicle's values published; a neighbour silent for
+        SILENT_NEIGHBOUR_S of wall time (``wall_now``, s since the epoch) is reported once."""
+        f = self.config
+        self.bus.drain(speed)
+        ts = sim_t + f.dt_ctrl * np.arange(n)
+        refs = self.scn.reference.arrays(ts - f.t0)
+        weight, nb_msgs = self.neighbour_inputs(ts, newest_s)
+        step = plant.formation_periods(n, f.dt_ctrl, f.n_sub, f.law_id, aux, refs, weight, f.nb_offset, nb_msgs,
+                                       f.gain_row, f.k_axis, f.msg_dim)
+        self.bus.publish(ts, step.msgs)
+        for j in self.bus.silent(wall_now, SILENT_NEIGHBOUR_S):
+            if j not in self.silent_reported:
+                self.silent_reported.add(j)
+                self.warn(f"neighbour {j} silent for {SILENT_NEIGHBOUR_S:g} s")
+        return step
+
+    def warm_up(self, plant: Plant, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
+        """Load the compiled kernels of this law (from the disk cache) on copies, before the clock runs."""
+        f = self.config
+        self.exchange(aux, x, inertia_kg_m2)
+        self.scn.reference.arrays(np.zeros(2))
+        L = len(f.nb_sysids)
+        plant.formation_periods(1, f.dt_ctrl, f.n_sub, f.law_id, aux, self.scn.reference.array(0.0)[None],
+                                np.zeros(L), f.nb_offset, np.zeros((1, L, f.msg_dim)), f.gain_row, f.k_axis,
+                                f.msg_dim, dry=True)
+
+    def report(self) -> dict | None:
+        """The bus's counters and latency, per neighbour (None: no bus)."""
+        if self.bus is None:
+            return None
+        b = self.bus
+        return {
+            "rx_bad": b.rx_bad, "rx_foreign": b.rx_foreign, "rx_invalid": b.rx_invalid,
+            "latency": b.latency_percentiles(),
+            "neighbours": {str(j): {"received": nb.stats.received, "late": nb.stats.late,
+                                    "lost_emulated": nb.stats.lost_emulated, "starved": nb.line.starved}
+                           for j, nb in b.neighbours.items()},
+            "silent_reported": sorted(self.silent_reported),
+        }
+
+    def close(self) -> None:
+        """Close the bus session (if any)."""
+        if self.bus is not None:
+            self.bus.close()
+            self.bus = None
+
