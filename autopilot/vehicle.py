@@ -30,6 +30,7 @@ from autopilot.control.packed import AUX_ROWS, pack_gains
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
+from autopilot.spec import air_start_offset, translated
 from autopilot.spec.plant import initial_state
 
 from . import clocks
@@ -297,29 +298,36 @@ class Vehicle:
         time, so the delays are measured in one clock).
 
         ``start="air"``: as in the document's simulation: in flight at the scenario's initial state,
-        gains, rates and realism, formation engaged at sim time 0. ``start="ground"``: on the ground
+        gains, rates and realism, formation engaged at sim time 0; the swarm lifted by
+        :func:`autopilot.spec.air_start_offset` so that the flight stays above the vehicles' homes
+        (each on the ground below its initial position). ``start="ground"``: on the ground
         below the initial position (home there), the vehicle's own physics; FORMATION is entered from
         HOLD by a mode command and left to HOLD (or LAND, RTL) like any other mode. ``start="keep"``:
         where the vehicle is (an uploaded formation)."""
         if start not in ("air", "ground", "keep"):
             raise ValueError(f"start must be 'air', 'ground' or 'keep', got {start!r}")
+        air = start == "air"
+        if air:
+            # the whole swarm lifted alike (same file, same lift), so that the document's flight stays
+            # above the vehicles' homes; the laws fly the same trajectories, moved
+            scn = translated(scn, air_start_offset(scn))
         me = self.member.load(scn, vehicle_id, endpoints)
         self.scn = scn
-        air = start == "air"
         # air: the scenario's realism, as the single-process runner has it; otherwise the vehicle's own
         # physics (parameters), always with the ground
         self.plant.use_realism(scn.realism if air else None, me.body)
         self._apply_control_params()  # the tracking law's gains for this body
         self.epoch = epoch
+        below = np.array([me.x0[0], me.x0[1], 0.0])  # the ground below the initial position
         if air:
             self.plant.reset(me.x0)
+            self.modes.home_ned_m = below
             self.modes.armed = True
             self.modes.landed = False
             self.engage_formation(t0=0.0, aux=me.aux0)
         elif start == "ground":
-            spawn = np.array([me.x0[0], me.x0[1], 0.0])
-            self.plant.reset(initial_state(spawn))
-            self.modes.home_ned_m = spawn
+            self.plant.reset(initial_state(below))
+            self.modes.home_ned_m = below
 
     def engage_formation(self, t0: float | None = None, aux: np.ndarray | None = None) -> tuple[bool, str]:
         """Switch to the formation law from the current state (from HOLD: in the air, armed). The

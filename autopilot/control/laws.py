@@ -40,6 +40,11 @@ class LawSpec:
     delays: str  # "none", "constant", "time-varying", "arbitrary-constant"
     beta: str  # "compensating" (5.14)-family or "plain" (5.51) with erratum 3
     equations: str
+    # the auxiliary states (AuxState fields) that are positions (NED m): a translation of the whole
+    # formation moves them with the vehicles, and the law is invariant under it (psi of (5.28) and
+    # (5.48) integrates v_d + k_psi (xi - psi); xi_hat estimates xi; alpha of (6.38) is a position;
+    # theta (5.5) is not: its dynamics are saturated). Checked in tests/closed_loop/test_translation.py.
+    position_states: tuple[str, ...] = ()
 
 
 LAWS: dict[str, LawSpec] = {
@@ -50,14 +55,15 @@ LAWS: dict[str, LawSpec] = {
         LawSpec("thm5.1", 2, 6, ("xi", "z"), True, True, "none", "compensating", "(5.4)-(5.16), (5.22)"),
         LawSpec(
             "thm5.2", 3, 9, ("xi", "upsilon_omega", "zeta"), False, True, "none", "compensating",
-            "(5.27)-(5.37)",
+            "(5.27)-(5.37)", ("psi", "xi_hat"),
         ),
-        LawSpec("thm5.3", 4, 3, ("xi",), False, True, "none", "plain", "(5.42)-(5.51)"),
+        LawSpec("thm5.3", 4, 3, ("xi",), False, True, "none", "plain", "(5.42)-(5.51)", ("psi",)),
         LawSpec("classic", 5, 9, ("pos", "vel", "acc"), True, True, "none", "compensating", "(5.23)-(5.24)"),
         LawSpec("thm6.1", 6, 6, ("xi", "z"), True, True, "constant", "compensating", "(6.2)-(6.12)"),
         LawSpec("thm6.2", 7, 3, ("xi",), True, True, "time-varying", "plain", "(6.23)-(6.28)"),
         LawSpec("thm6.3", 8, 6, ("xi", "z"), True, True, "arbitrary-constant", "plain", "(6.33)"),
-        LawSpec("thm6.4", 9, 6, ("alpha", "alpha_dot"), False, True, "constant", "plain", "(6.38)-(6.46)"),
+        LawSpec("thm6.4", 9, 6, ("alpha", "alpha_dot"), False, True, "constant", "plain", "(6.38)-(6.46)",
+                ("alpha",)),
     ]
 }
 

@@ -10,10 +10,10 @@ from .checks import check_scenario, failed
 from .fields import ScenarioError
 from .files import builtin_names, builtin_path, load_scenario, parse_scenario, parse_text, read_text, resolve
 from .latency import LinkEmulation, parse_latency_spec, with_latency
-from .model import Link, Realism, Scenario, VehicleSetup
+from .model import AIR_START_MIN_ALT_M, Link, Realism, Scenario, VehicleSetup, air_start_offset, translated
 
 __all__ = [
-    "Link", "LinkEmulation", "Realism", "Scenario", "ScenarioError", "VehicleSetup", "builtin_names", "builtin_path",
-    "check_scenario", "failed", "load_scenario", "parse_latency_spec", "parse_scenario", "parse_text", "read_text",
-    "resolve", "with_latency",
+    "AIR_START_MIN_ALT_M", "Link", "LinkEmulation", "Realism", "Scenario", "ScenarioError", "VehicleSetup",
+    "air_start_offset", "builtin_names", "builtin_path", "check_scenario", "failed", "load_scenario",
+    "parse_latency_spec", "parse_scenario", "parse_text", "read_text", "resolve", "translated", "with_latency",
 ]

@@ -8,6 +8,7 @@ position (``index``) in ``vehicles``; ``vid`` is the MAVLink system id.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,10 +17,14 @@ from autopilot.control import conditions as cond
 from autopilot.control.delay_line import DelaySpec
 from autopilot.control.laws import LawSpec
 from autopilot.control.reference import HarmonicReference
-from autopilot.control.types import Gains
+from autopilot.control.types import AUX_NAMES, Gains
 
 from .latency import LinkEmulation
 from .plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams
+
+# With ``--start air`` the document's flight is lifted so that its lowest point, over the whole
+# scenario (the Chapter 5 reference descends at 1 m/s), stays this high above the vehicles' homes
+AIR_START_MIN_ALT_M = 10.0
 
 
 @dataclass
@@ -106,3 +111,32 @@ class Scenario:
     def refused(self) -> list[cond.Verdict]:
         """The conditions that failed (empty: the theorem covers this scenario)."""
         return [v for v in self.verdicts if not v.passed]
+
+
+def translated(scn: Scenario, offset_ned_m: np.ndarray) -> Scenario:
+    """The same flight moved by ``offset_ned_m`` (3,) NED m: every initial position, the auxiliary
+    states given as "pos" and the law's position states (``LawSpec.position_states``) move with it.
+    The document's formation laws are invariant under it: the vehicles fly the same trajectories,
+    moved (tests/closed_loop/test_translation.py)."""
+    d = np.asarray(offset_ned_m, float).reshape(3)
+    law_rows = {AUX_NAMES.index(name) for name in scn.law.position_states}
+    vehicles = []
+    for v in scn.vehicles:
+        x0 = v.x0.copy()
+        x0[0:3] += d
+        aux0 = v.aux0.copy()
+        for r in law_rows | set(v.aux_pos_rows):
+            aux0[r] += d
+        vehicles.append(dataclasses.replace(v, x0=x0, aux0=aux0))
+    return dataclasses.replace(scn, vehicles=vehicles)
+
+
+def air_start_offset(scn: Scenario, min_alt_m: float = AIR_START_MIN_ALT_M) -> np.ndarray:
+    """The lift (NED m, (3,): (0, 0, -h), h >= 0) that keeps the document's flight at least
+    ``min_alt_m`` above a ground through D = 0 for the scenario's duration: the lowest initial
+    vehicle plus the reference's descent (a formation translates with v_d)."""
+    ts = np.linspace(0.0, scn.duration_s, 1 + max(1, int(scn.duration_s * 10)))
+    pd = scn.reference.arrays(ts)[:, 0, 2]
+    descent = float(np.max(pd - pd[0]))
+    lowest = max(float(v.x0[2]) for v in scn.vehicles) + max(0.0, descent)
+    return np.array([0.0, 0.0, -max(0.0, lowest + min_alt_m)])

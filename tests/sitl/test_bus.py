@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autopilot.spec import load_scenario
+from autopilot.spec import AIR_START_MIN_ALT_M, air_start_offset, load_scenario
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.packet import encode
 from sim.launcher import start_swarm, stop_pids
@@ -105,6 +105,14 @@ def test_formation_over_zenoh_matches_single_process(tmp_path, name, sim_s, spee
     final = _formation_error(logs, scn, t_end)
     limit = 0.05 if name == "thesis-6.3" else 0.01
     assert final < limit
+    # the document's flight, lifted: every vehicle at least AIR_START_MIN_ALT_M above its home
+    # (D = 0) for the whole run, its trajectory the runner's moved by the lift
+    lift = air_start_offset(scn)
+    for v in scn.vehicles:
+        t, p = logs[v.vid]
+        assert p[:, 2].max() < -AIR_START_MIN_ALT_M + 0.5, (v.vid, p[:, 2].max())
+        k = int(np.argmin(np.abs(ref.t - t[0])))
+        np.testing.assert_allclose(p[0], ref.x[k, scn.index_of(v.vid), 0:3] + lift, atol=0.05)
     for v in scn.vehicles:
         stats = json.loads((state / f"vehicle-{v.vid}" / "loop_stats.json").read_text())
         # slips (a loaded machine) do not break the swarm's common clock: the agreement above is

@@ -14,7 +14,7 @@ from autopilot.flight.member import STALE_NEIGHBOUR_S
 from autopilot.flight.modes import Mode
 from autopilot.flight.params import ParamStore
 from autopilot.mavlink.link import MemoryLink
-from autopilot.spec import load_scenario
+from autopilot.spec import AIR_START_MIN_ALT_M, load_scenario
 from autopilot.spec.plant import RigidBodyParams
 from autopilot.swarm.packet import encode
 from autopilot.vehicle import Vehicle
@@ -53,6 +53,10 @@ def test_member_takes_its_place_engages_and_leaves(vehicle):
     np.testing.assert_allclose(offsets[4], [-4, 4, 0])
     assert v.member.active and v.modes.mode == Mode.FORMATION and v.modes.armed and not v.modes.landed
     np.testing.assert_allclose(v.x, me.x0)
+    # the document's initial state (10, -1, 2), the swarm lifted above the homes (each below its vehicle)
+    lift = 2 + 40 + AIR_START_MIN_ALT_M  # deepest vehicle, the reference's 40 m descent, the margin
+    np.testing.assert_allclose(me.x0[0:3], [10, -1, 2 - lift])
+    np.testing.assert_allclose(v.modes.home_ned_m, [10, -1, 0])
     assert f.dt_ctrl == pytest.approx(1e-3) and f.t0 == 0.0
     v.leave_formation()
     assert not v.member.active
