@@ -249,7 +249,7 @@ class Vehicle:
 
     def _after_periods(self, n: int, dt: float) -> None:
         """Bookkeeping after ``n`` periods of ``dt`` s (either law): crash check, battery, clock, log."""
-        if not np.all(np.isfinite(self.x)):
+        if not math.isfinite(float(self.x.sum())):  # NaN and inf propagate through a sum
             self._crash("state became non-finite")
         self._battery(n * dt)
         self.sim_t += n * dt

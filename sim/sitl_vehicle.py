@@ -35,8 +35,6 @@ from autopilot.vehicle import Vehicle, vehicle_state_dir
 from . import engine
 from .world import Sensors, Wind
 
-NO_NOISE = np.zeros((1, 12))
-
 
 class SimPlant:
     """The simulated body of one vehicle process (see :class:`autopilot.flight.plant.Plant`).
@@ -59,6 +57,9 @@ class SimPlant:
         self.formation_ground_on = True
         self._lag_key: tuple = ()
         self._lag_value = 0.0
+        self._calm_for: tuple = (None, None, False)
+        self._zero_force = np.zeros(3)
+        self._zeros = np.zeros((1, 12))
 
     def _set_rotors(self, rotors: QuadXParams) -> None:
         self.rotors = rotors
@@ -109,8 +110,15 @@ class SimPlant:
         return self._lag_value
 
     def _environment(self, n: int, dt_ctrl: float, dry: bool) -> tuple[np.ndarray, np.ndarray]:
-        if dry:
-            return np.zeros(3), np.zeros((n, 12))
+        """(external force NED N (3,), noise draws (n, 12)) for the next n periods."""
+        sp, wp = self.sensors.params, self.wind.params
+        if self._calm_for[0] is not sp or self._calm_for[1] is not wp:
+            # no noise, no gust, no drag (the document's scenarios): the same zeros every batch
+            self._calm_for = (sp, wp, not sp.enabled and wp.gust_sigma_m_s == 0 and wp.drag_n_per_m_s == 0)
+        if dry or self._calm_for[2]:
+            if self._zeros.shape[0] != n:
+                self._zeros = np.zeros((n, 12))
+            return self._zero_force, self._zeros
         wind = self.wind.step(n * dt_ctrl)
         return self.wind.drag_force_ned_n(self.x[3:6], wind), self.sensors.draw(n, dt_ctrl)
 
