@@ -107,7 +107,9 @@ def heartbeat(v: VehicleView, mav: m.MAVLink):
 @stream(m.MAVLINK_MSG_ID_SYS_STATUS, 0.5, 1.0)
 def sys_status(v: VehicleView, mav: m.MAVLink):
     ok, _ = v.pre_arm_ok()
-    health = SENSORS_BITS | (m.MAV_SYS_STATUS_PREARM_CHECK if ok else 0)
+    # GEOFENCE healthy (no breach) although no fence is present yet: MAVProxy's fence module starts
+    # from "healthy" and says "fence breach" on the first SYS_STATUS without the bit
+    health = SENSORS_BITS | m.MAV_SYS_STATUS_GEOFENCE | (m.MAV_SYS_STATUS_PREARM_CHECK if ok else 0)
     volts, amps, pct = v.battery_state()
     load = int(min(1000, 1000 * v.load_fraction()))
     bad = sum(ln.stats.rx_bad + ln.stats.rx_unknown for ln in v.links)

@@ -97,6 +97,7 @@ def test_mavproxy_loads_parameters_without_ftp_wait_and_knows_the_ground_mode(tm
             mp.wait_output("Mode LOITER", 15)  # PX4's ground mode, not UNKNOWN (AUTO.READY)
             mp.wait_output("Received", 30)
             assert not any("Mode UNKNOWN" in ln for ln in mp.lines)
+            assert not any("fence breach" in ln for ln in mp.lines), mp.lines[-20:]  # no fence, no breach
             assert not any("timed out" in ln.lower() for ln in mp.lines), mp.lines[-20:]
             mp.send("param show CTL_LAW")
             shown = mp.wait_output("CTL_LAW ", 10)
