@@ -12,28 +12,17 @@ import pytest
 from autopilot.dialect import vtol_formation as m
 from autopilot.flight.member import STALE_NEIGHBOUR_S
 from autopilot.flight.modes import Mode
-from autopilot.flight.params import ParamStore
-from autopilot.mavlink.link import MemoryLink
 from autopilot.spec import AIR_START_MIN_ALT_M, load_scenario
-from autopilot.spec.plant import RigidBodyParams
 from autopilot.swarm.packet import encode
 from autopilot.vehicle import Vehicle
-from sim.sitl_vehicle import SimPlant
 
 
 @pytest.fixture
-def vehicle(tmp_path):
+def vehicle(make_vehicle):
     """A vehicle (sysid 2) flying vehicle 2's place of thesis-5.1 from the document's initial state."""
-    store = ParamStore(None)
-    p = store.values
-    plant = SimPlant(RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]])), 1)
-    plant.apply_params(p)
-    v = Vehicle(1, plant, [MemoryLink("gcs", 2), MemoryLink("api", 2)], store, state_dir=tmp_path, log=False)
-    try:
-        v.setup_formation(load_scenario("thesis-5.1"), 2, start="air")
-        yield v
-    finally:
-        v.close()
+    v = make_vehicle(2)
+    v.setup_formation(load_scenario("thesis-5.1"), 2, start="air")
+    return v
 
 
 def _packet(law_id: int, sender: int, stamps: np.ndarray, values: np.ndarray) -> bytes:
@@ -142,22 +131,15 @@ def test_formation_commands_start_and_stop_at_a_common_time(vehicle):
     assert v.modes.mode == Mode.HOLD
 
 
-def test_formation_start_on_the_ground_is_refused(tmp_path):
-    store = ParamStore(None)
-    p = store.values
-    plant = SimPlant(RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]])), 0)
-    plant.apply_params(p)
-    v = Vehicle(0, plant, [MemoryLink("gcs", 1), MemoryLink("api", 1)], store, state_dir=tmp_path, log=False)
-    try:
-        v.setup_formation(load_scenario("thesis-5.1"), 1, start="ground")
-        assert v.modes.landed and v.x[2] == 0.0
-        np.testing.assert_allclose(v.modes.home_ned_m, [14, 0, 0])  # below the initial position
-        gcs = v.links[0]
-        gcs.feed(gcs.client.formation_command_encode(1, 1, 0, m.FORMATION_STAGE_START, 0))
-        for msg in gcs.receive(0.0):
-            v.handle(msg, gcs, 0.0)
-        ack = gcs.sent("FORMATION_ACK")[-1]
-        assert ack.result == m.FORMATION_RESULT_DENIED and "not flying" in ack.text
-        assert v.engage_formation() == (False, "formation refused: not flying")
-    finally:
-        v.close()
+def test_formation_start_on_the_ground_is_refused(make_vehicle):
+    v = make_vehicle()
+    v.setup_formation(load_scenario("thesis-5.1"), 1, start="ground")
+    assert v.modes.landed and v.x[2] == 0.0
+    np.testing.assert_allclose(v.modes.home_ned_m, [14, 0, 0])  # below the initial position
+    gcs = v.links[0]
+    gcs.feed(gcs.client.formation_command_encode(1, 1, 0, m.FORMATION_STAGE_START, 0))
+    for msg in gcs.receive(0.0):
+        v.handle(msg, gcs, 0.0)
+    ack = gcs.sent("FORMATION_ACK")[-1]
+    assert ack.result == m.FORMATION_RESULT_DENIED and "not flying" in ack.text
+    assert v.engage_formation() == (False, "formation refused: not flying")

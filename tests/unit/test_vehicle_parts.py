@@ -16,7 +16,7 @@ import pytest
 from autopilot.dialect import vtol_formation as m
 from autopilot.flight.commander import Commander, FailsafeAction
 from autopilot.flight.modes import FlightModes, Mode
-from autopilot.flight.params import BY_NAME, TABLE, ParamStore
+from autopilot.flight.params import BY_NAME, TABLE
 from autopilot.mavlink import ftp
 from autopilot.mavlink.commands import COMMANDS, INT32_MAX, command
 from autopilot.mavlink.geodesy import Home
@@ -26,22 +26,12 @@ from autopilot.mavlink.params_protocol import from_wire, params_hash, to_wire
 from autopilot.mavlink.px4_modes import px4_custom_mode
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.spec import builtin_path, read_text
-from autopilot.spec.plant import RigidBodyParams
 from autopilot.swarm.upload import CHUNK_BYTES, FormationReceiver, chunk_message, split_chunks
 from autopilot.vehicle import Vehicle
 from gcs.link import GroundLink
-from sim.sitl_vehicle import SimPlant
 
 NAN = math.nan
 HOME = Home()
-
-
-def _vehicle(tmp_path, **params) -> Vehicle:
-    store = ParamStore(None, params or None)
-    p = store.values
-    plant = SimPlant(RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]])), 0)
-    plant.apply_params(p)
-    return Vehicle(0, plant, [MemoryLink("gcs", 1), MemoryLink("api", 1)], store, state_dir=tmp_path, log=False)
 
 
 def _pump(v: Vehicle, now: float = 0.0) -> None:
@@ -131,104 +121,95 @@ def test_commander_refusals_forced_disarm_and_failsafe_hook():
 
 
 # ------------------------------------------------------------------------------------ command table
-def test_command_table_unknown_failing_and_nan_semantics(tmp_path):
-    v = _vehicle(tmp_path)
+def test_command_table_unknown_failing_and_nan_semantics(make_vehicle):
+    v = make_vehicle()
+    assert _cmd(v, 31337) == m.MAV_RESULT_UNSUPPORTED
+    boom = 31338
+
+    @command(boom)
+    def _raises(_v, _a, _link):
+        raise RuntimeError("bug")
+
     try:
-        assert _cmd(v, 31337) == m.MAV_RESULT_UNSUPPORTED
-        boom = 31338
-
-        @command(boom)
-        def _raises(_v, _a, _link):
-            raise RuntimeError("bug")
-
-        try:
-            assert _cmd(v, boom) == m.MAV_RESULT_FAILED
-        finally:
-            COMMANDS.pop(boom)
-        assert any("failed: bug" in t for _, t in v.statustexts)
-        assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-        assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, HOME.alt_m + 3) == m.MAV_RESULT_ACCEPTED
-        _fly(v, 8)
-        assert abs(v.x[2] + 3) < 0.3
-        # a pause holds at the current altitude; NaN lat with a lon is refused
-        assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, NAN) == m.MAV_RESULT_ACCEPTED
-        assert v.modes.mode == Mode.HOLD and v.modes.target_pos[2] == pytest.approx(v.x[2], abs=1e-6)
-        assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, 8.5, NAN) == m.MAV_RESULT_DENIED
-        # change altitude: NaN lat/lon, AMSL altitude
-        assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, HOME.alt_m + 6) == m.MAV_RESULT_ACCEPTED
-        assert v.modes.target_pos[2] == pytest.approx(-6.0)
-        # COMMAND_INT: INT32_MAX lat/lon keep the position; a relative frame's altitude is above home
-        gcs = v.links[0]
-        gcs.feed(gcs.client.command_int_encode(1, 1, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_CMD_DO_REPOSITION, 0,
-                                               0, -1, 1, 0, NAN, INT32_MAX, INT32_MAX, 5.0))
-        _pump(v)
-        assert gcs.sent("COMMAND_ACK")[-1].result == m.MAV_RESULT_ACCEPTED
-        assert v.modes.target_pos[2] == pytest.approx(-5.0)
-        # DO_CHANGE_SPEED outside missions, capped at MPC_XY_VEL_MAX
-        assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 1, 2.0, -1, 0) == m.MAV_RESULT_ACCEPTED
-        assert v.limits.vel_xy == 2.0 and v.limits_arr[0] == 2.0
-        assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 1, 99.0, -1, 0) == m.MAV_RESULT_ACCEPTED
-        assert v.limits.vel_xy == v.params["MPC_XY_VEL_MAX"]
-        assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 7, 2.0) == m.MAV_RESULT_DENIED
+        assert _cmd(v, boom) == m.MAV_RESULT_FAILED
     finally:
-        v.close()
+        COMMANDS.pop(boom)
+    assert any("failed: bug" in t for _, t in v.statustexts)
+    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, HOME.alt_m + 3) == m.MAV_RESULT_ACCEPTED
+    _fly(v, 8)
+    assert abs(v.x[2] + 3) < 0.3
+    # a pause holds at the current altitude; NaN lat with a lon is refused
+    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, NAN) == m.MAV_RESULT_ACCEPTED
+    assert v.modes.mode == Mode.HOLD and v.modes.target_pos[2] == pytest.approx(v.x[2], abs=1e-6)
+    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, 8.5, NAN) == m.MAV_RESULT_DENIED
+    # change altitude: NaN lat/lon, AMSL altitude
+    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, HOME.alt_m + 6) == m.MAV_RESULT_ACCEPTED
+    assert v.modes.target_pos[2] == pytest.approx(-6.0)
+    # COMMAND_INT: INT32_MAX lat/lon keep the position; a relative frame's altitude is above home
+    gcs = v.links[0]
+    gcs.feed(gcs.client.command_int_encode(1, 1, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_CMD_DO_REPOSITION, 0,
+                                           0, -1, 1, 0, NAN, INT32_MAX, INT32_MAX, 5.0))
+    _pump(v)
+    assert gcs.sent("COMMAND_ACK")[-1].result == m.MAV_RESULT_ACCEPTED
+    assert v.modes.target_pos[2] == pytest.approx(-5.0)
+    # DO_CHANGE_SPEED outside missions, capped at MPC_XY_VEL_MAX
+    assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 1, 2.0, -1, 0) == m.MAV_RESULT_ACCEPTED
+    assert v.limits.vel_xy == 2.0 and v.limits_arr[0] == 2.0
+    assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 1, 99.0, -1, 0) == m.MAV_RESULT_ACCEPTED
+    assert v.limits.vel_xy == v.params["MPC_XY_VEL_MAX"]
+    assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 7, 2.0) == m.MAV_RESULT_DENIED
 
 
-def test_request_message_protocol_version_and_available_modes(tmp_path):
-    v = _vehicle(tmp_path)
-    try:
-        gcs = v.links[0]
-        assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_PROTOCOL_VERSION) == m.MAV_RESULT_ACCEPTED
-        assert gcs.sent("PROTOCOL_VERSION")[0].version == 200
-        assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AVAILABLE_MODES, 0) == m.MAV_RESULT_ACCEPTED
-        modes = gcs.sent("AVAILABLE_MODES")
-        assert [x.mode_index for x in modes] == list(range(1, len(modes) + 1))
-        assert {x.mode_name for x in modes} >= {"Hold", "Formation"}
-        assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AVAILABLE_MODES, 99) == m.MAV_RESULT_DENIED
-        assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, 99999) == m.MAV_RESULT_DENIED
-    finally:
-        v.close()
+def test_request_message_protocol_version_and_available_modes(make_vehicle):
+    v = make_vehicle()
+    gcs = v.links[0]
+    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_PROTOCOL_VERSION) == m.MAV_RESULT_ACCEPTED
+    assert gcs.sent("PROTOCOL_VERSION")[0].version == 200
+    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AVAILABLE_MODES, 0) == m.MAV_RESULT_ACCEPTED
+    modes = gcs.sent("AVAILABLE_MODES")
+    assert [x.mode_index for x in modes] == list(range(1, len(modes) + 1))
+    assert {x.mode_name for x in modes} >= {"Hold", "Formation"}
+    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AVAILABLE_MODES, 99) == m.MAV_RESULT_DENIED
+    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, 99999) == m.MAV_RESULT_DENIED
 
 
 # ------------------------------------------------------------------------------------ parameters
-def test_parameter_protocol_types_sets_refusals_and_hash(tmp_path):
-    v = _vehicle(tmp_path)
-    try:
-        gcs, api = v.links
-        gcs.feed(gcs.client.param_request_list_encode(1, 0))
-        _pump(v)
-        values = {p.param_id: p for p in gcs.sent("PARAM_VALUE")}
-        assert len(values) == len(TABLE)
-        law = values["CTL_LAW"]
-        assert law.param_type == m.MAV_PARAM_TYPE_INT32 and from_wire(law.param_value, law.param_type) == 1
-        assert values["MIS_TAKEOFF_ALT"].param_type == m.MAV_PARAM_TYPE_REAL32
-        # an INT32 set, bytewise as QGC and MAVSDK send it; the other link hears it too
-        wire = to_wire(BY_NAME["SIM_SEED"], 7)
-        assert wire != 7.0  # the int32's bits, not the number
-        gcs.feed(gcs.client.param_set_encode(1, 1, b"SIM_SEED", wire, m.MAV_PARAM_TYPE_INT32))
-        _pump(v)
-        assert v.params["SIM_SEED"] == 7
-        echo = api.sent("PARAM_VALUE")
-        assert echo and echo[-1].param_id == "SIM_SEED" and from_wire(echo[-1].param_value, echo[-1].param_type) == 7
-        # a wind set reaches the plant (SIM_* apply at once)
-        gcs.feed(gcs.client.param_set_encode(1, 1, b"SIM_WIND_N", 3.0, m.MAV_PARAM_TYPE_REAL32))
-        _pump(v)
-        assert v.plant.wind.params.mean_ned_m_s[0] == 3.0
-        # refused: out of range, and a gain that breaks Assumption 4.1; the old value is sent back
-        gcs.sent()
-        gcs.feed(gcs.client.param_set_encode(1, 1, b"CTL_KP", 8.0, m.MAV_PARAM_TYPE_REAL32))
-        _pump(v)
-        back = gcs.sent("PARAM_VALUE")[-1]
-        assert back.param_id == "CTL_KP" and back.param_value == pytest.approx(1.2)
-        assert any("Assumption 4.1" in t for _, t in v.statustexts)
-        # QGC's cache hash
-        gcs.feed(gcs.client.param_request_read_encode(1, 1, b"_HASH_CHECK", -1))
-        _pump(v)
-        h = gcs.sent("PARAM_VALUE")[-1]
-        assert h.param_id == "_HASH_CHECK" and h.param_type == m.MAV_PARAM_TYPE_UINT32
-        assert struct.unpack("<I", struct.pack("<f", h.param_value))[0] == params_hash(v.params)
-    finally:
-        v.close()
+def test_parameter_protocol_types_sets_refusals_and_hash(make_vehicle):
+    v = make_vehicle()
+    gcs, api = v.links
+    gcs.feed(gcs.client.param_request_list_encode(1, 0))
+    _pump(v)
+    values = {p.param_id: p for p in gcs.sent("PARAM_VALUE")}
+    assert len(values) == len(TABLE)
+    law = values["CTL_LAW"]
+    assert law.param_type == m.MAV_PARAM_TYPE_INT32 and from_wire(law.param_value, law.param_type) == 1
+    assert values["MIS_TAKEOFF_ALT"].param_type == m.MAV_PARAM_TYPE_REAL32
+    # an INT32 set, bytewise as QGC and MAVSDK send it; the other link hears it too
+    wire = to_wire(BY_NAME["SIM_SEED"], 7)
+    assert wire != 7.0  # the int32's bits, not the number
+    gcs.feed(gcs.client.param_set_encode(1, 1, b"SIM_SEED", wire, m.MAV_PARAM_TYPE_INT32))
+    _pump(v)
+    assert v.params["SIM_SEED"] == 7
+    echo = api.sent("PARAM_VALUE")
+    assert echo and echo[-1].param_id == "SIM_SEED" and from_wire(echo[-1].param_value, echo[-1].param_type) == 7
+    # a wind set reaches the plant (SIM_* apply at once)
+    gcs.feed(gcs.client.param_set_encode(1, 1, b"SIM_WIND_N", 3.0, m.MAV_PARAM_TYPE_REAL32))
+    _pump(v)
+    assert v.plant.wind.params.mean_ned_m_s[0] == 3.0
+    # refused: out of range, and a gain that breaks Assumption 4.1; the old value is sent back
+    gcs.sent()
+    gcs.feed(gcs.client.param_set_encode(1, 1, b"CTL_KP", 8.0, m.MAV_PARAM_TYPE_REAL32))
+    _pump(v)
+    back = gcs.sent("PARAM_VALUE")[-1]
+    assert back.param_id == "CTL_KP" and back.param_value == pytest.approx(1.2)
+    assert any("Assumption 4.1" in t for _, t in v.statustexts)
+    # QGC's cache hash
+    gcs.feed(gcs.client.param_request_read_encode(1, 1, b"_HASH_CHECK", -1))
+    _pump(v)
+    h = gcs.sent("PARAM_VALUE")[-1]
+    assert h.param_id == "_HASH_CHECK" and h.param_type == m.MAV_PARAM_TYPE_UINT32
+    assert struct.unpack("<I", struct.pack("<f", h.param_value))[0] == params_hash(v.params)
 
 
 # ------------------------------------------------------------------------------------ missions
@@ -260,69 +241,63 @@ def test_mission_items_validated_and_converted():
     assert local[2].speed_m_s == 3.0 and local[3].hold_s == 3.0 and local[5].pos_ned_m[2] == -10.0
 
 
-def test_mission_clear_and_replace_during_mission_never_kill_the_loop(tmp_path):
-    v = _vehicle(tmp_path)
-    try:
-        gcs = v.links[0]
-        rel = m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+def test_mission_clear_and_replace_during_mission_never_kill_the_loop(make_vehicle):
+    v = make_vehicle()
+    gcs = v.links[0]
+    rel = m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
-        def upload(points):
-            items = [gcs.client.mission_item_int_encode(1, 1, 0, rel, m.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0, 0, NAN,
-                                                        0, 0, 3.0, 0)]
-            for k, (n, e) in enumerate(points):
-                lat, lon, _ = HOME.to_geodetic(n, e, 0.0)
-                items.append(gcs.client.mission_item_int_encode(1, 1, k + 1, rel, m.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0,
-                                                                0, NAN, int(lat * 1e7), int(lon * 1e7), 3.0, 0))
-            gcs.feed(gcs.client.mission_count_encode(1, 1, len(items), 0))
-            for _ in range(len(items) + 1):
-                _pump(v)
-                for req in gcs.sent("MISSION_REQUEST_INT"):
-                    gcs.feed(items[req.seq])
+    def upload(points):
+        items = [gcs.client.mission_item_int_encode(1, 1, 0, rel, m.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0, 0, NAN,
+                                                    0, 0, 3.0, 0)]
+        for k, (n, e) in enumerate(points):
+            lat, lon, _ = HOME.to_geodetic(n, e, 0.0)
+            items.append(gcs.client.mission_item_int_encode(1, 1, k + 1, rel, m.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0,
+                                                            0, NAN, int(lat * 1e7), int(lon * 1e7), 3.0, 0))
+        gcs.feed(gcs.client.mission_count_encode(1, 1, len(items), 0))
+        for _ in range(len(items) + 1):
             _pump(v)
+            for req in gcs.sent("MISSION_REQUEST_INT"):
+                gcs.feed(items[req.seq])
+        _pump(v)
 
-        upload([(8, 0), (8, 8), (0, 8)])
-        assert len(v.mission.items) == 4
-        gcs.feed(gcs.client.mission_set_current_encode(1, 1, 2))  # answered with the full MISSION_CURRENT
-        _pump(v)
-        mc = gcs.sent("MISSION_CURRENT")[-1]
-        assert mc.seq == 2 and mc.total == 4 and mc.mission_state == m.MISSION_STATE_NOT_STARTED
-        gcs.feed(gcs.client.mission_set_current_encode(1, 1, 0))
-        _pump(v)
-        assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-        assert _cmd(v, m.MAV_CMD_MISSION_START) == m.MAV_RESULT_ACCEPTED
-        _fly(v, 10)
-        assert v.modes.mode == Mode.MISSION and v.modes.mission_seq >= 1
-        upload([(-4, 0)])  # a shorter one, while flying the old one's later items
-        assert v.modes.mode == Mode.MISSION and v.modes.mission_seq < len(v.modes.mission)
-        _fly(v, 2)
-        gcs.feed(gcs.client.mission_clear_all_encode(1, 1, 0))
-        _pump(v)
-        _fly(v, 2)
-        assert v.modes.mode == Mode.HOLD and v.modes.flying and v.loop_faults == 0
-        mc = v.encode(gcs, m.MAVLINK_MSG_ID_MISSION_CURRENT)
-        assert mc.mission_state == m.MISSION_STATE_NO_MISSION
-    finally:
-        v.close()
+    upload([(8, 0), (8, 8), (0, 8)])
+    assert len(v.mission.items) == 4
+    gcs.feed(gcs.client.mission_set_current_encode(1, 1, 2))  # answered with the full MISSION_CURRENT
+    _pump(v)
+    mc = gcs.sent("MISSION_CURRENT")[-1]
+    assert mc.seq == 2 and mc.total == 4 and mc.mission_state == m.MISSION_STATE_NOT_STARTED
+    gcs.feed(gcs.client.mission_set_current_encode(1, 1, 0))
+    _pump(v)
+    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert _cmd(v, m.MAV_CMD_MISSION_START) == m.MAV_RESULT_ACCEPTED
+    _fly(v, 10)
+    assert v.modes.mode == Mode.MISSION and v.modes.mission_seq >= 1
+    upload([(-4, 0)])  # a shorter one, while flying the old one's later items
+    assert v.modes.mode == Mode.MISSION and v.modes.mission_seq < len(v.modes.mission)
+    _fly(v, 2)
+    gcs.feed(gcs.client.mission_clear_all_encode(1, 1, 0))
+    _pump(v)
+    _fly(v, 2)
+    assert v.modes.mode == Mode.HOLD and v.modes.flying and v.loop_faults == 0
+    mc = v.encode(gcs, m.MAVLINK_MSG_ID_MISSION_CURRENT)
+    assert mc.mission_state == m.MISSION_STATE_NO_MISSION
 
 
 # ------------------------------------------------------------------------------------ streams
-def test_stream_rates_per_link_and_message_interval(tmp_path):
-    v = _vehicle(tmp_path)
-    try:
-        gcs, api = v.links
-        sch = v.streams
-        assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_ATTITUDE) == pytest.approx(1 / 15)  # PX4 normal mode
-        assert sch.interval_s(api, m.MAVLINK_MSG_ID_ATTITUDE) == pytest.approx(1 / v.params["TEL_RATE_HZ"])
-        assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_AUTOPILOT_VERSION) < 0  # on request only
-        assert _cmd(v, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, -1) == m.MAV_RESULT_ACCEPTED
-        assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_ATTITUDE) < 0 and sch.interval_s(api, m.MAVLINK_MSG_ID_ATTITUDE) > 0
-        s2 = StreamScheduler([MemoryLink("gcs", 1)], 0, lambda: 50.0)
-        due = [mid for _link, mid, _fn in s2.due(10.0, 1.0)]
-        assert m.MAVLINK_MSG_ID_HEARTBEAT in due and m.MAVLINK_MSG_ID_AUTOPILOT_VERSION not in due
-        hb = v.encode(gcs, m.MAVLINK_MSG_ID_HEARTBEAT)
-        assert hb.custom_mode == px4_custom_mode(Mode.HOLD) and hb.autopilot == m.MAV_AUTOPILOT_PX4  # PX4's ground
-    finally:
-        v.close()
+def test_stream_rates_per_link_and_message_interval(make_vehicle):
+    v = make_vehicle()
+    gcs, api = v.links
+    sch = v.streams
+    assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_ATTITUDE) == pytest.approx(1 / 15)  # PX4 normal mode
+    assert sch.interval_s(api, m.MAVLINK_MSG_ID_ATTITUDE) == pytest.approx(1 / v.params["TEL_RATE_HZ"])
+    assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_AUTOPILOT_VERSION) < 0  # on request only
+    assert _cmd(v, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, -1) == m.MAV_RESULT_ACCEPTED
+    assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_ATTITUDE) < 0 and sch.interval_s(api, m.MAVLINK_MSG_ID_ATTITUDE) > 0
+    s2 = StreamScheduler([MemoryLink("gcs", 1)], 0, lambda: 50.0)
+    due = [mid for _link, mid, _fn in s2.due(10.0, 1.0)]
+    assert m.MAVLINK_MSG_ID_HEARTBEAT in due and m.MAVLINK_MSG_ID_AUTOPILOT_VERSION not in due
+    hb = v.encode(gcs, m.MAVLINK_MSG_ID_HEARTBEAT)
+    assert hb.custom_mode == px4_custom_mode(Mode.HOLD) and hb.autopilot == m.MAV_AUTOPILOT_PX4  # PX4's ground
 
 
 # ------------------------------------------------------------------------------------ FTP and metadata
@@ -334,31 +309,28 @@ def _ftp(v: Vehicle, seq: int, opcode: int, session: int = 0, offset: int = 0, d
     return [ftp.parse(x.payload) for x in gcs.sent("FILE_TRANSFER_PROTOCOL")]
 
 
-def test_ftp_serves_the_metadata_and_refuses_what_it_has_not(tmp_path):
-    v = _vehicle(tmp_path)
-    try:
-        assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_COMPONENT_METADATA) == m.MAV_RESULT_ACCEPTED
-        cm = v.links[0].sent("COMPONENT_METADATA")[0]
-        path = cm.uri[len("mftp://"):]
-        (op,) = _ftp(v, 1, ftp.OP_OPEN_RO, data=path.encode())
-        assert op.opcode == ftp.OP_ACK and op.seq == 2 and op.size == 4
-        length = struct.unpack("<I", op.data)[0]
-        burst = _ftp(v, 3, ftp.OP_BURST_READ, op.session, 0, size=ftp.DATA_MAX)
-        content = b"".join(p.data for p in burst)
-        assert len(content) == length and burst[-1].burst_complete == 1
-        assert zlib.crc32(content) == cm.file_crc
-        general = json.loads(content)
-        assert general["version"] == 1 and general["metadataTypes"][0]["type"] == 1
-        (eof,) = _ftp(v, 9, ftp.OP_READ, op.session, length, size=10)
-        assert eof.opcode == ftp.OP_NAK and eof.data[0] == ftp.ERR_EOF
-        (gone,) = _ftp(v, 11, ftp.OP_OPEN_RO, data=b"@PARAM/param.pck?withdefaults=1")
-        assert gone.opcode == ftp.OP_NAK and gone.data[0] == ftp.ERR_FILE_NOT_FOUND  # MAVProxy falls back at once
-        (wr,) = _ftp(v, 13, ftp.OP_CREATE, data=b"x")
-        assert wr.data[0] == ftp.ERR_FILE_PROTECTED
-        assert _ftp(v, 15, ftp.OP_TERMINATE, op.session)[0].opcode == ftp.OP_ACK
-        assert _ftp(v, 17, ftp.OP_READ, op.session, 0, size=10)[0].data[0] == ftp.ERR_INVALID_SESSION
-    finally:
-        v.close()
+def test_ftp_serves_the_metadata_and_refuses_what_it_has_not(make_vehicle):
+    v = make_vehicle()
+    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_COMPONENT_METADATA) == m.MAV_RESULT_ACCEPTED
+    cm = v.links[0].sent("COMPONENT_METADATA")[0]
+    path = cm.uri[len("mftp://"):]
+    (op,) = _ftp(v, 1, ftp.OP_OPEN_RO, data=path.encode())
+    assert op.opcode == ftp.OP_ACK and op.seq == 2 and op.size == 4
+    length = struct.unpack("<I", op.data)[0]
+    burst = _ftp(v, 3, ftp.OP_BURST_READ, op.session, 0, size=ftp.DATA_MAX)
+    content = b"".join(p.data for p in burst)
+    assert len(content) == length and burst[-1].burst_complete == 1
+    assert zlib.crc32(content) == cm.file_crc
+    general = json.loads(content)
+    assert general["version"] == 1 and general["metadataTypes"][0]["type"] == 1
+    (eof,) = _ftp(v, 9, ftp.OP_READ, op.session, length, size=10)
+    assert eof.opcode == ftp.OP_NAK and eof.data[0] == ftp.ERR_EOF
+    (gone,) = _ftp(v, 11, ftp.OP_OPEN_RO, data=b"@PARAM/param.pck?withdefaults=1")
+    assert gone.opcode == ftp.OP_NAK and gone.data[0] == ftp.ERR_FILE_NOT_FOUND  # MAVProxy falls back at once
+    (wr,) = _ftp(v, 13, ftp.OP_CREATE, data=b"x")
+    assert wr.data[0] == ftp.ERR_FILE_PROTECTED
+    assert _ftp(v, 15, ftp.OP_TERMINATE, op.session)[0].opcode == ftp.OP_ACK
+    assert _ftp(v, 17, ftp.OP_READ, op.session, 0, size=10)[0].data[0] == ftp.ERR_INVALID_SESSION
 
 
 # ------------------------------------------------------------------------------------ formation upload
