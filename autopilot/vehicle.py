@@ -124,7 +124,9 @@ class Vehicle:
         self.epoch: float | None = None
         self.uid = int.from_bytes(hashlib.sha256(f"vtol-sitl/{self.sysid}/{instance}".encode()).digest()[:8], "little")
         self.log_path: Path | None = None
+        self.events_path: Path | None = None
         self._log = None
+        self._events_file = None
         if log:
             self.state_dir.mkdir(parents=True, exist_ok=True)
             self.log_path = self.state_dir / f"flight-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.csv"
@@ -134,7 +136,13 @@ class Vehicle:
                                 "qw", "qx", "qy", "qz", "rate_x", "rate_y", "rate_z", "ref_n", "ref_e", "ref_d",
                                 "ref_vn", "ref_ve", "ref_vd", "thrust_cmd_n", "torque_cmd_x", "torque_cmd_y",
                                 "torque_cmd_z", "thrust_n", "margin"])
+            # every STATUSTEXT (mode changes, failsafes, refusals) with its sim time, beside the log
+            self.events_path = self.log_path.with_suffix(".events.tsv")
+            self._events_file = self.events_path.open("w")
+            self._events_file.write("t\tseverity\ttext\n")
         self._log_next = 0.0
+        self._log_flushed = time.monotonic()
+        self._statustext_id = 0
         for e in self.params.load_errors:
             self.say(m.MAV_SEVERITY_WARNING, e)
 
@@ -226,7 +234,12 @@ class Vehicle:
 
     # ------------------------------------------------------------------------------ events
     def say(self, severity: int, text: str) -> None:
-        self.statustexts.append((severity, text[:50]))
+        """Report ``text`` to every link (STATUSTEXT; a long text in chunks, as MAVLink reassembles
+        them) and to the events log."""
+        self.statustexts.append((severity, text))
+        if self._events_file is not None:
+            self._events_file.write(f"{self.sim_t:.3f}\t{severity}\t{text}\n")
+            self._events_file.flush()  # rare, and what a crash must not lose
 
     # ------------------------------------------------------------------------------ the loop
     def control_batch(self, n: int) -> None:
@@ -288,6 +301,10 @@ class Vehicle:
                             *(f"{v:.5g}" for v in self.x[10:13]), *(f"{v:.5g}" for v in r[0]),
                             *(f"{v:.5g}" for v in r[1]), *(f"{v:.5g}" for v in self.cmd),
                             f"{self.applied[0]:.5g}", f"{self.margin:.4g}"])
+        now = time.monotonic()
+        if now - self._log_flushed >= 1.0:  # a kill -9 loses at most the last second
+            self._log_flushed = now
+            self._log_file.flush()
 
     # ------------------------------------------------------------------------------ formation
     def setup_formation(self, scn, vehicle_id: int, endpoints: BusEndpoints | None = None,
@@ -496,6 +513,9 @@ class Vehicle:
         if self._log is not None:
             self._log_file.close()
             self._log = None
+        if self._events_file is not None:
+            self._events_file.close()
+            self._events_file = None
         self.params.save()
 
     # ------------------------------------------------------------------------------ telemetry
@@ -514,8 +534,9 @@ class Vehicle:
         try:
             while self.statustexts:
                 sev, text = self.statustexts.pop(0)
-                for ln in self.links:
-                    ln.send(ln.mav.statustext_encode(sev, text.encode()))
+                for msg in self._statustext_chunks(sev, text):
+                    for ln in self.links:
+                        ln.send(msg)
             if t + 1e-9 >= self.streams.next_due:
                 made: dict[int, object] = {}  # a message due on both links is built once (same state)
                 for link, msg_id, fn in self.streams.due(t, self.speed):
@@ -528,6 +549,19 @@ class Vehicle:
         finally:
             for link in self.links:
                 link.flush()
+
+    def _statustext_chunks(self, severity: int, text: str) -> list:
+        """STATUSTEXT messages for ``text``: one with id 0 when it fits in 50 bytes, else chunks of 50
+        bytes sharing an id, the last one shorter (a NUL ends it), as QGroundControl reassembles them."""
+        raw = text.encode("utf-8", "replace")
+        mav = self.links[0].mav
+        if len(raw) <= 50:
+            return [mav.statustext_encode(severity, raw)]
+        self._statustext_id = self._statustext_id % 65535 + 1
+        parts = [raw[k:k + 50] for k in range(0, len(raw), 50)]
+        if len(parts[-1]) == 50:
+            parts.append(b"")
+        return [mav.statustext_encode(severity, part, self._statustext_id, k) for k, part in enumerate(parts)]
 
     def time_boot_ms(self) -> int:
         return streams.time_boot_ms(self)

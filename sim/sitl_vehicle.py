@@ -236,8 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bus-mode", choices=("peer", "client"), default="peer",
                     help="zenoh mode: peer (mesh, default) or client (through a router)")
     ap.add_argument("--lockstep", action="store_true", help="advance on the swarm's shared clock (sitl up --lockstep)")
-    ap.add_argument("--start", choices=("air", "ground"), default="air",
-                    help="air: the scenario's initial state, in formation at the epoch (the document's runs); "
+    ap.add_argument("--start", choices=("air", "ground"),
+                    help="air (default): the scenario's initial state, in formation at the epoch (the document's); "
                          "ground: on the ground below it, FORMATION entered from HOLD by a mode command")
     ap.add_argument("--spawn", type=_parse_spawn, help="N,E: where the vehicle spawns (m, swarm frame; its home)")
     ap.add_argument("--latency", help="replace every link's latency: DELAY[,jitter=S][,loss=P][,burst=S] "
@@ -245,12 +245,30 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.instance < 0 or args.instance > 249:
         ap.error("--instance must be in 0..249")
+    if not args.scenario:
+        # options that only act on a formation member are refused, not ignored
+        idle = [opt for opt, val in (("--latency", args.latency), ("--vehicle-id", args.vehicle_id),
+                                     ("--lockstep", args.lockstep or None), ("--start", args.start))
+                if val is not None]
+        if idle:
+            ap.error(f"{', '.join(idle)} need --scenario")
     try:
         v = build_vehicle(args.instance, args.sysid, args.gcs_url, args.api_url, args.home, args.speed,
                           args.state_dir, dict(args.param), log=not args.no_log)
     except (ValueError, OSError) as e:
         print(f"autopilot: {e}", file=sys.stderr)
         return 2
+    for e in v.params.load_errors:  # in full here; STATUSTEXT carries them too
+        print(f"autopilot: {e}", file=sys.stderr)
+    if args.param:
+        ok, why = v.pre_arm_ok()
+        if not ok:
+            # the stored parameters stay as they were: overrides that cannot fly are not persisted
+            v.params.path = None
+            v.close()
+            print(f"autopilot: --param {' '.join(f'{n}={x:g}' for n, x in args.param)} fails the pre-arm check: "
+                  f"{why}; nothing saved", file=sys.stderr)
+            return 2
     # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
     v.epoch = args.epoch
     v.member.endpoints = BusEndpoints([e for e in args.bus_listen.split(",") if e],
@@ -269,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
             if bad:
                 raise ValueError(f"scenario refused: {bad[0].equation}: {bad[0].detail}")
             v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, epoch=args.epoch,
-                              start=args.start)
+                              start=args.start or "air")
         except (ScenarioError, ValueError) as e:
             print(f"autopilot: {e}", file=sys.stderr)
             v.close()
@@ -285,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
             print("autopilot: --lockstep needs --scenario", file=sys.stderr)
             v.close()
             return 2
-        if args.start != "air":
+        if args.start not in (None, "air"):
             print("autopilot: --lockstep flies the scenario from its initial state (--start air)", file=sys.stderr)
             v.close()
             return 2

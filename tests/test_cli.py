@@ -93,3 +93,33 @@ def test_gcs_formation_check(tmp_path: Path):
     f.write_text("formation: {law: thm7}\n")
     r = _gcs("formation", "check", str(f))
     assert r.returncode == 2 and "unknown law" in r.stdout
+
+
+def _autopilot(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    from sim.sitl import free_udp_port
+
+    urls = ["--gcs-url", f"udp://127.0.0.1:{free_udp_port()}", "--api-url", f"udp://127.0.0.1:{free_udp_port()}"]
+    return subprocess.run([sys.executable, "-m", "sim.sitl_vehicle", *urls, *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_autopilot_refuses_idle_options_and_unflyable_overrides_and_keeps_a_corrupt_params_file(tmp_path: Path):
+    state = tmp_path / "state"
+    for opt in (["--latency", "0.1"], ["--vehicle-id", "2"], ["--lockstep"], ["--start", "ground"]):
+        r = _autopilot("--state-dir", str(state), *opt)
+        assert r.returncode == 2 and "need --scenario" in r.stderr, (opt, r.stderr)
+    # an override that passes its range but not the pre-arm check (Assumption 4.1) is refused, not saved
+    folder = state / "vehicle-1"
+    folder.mkdir(parents=True)
+    (folder / "params.json").write_text(json.dumps({"CTL_KP": 1.5}))
+    r = _autopilot("--state-dir", str(state), "--param", "CTL_KP=10", "--duration", "0.5")
+    assert r.returncode == 2 and "fails the pre-arm check" in r.stderr and "Assumption 4.1" in r.stderr, r.stderr
+    assert json.loads((folder / "params.json").read_text()) == {"CTL_KP": 1.5}
+    # a corrupt parameter file is kept aside, reported in full, and the vehicle starts on defaults
+    (folder / "params.json").write_text('{"CTL_KP": 1.5,')
+    r = _autopilot("--state-dir", str(state), "--duration", "0.5")
+    assert r.returncode == 0, r.stderr
+    aside = sorted(folder.glob("params.json.corrupt-*"))
+    assert len(aside) == 1 and aside[0].read_text() == '{"CTL_KP": 1.5,'
+    assert "params.json unreadable" in r.stderr and aside[0].name in r.stderr
+    assert json.loads((folder / "params.json").read_text())["CTL_KP"] == 1.2  # the default, saved anew

@@ -4,12 +4,14 @@ with a message that names the field and the violated condition."""
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 import yaml
 
-from autopilot.spec import ScenarioError, builtin_names, load_scenario, parse_scenario
+from autopilot.spec import ScenarioError, builtin_names, load_scenario, parse_scenario, parse_text
 from sim.runner import Runner, ScenarioRefused
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -156,3 +158,57 @@ def test_latency_spec_overrides_every_link_and_is_checked():
         with pytest.raises(ScenarioError) as e:
             parse_latency_spec(text)
         assert part in str(e.value), str(e.value)
+
+
+WRONG_TYPES = [
+    ("sim", 5, "sim"), ("formation.links", 5, "formation.links"), ("initial.defaults.aux", 5, "aux"),
+    ("realism", 5, "realism"), ("realism.ground", 5, "realism.ground"),
+    ("formation.latency.per_receiver", [1, 2], "per_receiver"), ("initial.vehicles.0.quat_xyzw", "abc", "quat_xyzw"),
+    ("realism.seed", "abc", "seed"), ("formation", 5, "formation"), ("formation.vehicles", 5, "formation.vehicles"),
+    ("formation.vehicles.0", 5, "formation.vehicles"), ("formation.vehicles.0.id", 300, "id"),
+    ("formation.vehicles.0.id", "x", "id"), ("formation.gains", 5, "formation.gains"), ("initial", 5, "initial"),
+    ("initial.vehicles", 5, "initial.vehicles"), ("formation.reference", 5, "formation.reference"),
+    ("duration_s", "x", "duration_s"), ("formation.latency", 5, "formation.latency"),
+    ("vehicle", 5, "vehicle"), ("vehicle.inertia_kg_m2", "x", "inertia_kg_m2"),
+    ("initial.vehicles.0.pos_ned_m", [1, 2], "pos_ned_m"), ("initial.vehicles.0.pos_ned_m", [1, 2, "a"], "pos_ned_m"),
+    ("formation.links.0.between", 5, "between"), ("formation.links.0", 5, "formation.links"),
+    ("formation.links.0.weight", "x", "weight"), ("realism.wind", 5, "wind"), ("realism.rotors", 5, "rotors"),
+    ("realism.sensor_noise", "x", "sensor_noise"), ("name", 5, "name"), ("name", "a/b", "name"),
+    ("description", 5, "description"), ("sim.control_rate_hz", "x", "control_rate_hz"), ("formation.law", 5, "law"),
+    ("initial.vehicles.0", 5, "initial.vehicles"), ("initial.vehicles.0.aux", [1], "aux"),
+    ("formation.vehicles.0.gains", 5, "gains"),
+]
+
+
+def _set(d: dict, path: str, value):
+    d = copy.deepcopy(d)
+    cur = d
+    keys = path.split(".")
+    for k in keys[:-1]:
+        cur = cur[int(k)] if isinstance(cur, list) else cur.setdefault(k, {})
+    if isinstance(cur, list):
+        cur[int(keys[-1])] = value
+    else:
+        cur[keys[-1]] = value
+    return d
+
+
+@pytest.mark.parametrize("path,value,field", WRONG_TYPES)
+def test_a_wrong_type_anywhere_is_refused_naming_its_field(path, value, field):
+    d = _set(_data("thesis-6.1"), path, value)
+    with pytest.raises(ScenarioError) as e:
+        parse_text(yaml.safe_dump(d), "t")
+    assert field in str(e.value), str(e.value)
+
+
+def test_binary_and_broken_files_are_refused_by_the_commands(tmp_path):
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(bytes(range(256)) * 4)
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("formation: [1, 2\n")
+    for f in (binary, broken):
+        for cmd in (["-m", "sim.cli", "scenario", str(f), "--quiet"], ["-m", "gcs.cli", "formation", "check", str(f)],
+                    ["-m", "sim.sitl_vehicle", "--scenario", str(f), "--state-dir", str(tmp_path / "s")]):
+            r = subprocess.run([sys.executable, *cmd], capture_output=True, text=True, timeout=120)
+            out = r.stdout + r.stderr
+            assert r.returncode == 2 and "Traceback" not in out and "scenario" in out, (cmd, out)

@@ -16,6 +16,7 @@ import json
 import math
 import os
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -113,10 +114,19 @@ class ParamStore:
         if path is not None and path.is_file():
             try:
                 stored = json.loads(path.read_text())
+                if not isinstance(stored, dict):
+                    raise ValueError(f"holds a {type(stored).__name__}, not a mapping of names to values")
             except (OSError, ValueError) as e:
-                self.load_errors.append(f"{path}: unreadable ({e}); using defaults")
+                # kept aside for the user, never overwritten by the next save
+                aside = path.with_name(f"{path.name}.corrupt-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}")
+                try:
+                    os.replace(path, aside)
+                    kept = f"kept as {aside.name}"
+                except OSError as e2:
+                    kept = f"could not be moved aside ({e2})"
+                self.load_errors.append(f"{path.name} unreadable: {e}; {kept}; using defaults")
                 stored = {}
-            for name, value in stored.items() if isinstance(stored, dict) else []:
+            for name, value in stored.items():
                 err = self._reason(name, value)
                 if err:
                     self.load_errors.append(f"{path}: {err}; kept {self.values.get(name)}")
@@ -165,7 +175,22 @@ class ParamStore:
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, self.path)
+            fsync_dir(self.path.parent)  # the rename itself survives a crash
         except BaseException:
             if os.path.exists(tmp):
                 os.unlink(tmp)
             raise
+
+
+def fsync_dir(path: Path) -> None:
+    """Flush a directory's entries (a rename into it) to disk; a no-op where directories cannot be opened."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

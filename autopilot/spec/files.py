@@ -28,6 +28,7 @@ from .sections import (
     parse_initial,
     parse_links,
     parse_members,
+    parse_names,
     parse_realism,
     parse_reference,
     parse_sim,
@@ -126,9 +127,9 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         raise ScenarioError("formation.links", "a formation needs at least one link")
     apply_offsets(fm.get("offsets"), vehicles, ids)
     realism = parse_realism(data.get("realism"))
+    name, description = parse_names(data, Path(source).stem if source else "scenario")
     scn = Scenario(
-        name=str(data.get("name", Path(source).stem if source else "scenario")),
-        description=str(data.get("description", "")), law=law, duration_s=duration,
+        name=name, description=description, law=law, duration_s=duration,
         control_rate_hz=sim.control_rate_hz, physics_rate_hz=sim.physics_rate_hz,
         matched_damping=sim.matched_damping, log_rate_hz=sim.log_rate_hz, reference=reference, vehicles=vehicles,
         links=links, delay_bound_s=bound, realism=realism, source=source,

@@ -7,6 +7,7 @@ raises :class:`~autopilot.spec.fields.ScenarioError` naming the field. ``parse_s
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,6 +23,23 @@ from .model import Link, Realism, VehicleSetup
 from .plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams
 
 TOP_KEYS = {"name", "description", "duration_s", "sim", "vehicle", "formation", "initial", "realism"}
+# a scenario's name is part of the bus's key expressions (sitl/SWARM/NAME/state/ID) and of file names
+NAME_RE = re.compile(r"[A-Za-z0-9_.-]{1,64}")
+
+
+def parse_names(data: dict, source_stem: str) -> tuple[str, str]:
+    """``name`` (default: the file's stem, other characters made '-') and ``description``."""
+    if "name" in data:
+        name = data["name"]
+        if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+            raise ScenarioError("name", f"must be 1-64 characters of A-Z a-z 0-9 _ . - (it names the bus keys), "
+                                        f"got {name!r}")
+    else:
+        name = re.sub(r"[^A-Za-z0-9_.-]", "-", source_stem)[:64] or "scenario"
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise ScenarioError("description", f"must be text, got {desc!r}")
+    return name, desc
 FORMATION_KEYS = {"law", "gains", "reference", "vehicles", "links", "offsets", "latency"}
 
 
