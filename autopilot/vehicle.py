@@ -35,6 +35,7 @@ from autopilot.spec.plant import initial_state
 
 from . import clocks
 from .flight.commander import Commander
+from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe, max_distance_breach
 from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore
@@ -95,6 +96,12 @@ class Vehicle:
         self.commander = Commander(FlightModes(), self.params, self.pre_arm_ok, lambda: self.x[0:3],
                                    self._stop_point, self.begin_flight, self.engage_formation, self.leave_formation,
                                    lambda: self.sim_t)
+        self.gcs_heartbeat_s: float | None = None  # monotonic time of the last ground-station heartbeat
+        self.commander.failsafes += [
+            DataLinkLoss(self.params, lambda: self.gcs_heartbeat_s, time.monotonic),
+            BatteryFailsafe(self.params, self.battery_remaining),
+            GeofenceFailsafe(self.params, lambda: self.fence_breach(self.x[0:3])),
+        ]
         self.sim_t = 0.0
         self.cmd = np.zeros(4)
         self.applied = np.zeros(4)
@@ -102,7 +109,7 @@ class Vehicle:
         self.rotor_saturated = False
         self._apply_control_params()
         self.links = links
-        self.mission = MissionServer(self.links[0].mav, self.home.alt_m)
+        self.mission = MissionServer(self.links[0].mav, self.home.alt_m, self._mission_feasible)
         self._mission_version = -1
         self._t_start = time.monotonic()
         self._current_a = 0.1
@@ -257,6 +264,9 @@ class Vehicle:
         self.aux, self.ref, self.cmd, self.applied = step.aux, step.ref, step.cmd, step.applied
         if flying:
             self.margin = step.margin
+        elif not fm.landed and not fm.armed and step.landed:
+            fm.landed = True  # a fall (motors stopped in the air) ends on the ground
+            self.say(m.MAV_SEVERITY_CRITICAL, "fell to the ground")
         self.rotor_saturated = step.rotor_saturated
         self._after_periods(n, self.dt_ctrl)
 
@@ -269,22 +279,23 @@ class Vehicle:
         self.stats.periods += n
         self._write_log_row()
 
-    def _mode_logic(self) -> None:
-        """The mode machine and the failsafes, once per batch. A fault in them must not stop the
-        loop: it is reported and the vehicle holds (in the air) where the reference is."""
+    def _mode_logic(self, formation: bool = False) -> None:
+        """The mode machine (not in formation: the law owns the target) and the failsafes, once per
+        batch. A fault in them must not stop the loop: it is reported and the vehicle holds (in the
+        air) where the reference is."""
         fm = self.modes
         try:
-            if fm.flying or (fm.armed and fm.touchdown_t is not None):
+            if not formation and (fm.flying or (fm.armed and fm.touchdown_t is not None)):
                 est = self.est
                 for e in self.commander.update_modes(self.sim_t, est[0:3], est[3:6]):
                     self._mode_event(e)
-            if self.commander.failsafes:
-                for e in self.commander.tick(self.sim_t):
-                    self._mode_event(e)
+            for e in self.commander.tick(self.sim_t):
+                self._mode_event(e)
         except Exception as e:  # noqa: BLE001 - the loop flies on; the fault is reported
             self.loop_faults += 1
             self.say(m.MAV_SEVERITY_CRITICAL, f"mode logic fault ({type(e).__name__}: {e}); holding")
             if fm.flying:
+                self.leave_formation()  # in formation: the reference restarts where the vehicle is
                 fm.mode = Mode.HOLD
                 fm.target_pos = np.array(self.ref[0], float)
                 fm.target_vel = None
@@ -375,6 +386,9 @@ class Vehicle:
         ``newest_s`` ignored: lockstep)."""
         if n <= 0:
             return
+        self._mode_logic(formation=True)
+        if not self.member.active:
+            return  # a failsafe took the vehicle out of formation
         step = self.member.periods(self.plant, n, self.sim_t, self.aux, self.speed, time.time(), newest_s)
         self.aux, self.cmd, self.applied, self.margin = step.aux, step.cmd, step.applied, step.margin
         self._after_periods(n, self.member.dt_ctrl)
@@ -419,10 +433,33 @@ class Vehicle:
         current_a = 0.25 + 20.0 * (thrust / 29.4) ** 1.5 if self.modes.armed else 0.1
         self._current_a = current_a
         self.battery_used_mah += current_a * dt / 3.6
+        if self.modes.armed and self.battery_used_mah >= self.params["BAT_CAPACITY"]:
+            # an empty battery: the motors stop, whatever the failsafes said before
+            ok, text = self.commander.disarm(force=True)
+            self.say(m.MAV_SEVERITY_EMERGENCY, f"battery empty: motors stopped; {text}")
+
+    def battery_remaining(self) -> float:
+        """State of charge, 0..1."""
+        return max(0.0, 1.0 - self.battery_used_mah / self.params["BAT_CAPACITY"])
+
+    def _mission_feasible(self, items: list) -> str | None:
+        """Every position of an uploaded mission inside the geofence (PX4's feasibility check)."""
+        p = self.params
+        for it in to_mission_items(items, self.home, self.modes.home_ned_m, p["MIS_TAKEOFF_ALT"],
+                                   p["RTL_RETURN_ALT"]):
+            if it.kind not in ("takeoff", "waypoint", "loiter", "land") or not np.all(np.isfinite(it.pos_ned_m)):
+                continue
+            why = self.fence_breach(it.pos_ned_m)
+            if why is not None:
+                return f"geofence violation for item {it.seq}: {why}"
+        return None
+
+    def fence_breach(self, pos_ned_m: np.ndarray) -> str | None:
+        """None if ``pos_ned_m`` (NED m) is inside the geofence, else why not."""
+        return max_distance_breach(self.params, pos_ned_m, self.modes.home_ned_m)
 
     def battery_state(self) -> tuple[float, float, int]:
-        cap = self.params["BAT_CAPACITY"]
-        remaining = max(0.0, 1.0 - self.battery_used_mah / cap)
+        remaining = self.battery_remaining()
         volts = self.params["BAT_N_CELLS"] * (3.5 + 0.7 * remaining)
         return volts, self._current_a, int(round(100 * remaining))
 
@@ -438,7 +475,9 @@ class Vehicle:
             ok, text = self.set_speed(e.speed_kind, e.value)
             self.say(m.MAV_SEVERITY_INFO, f"mission: {text}")
         elif e.text:
-            self.say(m.MAV_SEVERITY_INFO, e.text)
+            sev = {"warning": m.MAV_SEVERITY_WARNING, "critical": m.MAV_SEVERITY_CRITICAL}.get(e.kind,
+                                                                                                m.MAV_SEVERITY_INFO)
+            self.say(sev, e.text)
 
     def run(self, duration_s: float | None = None) -> None:
         """The real-time clock (see :func:`autopilot.clocks.run_realtime`)."""
@@ -616,7 +655,8 @@ class Vehicle:
         elif t.startswith("FORMATION_"):
             self.formation_server.handle(msg, link, now)
         elif t == "HEARTBEAT":
-            pass
+            if msg.type == m.MAV_TYPE_GCS:
+                self.gcs_heartbeat_s = now  # the data-link-loss failsafe's input
 
     def _param_changed(self, name: str) -> None:
         """A parameter was set: apply it where it acts."""
@@ -669,6 +709,8 @@ class Vehicle:
         bad = (pos is not None and (np.any(np.isinf(pos)) or np.nanmax(np.abs(pos)) > 10000 or pos[2] > 0.5)) or (
             vel is not None and (not np.all(np.isfinite(vel)) or np.max(np.abs(vel)) > 30)
         )
+        if pos is not None and not bad and self.params["GF_ACTION"] > 1:
+            bad = self.fence_breach(np.where(np.isnan(pos), self.x[0:3], pos)) is not None  # beyond the fence
         if bad or (pos is None and vel is None):
             self.rejected_setpoints += 1
             if self.rejected_setpoints in (1, 10, 100, 1000):

@@ -15,21 +15,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
+from .failsafe import FailsafeAction
 from .modes import FlightModes, Mode, ModeEvent
 
 FORCE_DISARM_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: disarm in the air (the vehicle falls)
-
-
-@dataclass(frozen=True)
-class FailsafeAction:
-    """What a failsafe asks for: switch to ``mode`` (HOLD, RTL, LAND), saying ``reason``."""
-
-    mode: Mode
-    reason: str
 
 
 Failsafe = Callable[["Commander", float], "FailsafeAction | None"]
@@ -86,10 +78,14 @@ class Commander:
         return ok, text
 
     def disarm(self, force: bool = False) -> tuple[bool, str]:
+        """Disarm on the ground; ``force`` in the air too: the motors stop and the vehicle falls
+        (it is landed when the plant reports ground contact, not before)."""
         fm = self.modes
+        flying = fm.flying
         ok, text = fm.disarm(force=force)
-        if ok and not fm.landed:
-            fm.landed = True  # forced: the motors stop, it falls
+        if ok and flying:
+            self.leave_formation()
+            return ok, "disarmed in the air: falling"
         return ok, text
 
     def takeoff(self, alt_m: float) -> tuple[bool, str]:
@@ -178,10 +174,18 @@ class Commander:
         events: list[ModeEvent] = []
         for check in self.failsafes:
             action = check(self, t_s)
-            if action is not None and action.mode != self.modes.mode:
+            if action is None:
+                continue
+            if action.disarm:
+                ok, text = self.disarm(force=True)
+                events.append(ModeEvent("critical", f"failsafe: {action.reason}: motors stopped"
+                                        + ("" if self.modes.landed else " (falling)")))
+            elif action.mode is None:
+                events.append(ModeEvent("warning", action.reason))
+            elif action.mode != self.modes.mode:
                 ok, text = self.request_mode(action.mode)
-                events.append(ModeEvent("statustext", f"failsafe: {action.reason}: "
-                                                      f"{action.mode.value if ok else 'refused: ' + text}"))
+                events.append(ModeEvent("critical", f"failsafe: {action.reason}: "
+                                                    f"{action.mode.value if ok else 'refused: ' + text}"))
         return events
 
     def update_modes(self, t_s: float, est_pos: np.ndarray, est_vel: np.ndarray) -> list[ModeEvent]:

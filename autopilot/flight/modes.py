@@ -73,7 +73,8 @@ class MissionItem:
 class ModeEvent:
     """Something the vehicle process should report (STATUSTEXT, MISSION_ITEM_REACHED)."""
 
-    kind: str  # "statustext" | "item_reached" | "mission_current" | "landed" | "disarm" | "speed"
+    # "statustext" (info) | "warning" | "critical" | "item_reached" | "mission_current" | "landed" | "disarm" | "speed"
+    kind: str
     text: str = ""
     seq: int = -1
     value: float = 0.0  # "speed": m/s

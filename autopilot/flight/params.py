@@ -30,6 +30,7 @@ class ParamDef:
     unit: str
     description: str
     integer: bool = False
+    choices: tuple[tuple[int, str], ...] = ()  # an enumeration: (value, meaning); nothing else accepted
 
     def check(self, value: float) -> str | None:
         """None if ``value`` is acceptable, else the reason."""
@@ -39,9 +40,17 @@ class ParamDef:
             return f"{self.name}: {value} is not finite"
         if value < self.min or value > self.max:
             return f"{self.name}: {value:g} outside [{self.min:g}, {self.max:g}] {self.unit}"
-        if self.integer and value != int(value):
+        if (self.integer or self.choices) and value != int(value):
             return f"{self.name}: must be an integer"
+        if self.choices and int(value) not in (c for c, _ in self.choices):
+            return f"{self.name}: {value:g} is not one of " + ", ".join(f"{c} ({t})" for c, t in self.choices)
         return None
+
+
+def E(name: str, default: int, choices: tuple[tuple[int, str], ...], description: str) -> ParamDef:
+    """An enumerated parameter (INT32)."""
+    values = [c for c, _ in choices]
+    return ParamDef(name, default, min(values), max(values), "", description, True, choices)
 
 
 P = ParamDef
@@ -89,6 +98,26 @@ TABLE: tuple[ParamDef, ...] = (
     # battery
     P("BAT_CAPACITY", 5000, 100, 100000, "mAh", "battery capacity"),
     P("BAT_N_CELLS", 4, 1, 14, "", "cells in series", True),
+    P("BAT_LOW_THR", 0.15, 0.12, 0.5, "norm", "low battery level: below this charge (fraction) a warning"),
+    P("BAT_CRIT_THR", 0.07, 0.05, 0.5, "norm", "critical battery level (COM_LOW_BAT_ACT acts)"),
+    P("BAT_EMERGEN_THR", 0.05, 0.03, 0.5, "norm", "emergency battery level (COM_LOW_BAT_ACT 2, 3: land)"),
+    # failsafes (PX4's names, values and defaults)
+    P("COM_DL_LOSS_T", 10, 5, 300, "s", "ground-station link loss: no GCS heartbeat for this long", True),
+    E("NAV_DLL_ACT", 0, ((0, "Disabled"), (1, "Hold mode"), (2, "Return mode"), (3, "Land mode"), (5, "Terminate"),
+                         (6, "Disarm")), "action on ground-station link loss (terminate, disarm: the motors stop)"),
+    P("COM_DLL_EXCEPT", 0, 0, 31, "", "link loss ignored in: bit 0 mission, bit 1 auto modes, bit 2 offboard", True),
+    E("COM_LOW_BAT_ACT", 0, ((0, "Warning"), (2, "Land mode"),
+                             (3, "Return at critical level, land at emergency level")), "action on low battery"),
+    E("GF_ACTION", 2, ((0, "None"), (1, "Warning"), (2, "Hold mode"), (3, "Return mode"), (4, "Terminate"),
+                       (5, "Land mode")), "action on a geofence breach"),
+    P("GF_MAX_HOR_DIST", 0, 0, 10000, "m", "geofence: maximum horizontal distance from home (0: none)"),
+    P("GF_MAX_VER_DIST", 0, 0, 10000, "m", "geofence: maximum height above home (0: none)"),
+    # formation member
+    P("FORM_NB_STALE_T", 0.5, 0.05, 10, "s", "a neighbour's data this much older than its link's delay bound: "
+      "stale, dropped from the law"),
+    P("FORM_NB_LOST_T", 2.0, 0.2, 60, "s", "no packet from a neighbour for this long: lost"),
+    E("FORM_LOSS_ACT", 1, ((1, "Hold mode"), (2, "Return mode"), (3, "Land mode")),
+      "leave FORMATION for this mode when no neighbour is fresh; rejoin when one is back"),
     # PX4 setup state, as QGroundControl reads it (the simulated vehicle is set up and calibrated)
     P("SYS_AUTOSTART", 4001, 0, 9999999, "", "airframe (PX4 4001: generic quadcopter X); informational", True),
     P("SYS_AUTOCONFIG", 0, 0, 2, "", "PX4 airframe auto-configuration request; informational", True),

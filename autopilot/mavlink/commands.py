@@ -157,7 +157,11 @@ def handle_reposition(v: VehicleView, a: CommandArgs, link) -> Reply:
     d = float(v.x[2]) if math.isnan(alt) else -altitude_above_home(v, alt, a.frame, a.is_int)
     if math.hypot(n, e) > MAX_RANGE_M or not (-MAX_ALT_M < d < 0.5):
         return Reply(m.MAV_RESULT_DENIED, "reposition: target out of range")
-    return accepted(v.commander.goto(np.array([n, e, d])))
+    target = np.array([n, e, d])
+    why = v.fence_breach(target) if v.params["GF_ACTION"] > 1 else None  # PX4: when the fence acts
+    if why is not None:
+        return Reply(m.MAV_RESULT_DENIED, f"reposition outside the geofence: {why}")
+    return accepted(v.commander.goto(target))
 
 
 @command(m.MAV_CMD_DO_CHANGE_SPEED)

@@ -23,7 +23,8 @@ COMP_METADATA_TYPE_PARAMETER = 1
 GROUPS = {  # name prefix -> QGC's parameter group
     "MIS": "Mission", "MPC": "Multicopter Position Control", "RTL": "Return Mode", "NAV": "Mission",
     "COM": "Commander", "CTL": "Tracking law (Theorems 4.1, 4.2)", "VEH": "Vehicle model", "SIM": "Simulation",
-    "BAT": "Battery", "TEL": "Telemetry", "SYS": "System", "CAL": "Sensor Calibration",
+    "BAT": "Battery", "TEL": "Telemetry", "SYS": "System", "CAL": "Sensor Calibration", "GF": "Geofence",
+    "FORM": "Formation",
 }
 
 
@@ -38,7 +39,10 @@ def parameter_entry(d: ParamDef) -> dict:
     short, _, long = d.description.partition("; ")
     e = {"name": d.name, "type": "Int32" if d.integer else "Float", "shortDesc": short[:120],
          "min": d.min, "max": d.max, "default": int(d.default) if d.integer else d.default,
-         "decimalPlaces": _decimals(d), "group": GROUPS.get(d.name.split("_")[0], "Other")}
+         "decimalPlaces": _decimals(d),
+         "group": GROUPS.get(d.name.split("_")[0], "Other")}
+    if d.choices:
+        e["values"] = [{"value": c, "description": text} for c, text in d.choices]
     if long or len(short) > 120:
         e["longDesc"] = d.description
     if d.unit:

@@ -16,6 +16,7 @@ MAX_ALT_M of home.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,9 +147,13 @@ def to_mission_items(items: list[Item], home, home_ned_m: np.ndarray, takeoff_al
 class MissionServer:
     """Holds the mission and runs the protocol; ``send`` is called with a built message."""
 
-    def __init__(self, mav: m.MAVLink, home_alt_m: float = 0.0) -> None:
+    def __init__(self, mav: m.MAVLink, home_alt_m: float = 0.0,
+                 feasible: Callable[[list[Item]], str | None] | None = None) -> None:
+        """``feasible(items)`` -> None, or why the vehicle cannot fly the whole uploaded mission
+        (e.g. a waypoint beyond the geofence): checked before the upload is accepted."""
         self.mav = mav  # only used to build messages (encode), never to send
         self.home_alt_m = home_alt_m  # AMSL altitude of home (validates AMSL item altitudes)
+        self.feasible = feasible
         self.items: list[Item] = []
         self.current = 0
         self.version = 0  # bumped on every accepted change
@@ -202,6 +207,12 @@ class MissionServer:
                 self.uploads_failed += 1
                 return [f"mission refused: {err}"]
             self._up.append(item)
+            why = self.feasible(self._up) if len(self._up) == self._up_count and self.feasible else None
+            if why is not None:
+                link.send(self.mav.mission_ack_encode(src[0], src[1], m.MAV_MISSION_DENIED, 0))
+                self._up = None
+                self.uploads_failed += 1
+                return [f"mission refused: {why}"]
             if len(self._up) == self._up_count:
                 self.items, self.current = self._up, 0
                 self.version += 1

@@ -117,7 +117,23 @@ def test_commander_refusals_forced_disarm_and_failsafe_hook():
     assert c.tick(0.5) == [] and c.modes.mode == Mode.TAKEOFF
     ev = c.tick(2.0)
     assert c.modes.mode == Mode.LAND and "failsafe: test link lost: LAND" in ev[0].text
-    assert c.disarm(force=True)[0] and c.modes.landed and not c.modes.armed  # a fall, not a landing
+    # a forced disarm in the air stops the motors: the vehicle falls (landed only on ground contact)
+    ok, text = c.disarm(force=True)
+    assert ok and "falling" in text and not c.modes.armed and not c.modes.landed and not c.modes.flying
+
+
+def test_forced_disarm_in_the_air_is_a_fall_to_the_ground(make_vehicle):
+    v = make_vehicle()
+    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, HOME.alt_m + 10) == m.MAV_RESULT_ACCEPTED
+    _fly(v, 12)
+    assert abs(v.x[2] + 10) < 0.3
+    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == m.MAV_RESULT_ACCEPTED
+    _fly(v, 0.5)
+    assert not v.modes.landed and v.x[5] > 4.0 and v.x[2] > -9.5  # falling at about g: 4.9 m/s after 0.5 s
+    _fly(v, 2.0)  # 10 m take 1.4 s
+    assert v.modes.landed and not v.modes.armed and abs(v.x[2]) < 0.05
+    assert any(t == "fell to the ground" for _, t in v.statustexts)
 
 
 # ------------------------------------------------------------------------------------ command table

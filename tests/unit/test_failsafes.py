@@ -1,0 +1,181 @@
+"""The failsafes (PX4's parameters and meanings), each on its own with a commander over the real mode
+machine, then in the vehicle: a battery drained to its critical level lands it, an empty one stops
+the motors, a breach of GF_MAX_HOR_DIST acts with GF_ACTION and a reposition beyond it is refused."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.dialect import vtol_formation as m
+from autopilot.flight.commander import Commander
+from autopilot.flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe, max_distance_breach
+from autopilot.flight.modes import FlightModes, Mode
+from autopilot.flight.params import BY_NAME, TABLE
+from autopilot.mavlink.geodesy import Home
+
+NAN = math.nan
+DEFAULTS = {p.name: p.default for p in TABLE}
+
+
+def _flying(params: dict | None = None) -> Commander:
+    p = dict(DEFAULTS, **(params or {}))
+    c = Commander(FlightModes(), p, lambda: (True, ""), lambda: np.zeros(3), lambda: np.zeros(3), lambda: None,
+                  lambda: (False, "no formation"), lambda: None, lambda: 0.0)
+    assert c.arm()[0] and c.takeoff(5.0)[0]
+    return c
+
+
+def test_link_loss_acts_once_after_com_dl_loss_t_and_only_once_a_gcs_was_seen():
+    for act, mode in ((1, Mode.HOLD), (2, Mode.RTL), (3, Mode.LAND)):
+        c = _flying({"NAV_DLL_ACT": act, "COM_DL_LOSS_T": 10})
+        clock = {"wall": 100.0, "hb": None}
+        c.failsafes.append(DataLinkLoss(c.params, lambda clock=clock: clock["hb"], lambda clock=clock: clock["wall"]))
+        clock["wall"] = 500.0
+        assert c.tick(1.0) == [] and c.modes.mode == Mode.TAKEOFF  # no GCS ever: nothing to lose
+        clock["hb"] = 500.0
+        clock["wall"] = 509.9
+        assert c.tick(2.0) == []
+        clock["wall"] = 510.1
+        ev = c.tick(3.0)
+        assert c.modes.mode == mode and "connection to GCS lost" in ev[0].text and ev[0].kind == "critical"
+        c.request_mode(Mode.HOLD)  # the user takes over: the failsafe does not act again while lost
+        clock["wall"] = 600.0
+        assert c.tick(4.0) == [] and c.modes.mode == Mode.HOLD
+        clock["hb"] = 600.0
+        ev = c.tick(5.0)
+        assert ev[0].text == "GCS connection regained" and c.modes.mode == Mode.HOLD  # the action is kept
+    # disabled (PX4's default), or exempt in MISSION (COM_DLL_EXCEPT bit 0): said, not acted on
+    c = _flying()
+    c.failsafes.append(DataLinkLoss(c.params, lambda: 0.0, lambda: 100.0))
+    ev = c.tick(1.0)
+    assert ev[0].kind == "warning" and c.modes.mode == Mode.TAKEOFF
+    # terminate: the motors stop, the vehicle falls
+    c = _flying({"NAV_DLL_ACT": 5})
+    c.failsafes.append(DataLinkLoss(c.params, lambda: 0.0, lambda: 100.0))
+    ev = c.tick(1.0)
+    assert not c.modes.armed and not c.modes.landed and "falling" in ev[0].text
+
+
+def test_battery_levels_and_com_low_bat_act():
+    charge = {"r": 1.0}
+    for act, critical_mode, emergency_mode in ((0, Mode.TAKEOFF, Mode.TAKEOFF), (2, Mode.LAND, Mode.LAND),
+                                               (3, Mode.RTL, Mode.LAND)):
+        c = _flying({"COM_LOW_BAT_ACT": act})
+        c.failsafes.append(BatteryFailsafe(c.params, lambda: charge["r"]))
+        charge["r"] = 0.5
+        assert c.tick(0.0) == []
+        charge["r"] = 0.149  # below BAT_LOW_THR 0.15: a warning only
+        ev = c.tick(1.0)
+        assert ev[0].kind == "warning" and "low battery" in ev[0].text and c.modes.mode == Mode.TAKEOFF
+        charge["r"] = 0.2  # armed, the level does not fall back: nothing new
+        assert c.tick(2.0) == []
+        charge["r"] = 0.069
+        c.tick(3.0)
+        assert c.modes.mode == critical_mode
+        charge["r"] = 0.049
+        c.tick(4.0)
+        assert c.modes.mode == emergency_mode
+    # a vehicle armed already at the critical level is only warned there, and acted on at the next level
+    charge["r"] = 0.06
+    c = _flying({"COM_LOW_BAT_ACT": 3})
+    c.failsafes.append(BatteryFailsafe(c.params, lambda: charge["r"]))
+    assert c.tick(0.0) == [] and c.modes.mode == Mode.TAKEOFF
+    charge["r"] = 0.04
+    assert c.tick(1.0)[0].kind == "critical" and c.modes.mode == Mode.LAND
+
+
+def test_geofence_max_distances_and_gf_action():
+    p = dict(DEFAULTS, GF_MAX_HOR_DIST=50.0, GF_MAX_VER_DIST=30.0)
+    home = np.array([10.0, 0.0, 0.0])
+    assert max_distance_breach(p, np.array([50.0, 0.0, -5.0]), home) is None
+    assert "GF_MAX_HOR_DIST" in max_distance_breach(p, np.array([60.0, 0.0, -5.0]), home)
+    assert "GF_MAX_VER_DIST" in max_distance_breach(p, np.array([10.0, 0.0, -30.0]), home)
+    assert max_distance_breach(DEFAULTS, np.array([1e4, 0.0, -1e3]), home) is None  # 0: no limit
+    for act, mode in ((2, Mode.HOLD), (3, Mode.RTL), (5, Mode.LAND)):
+        pos = {"p": np.array([0.0, 0.0, -5.0])}
+        c = _flying(dict(p, GF_ACTION=act))
+        c.failsafes.append(GeofenceFailsafe(c.params, lambda pos=pos: max_distance_breach(p, pos["p"], home)))
+        assert c.tick(0.0) == []
+        pos["p"] = np.array([70.0, 0.0, -5.0])
+        ev = c.tick(1.0)
+        assert c.modes.mode == mode and "geofence breached" in ev[0].text
+        pos["p"] = np.array([0.0, 0.0, -5.0])
+        assert c.tick(2.0)[0].text == "back inside the geofence"
+
+
+def test_failsafe_parameters_are_pxs_enumerations():
+    assert BY_NAME["NAV_DLL_ACT"].check(4) is not None and BY_NAME["NAV_DLL_ACT"].check(5) is None
+    assert BY_NAME["COM_LOW_BAT_ACT"].check(1) is not None  # PX4's deprecated "Return"
+    assert BY_NAME["GF_ACTION"].default == 2 and BY_NAME["NAV_DLL_ACT"].default == 0
+
+
+def test_a_battery_drained_to_critical_lands_and_an_empty_one_stops_the_motors(make_vehicle):
+    from tests.unit.test_vehicle_parts import _cmd, _fly
+
+    v = make_vehicle(BAT_CAPACITY=100, COM_LOW_BAT_ACT=2)
+    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, Home().alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    # 100 mAh at about 20 A of hover: critical (7 %) after some 17 s
+    for _ in range(60):
+        _fly(v, 0.5)
+        if v.modes.mode == Mode.LAND:
+            break
+    assert v.modes.mode == Mode.LAND and v.battery_remaining() < 0.07
+    assert any("critical battery" in t for _, t in v.statustexts)
+    _fly(v, 12)
+    assert v.modes.landed and not v.modes.armed  # landed and auto-disarmed before the battery ran out
+    # a vehicle flown on with warnings only: the motors stop at 0 % and it falls
+    v = make_vehicle(BAT_CAPACITY=100)
+    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, Home().alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    _fly(v, 25)
+    assert not v.modes.armed and v.modes.landed and any("battery empty" in t for _, t in v.statustexts)
+
+
+def test_a_breach_acts_and_a_reposition_beyond_the_fence_is_refused(make_vehicle):
+    from tests.unit.test_vehicle_parts import _cmd, _fly
+
+    v = make_vehicle(GF_MAX_HOR_DIST=20, GF_ACTION=3)
+    home = Home()
+    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    _fly(v, 6)
+    lat, lon, _ = home.to_geodetic(40.0, 0.0, -5.0)
+    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_DENIED
+    assert any("outside the geofence" in t for _, t in v.statustexts)
+    # a breach in flight (the fence tightened under the vehicle) returns it
+    lat, lon, _ = home.to_geodetic(15.0, 0.0, -5.0)
+    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    _fly(v, 10)
+    assert v.params.set("GF_MAX_HOR_DIST", 10)[0]
+    _fly(v, 0.5)
+    assert v.modes.mode == Mode.RTL and any("geofence breached" in t for _, t in v.statustexts)
+    assert pytest.approx(v.modes.home_ned_m) == np.zeros(3)
+
+
+def test_a_mission_beyond_the_fence_is_refused_whole(make_vehicle):
+    from tests.unit.test_vehicle_parts import _pump
+
+    v = make_vehicle(GF_MAX_HOR_DIST=30)
+    home = Home()
+    gcs = v.links[0]
+    c = gcs.client
+    wps = [(0.0, 0.0, 5.0), (20.0, 0.0, 5.0), (45.0, 0.0, 5.0)]  # the third one 45 m from home
+
+    def upload(points):
+        gcs.feed(c.mission_count_encode(1, 1, len(points), 0))
+        _pump(v)
+        for k, (n, e, up) in enumerate(points):
+            lat, lon, _ = home.to_geodetic(n, e, -up)
+            cmd = m.MAV_CMD_NAV_TAKEOFF if k == 0 else m.MAV_CMD_NAV_WAYPOINT
+            gcs.feed(c.mission_item_int_encode(1, 1, k, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, 0, 1, 0, 0, 0, NAN,
+                                               int(lat * 1e7), int(lon * 1e7), up, 0))
+            _pump(v)
+        return gcs.sent("MISSION_ACK")[-1].type
+
+    assert upload(wps) == m.MAV_MISSION_DENIED and v.mission.items == []
+    assert any("geofence violation for item 2" in t for _, t in v.statustexts)
+    assert upload(wps[:2]) == m.MAV_MISSION_ACCEPTED and len(v.mission.items) == 2
