@@ -125,7 +125,10 @@ class Vehicle:
         self.battery_used_mah = 0.0
         self.running = False
         self.scn = None  # the formation's scenario (None: not a formation member)
-        self.member = FormationMember(self.sysid, _open_bus, lambda text: self.say(m.MAV_SEVERITY_WARNING, text))
+        self.member = FormationMember(self.sysid, _open_bus, lambda text: self.say(m.MAV_SEVERITY_WARNING, text),
+                                      self.params)
+        self._form_loss_mode: Mode | None = None  # the mode a formation-loss failsafe chose (rejoin from it)
+        self._next_rejoin_hello = 0.0
         self.formation_server = FormationServer(self)
         self._prearm: tuple = (None, (False, ""))
         self.epoch: float | None = None
@@ -269,6 +272,8 @@ class Vehicle:
             self.say(m.MAV_SEVERITY_CRITICAL, "fell to the ground")
         self.rotor_saturated = step.rotor_saturated
         self._after_periods(n, self.dt_ctrl)
+        if self._form_loss_mode is not None and self.member.wanted and self.member.bus is not None:
+            self._await_rejoin()
 
     def _after_periods(self, n: int, dt: float) -> None:
         """Bookkeeping after ``n`` periods of ``dt`` s (either law): crash check, battery, clock, log."""
@@ -366,14 +371,18 @@ class Vehicle:
             return False, "no formation loaded"
         if not fm.flying:
             return False, "formation refused: not flying"
-        self.aux = self.member.engage(self.x[0:3], self.sim_t, t0, aux)
+        self.aux = self.member.engage(self.x[0:3], self.sim_t, t0, aux, time.time())
+        self._form_loss_mode = None
         fm.mode = Mode.FORMATION
         fm.target_pos = None
         fm.target_vel = None
         return True, f"formation {self.scn.law.name} engaged"
 
     def leave_formation(self) -> None:
-        """Back to the tracking law: the reference generator starts where the vehicle is, at its velocity."""
+        """Back to the tracking law: the reference generator starts where the vehicle is, at its
+        velocity. A mode change (the user's, a failsafe's) ends the formation for this vehicle."""
+        self.member.wanted = False
+        self._form_loss_mode = None
         if not self.member.leave():
             return
         self.ref = np.zeros((5, 3))
@@ -392,6 +401,32 @@ class Vehicle:
         step = self.member.periods(self.plant, n, self.sim_t, self.aux, self.speed, time.time(), newest_s)
         self.aux, self.cmd, self.applied, self.margin = step.aux, step.cmd, step.applied, step.margin
         self._after_periods(n, self.member.dt_ctrl)
+        if self.member.abandoned() and math.isinf(newest_s):  # (lockstep waits for its neighbours instead)
+            self._formation_abandoned()
+
+    def _formation_abandoned(self) -> None:
+        """No fresh neighbour is left: out of FORMATION into FORM_LOSS_ACT's mode, the formation
+        still active (the vehicle rejoins when a neighbour is fresh again, unless the user changes mode)."""
+        mode = {1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND}[int(self.params["FORM_LOSS_ACT"])]
+        ok, text = self.commander.request_mode(mode)
+        self.say(m.MAV_SEVERITY_CRITICAL, f"failsafe: no fresh neighbour: {mode.value if ok else text}")
+        if ok:
+            self.member.wanted = True
+            self._form_loss_mode = mode
+
+    def _await_rejoin(self) -> None:
+        """Out of formation by the failsafe: tell the neighbours this vehicle's values (so that they
+        see it alive), follow the links, and rejoin at the swarm's reference time when one is fresh."""
+        member = self.member
+        now = time.time()
+        if now >= self._next_rejoin_hello:
+            self._next_rejoin_hello = now + 0.05
+            values = member.initial_values(self.x[0:3], self.x, self.body.inertia_kg_m2)
+            member.bus.publish(np.array([self.sim_t]), values[None, :])
+        member.update_links(self.sim_t, now)
+        if member.fresh() and self.modes.flying and self.modes.mode == self._form_loss_mode:
+            ok, why = self.engage_formation(t0=member.config.t0)
+            self.say(m.MAV_SEVERITY_INFO, f"neighbour back: {why}" if ok else f"rejoin refused: {why}")
 
     def say_hello(self) -> None:
         """Before the swarm's start: the neighbours get this vehicle's initial values."""

@@ -24,8 +24,9 @@ from autopilot.control.packed import exchange_all, pack_gains
 
 from .plant import FormationStep, Plant
 
-SILENT_NEIGHBOUR_S = 0.5  # a neighbour with no packet for this long (wall) is reported silent
-STALE_NEIGHBOUR_S = 0.5  # a link whose data are this much older than its delay (sim s) is dropped
+# a link's state: nothing received yet since the law started, data in use, data too old (left out
+# of the law: FORM_NB_STALE_T past the link's delay bound), nothing received for FORM_NB_LOST_T
+WAITING, FRESH, STALE, LOST = "waiting", "fresh", "stale", "lost"
 
 Warn = Callable[[str], None]  # reports a warning to the ground station (STATUSTEXT)
 # open_bus(swarm, scenario, vehicle_id, law_id, msg_dim, emulations {sysid: LinkEmulation}, listen,
@@ -66,16 +67,21 @@ class BusEndpoints:
 class FormationMember:
     """Vehicle ``sysid``'s membership of a formation (none loaded until :meth:`load`)."""
 
-    def __init__(self, sysid: int, open_bus: OpenBus, warn: Warn) -> None:
+    def __init__(self, sysid: int, open_bus: OpenBus, warn: Warn, params) -> None:
+        """``params``: FORM_NB_STALE_T, FORM_NB_LOST_T are read from it."""
         self.sysid = sysid
         self.open_bus = open_bus
         self.warn = warn
+        self.params = params
+        self.wanted = False  # the formation is active for this vehicle (engaged, not stopped or taken over)
+        self.links: dict[int, str] = {}  # neighbour sysid -> WAITING / FRESH / STALE / LOST
+        self._waiting_since = 0.0  # wall time the law (re)started: a link silent since then is lost
         self.scn = None
         self.config: FormationConfig | None = None
         self.bus = None
         self.version = 0  # the uploaded formation version flown (0: from the command line)
         self.endpoints = BusEndpoints()
-        self.silent_reported: set[int] = set()
+        self.announced: list[str] = []  # every link-state change said so far (loop_stats.json)
 
     @property
     def active(self) -> bool:
@@ -118,11 +124,11 @@ class FormationMember:
                                  e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode)
         self.scn = scn
         self.config = config
-        self.silent_reported = set()
+        self.links = dict.fromkeys(config.nb_sysids, WAITING)
         return me
 
     def engage(self, pos_ned_m: np.ndarray, sim_t: float, t0: float | None = None,
-               aux: np.ndarray | None = None) -> np.ndarray:
+               aux: np.ndarray | None = None, wall_now: float = 0.0) -> np.ndarray:
         """Start the law: returns its initial states (AUX_ROWS, 3): the scenario's (or ``aux``), the
         rows given as "pos" at ``pos_ned_m``; the reference v_d(t) is evaluated from ``t0`` (sim s,
         default ``sim_t``)."""
@@ -132,8 +138,17 @@ class FormationMember:
             a[r] = pos_ned_m
         f.t0 = sim_t if t0 is None else float(t0)
         f.active = True
-        self.silent_reported = set()
+        self.wanted = True
+        self._waiting_since = wall_now
+        self.links = {j: (FRESH if st == FRESH else WAITING) for j, st in self.links.items()}
         return a
+
+    def initial_values(self, pos_ned_m: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> np.ndarray:
+        """What this vehicle would tell its neighbours if it engaged now at ``pos_ned_m`` (msg_dim,)."""
+        a = self.config.aux0.copy()
+        for r in self.config.aux_pos_rows:
+            a[r] = pos_ned_m
+        return self.exchange(a, x, inertia_kg_m2)
 
     def leave(self) -> bool:
         """Stop the law; False if it was not flying."""
@@ -155,16 +170,17 @@ class FormationMember:
 
     def neighbour_inputs(self, ts: np.ndarray, newest_s: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
         """The law's neighbour inputs at sim times ``ts`` (n,): weights (L,) and delayed values (n, L,
-        msg_dim). A link with nothing received, or whose data are older than STALE_NEIGHBOUR_S past its
+        msg_dim). A link with nothing received, or whose data are older than FORM_NB_STALE_T past its
         delay bound (the neighbour left formation or went silent), gets weight 0; samples stamped after
         ``newest_s`` are not used (lockstep)."""
         f = self.config
         n = len(ts)
         nb_msgs = np.zeros((n, len(f.nb_sysids), f.msg_dim))
         weight = f.nb_weight.copy()
+        stale_s = self.params["FORM_NB_STALE_T"]
         for r, j in enumerate(f.nb_sysids):
             nbr = self.bus.neighbours[j]
-            if ts[-1] - nbr.emu.bound_s() - min(nbr.newest, newest_s) > STALE_NEIGHBOUR_S:
+            if ts[-1] - nbr.emu.bound_s() - min(nbr.newest, newest_s) > stale_s:
                 weight[r] = 0.0
                 continue
             for k in range(n):
@@ -178,8 +194,8 @@ class FormationMember:
     def periods(self, plant: Plant, n: int, sim_t: float, aux: np.ndarray, speed: float, wall_now: float,
                 newest_s: float = math.inf) -> FormationStep:
         """``n`` control periods of the law from ``sim_t``: the bus drained (``speed``: the swarm's
-        sim-time rate), the plant advanced, this vehicle's values published; a neighbour silent for
-        SILENT_NEIGHBOUR_S of wall time (``wall_now``, s since the epoch) is reported once."""
+        sim-time rate), the plant advanced, this vehicle's values published, each link's state
+        updated (``wall_now``: s since the epoch; each change announced)."""
         f = self.config
         self.bus.drain(speed)
         ts = sim_t + f.dt_ctrl * np.arange(n)
@@ -188,11 +204,39 @@ class FormationMember:
         step = plant.formation_periods(n, f.dt_ctrl, f.n_sub, f.law_id, aux, refs, weight, f.nb_offset, nb_msgs,
                                        f.gain_row, f.k_axis, f.msg_dim)
         self.bus.publish(ts, step.msgs)
-        for j in self.bus.silent(wall_now, SILENT_NEIGHBOUR_S):
-            if j not in self.silent_reported:
-                self.silent_reported.add(j)
-                self.warn(f"neighbour {j} silent for {SILENT_NEIGHBOUR_S:g} s")
+        self.update_links(float(ts[-1]), wall_now, newest_s)
         return step
+
+    def update_links(self, sim_t: float, wall_now: float, newest_s: float = math.inf) -> None:
+        """Each link's state at sim time ``sim_t`` and wall time ``wall_now`` (s since the epoch, the
+        bus's clock); every change is announced."""
+        stale_s, lost_s = self.params["FORM_NB_STALE_T"], self.params["FORM_NB_LOST_T"]
+        for j, before in self.links.items():
+            nbr = self.bus.neighbours[j]
+            heard = nbr.stats.last_rx_wall
+            silent = wall_now - (heard if heard > self._waiting_since else self._waiting_since)
+            age = sim_t - nbr.emu.bound_s() - min(nbr.newest, newest_s)
+            if silent > lost_s:
+                now = LOST
+            elif not math.isfinite(nbr.newest):
+                now = WAITING if before == WAITING else STALE
+            else:
+                now = STALE if age > stale_s else FRESH
+            if now == before or (before == WAITING and now == STALE):
+                continue  # a link that has not started yet is not stale: it is waited for
+            self.links[j] = now
+            text = {FRESH: f"neighbour {j} fresh", STALE: f"neighbour {j} silent {age:.1f} s: stale, left out of "
+                    "the law", LOST: f"neighbour {j} lost: nothing for {silent:.1f} s"}.get(now, f"neighbour {j} {now}")
+            self.announced.append(text)
+            self.warn(text)
+
+    def fresh(self) -> int:
+        """How many links are fresh."""
+        return sum(st == FRESH for st in self.links.values())
+
+    def abandoned(self) -> bool:
+        """The formation law has neighbours and none is fresh, none still awaited: the vehicle is alone."""
+        return bool(self.links) and all(st in (STALE, LOST) for st in self.links.values())
 
     def warm_up(self, plant: Plant, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
         """Load the compiled kernels of this law (from the disk cache) on copies, before the clock runs."""
@@ -215,7 +259,8 @@ class FormationMember:
             "neighbours": {str(j): {"received": nb.stats.received, "late": nb.stats.late,
                                     "lost_emulated": nb.stats.lost_emulated, "starved": nb.line.starved}
                            for j, nb in b.neighbours.items()},
-            "silent_reported": sorted(self.silent_reported),
+            "links": dict(sorted((str(j), st) for j, st in self.links.items())),
+            "announced": self.announced[-50:],
         }
 
     def close(self) -> None:

@@ -15,6 +15,7 @@ from autopilot.flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFai
 from autopilot.flight.modes import FlightModes, Mode
 from autopilot.flight.params import BY_NAME, TABLE
 from autopilot.mavlink.geodesy import Home
+from tests.unit.drive import fly, pump, send_command
 
 NAN = math.nan
 DEFAULTS = {p.name: p.default for p in TABLE}
@@ -113,52 +114,46 @@ def test_failsafe_parameters_are_pxs_enumerations():
 
 
 def test_a_battery_drained_to_critical_lands_and_an_empty_one_stops_the_motors(make_vehicle):
-    from tests.unit.test_vehicle_parts import _cmd, _fly
-
     v = make_vehicle(BAT_CAPACITY=100, COM_LOW_BAT_ACT=2)
-    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, Home().alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, Home().alt_m + 5) == m.MAV_RESULT_ACCEPTED
     # 100 mAh at about 20 A of hover: critical (7 %) after some 17 s
     for _ in range(60):
-        _fly(v, 0.5)
+        fly(v, 0.5)
         if v.modes.mode == Mode.LAND:
             break
     assert v.modes.mode == Mode.LAND and v.battery_remaining() < 0.07
     assert any("critical battery" in t for _, t in v.statustexts)
-    _fly(v, 12)
+    fly(v, 12)
     assert v.modes.landed and not v.modes.armed  # landed and auto-disarmed before the battery ran out
     # a vehicle flown on with warnings only: the motors stop at 0 % and it falls
     v = make_vehicle(BAT_CAPACITY=100)
-    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, Home().alt_m + 5) == m.MAV_RESULT_ACCEPTED
-    _fly(v, 25)
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, Home().alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    fly(v, 25)
     assert not v.modes.armed and v.modes.landed and any("battery empty" in t for _, t in v.statustexts)
 
 
 def test_a_breach_acts_and_a_reposition_beyond_the_fence_is_refused(make_vehicle):
-    from tests.unit.test_vehicle_parts import _cmd, _fly
-
     v = make_vehicle(GF_MAX_HOR_DIST=20, GF_ACTION=3)
     home = Home()
-    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
-    _fly(v, 6)
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    fly(v, 6)
     lat, lon, _ = home.to_geodetic(40.0, 0.0, -5.0)
-    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_DENIED
+    assert send_command(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_DENIED
     assert any("outside the geofence" in t for _, t in v.statustexts)
     # a breach in flight (the fence tightened under the vehicle) returns it
     lat, lon, _ = home.to_geodetic(15.0, 0.0, -5.0)
-    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
-    _fly(v, 10)
+    assert send_command(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    fly(v, 10)
     assert v.params.set("GF_MAX_HOR_DIST", 10)[0]
-    _fly(v, 0.5)
+    fly(v, 0.5)
     assert v.modes.mode == Mode.RTL and any("geofence breached" in t for _, t in v.statustexts)
     assert pytest.approx(v.modes.home_ned_m) == np.zeros(3)
 
 
 def test_a_mission_beyond_the_fence_is_refused_whole(make_vehicle):
-    from tests.unit.test_vehicle_parts import _pump
-
     v = make_vehicle(GF_MAX_HOR_DIST=30)
     home = Home()
     gcs = v.links[0]
@@ -167,13 +162,13 @@ def test_a_mission_beyond_the_fence_is_refused_whole(make_vehicle):
 
     def upload(points):
         gcs.feed(c.mission_count_encode(1, 1, len(points), 0))
-        _pump(v)
+        pump(v)
         for k, (n, e, up) in enumerate(points):
             lat, lon, _ = home.to_geodetic(n, e, -up)
             cmd = m.MAV_CMD_NAV_TAKEOFF if k == 0 else m.MAV_CMD_NAV_WAYPOINT
             gcs.feed(c.mission_item_int_encode(1, 1, k, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, 0, 1, 0, 0, 0, NAN,
                                                int(lat * 1e7), int(lon * 1e7), up, 0))
-            _pump(v)
+            pump(v)
         return gcs.sent("MISSION_ACK")[-1].type
 
     assert upload(wps) == m.MAV_MISSION_DENIED and v.mission.items == []

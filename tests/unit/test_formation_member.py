@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from autopilot.dialect import vtol_formation as m
-from autopilot.flight.member import STALE_NEIGHBOUR_S
+from autopilot.flight.member import FRESH, LOST, STALE, WAITING
 from autopilot.flight.modes import Mode
 from autopilot.spec import AIR_START_MIN_ALT_M, load_scenario
 from autopilot.swarm.packet import encode
@@ -19,8 +19,9 @@ from autopilot.vehicle import Vehicle
 
 @pytest.fixture
 def vehicle(make_vehicle):
-    """A vehicle (sysid 2) flying vehicle 2's place of thesis-5.1 from the document's initial state."""
-    v = make_vehicle(2)
+    """A vehicle (sysid 2) flying vehicle 2's place of thesis-5.1 from the document's initial state
+    (a neighbour silent for 0.3 s is lost: FORM_NB_LOST_T at its floor plus a little)."""
+    v = make_vehicle(2, FORM_NB_LOST_T=0.3)
     v.setup_formation(load_scenario("thesis-5.1"), 2, start="air")
     return v
 
@@ -77,21 +78,56 @@ def test_a_link_is_used_only_while_it_is_fresh(vehicle):
     r1 = f.nb_sysids.index(1)
     assert weight[r1] == 2.0 and np.count_nonzero(weight) == 1
     np.testing.assert_allclose(nb[:, r1, :], [[0.05] * f.msg_dim, [0.055] * f.msg_dim])  # thesis-5.1: no delay
-    # data older than their delay bound by more than STALE_NEIGHBOUR_S: the link is dropped from the law
-    weight, _ = member.neighbour_inputs(np.array([0.1 + STALE_NEIGHBOUR_S + 0.01]))
+    # data older than their delay bound by more than FORM_NB_STALE_T: the link is dropped from the law
+    weight, _ = member.neighbour_inputs(np.array([0.1 + vehicle.params["FORM_NB_STALE_T"] + 0.01]))
     assert not np.any(weight)
 
 
-def test_formation_periods_publish_and_report_a_silent_neighbour_once(vehicle):
+def test_link_states_announced_and_a_vehicle_left_alone_holds_then_rejoins(vehicle):
     v = vehicle
-    seq0 = v.member.bus.seq
+    member = v.member
+    bus = member.bus
+    f = member.config
+    seq0 = bus.seq
     for _ in range(3):
         v.formation_batch(5)
-    assert v.sim_t == pytest.approx(0.015) and v.member.bus.seq == seq0 + 3
+    assert v.sim_t == pytest.approx(0.015) and bus.seq == seq0 + 3  # published every batch
     assert np.all(np.isfinite(v.aux)) and np.all(np.isfinite(v.cmd))
-    silent = [t for _, t in v.statustexts if "silent" in t]
-    assert sorted(silent) == [f"neighbour {j} silent for 0.5 s" for j in (1, 3, 4)]
-    assert v.loop_report()["bus"]["silent_reported"] == [1, 3, 4]
+    assert member.links == {1: WAITING, 3: WAITING, 4: WAITING} and not member.announced
+
+    def send(sender: int, t0: float, t1: float) -> None:
+        stamps = np.arange(t0, t1 + 1e-9, 0.005)
+        bus.inject(_packet(f.law_id, sender, stamps, np.zeros((len(stamps), f.msg_dim))), f"{bus.prefix}/{sender}")
+
+    send(1, 0.0, 0.02)
+    v.formation_batch(5)
+    assert member.links[1] == FRESH and member.announced == ["neighbour 1 fresh"]
+    # 1 stops sending: stale once its data are FORM_NB_STALE_T (0.5 s) past the link's delay
+    while v.sim_t < 0.6:
+        v.formation_batch(5)
+    assert member.links[1] == STALE and "neighbour 1 silent" in member.announced[-1]
+    assert v.modes.mode == Mode.FORMATION  # 3 and 4 are still awaited
+    time.sleep(0.35)  # nothing from anyone for FORM_NB_LOST_T: every link lost, the vehicle is alone
+    v.formation_batch(5)
+    assert set(member.links.values()) == {LOST}
+    assert v.modes.mode == Mode.HOLD and not member.active and member.wanted
+    assert any("failsafe: no fresh neighbour: HOLD" in t for _, t in v.statustexts)
+    seq = bus.seq
+    v.control_batch(5)
+    assert bus.seq == seq + 1  # waiting to rejoin, it says it is alive
+    # neighbour 3 comes back: the vehicle rejoins at the swarm's reference time
+    send(3, v.sim_t - 0.01, v.sim_t)
+    bus.drain(1.0)
+    v.control_batch(5)
+    assert v.modes.mode == Mode.FORMATION and member.active and member.config.t0 == 0.0
+    assert any("neighbour back" in t for _, t in v.statustexts)
+    # a mode change by the user ends the formation: no rejoin after that
+    v.commander.request_mode(Mode.HOLD)
+    assert not member.wanted
+    send(3, v.sim_t - 0.01, v.sim_t)
+    v.control_batch(5)
+    assert v.modes.mode == Mode.HOLD
+    assert v.loop_report()["bus"]["links"]["3"] in (FRESH, LOST)
 
 
 def _command(v: Vehicle, version: int, stage: int, start_time_us: int = 0):

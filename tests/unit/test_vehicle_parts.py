@@ -29,32 +29,10 @@ from autopilot.spec import builtin_path, read_text
 from autopilot.swarm.upload import CHUNK_BYTES, FormationReceiver, chunk_message, split_chunks
 from autopilot.vehicle import Vehicle
 from gcs.link import GroundLink
+from tests.unit.drive import fly, pump, send_command
 
 NAN = math.nan
 HOME = Home()
-
-
-def _pump(v: Vehicle, now: float = 0.0) -> None:
-    """One pass of the loop's message handling (what run() does with readable links)."""
-    for link in v.links:
-        for msg in link.receive(now):
-            v.handle(msg, link, now)
-    for out in v.formation_server.tick(now):
-        v.links[0].send(out)
-
-
-def _cmd(v: Vehicle, cmd: int, *p: float) -> int:
-    gcs = v.links[0]
-    gcs.feed(gcs.client.command_long_encode(1, 1, cmd, 0, *(list(p) + [0.0] * (7 - len(p)))))
-    _pump(v)
-    acks = [a for a in gcs.sent("COMMAND_ACK") if a.command == cmd]
-    assert len(acks) == 1, acks
-    return acks[0].result
-
-
-def _fly(v: Vehicle, seconds: float) -> None:
-    for _ in range(int(seconds / (5 * v.dt_ctrl))):
-        v.control_batch(5)
 
 
 # ------------------------------------------------------------------------------------ commander
@@ -124,14 +102,14 @@ def test_commander_refusals_forced_disarm_and_failsafe_hook():
 
 def test_forced_disarm_in_the_air_is_a_fall_to_the_ground(make_vehicle):
     v = make_vehicle()
-    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, HOME.alt_m + 10) == m.MAV_RESULT_ACCEPTED
-    _fly(v, 12)
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, HOME.alt_m + 10) == m.MAV_RESULT_ACCEPTED
+    fly(v, 12)
     assert abs(v.x[2] + 10) < 0.3
-    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == m.MAV_RESULT_ACCEPTED
-    _fly(v, 0.5)
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == m.MAV_RESULT_ACCEPTED
+    fly(v, 0.5)
     assert not v.modes.landed and v.x[5] > 4.0 and v.x[2] > -9.5  # falling at about g: 4.9 m/s after 0.5 s
-    _fly(v, 2.0)  # 10 m take 1.4 s
+    fly(v, 2.0)  # 10 m take 1.4 s
     assert v.modes.landed and not v.modes.armed and abs(v.x[2]) < 0.05
     assert any(t == "fell to the ground" for _, t in v.statustexts)
 
@@ -139,7 +117,7 @@ def test_forced_disarm_in_the_air_is_a_fall_to_the_ground(make_vehicle):
 # ------------------------------------------------------------------------------------ command table
 def test_command_table_unknown_failing_and_nan_semantics(make_vehicle):
     v = make_vehicle()
-    assert _cmd(v, 31337) == m.MAV_RESULT_UNSUPPORTED
+    assert send_command(v, 31337) == m.MAV_RESULT_UNSUPPORTED
     boom = 31338
 
     @command(boom)
@@ -147,47 +125,47 @@ def test_command_table_unknown_failing_and_nan_semantics(make_vehicle):
         raise RuntimeError("bug")
 
     try:
-        assert _cmd(v, boom) == m.MAV_RESULT_FAILED
+        assert send_command(v, boom) == m.MAV_RESULT_FAILED
     finally:
         COMMANDS.pop(boom)
     assert any("failed: bug" in t for _, t in v.statustexts)
-    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-    assert _cmd(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, HOME.alt_m + 3) == m.MAV_RESULT_ACCEPTED
-    _fly(v, 8)
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, HOME.alt_m + 3) == m.MAV_RESULT_ACCEPTED
+    fly(v, 8)
     assert abs(v.x[2] + 3) < 0.3
     # a pause holds at the current altitude; NaN lat with a lon is refused
-    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, NAN) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, NAN) == m.MAV_RESULT_ACCEPTED
     assert v.modes.mode == Mode.HOLD and v.modes.target_pos[2] == pytest.approx(v.x[2], abs=1e-6)
-    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, 8.5, NAN) == m.MAV_RESULT_DENIED
+    assert send_command(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, 8.5, NAN) == m.MAV_RESULT_DENIED
     # change altitude: NaN lat/lon, AMSL altitude
-    assert _cmd(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, HOME.alt_m + 6) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, NAN, NAN, HOME.alt_m + 6) == m.MAV_RESULT_ACCEPTED
     assert v.modes.target_pos[2] == pytest.approx(-6.0)
     # COMMAND_INT: INT32_MAX lat/lon keep the position; a relative frame's altitude is above home
     gcs = v.links[0]
     gcs.feed(gcs.client.command_int_encode(1, 1, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_CMD_DO_REPOSITION, 0,
                                            0, -1, 1, 0, NAN, INT32_MAX, INT32_MAX, 5.0))
-    _pump(v)
+    pump(v)
     assert gcs.sent("COMMAND_ACK")[-1].result == m.MAV_RESULT_ACCEPTED
     assert v.modes.target_pos[2] == pytest.approx(-5.0)
     # DO_CHANGE_SPEED outside missions, capped at MPC_XY_VEL_MAX
-    assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 1, 2.0, -1, 0) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_DO_CHANGE_SPEED, 1, 2.0, -1, 0) == m.MAV_RESULT_ACCEPTED
     assert v.limits.vel_xy == 2.0 and v.limits_arr[0] == 2.0
-    assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 1, 99.0, -1, 0) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_DO_CHANGE_SPEED, 1, 99.0, -1, 0) == m.MAV_RESULT_ACCEPTED
     assert v.limits.vel_xy == v.params["MPC_XY_VEL_MAX"]
-    assert _cmd(v, m.MAV_CMD_DO_CHANGE_SPEED, 7, 2.0) == m.MAV_RESULT_DENIED
+    assert send_command(v, m.MAV_CMD_DO_CHANGE_SPEED, 7, 2.0) == m.MAV_RESULT_DENIED
 
 
 def test_request_message_protocol_version_and_available_modes(make_vehicle):
     v = make_vehicle()
     gcs = v.links[0]
-    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_PROTOCOL_VERSION) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_PROTOCOL_VERSION) == m.MAV_RESULT_ACCEPTED
     assert gcs.sent("PROTOCOL_VERSION")[0].version == 200
-    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AVAILABLE_MODES, 0) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AVAILABLE_MODES, 0) == m.MAV_RESULT_ACCEPTED
     modes = gcs.sent("AVAILABLE_MODES")
     assert [x.mode_index for x in modes] == list(range(1, len(modes) + 1))
     assert {x.mode_name for x in modes} >= {"Hold", "Formation"}
-    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AVAILABLE_MODES, 99) == m.MAV_RESULT_DENIED
-    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, 99999) == m.MAV_RESULT_DENIED
+    assert send_command(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AVAILABLE_MODES, 99) == m.MAV_RESULT_DENIED
+    assert send_command(v, m.MAV_CMD_REQUEST_MESSAGE, 99999) == m.MAV_RESULT_DENIED
 
 
 # ------------------------------------------------------------------------------------ parameters
@@ -195,7 +173,7 @@ def test_parameter_protocol_types_sets_refusals_and_hash(make_vehicle):
     v = make_vehicle()
     gcs, api = v.links
     gcs.feed(gcs.client.param_request_list_encode(1, 0))
-    _pump(v)
+    pump(v)
     values = {p.param_id: p for p in gcs.sent("PARAM_VALUE")}
     assert len(values) == len(TABLE)
     law = values["CTL_LAW"]
@@ -205,24 +183,24 @@ def test_parameter_protocol_types_sets_refusals_and_hash(make_vehicle):
     wire = to_wire(BY_NAME["SIM_SEED"], 7)
     assert wire != 7.0  # the int32's bits, not the number
     gcs.feed(gcs.client.param_set_encode(1, 1, b"SIM_SEED", wire, m.MAV_PARAM_TYPE_INT32))
-    _pump(v)
+    pump(v)
     assert v.params["SIM_SEED"] == 7
     echo = api.sent("PARAM_VALUE")
     assert echo and echo[-1].param_id == "SIM_SEED" and from_wire(echo[-1].param_value, echo[-1].param_type) == 7
     # a wind set reaches the plant (SIM_* apply at once)
     gcs.feed(gcs.client.param_set_encode(1, 1, b"SIM_WIND_N", 3.0, m.MAV_PARAM_TYPE_REAL32))
-    _pump(v)
+    pump(v)
     assert v.plant.wind.params.mean_ned_m_s[0] == 3.0
     # refused: out of range, and a gain that breaks Assumption 4.1; the old value is sent back
     gcs.sent()
     gcs.feed(gcs.client.param_set_encode(1, 1, b"CTL_KP", 8.0, m.MAV_PARAM_TYPE_REAL32))
-    _pump(v)
+    pump(v)
     back = gcs.sent("PARAM_VALUE")[-1]
     assert back.param_id == "CTL_KP" and back.param_value == pytest.approx(1.2)
     assert any("Assumption 4.1" in t for _, t in v.statustexts)
     # QGC's cache hash
     gcs.feed(gcs.client.param_request_read_encode(1, 1, b"_HASH_CHECK", -1))
-    _pump(v)
+    pump(v)
     h = gcs.sent("PARAM_VALUE")[-1]
     assert h.param_id == "_HASH_CHECK" and h.param_type == m.MAV_PARAM_TYPE_UINT32
     assert struct.unpack("<I", struct.pack("<f", h.param_value))[0] == params_hash(v.params)
@@ -271,29 +249,29 @@ def test_mission_clear_and_replace_during_mission_never_kill_the_loop(make_vehic
                                                             0, NAN, int(lat * 1e7), int(lon * 1e7), 3.0, 0))
         gcs.feed(gcs.client.mission_count_encode(1, 1, len(items), 0))
         for _ in range(len(items) + 1):
-            _pump(v)
+            pump(v)
             for req in gcs.sent("MISSION_REQUEST_INT"):
                 gcs.feed(items[req.seq])
-        _pump(v)
+        pump(v)
 
     upload([(8, 0), (8, 8), (0, 8)])
     assert len(v.mission.items) == 4
     gcs.feed(gcs.client.mission_set_current_encode(1, 1, 2))  # answered with the full MISSION_CURRENT
-    _pump(v)
+    pump(v)
     mc = gcs.sent("MISSION_CURRENT")[-1]
     assert mc.seq == 2 and mc.total == 4 and mc.mission_state == m.MISSION_STATE_NOT_STARTED
     gcs.feed(gcs.client.mission_set_current_encode(1, 1, 0))
-    _pump(v)
-    assert _cmd(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-    assert _cmd(v, m.MAV_CMD_MISSION_START) == m.MAV_RESULT_ACCEPTED
-    _fly(v, 10)
+    pump(v)
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_MISSION_START) == m.MAV_RESULT_ACCEPTED
+    fly(v, 10)
     assert v.modes.mode == Mode.MISSION and v.modes.mission_seq >= 1
     upload([(-4, 0)])  # a shorter one, while flying the old one's later items
     assert v.modes.mode == Mode.MISSION and v.modes.mission_seq < len(v.modes.mission)
-    _fly(v, 2)
+    fly(v, 2)
     gcs.feed(gcs.client.mission_clear_all_encode(1, 1, 0))
-    _pump(v)
-    _fly(v, 2)
+    pump(v)
+    fly(v, 2)
     assert v.modes.mode == Mode.HOLD and v.modes.flying and v.loop_faults == 0
     mc = v.encode(gcs, m.MAVLINK_MSG_ID_MISSION_CURRENT)
     assert mc.mission_state == m.MISSION_STATE_NO_MISSION
@@ -307,7 +285,7 @@ def test_stream_rates_per_link_and_message_interval(make_vehicle):
     assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_ATTITUDE) == pytest.approx(1 / 15)  # PX4 normal mode
     assert sch.interval_s(api, m.MAVLINK_MSG_ID_ATTITUDE) == pytest.approx(1 / v.params["TEL_RATE_HZ"])
     assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_AUTOPILOT_VERSION) < 0  # on request only
-    assert _cmd(v, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, -1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, -1) == m.MAV_RESULT_ACCEPTED
     assert sch.interval_s(gcs, m.MAVLINK_MSG_ID_ATTITUDE) < 0 and sch.interval_s(api, m.MAVLINK_MSG_ID_ATTITUDE) > 0
     s2 = StreamScheduler([MemoryLink("gcs", 1)], 0, lambda: 50.0)
     due = [mid for _link, mid, _fn in s2.due(10.0, 1.0)]
@@ -321,13 +299,13 @@ def _ftp(v: Vehicle, seq: int, opcode: int, session: int = 0, offset: int = 0, d
     gcs = v.links[0]
     payload = ftp.HEADER.pack(seq, session, opcode, len(data) if size is None else size, 0, 0, 0, offset) + data
     gcs.feed(gcs.client.file_transfer_protocol_encode(0, 1, 1, list(payload.ljust(ftp.PAYLOAD, b"\0"))))
-    _pump(v)
+    pump(v)
     return [ftp.parse(x.payload) for x in gcs.sent("FILE_TRANSFER_PROTOCOL")]
 
 
 def test_ftp_serves_the_metadata_and_refuses_what_it_has_not(make_vehicle):
     v = make_vehicle()
-    assert _cmd(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_COMPONENT_METADATA) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_COMPONENT_METADATA) == m.MAV_RESULT_ACCEPTED
     cm = v.links[0].sent("COMPONENT_METADATA")[0]
     path = cm.uri[len("mftp://"):]
     (op,) = _ftp(v, 1, ftp.OP_OPEN_RO, data=path.encode())
