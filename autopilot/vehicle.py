@@ -221,6 +221,11 @@ class Vehicle:
                                                  values["CTL_KBETA"], c, "(4.42)"))
         t_b = self.body.mass_kg * (g + math.sqrt(3) * acc + math.sqrt(3) * s)
         out.append(cond.check_thrust_bound(t_b, 4 * values["SIM_ROTOR_FMAX"] if values["SIM_ROTORS"] else None))
+        low, crit, emerg = values["BAT_LOW_THR"], values["BAT_CRIT_THR"], values["BAT_EMERGEN_THR"]
+        ok = emerg <= crit <= low
+        out.append(cond.Verdict("battery_levels", "battery levels", ok,
+                                f"BAT_EMERGEN_THR {emerg:g} <= BAT_CRIT_THR {crit:g} <= BAT_LOW_THR {low:g}"
+                                + ("" if ok else " does not hold")))
         return out
 
     def _extra_param_check(self, name: str, value: float) -> str | None:

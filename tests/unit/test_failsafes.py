@@ -114,18 +114,20 @@ def test_failsafe_parameters_are_pxs_enumerations():
 
 
 def test_a_battery_drained_to_critical_lands_and_an_empty_one_stops_the_motors(make_vehicle):
-    v = make_vehicle(BAT_CAPACITY=100, COM_LOW_BAT_ACT=2)
+    # 100 mAh at about 20 A of hover, critical at 45 %: after some 10 s, 8 s of charge left to land
+    v = make_vehicle(BAT_CAPACITY=100, COM_LOW_BAT_ACT=2, BAT_LOW_THR=0.5, BAT_CRIT_THR=0.45)
     assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
-    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, Home().alt_m + 5) == m.MAV_RESULT_ACCEPTED
-    # 100 mAh at about 20 A of hover: critical (7 %) after some 17 s
+    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, Home().alt_m + 4) == m.MAV_RESULT_ACCEPTED
     for _ in range(60):
         fly(v, 0.5)
         if v.modes.mode == Mode.LAND:
             break
-    assert v.modes.mode == Mode.LAND and v.battery_remaining() < 0.07
-    assert any("critical battery" in t for _, t in v.statustexts)
-    fly(v, 12)
-    assert v.modes.landed and not v.modes.armed  # landed and auto-disarmed before the battery ran out
+    assert v.modes.mode == Mode.LAND and 0.4 < v.battery_remaining() < 0.45
+    texts = [t for _, t in v.statustexts]
+    assert any("low battery" in t for t in texts) and any("critical battery" in t for t in texts)
+    fly(v, 10)
+    assert v.modes.landed and not v.modes.armed and v.battery_remaining() > 0.05
+    assert not any("battery empty" in t for _, t in v.statustexts)  # landed and disarmed on its own
     # a vehicle flown on with warnings only: the motors stop at 0 % and it falls
     v = make_vehicle(BAT_CAPACITY=100)
     assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
@@ -174,3 +176,14 @@ def test_a_mission_beyond_the_fence_is_refused_whole(make_vehicle):
     assert upload(wps) == m.MAV_MISSION_DENIED and v.mission.items == []
     assert any("geofence violation for item 2" in t for _, t in v.statustexts)
     assert upload(wps[:2]) == m.MAV_MISSION_ACCEPTED and len(v.mission.items) == 2
+
+
+def test_battery_levels_out_of_order_are_refused(make_vehicle):
+    v = make_vehicle()
+    gcs = v.links[0]
+    gcs.feed(gcs.client.param_set_encode(1, 1, b"BAT_CRIT_THR", 0.2, m.MAV_PARAM_TYPE_REAL32))
+    pump(v)
+    echo = gcs.sent("PARAM_VALUE")[-1]
+    assert echo.param_id == "BAT_CRIT_THR" and echo.param_value == pytest.approx(0.07)  # refused: the old value
+    assert any("battery levels" in t for _, t in v.statustexts)
+    assert v.pre_arm_ok()[0]
