@@ -52,6 +52,7 @@ from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from .mavlink.streams import StreamScheduler
 
 PHYSICS_RATE_HZ = 1000.0
+FAILSAFE_PERIOD_S = 0.05  # the failsafes are checked this often (sim s)
 
 @dataclass
 class LoopStats:
@@ -103,6 +104,7 @@ class Vehicle:
             GeofenceFailsafe(self.params, lambda: self.fence_breach(self.x[0:3])),
         ]
         self.sim_t = 0.0
+        self._next_failsafe_t = 0.0
         self.cmd = np.zeros(4)
         self.applied = np.zeros(4)
         self.margin = math.inf
@@ -299,8 +301,10 @@ class Vehicle:
                 est = self.est
                 for e in self.commander.update_modes(self.sim_t, est[0:3], est[3:6]):
                     self._mode_event(e)
-            for e in self.commander.tick(self.sim_t):
-                self._mode_event(e)
+            if self.sim_t >= self._next_failsafe_t:  # 20 Hz of sim time, as often as they need
+                self._next_failsafe_t = self.sim_t + FAILSAFE_PERIOD_S
+                for e in self.commander.tick(self.sim_t):
+                    self._mode_event(e)
         except Exception as e:  # noqa: BLE001 - the loop flies on; the fault is reported
             self.loop_faults += 1
             self.say(m.MAV_SEVERITY_CRITICAL, f"mode logic fault ({type(e).__name__}: {e}); holding")

@@ -20,6 +20,7 @@ Disarmed, nothing acts. Pure: time and state come in through callables; nothing 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -168,9 +169,11 @@ class GeofenceFailsafe:
 
 def max_distance_breach(params, pos_ned_m: np.ndarray, home_ned_m: np.ndarray) -> str | None:
     """GF_MAX_HOR_DIST / GF_MAX_VER_DIST about home (0: off), as PX4: breached at >= the limit."""
-    hor = float(np.hypot(*(pos_ned_m[0:2] - home_ned_m[0:2])))
-    up = float(home_ned_m[2] - pos_ned_m[2])
     h_max, v_max = params["GF_MAX_HOR_DIST"], params["GF_MAX_VER_DIST"]
+    if h_max <= 0 and v_max <= 0:
+        return None
+    hor = math.hypot(pos_ned_m[0] - home_ned_m[0], pos_ned_m[1] - home_ned_m[1])
+    up = float(home_ned_m[2] - pos_ned_m[2])
     if h_max > 0 and hor >= h_max:
         return f"{hor:.1f} m from home, GF_MAX_HOR_DIST {h_max:g} m"
     if v_max > 0 and up >= v_max:

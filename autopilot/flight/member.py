@@ -27,6 +27,7 @@ from .plant import FormationStep, Plant
 # a link's state: nothing received yet since the law started, data in use, data too old (left out
 # of the law: FORM_NB_STALE_T past the link's delay bound), nothing received for FORM_NB_LOST_T
 WAITING, FRESH, STALE, LOST = "waiting", "fresh", "stale", "lost"
+LINKS_PERIOD_S = 0.05  # the links' states are updated this often (wall s): thresholds are 0.05 s and more
 
 Warn = Callable[[str], None]  # reports a warning to the ground station (STATUSTEXT)
 # open_bus(swarm, scenario, vehicle_id, law_id, msg_dim, emulations {sysid: LinkEmulation}, listen,
@@ -76,6 +77,7 @@ class FormationMember:
         self.wanted = False  # the formation is active for this vehicle (engaged, not stopped or taken over)
         self.links: dict[int, str] = {}  # neighbour sysid -> WAITING / FRESH / STALE / LOST
         self._waiting_since = 0.0  # wall time the law (re)started: a link silent since then is lost
+        self._next_links = 0.0
         self.scn = None
         self.config: FormationConfig | None = None
         self.bus = None
@@ -140,6 +142,7 @@ class FormationMember:
         f.active = True
         self.wanted = True
         self._waiting_since = wall_now
+        self._next_links = 0.0
         self.links = {j: (FRESH if st == FRESH else WAITING) for j, st in self.links.items()}
         return a
 
@@ -210,6 +213,9 @@ class FormationMember:
     def update_links(self, sim_t: float, wall_now: float, newest_s: float = math.inf) -> None:
         """Each link's state at sim time ``sim_t`` and wall time ``wall_now`` (s since the epoch, the
         bus's clock); every change is announced."""
+        if wall_now < self._next_links:
+            return
+        self._next_links = wall_now + LINKS_PERIOD_S
         stale_s, lost_s = self.params["FORM_NB_STALE_T"], self.params["FORM_NB_LOST_T"]
         for j, before in self.links.items():
             nbr = self.bus.neighbours[j]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from autopilot.dialect import vtol_formation as m
-from autopilot.flight.member import FRESH, LOST, STALE, WAITING
+from autopilot.flight.member import FRESH, LINKS_PERIOD_S, LOST, STALE, WAITING
 from autopilot.flight.modes import Mode
 from autopilot.spec import AIR_START_MIN_ALT_M, load_scenario
 from autopilot.swarm.packet import encode
@@ -100,11 +100,14 @@ def test_link_states_announced_and_a_vehicle_left_alone_holds_then_rejoins(vehic
         bus.inject(_packet(f.law_id, sender, stamps, np.zeros((len(stamps), f.msg_dim))), f"{bus.prefix}/{sender}")
 
     send(1, 0.0, 0.02)
+    time.sleep(LINKS_PERIOD_S)  # the links are looked at every LINKS_PERIOD_S of wall time
     v.formation_batch(5)
     assert member.links[1] == FRESH and member.announced == ["neighbour 1 fresh"]
     # 1 stops sending: stale once its data are FORM_NB_STALE_T (0.5 s) past the link's delay
     while v.sim_t < 0.6:
         v.formation_batch(5)
+    time.sleep(LINKS_PERIOD_S)
+    v.formation_batch(5)
     assert member.links[1] == STALE and "neighbour 1 silent" in member.announced[-1]
     assert v.modes.mode == Mode.FORMATION  # 3 and 4 are still awaited
     time.sleep(0.35)  # nothing from anyone for FORM_NB_LOST_T: every link lost, the vehicle is alone
@@ -118,6 +121,7 @@ def test_link_states_announced_and_a_vehicle_left_alone_holds_then_rejoins(vehic
     # neighbour 3 comes back: the vehicle rejoins at the swarm's reference time
     send(3, v.sim_t - 0.01, v.sim_t)
     bus.drain(1.0)
+    time.sleep(LINKS_PERIOD_S)
     v.control_batch(5)
     assert v.modes.mode == Mode.FORMATION and member.active and member.config.t0 == 0.0
     assert any("neighbour back" in t for _, t in v.statustexts)
