@@ -107,13 +107,17 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
     if bus is not None:
         yield_to_bus_threads()
     wall0 = time.monotonic()
+    end = None if duration_s is None else wall0 + duration_s
     sim0 = v.sim_t
     # sim time is the swarm's (shared from the epoch, never dropped) when it has one
     swarm = bus is not None or v.epoch is not None
     if v.epoch is not None:
         wall0 += v.epoch - time.time()
+        # the swarm's sim time is 0 at the epoch: a vehicle started after it (respawned) joins the
+        # swarm's time now instead of flying the past to catch up
+        sim0 = 0.0
+        v.sim_t = max(v.sim_t, (time.time() - v.epoch) * v.speed)
     next_hello = 0.0
-    end = None if duration_s is None else wall0 + duration_s
     # a swarm shares one clock: spread the vehicles' wake-ups over the period so that they do not
     # all compete for the cores at the same instant (a packet is then read while its receiver idles)
     spread = (v.instance * 0.6180339887) % 1.0 if swarm else 0.0

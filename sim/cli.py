@@ -100,8 +100,21 @@ def _cmd_up(args: argparse.Namespace) -> int:
             (state / "swarm.json").unlink(missing_ok=True)
         return 0
     if args.detach:
+        if args.respawn:  # a supervisor in the background keeps them running
+            from .launcher import start_supervisor
+
+            pid = start_supervisor(state)
+            print(f"supervisor pid {pid} respawns a vehicle that exits")
         print(f"running in the background; stop with: sitl down --state-dir {state}")
         return 0
+    from .launcher import Supervisor
+
+    try:
+        supervisor = Supervisor(state, respawn=args.respawn, procs=procs)
+    except ValueError as e:
+        stop_pids([p.pid for p in procs])
+        print(f"sitl up: {e}", file=sys.stderr)
+        return 2
     stop = {"flag": False}
 
     def on_signal(*_):
@@ -112,14 +125,31 @@ def _cmd_up(args: argparse.Namespace) -> int:
     end = None if args.duration is None else time.monotonic() + args.duration
     try:
         while not stop["flag"] and (end is None or time.monotonic() < end):
-            if all(p.poll() is not None for p in procs):
+            for note in supervisor.poll():
+                print(f"sitl up: {note}", flush=True)
+            if len(supervisor.gave_up) == len(supervisor.members):
                 break
             time.sleep(0.2)
     finally:
-        stop_pids([p.pid for p in procs])
+        stop_pids(supervisor.pids())
         (state / "swarm.json").unlink(missing_ok=True)
-    codes = [p.poll() for p in procs]
-    print(f"stopped {len(procs)} vehicles (exit codes {codes})")
+    codes = [supervisor.procs[pid].poll() for pid in supervisor.pids() if pid in supervisor.procs]
+    print(f"stopped {len(codes)} vehicles (exit codes {codes})")
+    return 0
+
+
+def _cmd_supervise(args: argparse.Namespace) -> int:
+    """The background supervisor of ``sitl up --detach --respawn`` (stopped by ``sitl down``)."""
+    from .launcher import Supervisor
+
+    stop = {"flag": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
+    signal.signal(signal.SIGINT, lambda *_: stop.__setitem__("flag", True))
+    supervisor = Supervisor(Path(args.state_dir))
+    while not stop["flag"] and len(supervisor.gave_up) < len(supervisor.members):
+        for note in supervisor.poll():
+            print(f"sitl supervise: {note}", flush=True)
+        time.sleep(0.2)
     return 0
 
 
@@ -150,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--swarm", default="default")
     up.add_argument("--duration", type=float, help="stop the swarm after this many wall seconds")
     up.add_argument("--detach", action="store_true", help="leave the swarm running; stop with sitl down")
+    up.add_argument("--respawn", action="store_true",
+                    help="restart a vehicle that dies (it rejoins on the swarm's clock); sitl down stops them all")
     up.add_argument("--no-log", action="store_true")
     up.add_argument("--latency", help="every link's latency: DELAY[,jitter=S][,loss=P][,burst=S], DELAY in "
                                       "seconds or abs_sine:TAU[:OMEGA] (default: the formation file's)")
@@ -179,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     rt.add_argument("--listen", default="tcp/127.0.0.1:7446", help="endpoints, comma separated")
     down = sub.add_parser("down", help="stop the swarm started with sitl up")
     down.add_argument("--state-dir", default="sitl_state")
+    sv = sub.add_parser("supervise", help=argparse.SUPPRESS)
+    sv.add_argument("--state-dir", default="sitl_state")
     args = parser.parse_args(argv)
     if args.command == "scenario":
         return _cmd_scenario(args)
@@ -186,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_up(args)
     if args.command == "down":
         return _cmd_down(args)
+    if args.command == "supervise":
+        return _cmd_supervise(args)
     if args.command == "demo":
         from .demo import run_demo
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import autopilot
+from autopilot.flight.params import fsync_dir
 from autopilot.spec import Scenario, load_scenario
 from autopilot.swarm import lockstep
 from autopilot.swarm.bus import zenoh_config
@@ -32,6 +33,10 @@ BUS_PORT = 7447
 SPAWN_SPACING_M = 3.0  # PX4's multi-vehicle SITL scripts: 3 m apart
 
 
+RESPAWN_MAX = 5  # restarts of one vehicle within RESPAWN_WINDOW_S before the supervisor gives up on it
+RESPAWN_WINDOW_S = 60.0
+
+
 @dataclass
 class Member:
     instance: int
@@ -40,12 +45,53 @@ class Member:
     api_port: int
     gcs_port: int
     bus_endpoint: str
+    cmd: list[str] | None = None  # the vehicle's command line (a respawn runs it again)
+    respawns: int = 0
 
 
 def _write_atomic(path: Path, text: str) -> None:
+    """Write, flush to disk, rename over ``path``, and flush the folder: a crash leaves the old file or
+    the new one."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text)
+    with tmp.open("w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
     tmp.replace(path)
+    fsync_dir(path.parent)
+
+
+def _write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
+    _write_atomic(state_dir / "swarm.json", json.dumps(dict(info, members=[m.__dict__ for m in members]), indent=1))
+
+
+def _is_vehicle(pid: int, state_dir: Path | None = None, module: bytes = b"sim.sitl_vehicle") -> bool:
+    """``pid`` is a vehicle process (or, with ``module=b"supervise"``, a supervisor) of the swarm in
+    ``state_dir`` if given: never signal a recycled pid."""
+    try:
+        args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return False
+    if module not in args:
+        return False
+    if state_dir is None:
+        return True
+    try:
+        given = Path(args[args.index(b"--state-dir") + 1].decode()).resolve()
+    except (ValueError, IndexError):
+        return False
+    return given == state_dir.resolve()
+
+
+def swarm_vehicle_pids(state_dir: Path, module: bytes = b"sim.sitl_vehicle") -> list[int]:
+    """Every running vehicle process (or supervisor) of the swarm in ``state_dir``, recorded or not
+    (a respawned or restarted one included), found by its command line."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid() and _is_vehicle(int(entry.name), state_dir,
+                                                                                   module):
+            pids.append(int(entry.name))
+    return sorted(pids)
 
 
 def start_swarm(
@@ -125,11 +171,84 @@ def start_swarm(
         out.close()
         procs.append(p)
         bus = router if router else endpoints[i]
-        members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus))
-    _write_atomic(state_dir / "swarm.json", json.dumps(
-        {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start, "epoch": epoch,
-         "members": [m.__dict__ for m in members]}, indent=1))
+        members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus, cmd))
+    _write_swarm(state_dir, {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start,
+                             "epoch": epoch, "lockstep": lockstep}, members)
     return members, procs, epoch
+
+
+class Supervisor:
+    """Keeps a swarm's vehicles running (``sitl up --respawn``): a vehicle that exits is started again
+    with its own command line (it rejoins on the swarm's clock: sim time runs from the common epoch),
+    at most RESPAWN_MAX times within RESPAWN_WINDOW_S; swarm.json always lists the running pids, so
+    that ``sitl down`` stops the respawned ones too. ``procs``: the Popen objects of the vehicles this
+    process started (None: watch pids it did not start, as ``sitl supervise`` does)."""
+
+    def __init__(self, state_dir: Path, respawn: bool = True, procs: list[subprocess.Popen] | None = None) -> None:
+        self.state_dir = state_dir
+        self.respawn = respawn
+        self.info = json.loads((state_dir / "swarm.json").read_text())
+        self.members = [Member(**m) for m in self.info.pop("members")]
+        self.procs: dict[int, subprocess.Popen] = {p.pid: p for p in procs or []}
+        self.restarts: dict[int, deque] = {m.sysid: deque() for m in self.members}
+        self.gave_up: set[int] = set()
+        if self.info.get("lockstep") and respawn:
+            raise ValueError("--respawn: a lockstep swarm cannot take a vehicle back mid-run")
+        self._env = vehicle_command()[1]
+
+    def _alive(self, pid: int) -> bool:
+        p = self.procs.get(pid)
+        if p is not None:
+            return p.poll() is None
+        return _is_vehicle(pid, self.state_dir)
+
+    def poll(self) -> list[str]:
+        """Check every vehicle once; returns what happened (one line each)."""
+        notes = []
+        changed = False
+        for mem in self.members:
+            if mem.sysid in self.gave_up or self._alive(mem.pid):
+                continue
+            p = self.procs.get(mem.pid)
+            code = p.poll() if p is not None else "?"
+            if not self.respawn or not mem.cmd:
+                notes.append(f"vehicle {mem.sysid} (pid {mem.pid}) exited ({code})")
+                self.gave_up.add(mem.sysid)
+                continue
+            now = time.monotonic()
+            times = self.restarts[mem.sysid]
+            while times and now - times[0] > RESPAWN_WINDOW_S:
+                times.popleft()
+            if len(times) >= RESPAWN_MAX:
+                notes.append(f"vehicle {mem.sysid} exited ({code}) {RESPAWN_MAX} times in {RESPAWN_WINDOW_S:g} s: "
+                             "not restarted")
+                self.gave_up.add(mem.sysid)
+                continue
+            times.append(now)
+            with (self.state_dir / f"vehicle-{mem.sysid}.out").open("a") as out:
+                new = subprocess.Popen(mem.cmd, stdout=out, stderr=subprocess.STDOUT, env=self._env,
+                                       start_new_session=True)
+            self.procs[new.pid] = new
+            notes.append(f"vehicle {mem.sysid} (pid {mem.pid}) exited ({code}): respawned as pid {new.pid}")
+            mem.pid = new.pid
+            mem.respawns += 1
+            changed = True
+        if changed:
+            _write_swarm(self.state_dir, self.info, self.members)
+        return notes
+
+    def pids(self) -> list[int]:
+        return [m.pid for m in self.members]
+
+
+def start_supervisor(state_dir: Path) -> int:
+    """``sitl supervise`` in the background for the swarm in ``state_dir``; its pid (in swarm.json)."""
+    prefix, env = vehicle_command()
+    out = (state_dir / "supervisor.out").open("a")
+    p = subprocess.Popen([sys.executable, "-P", "-m", "sim.cli", "supervise", "--state-dir", str(state_dir)],
+                         stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    out.close()
+    return p.pid
 
 
 def spawn_positions(n: int, layout: str = "line", spacing_m: float = SPAWN_SPACING_M) -> list[tuple[float, float]]:
@@ -259,23 +378,19 @@ def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
 
 
 def stop_swarm(state_dir: Path) -> list[int]:
-    """Stop the swarm recorded in STATE_DIR/swarm.json; returns the pids it signalled."""
+    """Stop the swarm in STATE_DIR: its supervisor first (no respawn while stopping), then every
+    vehicle recorded in swarm.json and every other vehicle process of that state folder (respawned or
+    restarted by hand); returns the vehicle pids it signalled."""
     f = state_dir / "swarm.json"
-    if not f.is_file():
-        return []
-    info = json.loads(f.read_text())
-    pids = []
-    for mem in info["members"]:
-        pid = mem["pid"]
-        try:
-            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
-        except OSError:
-            continue
-        if b"sim.sitl_vehicle" in cmdline:  # never signal a recycled pid
-            pids.append(pid)
-    stop_pids(pids)
+    supervisors = swarm_vehicle_pids(state_dir, b"supervise")
+    if supervisors:
+        stop_pids(supervisors)
+    info = json.loads(f.read_text()) if f.is_file() else {}  # (the pids a supervisor respawned last)
+    pids = {m["pid"] for m in info.get("members", []) if _is_vehicle(m["pid"])}
+    pids |= set(swarm_vehicle_pids(state_dir))
+    stop_pids(sorted(pids))
     f.unlink(missing_ok=True)
-    return pids
+    return sorted(pids)
 
 
 def print_table(members: list[Member], epoch: float | None) -> None:
