@@ -27,6 +27,7 @@ from .plant import FormationStep, Plant
 # a link's state: nothing received yet since the law started, data in use, data too old (left out
 # of the law: FORM_NB_STALE_T past the link's delay bound), nothing received for FORM_NB_LOST_T
 WAITING, FRESH, STALE, LOST = "waiting", "fresh", "stale", "lost"
+LATE_NOTE_PERIOD_S = 5.0  # a link whose samples arrive later than its delay is reported this often at most
 LINKS_PERIOD_S = 0.05  # the links' states are updated this often (wall s): thresholds are 0.05 s and more
 
 Warn = Callable[[str], None]  # reports a warning to the ground station (STATUSTEXT)
@@ -78,6 +79,8 @@ class FormationMember:
         self.links: dict[int, str] = {}  # neighbour sysid -> WAITING / FRESH / STALE / LOST
         self._waiting_since = 0.0  # wall time the law (re)started: a link silent since then is lost
         self._next_links = 0.0
+        self._late_seen: dict[int, int] = {}
+        self._late_said: dict[int, float] = {}
         self.scn = None
         self.config: FormationConfig | None = None
         self.bus = None
@@ -228,6 +231,19 @@ class FormationMember:
                 now = WAITING if before == WAITING else STALE
             else:
                 now = STALE if age > stale_s else FRESH
+            late = nbr.stats.late
+            # (a zero-delay link of Chapter 5 is always "late" by the transport's fraction of a ms: the
+            # delay line predicts over it; only a declared delay is a promise the transport can break)
+            if (late > self._late_seen.get(j, 0) and nbr.emu.bound_s() > 0
+                    and wall_now >= self._late_said.get(j, 0.0)):
+                # the transport is slower than the delay the law was checked with: said every 5 s at most
+                d_ms = 1000.0 * nbr.emu.bound_s()
+                text = (f"neighbour {j}: {late - self._late_seen.get(j, 0)} samples later than the link's "
+                        f"declared delay {d_ms:.1f} ms")
+                self._late_seen[j] = late
+                self._late_said[j] = wall_now + LATE_NOTE_PERIOD_S
+                self.announced.append(text)
+                self.warn(text)
             if now == before or (before == WAITING and now == STALE):
                 continue  # a link that has not started yet is not stale: it is waited for
             self.links[j] = now

@@ -4,14 +4,12 @@ formation among those still connected; respawned by the supervisor it rejoins on
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -19,31 +17,7 @@ from autopilot.spec import load_scenario
 from sim.launcher import Supervisor, start_swarm, stop_pids, swarm_vehicle_pids
 from sim.sitl import VehicleProcess
 from tests.sitl.harness import bus_port, free_udp_port
-
-
-def _track(state: Path, vid: int) -> tuple[np.ndarray, np.ndarray]:
-    """Every flight log of a vehicle (a respawned one has two), in time order: t (K,), pos NED (K, 3)."""
-    rows = []
-    for f in sorted((state / f"vehicle-{vid}").glob("flight-*.csv")):
-        rows += list(csv.DictReader(f.open()))
-    t = np.array([float(r["t"]) for r in rows])
-    p = np.array([[float(r["pos_n"]), float(r["pos_e"]), float(r["pos_d"])] for r in rows])
-    order = np.argsort(t, kind="stable")
-    return t[order], p[order]
-
-
-def _error(tracks, slots, pairs, tc: float) -> float:
-    pos = {v: np.array([np.interp(tc, t, p[:, k]) for k in range(3)]) for v, (t, p) in tracks.items()}
-    return max(np.linalg.norm(pos[a] - pos[b] - (slots[a] - slots[b])) for a, b in pairs)
-
-
-def _events(state: Path, vid: int) -> list[tuple[float, str]]:
-    out = []
-    for f in sorted((state / f"vehicle-{vid}").glob("flight-*.events.tsv")):
-        for line in f.read_text().splitlines()[1:]:
-            t, _sev, text = line.split("\t", 2)
-            out.append((float(t), text))
-    return out
+from tests.sitl.logs import events, formation_error, track
 
 
 def test_a_killed_vehicle_is_reported_lost_and_rejoins_when_respawned(tmp_path):
@@ -73,9 +47,9 @@ def test_a_killed_vehicle_is_reported_lost_and_rejoins_when_respawned(tmp_path):
     finally:
         stop_pids(supervisor.pids())
     slots = {v.vid: v.slot_ned_m for v in scn.vehicles}
-    tracks = {v.vid: _track(state, v.vid) for v in scn.vehicles}
+    tracks = {v.vid: track(state, v.vid) for v in scn.vehicles}
     # vehicle 2 (4's only neighbour) said it: stale first, then lost, then fresh again
-    ev2 = _events(state, 2)
+    ev2 = events(state, 2)
     stale = next(t for t, x in ev2 if t > t_kill and "neighbour 4 silent" in x)
     lost = next(t for t, x in ev2 if t > t_kill and "neighbour 4 lost" in x)
     fresh = next(t for t, x in ev2 if t > lost and "neighbour 4 fresh" in x)
@@ -84,10 +58,10 @@ def test_a_killed_vehicle_is_reported_lost_and_rejoins_when_respawned(tmp_path):
     assert (lost - t_kill) / speed < 2.0 + 0.5, (lost, t_kill)  # FORM_NB_LOST_T (wall) + the check period
     # while 4 was gone the other three kept their formation; with 4 back all four converge again
     for tc in np.arange(t_kill + 1.0, fresh - 1.0, 1.0):
-        assert _error(tracks, slots, [(1, 2), (1, 3), (2, 3)], tc) < 0.01, tc
+        assert formation_error(tracks, slots, [(1, 2), (1, 3), (2, 3)], tc) < 0.01, tc
     pairs = [(a, b) for a in slots for b in slots if a < b]
     t_end = min(t[-1] for t, _ in tracks.values()) - 0.1
-    assert _error(tracks, slots, pairs, t_end) < 0.05
+    assert formation_error(tracks, slots, pairs, t_end) < 0.05
     for _t, p in tracks.values():  # nobody diverged
         assert np.all(np.isfinite(p)) and np.max(np.abs(p)) < 100
 
