@@ -49,9 +49,11 @@ from .mavlink.metadata import ComponentMetadata
 from .mavlink.mission import MissionServer, to_mission_items
 from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
+from .mavlink.signing import SigningKey, write_key_file
 from .mavlink.streams import StreamScheduler
 
 PHYSICS_RATE_HZ = 1000.0
+SIGNING_KEY_FILE = "signing.key"  # in the vehicle's state folder: a key set by SETUP_SIGNING
 FAILSAFE_PERIOD_S = 0.05  # the failsafes are checked this often (sim s)
 
 @dataclass
@@ -126,6 +128,8 @@ class Vehicle:
         self.loop_faults = 0  # faults caught in the mode logic (each reported)
         self.battery_used_mah = 0.0
         self.running = False
+        self.signing_key: SigningKey | None = None
+        self.signed_links: tuple[str, ...] = ("gcs", "api")
         self.scn = None  # the formation's scenario (None: not a formation member)
         self.member = FormationMember(self.sysid, _open_bus, lambda text: self.say(m.MAV_SEVERITY_WARNING, text),
                                       self.params)
@@ -577,6 +581,7 @@ class Vehicle:
             "wake_lateness_ms_max": float(lat.max()), "busy_fraction": self.stats.busy_s / wall,
             "rx_bad": sum(ln.stats.rx_bad for ln in self.links),
             "rx_unknown": sum(ln.stats.rx_unknown for ln in self.links),
+            "rx_refused_signing": sum(ln.stats.rx_refused_signing for ln in self.links),
             "rejected_setpoints": self.rejected_setpoints, "loop_faults": self.loop_faults,
             "bus": self.member.report(),
         }
@@ -692,6 +697,8 @@ class Vehicle:
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 link.send(link.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
+        elif t == "SETUP_SIGNING":
+            self._setup_signing(msg, link)
         elif t == "FILE_TRANSFER_PROTOCOL":
             if msg.target_network == 0:
                 for out in self.ftp.handle(msg, link.mav):
@@ -701,6 +708,44 @@ class Vehicle:
         elif t == "HEARTBEAT":
             if msg.type == m.MAV_TYPE_GCS:
                 self.gcs_heartbeat_s = now  # the data-link-loss failsafe's input
+
+    # ------------------------------------------------------------------------------ signing
+    def enable_signing(self, key: SigningKey | None, links: tuple[str, ...] = ("gcs", "api")) -> None:
+        """Sign the named links with ``key`` (None: no signing); their link ids are their indices."""
+        self.signing_key = key
+        for k, link in enumerate(self.links):
+            if key is not None and link.name in links:
+                link.enable_signing(key, k)
+            else:
+                link.signing = None
+                link.mav.signing.sign_outgoing = False
+                link.mav.signing.secret_key = None
+        self.signed_links = links
+
+    def _setup_signing(self, msg, link: MavLink) -> None:
+        """SETUP_SIGNING: a new key (or all zeros and timestamp 0: none) for every signed link. A signed
+        vehicle takes it only signed with its current key; an unsigned one only while disarmed. The
+        key is kept in the state folder (mode 0600), never said."""
+        new = bytes(msg.secret_key)
+        if self.signing_key is not None and link.signing is None:
+            self.say(m.MAV_SEVERITY_WARNING, "SETUP_SIGNING refused: this link is not signed")
+            return
+        if self.signing_key is None and self.modes.armed:
+            self.say(m.MAV_SEVERITY_WARNING, "SETUP_SIGNING refused while armed")
+            return
+        path = self.state_dir / SIGNING_KEY_FILE
+        if new == bytes(32) and msg.initial_timestamp == 0:
+            self.enable_signing(None)
+            path.unlink(missing_ok=True)
+            self.say(m.MAV_SEVERITY_NOTICE, "signing disabled")
+            return
+        key = SigningKey(new)
+        write_key_file(path, "hex:" + new.hex())
+        self.enable_signing(key, self.signed_links)
+        for ln in self.links:
+            if ln.signing is not None:
+                ln.signing.local_timestamp = max(ln.signing.local_timestamp, int(msg.initial_timestamp))
+        self.say(m.MAV_SEVERITY_NOTICE, "signing key set")
 
     def _param_changed(self, name: str) -> None:
         """A parameter was set: apply it where it acts."""

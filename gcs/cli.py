@@ -89,8 +89,16 @@ def _suggest(file: str) -> dict[str, tuple[float, float]]:
 def _link(args: argparse.Namespace, recorder=None):
     from .link import GroundLink
 
+    key = None
+    if getattr(args, "signing_key", None):
+        from autopilot.mavlink.signing import SigningKey
+
+        try:
+            key = SigningKey.from_file(Path(args.signing_key))
+        except (ValueError, OSError) as e:
+            raise SystemExit(f"gcs: {e}") from None
     try:
-        return GroundLink(args.port, recorder=recorder)
+        return GroundLink(args.port, recorder=recorder, signing_key=key)
     except OSError as e:
         raise SystemExit(f"gcs: cannot listen on 127.0.0.1:{args.port}: {e} (another ground station?)") from None
 
@@ -484,9 +492,35 @@ def _cmd_watch(args: argparse.Namespace) -> int:
         link.close()
 
 
+def _cmd_signing(args: argparse.Namespace) -> int:
+    import secrets
+
+    from autopilot.mavlink.signing import SigningKey, timestamp_now, write_key_file
+
+    if args.action == "keygen":
+        path = Path(args.file)
+        if path.exists():
+            raise SystemExit(f"gcs: {path} exists (a key is not overwritten)")
+        write_key_file(path, secrets.token_urlsafe(32))
+        print(f"wrote a new signing passphrase to {path} (mode 0600); give it to the vehicle with "
+              f"'autopilot --signing-key {path}' or 'gcs signing setup {path}', to MAVProxy with 'signing key'")
+        return 0
+    try:
+        key = SigningKey.from_file(Path(args.file))
+    except (ValueError, OSError) as e:
+        raise SystemExit(f"gcs: {e}") from None
+    link = _link(args)
+    sysids = _targets(link, args)
+    for s in sysids:
+        link.send(s, link.mav.setup_signing_encode(s, 1, list(key.secret), timestamp_now()))
+    print(f"SETUP_SIGNING sent to {', '.join(map(str, sysids))}: use --signing-key {args.file} from now on")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="gcs", description="VTOL formation ground station")
     parser.add_argument("--port", type=int, default=14550, help="ground-station UDP port on 127.0.0.1")
+    parser.add_argument("--signing-key", help="MAVLink 2 signing: a file (mode 0600) holding the passphrase")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p: argparse.ArgumentParser, targets: bool = True) -> None:
@@ -552,7 +586,17 @@ def main(argv: list[str] | None = None) -> int:
         sp = fsub.add_parser(name, help=f"{name} formation flight on every vehicle at one common time")
         sp.add_argument("--delay", type=float, default=2.0, help="seconds from now (wall clock)")
         common(sp)
+    sg = sub.add_parser("signing", help="MAVLink 2 signing keys")
+    ssub = sg.add_subparsers(dest="action", required=True)
+    kg = ssub.add_parser("keygen", help="write a new random passphrase to FILE (mode 0600)")
+    kg.add_argument("file")
+    st = ssub.add_parser("setup", help="send SETUP_SIGNING with FILE's key to vehicles (disarmed, unsigned ones "
+                                       "or signed with --signing-key)")
+    st.add_argument("file")
+    common(st)
     args = parser.parse_args(argv)
+    if args.command == "signing":
+        return _cmd_signing(args)
     if args.command == "formation" and args.action == "check":
         return _cmd_formation_check(args)
     if args.command == "formation" and args.action == "upload":

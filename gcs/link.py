@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from autopilot.dialect import vtol_formation as m
 from autopilot.mavlink.px4_modes import mode_by_name, mode_name  # noqa: F401 (gcs.link's API)
+from autopilot.mavlink.signing import SigningKey, Verifier, advance, enable_outgoing, split_frames
 
 GCS_SYSID = 255
 GCS_COMPID = m.MAV_COMP_ID_MISSIONPLANNER
@@ -79,8 +80,11 @@ class GroundLink:
     """UDP MAVLink endpoint bound on ``host:port`` (127.0.0.1:14550 by default)."""
 
     def __init__(self, port: int = 14550, host: str = "127.0.0.1", sysid: int = GCS_SYSID,
-                 recorder: Callable[[float, bytes], None] | None = None, bind: bool = True) -> None:
-        """``bind=False``: no socket; datagrams come in through :meth:`ingest` (tests, replay)."""
+                 recorder: Callable[[float, bytes], None] | None = None, bind: bool = True,
+                 signing_key: SigningKey | None = None) -> None:
+        """``bind=False``: no socket; datagrams come in through :meth:`ingest` (tests, replay).
+        ``signing_key``: sign what is sent, and accept only frames signed with it (MAVLink 2 signing,
+        verified by :mod:`autopilot.mavlink.signing`)."""
         self.sock: socket.socket | None = None
         self.port = port
         if bind:
@@ -89,6 +93,11 @@ class GroundLink:
             self.sock.setblocking(False)
             self.port = self.sock.getsockname()[1]
         self._out = m.MAVLink(None, srcSystem=sysid, srcComponent=GCS_COMPID)
+        self.signing_key = signing_key
+        if signing_key is not None:
+            enable_outgoing(self._out, signing_key, 0)
+        self._verifiers: dict[tuple[str, int], Verifier] = {}
+        self.refused_signing = 0  # frames unsigned, badly signed or replayed (with a key)
         self._parsers: dict[tuple[str, int], m.MAVLink] = {}
         self.vehicles: dict[int, VehicleState] = {}
         self.recorder = recorder
@@ -117,6 +126,15 @@ class GroundLink:
     def ingest(self, data: bytes, addr: tuple[str, int], t_rx: float) -> list:
         """One datagram from ``addr`` received at wall time ``t_rx``: its messages, after updating
         the vehicle table, the recorder and the handlers; malformed bytes are counted."""
+        if self.signing_key is not None:
+            ver = self._verifiers.get(addr)
+            if ver is None:
+                ver = self._verifiers[addr] = Verifier(self.signing_key)
+            frames, junk = split_frames(data)
+            kept = [f for f in frames if ver.check(f) is None]
+            self.refused_signing += len(frames) - len(kept)
+            self.bad_packets += 1 if junk else 0
+            data = b"".join(kept)
         p = self._parsers.get(addr)
         if p is None:
             p = self._parsers[addr] = m.MAVLink(None)
@@ -201,6 +219,8 @@ class GroundLink:
         v = self.vehicles.get(sysid)
         if v is None:
             raise KeyError(f"vehicle {sysid} not heard")
+        if self.signing_key is not None:
+            advance(self._out)
         frame = msg.pack(self._out)
         self._out.seq = (self._out.seq + 1) % 256
         if self.sock is not None:

@@ -28,9 +28,10 @@ from autopilot.flight.params import ParamStore
 from autopilot.flight.plant import FormationStep, TrackingStep
 from autopilot.mavlink.geodesy import Home
 from autopilot.mavlink.link import MavLink
+from autopilot.mavlink.signing import SigningKey
 from autopilot.spec import Realism, ScenarioError, load_scenario
 from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
-from autopilot.vehicle import Vehicle, vehicle_state_dir
+from autopilot.vehicle import SIGNING_KEY_FILE, Vehicle, vehicle_state_dir
 
 from . import engine
 from .world import Sensors, Wind
@@ -240,6 +241,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="air (default): the scenario's initial state, in formation at the epoch (the document's); "
                          "ground: on the ground below it, FORMATION entered from HOLD by a mode command")
     ap.add_argument("--spawn", type=_parse_spawn, help="N,E: where the vehicle spawns (m, swarm frame; its home)")
+    ap.add_argument("--signing-key", type=Path, help="MAVLink 2 signing: a file (mode 0600) holding the passphrase "
+                                                     "(key = sha256, as MAVProxy's 'signing key')")
+    ap.add_argument("--signing-links", default="gcs,api",
+                    help="the links that sign and require signatures (default gcs,api; 'gcs' leaves the API link "
+                         "open for MAVSDK, which cannot sign)")
     ap.add_argument("--latency", help="replace every link's latency: DELAY[,jitter=S][,loss=P][,burst=S] "
                                       "(DELAY: seconds or abs_sine:TAU[:OMEGA])")
     args = ap.parse_args(argv)
@@ -260,6 +266,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     for e in v.params.load_errors:  # in full here; STATUSTEXT carries them too
         print(f"autopilot: {e}", file=sys.stderr)
+    links = tuple(x for x in args.signing_links.split(",") if x)
+    stored = v.state_dir / SIGNING_KEY_FILE
+    try:
+        if set(links) - {"gcs", "api"}:
+            raise ValueError(f"--signing-links: gcs and/or api, got {args.signing_links!r}")
+        key_file = args.signing_key or (stored if stored.is_file() else None)
+        v.enable_signing(SigningKey.from_file(key_file) if key_file else None, links)
+    except (ValueError, OSError) as e:
+        v.close()
+        print(f"autopilot: {e}", file=sys.stderr)
+        return 2
     if args.param:
         ok, why = v.pre_arm_ok()
         if not ok:
@@ -297,7 +314,8 @@ def main(argv: list[str] | None = None) -> int:
     gcs, api = v.links
     print(f"autopilot instance {v.instance} sysid {v.sysid}: gcs link 127.0.0.1:{gcs.local_port} -> "
           f"{gcs.remote[0]}:{gcs.remote[1]}, api link 127.0.0.1:{api.local_port} -> {api.remote[0]}:{api.remote[1]}, "
-          f"speed {v.speed:g}x, log {v.log_path}", flush=True)
+          f"speed {v.speed:g}x, log {v.log_path}"
+          + (f", signed links: {', '.join(v.signed_links)}" if v.signing_key else ""), flush=True)
     if args.lockstep:
         if v.member.bus is None:
             print("autopilot: --lockstep needs --scenario", file=sys.stderr)

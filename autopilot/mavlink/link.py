@@ -24,6 +24,8 @@ from urllib.parse import urlparse
 
 from autopilot.dialect import vtol_formation as mavlink2
 
+from .signing import SigningKey, Verifier, advance, enable_outgoing, split_frames
+
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _pymavlink_pack = mavlink2.MAVLink_message._pack  # noqa: SLF001
@@ -80,12 +82,17 @@ class _Sender:
         link.emit(buf)
 
 
+MAX_PEERS = 8  # answered peers of one link (besides its configured remote): the most recent ones
+PEER_TIMEOUT_S = 30.0  # a peer with no valid message for this long is no longer sent telemetry
+
+
 @dataclass
 class LinkStats:
     rx_packets: int = 0
     rx_bad: int = 0  # bad CRC, truncated, garbage
     rx_unknown: int = 0  # valid frame, unknown message id
     rx_handler_errors: int = 0  # a decoded message whose handling raised (bug guard)
+    rx_refused_signing: int = 0  # unsigned, badly signed or replayed frames on a signed link
 
 
 class Link:
@@ -95,7 +102,11 @@ class Link:
     def __init__(self, name: str, sysid: int, compid: int = mavlink2.MAV_COMP_ID_AUTOPILOT1) -> None:
         self.name = name
         self.mav = mavlink2.MAVLink(_Sender(self), srcSystem=sysid, srcComponent=compid)
-        self.mav.robust_parsing = True
+        # parsing has its own pymavlink object: it never holds a key (signatures are checked here, by
+        # autopilot.mavlink.signing, before a frame reaches pymavlink)
+        self._rx = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._rx.robust_parsing = True
+        self.signing: Verifier | None = None
         self.stats = LinkStats()
         self.tx_bytes = 0
         self.tx_errors = 0
@@ -107,19 +118,36 @@ class Link:
     def emit(self, buf: bytes) -> None:
         raise NotImplementedError
 
-    def parse_datagram(self, data: bytes, addr, now_wall: float, out: list) -> None:
-        """One datagram's frames -> ``out`` (valid messages); the rest counted and dropped."""
+    def enable_signing(self, key: SigningKey, link_id: int) -> None:
+        """Sign every frame sent, and accept only frames signed with ``key`` (but RADIO_STATUS)."""
+        self.signing = Verifier(key)
+        enable_outgoing(self.mav, key, link_id)
+
+    def parse_datagram(self, data: bytes, addr, now_wall: float, out: list) -> int:
+        """One datagram's frames -> ``out`` (valid messages); the rest counted and dropped. Returns
+        how many valid messages it held."""
         self.last_rx_wall = now_wall
+        if self.signing is not None:
+            frames, junk = split_frames(data)
+            if junk:
+                self.stats.rx_bad += 1
+            kept = [f for f in frames if self.signing.check(f) is None]
+            self.stats.rx_refused_signing += len(frames) - len(kept)
+            if not kept:
+                return 0
+            data = b"".join(kept)
+        rx = self._rx
         try:
-            msgs = self.mav.parse_buffer(data) or []
+            msgs = rx.parse_buffer(data) or []
         except Exception:  # a parser exception is one more malformed datagram
             msgs = []
             self.stats.rx_bad += 1
-        if len(self.mav.buf) - self.mav.buf_index > 0:
+        if len(rx.buf) - rx.buf_index > 0:
             self.stats.rx_bad += 1  # a truncated frame at the end of the datagram
-        self.mav.buf = bytearray()
-        self.mav.buf_index = 0
-        self.mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        rx.buf = bytearray()
+        rx.buf_index = 0
+        rx.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        n0 = len(out)
         for msg in msgs:
             t = msg.get_type()
             if t == "BAD_DATA":
@@ -131,8 +159,11 @@ class Link:
                 self.peer_sysids.add(msg.get_srcSystem())
                 msg._link_addr = addr  # noqa: SLF001 - reply-to address
                 out.append(msg)
+        return len(out) - n0
 
     def send(self, msg: mavlink2.MAVLink_message) -> None:
+        if self.signing is not None:
+            advance(self.mav)
         msg._pack = MethodType(pack_v2, msg)  # noqa: SLF001 - this message only
         self.mav.send(msg)
 
@@ -160,12 +191,15 @@ class MavLink(Link):
         direction, addr = parse_url(url)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        # where telemetry goes: the configured remote (always), and peers that sent a valid message
+        # (the MAX_PEERS most recent, each until PEER_TIMEOUT_S without one)
+        self.peers: dict[tuple[str, int], float] = {}
         if direction == "in":
             self.sock.bind(addr)
-            self.peers: set[tuple[str, int]] = set()
+            self.fixed_peer = None
         else:
             self.sock.bind(("127.0.0.1", 0))
-            self.peers = {addr}
+            self.fixed_peer = addr
         self.sock.setblocking(False)
         self.local_port = self.sock.getsockname()[1]
         self.remote = addr
@@ -173,8 +207,13 @@ class MavLink(Link):
     def fileno(self) -> int:
         return self.sock.fileno()
 
+    def targets(self) -> list[tuple[str, int]]:
+        """Where telemetry goes now."""
+        out = [] if self.fixed_peer is None else [self.fixed_peer]
+        return out + [p for p in self.peers if p != self.fixed_peer]
+
     def emit(self, buf: bytes) -> None:
-        for peer in list(self.peers):
+        for peer in self.targets():
             try:
                 self.sock.sendto(buf, peer)
                 self.tx_bytes += len(buf)
@@ -182,7 +221,8 @@ class MavLink(Link):
                 self.tx_errors += 1
 
     def receive(self, now_wall: float, max_datagrams: int = 256) -> list[mavlink2.MAVLink_message]:
-        """Drain the socket; returns the valid decoded messages, counting and dropping the rest."""
+        """Drain the socket (at most ``max_datagrams`` per call: a flooding peer cannot hold the loop);
+        returns the valid decoded messages, counting and dropping the rest."""
         out: list[mavlink2.MAVLink_message] = []
         for _ in range(max_datagrams):
             try:
@@ -191,9 +231,18 @@ class MavLink(Link):
                 break
             except OSError:
                 break
-            self.peers.add(addr)
-            self.parse_datagram(data, addr, now_wall, out)
+            if self.parse_datagram(data, addr, now_wall, out):
+                self._seen_peer(addr, now_wall)
         return out
+
+    def _seen_peer(self, addr: tuple[str, int], now_wall: float) -> None:
+        peers = self.peers
+        peers.pop(addr, None)
+        peers[addr] = now_wall  # most recent last
+        for old in [p for p, t in peers.items() if now_wall - t > PEER_TIMEOUT_S]:
+            del peers[old]
+        while len(peers) > MAX_PEERS:
+            del peers[next(iter(peers))]
 
     def close(self) -> None:
         self.sock.close()
@@ -210,7 +259,7 @@ class MemoryLink(Link):
         self.url = f"memory://{name}"
         self.local_port = 0
         self.remote = ("memory", 0)
-        self.peers = {self.remote}
+        self.peers = {self.remote: math.inf}
         self.inbox: list[bytes] = []
         self.outbox: list[bytes] = []
         self.client = mavlink2.MAVLink(None, srcSystem=client_sysid, srcComponent=client_compid)
