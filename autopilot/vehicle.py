@@ -582,6 +582,7 @@ class Vehicle:
             "rx_bad": sum(ln.stats.rx_bad for ln in self.links),
             "rx_unknown": sum(ln.stats.rx_unknown for ln in self.links),
             "rx_refused_signing": sum(ln.stats.rx_refused_signing for ln in self.links),
+            "signing": {ln.name: ln.signing.stats.__dict__ for ln in self.links if ln.signing is not None},
             "rejected_setpoints": self.rejected_setpoints, "loop_faults": self.loop_faults,
             "bus": self.member.report(),
         }

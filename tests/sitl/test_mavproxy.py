@@ -104,3 +104,28 @@ def test_mavproxy_loads_parameters_without_ftp_wait_and_knows_the_ground_mode(tm
             assert shown.split()[-1] in ("1", "1.0"), shown
         finally:
             mp.stop()
+
+
+def test_mavproxy_with_the_signing_key_commands_a_signed_vehicle(tmp_path):
+    # the key as MAVProxy makes it: 'signing key PASSPHRASE' = sha256(passphrase); the vehicle's file
+    # holds the same passphrase (MAVProxy takes one word). MAVProxy before the key: the vehicle ignores its arm command
+    from autopilot.mavlink.signing import write_key_file
+
+    write_key_file(tmp_path / "key", "field-day-passphrase")
+    with AutopilotProcess(tmp_path / "state", extra=["--signing-key", str(tmp_path / "key")]) as ap:
+        mp = MavProxy(ap.gcs_port, tmp_path)
+        try:
+            mp.wait_output("Detected vehicle 1:1", 30)
+            mp.send("arm throttle")
+            time.sleep(3.0)
+            assert not any("COMPONENT_ARM_DISARM: ACCEPTED" in ln for ln in mp.lines)
+            mp.send("module load signing")
+            mp.send("signing key field-day-passphrase")
+            time.sleep(1.0)
+            mp.send("arm throttle")
+            mp.wait_output("COMPONENT_ARM_DISARM: ACCEPTED", 15)
+            mp.send("disarm")
+            mp.wait_output("AP: disarmed", 15)
+            mp.wait_output("parameters", 30)  # "Received N parameters": the download, signed both ways
+        finally:
+            mp.stop()
