@@ -204,6 +204,9 @@ def handle_message_interval(v: VehicleView, a: CommandArgs, link) -> Reply:
     if not _finite(msg_id, interval_us) or int(msg_id) not in m.mavlink_map:
         return Reply(m.MAV_RESULT_DENIED)
     mid = int(msg_id)
+    if mid == m.MAVLINK_MSG_ID_HEARTBEAT and (interval_us < 0 or interval_us > 1e6):
+        # every peer's link supervision depends on it: at least 1 Hz, never off
+        return Reply(m.MAV_RESULT_DENIED, "the heartbeat cannot be slower than 1 Hz or off")
     if interval_us == 0:
         link.intervals_s.pop(mid, None)
     elif interval_us < 0:

@@ -278,6 +278,14 @@ def test_mission_clear_and_replace_during_mission_never_kill_the_loop(make_vehic
 
 
 # ------------------------------------------------------------------------------------ streams
+def test_the_heartbeat_cannot_be_switched_off(make_vehicle):
+    v = make_vehicle()
+    for us in (-1, 5e6):
+        assert send_command(v, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_HEARTBEAT, us) == m.MAV_RESULT_DENIED
+    assert m.MAVLINK_MSG_ID_HEARTBEAT not in v.links[0].intervals_s
+    assert send_command(v, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_HEARTBEAT, 5e5) == m.MAV_RESULT_ACCEPTED
+
+
 def test_stream_rates_per_link_and_message_interval(make_vehicle):
     v = make_vehicle()
     gcs, api = v.links
