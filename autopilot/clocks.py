@@ -147,12 +147,12 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
                 next_hello = now + 0.05
                 v.say_hello()
             if bus is not None:
-                bus.drain(v.speed)
+                bus.drain(v.speed, v.sim_t)
         elif in_form:
             v.formation_batch(min(max(due, 0), 4 * batch))
         else:
             if bus is not None:
-                bus.drain(v.speed)  # keep the queue short while not in formation
+                bus.drain(v.speed, v.sim_t)  # keep the queue short while not in formation
             v.control_batch(min(max(due, 0), 4 * batch))
         if target - v.sim_t > 0.05 * v.speed:
             v.stats.slips += 1
@@ -194,6 +194,7 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
     os.set_blocking(rfd, False)
     os.set_blocking(wfd, False)
     bus = v.member.bus
+    key = v.member.endpoints.key
     bus.wakeup_fd = wfd
 
     def on_go(smp) -> None:
@@ -220,16 +221,16 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
             if rfd in readable:
                 drain_pipe()
             v.serve([ln for ln in readable if ln is not rfd], now)
-            bus.drain(1.0)
+            bus.drain(1.0, v.sim_t)
             if not started and now >= next_ready:
                 # initial values for the neighbours, and "ready" for the clock, until the first GO
                 next_ready = now + 0.05
                 v.say_hello()
                 if all(nb.newest_raw >= 0.0 for nb in bus.neighbours.values()):
-                    done_pub.put(lockstep.encode_done(0, v.sysid))
+                    done_pub.put(lockstep.encode_done(0, v.sysid, key))
             while go:
                 try:
-                    k, t_k = lockstep.decode_go(go.popleft())
+                    k, t_k = lockstep.decode_go(go.popleft(), key)
                 except lockstep.ClockFormatError as e:
                     v.say(m.MAV_SEVERITY_WARNING, f"lockstep: {e}")
                     continue
@@ -248,11 +249,11 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
                         break
                     if select.select([rfd], [], [], min(left, 0.05))[0]:
                         drain_pipe()
-                    bus.drain(1.0)
+                    bus.drain(1.0, v.sim_t)
                 n = int(round((t_k - v.sim_t) / dt))
                 v.formation_batch(n, newest_s=cutoff if t_prev > 0 else 0.0)
                 t_prev = t_k
-                done_pub.put(lockstep.encode_done(k, v.sysid))
+                done_pub.put(lockstep.encode_done(k, v.sysid, key))
             v.send_streams()
     finally:
         bus.wakeup_fd = None

@@ -75,13 +75,19 @@ def _cmd_up(args: argparse.Namespace) -> int:
     from .launcher import print_table, start_swarm, stop_pids
 
     state = Path(args.state_dir)
+    key = None
+    bus_key = Path(args.bus_key).resolve() if args.bus_key else None
     try:
+        if bus_key is not None:
+            from autopilot.swarm.auth import Secret
+
+            key = Secret.from_file(bus_key)
         ids = [int(v) for v in args.ids.split(",")] if args.ids else None
         members, procs, epoch = start_swarm(args.n, state, args.formation, args.speed, args.swarm,
                                             log=not args.no_log, lockstep=args.lockstep, router=args.router,
                                             ids=ids, epoch=args.epoch, first_instance=args.first_instance,
                                             latency=args.latency, start=args.start, spawn=args.spawn,
-                                            spacing_m=args.spacing)
+                                            spacing_m=args.spacing, bus_key=bus_key)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
@@ -91,7 +97,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
 
         try:
             sim_s, wall_s = run_clock([m.sysid for m in members], args.swarm, [m.bus_endpoint for m in members],
-                                      args.step, args.duration or 60.0)
+                                      args.step, args.duration or 60.0, key=key)
             print(f"lockstep: {sim_s:.2f} s simulated in {wall_s:.2f} s wall = {sim_s / wall_s:.1f}x real time")
         except (TimeoutError, KeyboardInterrupt) as e:
             print(f"sitl up: {e}", file=sys.stderr)
@@ -180,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--swarm", default="default")
     up.add_argument("--duration", type=float, help="stop the swarm after this many wall seconds")
     up.add_argument("--detach", action="store_true", help="leave the swarm running; stop with sitl down")
+    up.add_argument("--bus-key", help="the swarm's key file (mode 0600; e.g. from 'gcs signing keygen'): every "
+                                      "formation-bus and lockstep message authenticated")
     up.add_argument("--respawn", action="store_true",
                     help="restart a vehicle that dies (it rejoins on the swarm's clock); sitl down stops them all")
     up.add_argument("--no-log", action="store_true")

@@ -100,13 +100,15 @@ def start_swarm(
     start_delay_s: float | None = None, lockstep: bool = False, router: str | None = None,
     ids: list[int] | None = None, epoch: float | None = None, first_instance: int = 0,
     latency: str | None = None, start: str = "air", spawn: str = "line", spacing_m: float = SPAWN_SPACING_M,
+    bus_key: Path | None = None,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
     """Start the processes; returns the members, their Popen objects and the formation epoch.
 
     With ``router`` every vehicle connects only to that Zenoh router (vehicles on several hosts);
     ``ids`` starts only those vehicles of the formation (this host's share) and ``epoch`` gives the
     swarm's common start time (the same on every host). ``latency`` replaces every link's latency
-    (``sitl up --latency``); ``start`` is "air" (the scenario's initial states, formation at the
+    (``sitl up --latency``); ``bus_key`` is the swarm's key file (every bus and clock message
+    sealed); ``start`` is "air" (the scenario's initial states, formation at the
     epoch) or "ground" (on the ground, FORMATION entered from HOLD by command). Without a formation
     the vehicles spawn on a ``spawn`` layout ("line", "grid" or "point") ``spacing_m`` apart, each
     with its home there (a formation's vehicles spawn below their initial positions)."""
@@ -152,6 +154,8 @@ def start_swarm(
                "--swarm", swarm]
         if not log:
             cmd.append("--no-log")
+        if bus_key is not None:
+            cmd += ["--bus-key", str(bus_key)]
         if scenario is not None:
             if router is not None:  # clients of the router: they meet only through it
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--bus-connect", router,
@@ -294,12 +298,12 @@ def precompile(scenario: str | Scenario, state_dir: Path, latency: str | None = 
 
 def run_clock(
     sysids: list[int], swarm: str, endpoints: list[str], step_s: float, duration_s: float,
-    timeout_s: float = 30.0, should_stop=lambda: False,
+    timeout_s: float = 30.0, should_stop=lambda: False, key=None,
 ) -> tuple[float, float]:
     """The lockstep clock: GO(k, k*step) to every vehicle, then wait for every DONE(k).
 
     Returns (simulated seconds, wall seconds from the first GO). Raises TimeoutError if a vehicle
-    does not answer within ``timeout_s``."""
+    does not answer within ``timeout_s``. ``key``: the swarm's key (autopilot.swarm.auth.Secret)."""
     import zenoh  # here: the launcher's other commands start without zenoh's runtime
 
     session = zenoh.open(zenoh_config([], endpoints))
@@ -321,7 +325,7 @@ def run_clock(
                 arrived.clear()  # before reading: a DONE appended after this sets it again
                 while done:
                     try:
-                        kk, sysid = lockstep.decode_done(done.popleft())
+                        kk, sysid = lockstep.decode_done(done.popleft(), key)
                     except lockstep.ClockFormatError:
                         continue  # not a DONE: dropped
                     if kk == k:
@@ -339,7 +343,7 @@ def run_clock(
         steps = int(round(duration_s / step_s))
         wall0 = time.monotonic()
         for k in range(1, steps + 1):
-            pub.put(lockstep.encode_go(k, k * step_s))
+            pub.put(lockstep.encode_go(k, k * step_s, key))
             wait_for(k)
         return steps * step_s, time.monotonic() - wall0
     finally:

@@ -31,6 +31,7 @@ from autopilot.mavlink.link import MavLink
 from autopilot.mavlink.signing import SigningKey
 from autopilot.spec import Realism, ScenarioError, load_scenario
 from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
+from autopilot.swarm.auth import Secret
 from autopilot.vehicle import SIGNING_KEY_FILE, Vehicle, vehicle_state_dir
 
 from . import engine
@@ -241,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="air (default): the scenario's initial state, in formation at the epoch (the document's); "
                          "ground: on the ground below it, FORMATION entered from HOLD by a mode command")
     ap.add_argument("--spawn", type=_parse_spawn, help="N,E: where the vehicle spawns (m, swarm frame; its home)")
+    ap.add_argument("--bus-key", type=Path, help="the swarm's key file (mode 0600): every formation-bus and lockstep "
+                                                 "message sealed with its MAC, unsealed ones refused")
     ap.add_argument("--signing-key", type=Path, help="MAVLink 2 signing: a file (mode 0600) holding the passphrase "
                                                      "(key = sha256, as MAVProxy's 'signing key')")
     ap.add_argument("--signing-links", default="gcs,api",
@@ -288,8 +291,15 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
     v.epoch = args.epoch
+    try:
+        bus_key = Secret.from_file(args.bus_key) if args.bus_key else None
+    except (ValueError, OSError) as e:
+        v.close()
+        print(f"autopilot: {e}", file=sys.stderr)
+        return 2
     v.member.endpoints = BusEndpoints([e for e in args.bus_listen.split(",") if e],
-                                      [e for e in args.bus_connect.split(",") if e], args.swarm, args.bus_mode)
+                                      [e for e in args.bus_connect.split(",") if e], args.swarm, args.bus_mode,
+                                      bus_key)
     if args.spawn is not None:
         if args.scenario:
             print("autopilot: --spawn is for a vehicle without --scenario (a formation spawns its own)",

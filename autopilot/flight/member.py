@@ -64,6 +64,7 @@ class BusEndpoints:
     connect: list[str] = field(default_factory=list)
     swarm: str = "default"
     mode: str = "peer"
+    key: Any = None  # the swarm's key (autopilot.swarm.auth.Secret): every packet sealed with its MAC
 
 
 class FormationMember:
@@ -126,7 +127,7 @@ class FormationMember:
         self.close()
         e = self.endpoints
         self.bus = self.open_bus(e.swarm, scn.name, vehicle_id, scn.law.law_id, scn.law.msg_dim, emus, e.listen,
-                                 e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode)
+                                 e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode, key=e.key)
         self.scn = scn
         self.config = config
         self.links = dict.fromkeys(config.nb_sysids, WAITING)
@@ -203,7 +204,7 @@ class FormationMember:
         sim-time rate), the plant advanced, this vehicle's values published, each link's state
         updated (``wall_now``: s since the epoch; each change announced)."""
         f = self.config
-        self.bus.drain(speed)
+        self.bus.drain(speed, sim_t)
         ts = sim_t + f.dt_ctrl * np.arange(n)
         refs = self.scn.reference.arrays(ts - f.t0)
         weight, nb_msgs = self.neighbour_inputs(ts, newest_s)
@@ -276,7 +277,8 @@ class FormationMember:
             return None
         b = self.bus
         return {
-            "rx_bad": b.rx_bad, "rx_foreign": b.rx_foreign, "rx_invalid": b.rx_invalid,
+            "rx_bad": b.rx_bad, "rx_foreign": b.rx_foreign, "rx_invalid": b.rx_invalid, "rx_unauth": b.rx_unauth,
+            "rx_replay": b.rx_replay, "rx_future": b.rx_future,
             "latency": b.latency_percentiles(),
             "neighbours": {str(j): {"received": nb.stats.received, "late": nb.stats.late,
                                     "lost_emulated": nb.stats.lost_emulated, "starved": nb.line.starved}

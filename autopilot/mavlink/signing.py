@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-import os
-import stat
 import struct
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
+
+from autopilot.swarm.auth import Secret, write_key_file  # noqa: F401 (key files: one implementation)
 
 EPOCH_2015 = 1420070400  # the signing timestamp counts 10 us units since 2015-01-01 00:00 UTC
 NEW_STREAM_BEHIND = 6_000_000  # a new stream may start at most 1 minute behind the local timestamp
@@ -40,56 +39,18 @@ def timestamp_now() -> int:
     return int((max(time.time(), EPOCH_2015) - EPOCH_2015) * 100_000)
 
 
-@dataclass(frozen=True)
-class SigningKey:
-    """A 32-byte secret key (never printed)."""
-
-    secret: bytes = field(repr=False)
-
-    def __post_init__(self) -> None:
-        if len(self.secret) != 32:
-            raise ValueError("a MAVLink signing key has 32 bytes")
-
-    @classmethod
-    def from_passphrase(cls, passphrase: str) -> SigningKey:
-        """sha256 of the passphrase, as MAVProxy (``signing key``) and QGroundControl make keys."""
-        if not passphrase:
-            raise ValueError("empty signing passphrase")
-        return cls(hashlib.sha256(passphrase.encode("utf-8")).digest())
-
-    @classmethod
-    def from_file(cls, path: Path) -> SigningKey:
-        """The passphrase in ``path`` (its first line); refused if group or others may read it."""
-        st = os.stat(path)
-        if st.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
-            raise ValueError(f"signing key file {path} is readable by others (mode {stat.S_IMODE(st.st_mode):o}): "
-                             f"chmod 600 {path}")
-        text = path.read_text(encoding="utf-8").splitlines()
-        line = text[0].strip() if text else ""
-        if line.startswith("hex:"):  # a raw key (what SETUP_SIGNING gave a vehicle)
-            try:
-                return cls(bytes.fromhex(line[4:]))
-            except ValueError:
-                raise ValueError(f"signing key file {path}: 'hex:' must be followed by 64 hex digits") from None
-        return cls.from_passphrase(line)
+class SigningKey(Secret):
+    """A 32-byte MAVLink signing key (never printed); key files as :class:`autopilot.swarm.auth.Secret`."""
 
     def sign(self, frame_without_signature: bytes, link_id: int, timestamp: int) -> bytes:
         """The 13 signature bytes for a frame (header through CRC) with the signed flag set."""
         tail = struct.pack("<BQ", link_id, timestamp)[:7]
-        digest = hashlib.sha256(self.secret + frame_without_signature + tail).digest()[:6]
+        digest = hashlib.sha256(self.key + frame_without_signature + tail).digest()[:6]
         return tail + digest
 
-
-def write_key_file(path: Path, passphrase: str) -> None:
-    """A new key file (mode 0600 from the start, atomically)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(passphrase + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    @property
+    def secret(self) -> bytes:
+        return self.key
 
 
 def split_frames(data: bytes) -> tuple[list[bytes], int]:

@@ -30,6 +30,7 @@ import numpy as np
 
 from autopilot.control.delay_line import DelayLine
 from autopilot.spec import LinkEmulation
+from autopilot.swarm.auth import BusAuthError, Secret
 from autopilot.swarm.emulation import LinkEmulator, link_rng
 from autopilot.swarm.packet import BusFormatError, Packet, encode, parse, plausible
 
@@ -38,6 +39,10 @@ BUS_BASE_PORT = 7447
 LATENCY_BINS_MS = np.concatenate([[0.0], np.logspace(-2, 3, 201)])
 LATENCY_FROM_S = 1.0  # transport latency statistics start at this sim time (s)
 EXTRAPOLATE_S = 0.05  # longest linear prediction past the newest sample (s of sim time)
+# a sample stamped further ahead of the receiver's sim time is refused: the swarm shares one clock
+# from its epoch, and a vehicle more than a second ahead of another is not a state to follow
+FUTURE_BOUND_S = 1.0
+FUTURE_WALL_S = 5.0  # a packet sent (sender's clock) further ahead of its reception: refused (hosts' clocks differ)
 
 
 def wake(fd: int) -> None:
@@ -142,8 +147,10 @@ class FormationBus:
     def __init__(
         self, swarm: str, formation: str, sysid: int, law_id: int, msg_dim: int,
         neighbours: dict[int, LinkEmulation], listen: list[str], connect: list[str], horizon_s: float,
-        seed: int = 0, mode: str = "peer",
+        seed: int = 0, mode: str = "peer", key: Secret | None = None,
     ) -> None:
+        """``key``: the swarm's key; every packet then carries its MAC and packets without a valid
+        one are refused (``rx_unauth``)."""
         import zenoh
 
         self.prefix = f"sitl/{swarm}/{formation}/state"
@@ -156,6 +163,11 @@ class FormationBus:
         self.rx_bad = 0  # unparseable or wrong schema
         self.rx_foreign = 0  # from a vehicle that is not our neighbour in this formation
         self.rx_invalid = 0  # non-finite or impossible values, or the wrong law
+        self.rx_unauth = 0  # no valid MAC under the swarm's key
+        self.rx_replay = 0  # not newer (sender's wall clock) than the sender's last packet
+        self.rx_future = 0  # stamped more than FUTURE_BOUND_S of sim time ahead of this vehicle
+        self.key = key
+        self._last_wall: dict[int, float] = {}
         self._queue: deque = deque()
         self.wakeup_fd: int | None = None  # a pipe written on every sample (lockstep waits on it)
         self.session = zenoh.open(zenoh_config(listen, connect, mode))
@@ -195,14 +207,27 @@ class FormationBus:
     def publish(self, sim_t: np.ndarray, values: np.ndarray) -> None:
         """Send k samples (stamps (k,), values (k, d)) in one packet."""
         self.seq += 1
-        self.publisher.put(encode(self.law_id, self.sysid, self.seq, time.time(), sim_t, values))
+        buf = encode(self.law_id, self.sysid, self.seq, time.time(), sim_t, values)
+        self.publisher.put(buf if self.key is None else self.key.seal(buf))
 
-    def drain(self, speed: float) -> int:
-        """Validate queued samples and push them into the delay lines; returns how many were kept."""
+    def drain(self, speed: float, now_sim: float = math.inf) -> int:
+        """Validate queued samples and push them into the delay lines; returns how many were kept.
+        In order: the swarm's MAC (with a key), the schema, the sender (a neighbour, under its own
+        key expression), newer than its last packet, the law and the values (finite, physically
+        possible), stamps no more than FUTURE_BOUND_S ahead of ``now_sim`` (this vehicle's sim time)
+        and a send time no more than FUTURE_WALL_S ahead of its reception: one far-future packet
+        would otherwise make every genuine one after it look stale or replayed."""
         kept = 0
         q = self._queue
+        key = self.key
         while q:
             payload, key_sysid, t_rx = q.popleft()
+            if key is not None:
+                try:
+                    payload = key.open(payload)
+                except BusAuthError:
+                    self.rx_unauth += 1
+                    continue
             try:
                 law_id, sysid, _seq, wall_t, k, d, f = parse(payload)
             except BusFormatError:
@@ -219,6 +244,14 @@ class FormationBus:
                 self.rx_invalid += 1
                 nb.stats.dropped_bad += 1
                 continue
+            if stamps[-1] > now_sim + FUTURE_BOUND_S or wall_t > t_rx + FUTURE_WALL_S:
+                self.rx_future += 1
+                nb.stats.dropped_bad += 1
+                continue
+            if not wall_t > self._last_wall.get(sysid, -math.inf):
+                self.rx_replay += 1
+                continue
+            self._last_wall[sysid] = wall_t
             nb.receive(wall_t, stamps, rows, t_rx, speed)
             kept += 1
         return kept

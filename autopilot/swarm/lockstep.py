@@ -3,13 +3,16 @@
 The clock (``sim.launcher.run_clock``) publishes GO(k, T_k) on ``sitl/SWARM/clock/go``: "fly to sim
 time T_k (s)"; each vehicle answers DONE(k, sysid) on ``sitl/SWARM/clock/done/SYSID`` when it has
 flown step k and published its samples (DONE(0) before the first GO means "ready"). Little-endian:
-GO = uint32 k, float64 T_k; DONE = uint32 k, uint16 sysid.
+GO = uint32 k, float64 T_k; DONE = uint32 k, uint16 sysid; with the swarm's key, each followed by
+its MAC (:mod:`autopilot.swarm.auth`).
 """
 
 from __future__ import annotations
 
 import math
 import struct
+
+from .auth import BusAuthError, Secret
 
 GO = struct.Struct("<Id")
 DONE = struct.Struct("<IH")
@@ -27,12 +30,24 @@ def done_key(swarm: str, sysid: int | str = "*") -> str:
     return f"sitl/{swarm}/clock/done/{sysid}"
 
 
-def encode_go(k: int, t_k_s: float) -> bytes:
-    return GO.pack(k, t_k_s)
+def _open(data: bytes, key: Secret | None) -> bytes:
+    if key is None:
+        return data
+    try:
+        return key.open(data)
+    except BusAuthError as e:
+        raise ClockFormatError(f"clock message refused: {e}") from None
 
 
-def decode_go(data: bytes) -> tuple[int, float]:
-    """-> (k, T_k in sim s); ClockFormatError on a wrong size or a non-finite time."""
+def encode_go(k: int, t_k_s: float, key: Secret | None = None) -> bytes:
+    data = GO.pack(k, t_k_s)
+    return data if key is None else key.seal(data)
+
+
+def decode_go(data: bytes, key: Secret | None = None) -> tuple[int, float]:
+    """-> (k, T_k in sim s); ClockFormatError on a wrong size, a non-finite time or (with the
+    swarm's key) a missing or wrong MAC."""
+    data = _open(data, key)
     if len(data) != GO.size:
         raise ClockFormatError(f"GO has {len(data)} bytes, not {GO.size}")
     k, t = GO.unpack(data)
@@ -41,12 +56,14 @@ def decode_go(data: bytes) -> tuple[int, float]:
     return k, t
 
 
-def encode_done(k: int, sysid: int) -> bytes:
-    return DONE.pack(k, sysid)
+def encode_done(k: int, sysid: int, key: Secret | None = None) -> bytes:
+    data = DONE.pack(k, sysid)
+    return data if key is None else key.seal(data)
 
 
-def decode_done(data: bytes) -> tuple[int, int]:
-    """-> (k, sysid); ClockFormatError on a wrong size."""
+def decode_done(data: bytes, key: Secret | None = None) -> tuple[int, int]:
+    """-> (k, sysid); ClockFormatError on a wrong size or (with the swarm's key) a bad MAC."""
+    data = _open(data, key)
     if len(data) != DONE.size:
         raise ClockFormatError(f"DONE has {len(data)} bytes, not {DONE.size}")
     return DONE.unpack(data)

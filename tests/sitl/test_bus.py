@@ -17,6 +17,7 @@ from autopilot.swarm.packet import encode
 from sim.launcher import start_swarm, stop_pids
 from sim.runner import Runner
 from tests.sitl.harness import Client, bus_port, free_udp_port
+from tests.sitl.logs import events
 
 
 def _logs(state: Path, scn) -> dict[int, tuple[np.ndarray, np.ndarray]]:
@@ -306,3 +307,50 @@ def test_ground_start_spawns_below_the_formation_and_refuses_formation_on_the_gr
     finally:
         stop_pids([p.pid for p in procs])
         client.close()
+
+
+def test_an_authenticated_bus_refuses_impersonation_and_a_future_stamp_freezes_nothing(tmp_path):
+    import zenoh
+
+    from autopilot.swarm.auth import Secret, write_key_file
+
+    name, speed = "thesis-6.1", 3.0
+    scn = load_scenario(name)
+    key_file = tmp_path / "swarm.key"
+    write_key_file(key_file, "the swarm's passphrase")
+    key = Secret.from_file(key_file)
+    state = tmp_path / "swarm"
+    port = bus_port(scn.n)
+    swarm = f"a{port}"
+    members, procs, epoch = start_swarm(None, state, name, speed, swarm=swarm, bus_port=port,
+                                        gcs_port=free_udp_port(), api_base=free_udp_port(), bus_key=key_file)
+    intruder = None
+    try:
+        intruder = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{port}"]))
+        while time.time() < epoch + 10.0 / speed:
+            time.sleep(0.1)
+        pub2 = intruder.declare_publisher(f"sitl/{swarm}/{scn.name}/state/2")  # vehicle 1 listens to 2
+        # without the key: plausible samples that would pull vehicle 1 off its slot, all refused
+        for k in range(100):
+            t_sim = (time.time() - epoch) * speed
+            pub2.put(encode(6, 2, 10**6 + k, time.time(), np.array([t_sim]), np.full((1, 6), 5.0)))
+            time.sleep(0.005)
+        # with the key (a member turned hostile, or a bug): one sample stamped far ahead, and one
+        # sent far ahead; both refused, and 2's genuine samples keep coming through
+        t_sim = (time.time() - epoch) * speed
+        pub2.put(key.seal(encode(6, 2, 1, time.time(), np.array([t_sim + 1e6]), np.zeros((1, 6)))))
+        pub2.put(key.seal(encode(6, 2, 2, time.time() + 1e6, np.array([t_sim]), np.zeros((1, 6)))))
+        t_attack = (time.time() - epoch) * speed
+        while time.time() < epoch + 40.0 / speed + 0.5:
+            assert all(p.poll() is None for p in procs)
+            time.sleep(0.2)
+    finally:
+        if intruder is not None:
+            intruder.close()
+        stop_pids([p.pid for p in procs])
+    stats = json.loads((state / "vehicle-1" / "loop_stats.json").read_text())["bus"]
+    assert stats["rx_unauth"] >= 100 and stats["rx_future"] == 2
+    assert stats["links"]["2"] == "fresh"
+    assert not any(t > t_attack and "neighbour 2" in x for t, x in events(state, 1))  # never stale
+    logs = _logs(state, scn)
+    assert _formation_error(logs, scn, 39.0) < 0.01  # as without the intruder

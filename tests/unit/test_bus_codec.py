@@ -97,3 +97,19 @@ def test_jitter_delays_the_stamps_and_late_samples_are_counted():
     late = Neighbour(2, 1, LinkEmulation(delay=DelaySpec("constant", 0.001)), 1.0, np.random.default_rng(0))
     late.accept(decode(encode(1, 2, 1, 0.0, np.array([2.0]), np.array([[0.0]]))), now_wall=0.01, speed=1.0)
     assert late.stats.late == 1  # 10 ms of transport for a 1 ms target delay
+
+
+def test_lockstep_messages_are_sealed_with_the_swarms_key():
+    from autopilot.swarm import lockstep
+    from autopilot.swarm.auth import Secret
+
+    key = Secret.from_passphrase("swarm")
+    go = lockstep.encode_go(7, 0.14, key)
+    assert lockstep.decode_go(go, key) == (7, 0.14)
+    for bad in (lockstep.encode_go(7, 0.14), lockstep.encode_go(7, 0.14, Secret.from_passphrase("other")),
+                go[:-1] + bytes([go[-1] ^ 1])):
+        with pytest.raises(lockstep.ClockFormatError, match="refused"):
+            lockstep.decode_go(bad, key)
+    assert lockstep.decode_done(lockstep.encode_done(3, 2, key), key) == (3, 2)
+    with pytest.raises(lockstep.ClockFormatError):
+        lockstep.decode_done(lockstep.encode_done(3, 2), key)
