@@ -36,6 +36,7 @@ from autopilot.spec.plant import initial_state
 from . import clocks
 from .flight.commander import Commander
 from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe, max_distance_breach
+from .flight.geofence import Fence
 from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore
@@ -46,7 +47,7 @@ from .mavlink.ftp import FtpServer
 from .mavlink.geodesy import Home
 from .mavlink.link import MavLink
 from .mavlink.metadata import ComponentMetadata
-from .mavlink.mission import MissionServer, to_mission_items
+from .mavlink.mission import MissionServer, to_fence, to_mission_items
 from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from .mavlink.signing import SigningKey, write_key_file
@@ -115,6 +116,8 @@ class Vehicle:
         self.links = links
         self.mission = MissionServer(self.links[0].mav, self.home.alt_m, self._mission_feasible)
         self._mission_version = -1
+        self._fence_version = 0
+        self.fence = Fence()
         self._t_start = time.monotonic()
         self._current_a = 0.1
         self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
@@ -490,8 +493,18 @@ class Vehicle:
         """State of charge, 0..1."""
         return max(0.0, 1.0 - self.battery_used_mah / self.params["BAT_CAPACITY"])
 
-    def _mission_feasible(self, items: list) -> str | None:
-        """Every position of an uploaded mission inside the geofence (PX4's feasibility check)."""
+    def _mission_feasible(self, items: list, mission_type: int = m.MAV_MISSION_TYPE_MISSION) -> str | None:
+        """An uploaded mission: every position inside the geofence (PX4's feasibility check). An
+        uploaded fence: home inside it, and the vehicle too if it flies (PX4 drops such shapes)."""
+        if mission_type == m.MAV_MISSION_TYPE_RALLY:
+            return None
+        if mission_type == m.MAV_MISSION_TYPE_FENCE:
+            fence = to_fence(items, self.home)
+            why = fence.breach(self.modes.home_ned_m)
+            if why is not None:
+                return f"home is {why}"
+            why = fence.breach(self.x[0:3]) if self.modes.flying else None
+            return None if why is None else f"the vehicle is {why}"
         p = self.params
         for it in to_mission_items(items, self.home, self.modes.home_ned_m, p["MIS_TAKEOFF_ALT"],
                                    p["RTL_RETURN_ALT"]):
@@ -503,8 +516,12 @@ class Vehicle:
         return None
 
     def fence_breach(self, pos_ned_m: np.ndarray) -> str | None:
-        """None if ``pos_ned_m`` (NED m) is inside the geofence, else why not."""
-        return max_distance_breach(self.params, pos_ned_m, self.modes.home_ned_m)
+        """None if ``pos_ned_m`` (NED m) is inside the geofence (the maximum distances about home and
+        the uploaded shapes), else why not."""
+        why = max_distance_breach(self.params, pos_ned_m, self.modes.home_ned_m)
+        if why is None and not self.fence.empty:
+            why = self.fence.breach(pos_ned_m)
+        return why
 
     def battery_state(self) -> tuple[float, float, int]:
         remaining = self.battery_remaining()
@@ -810,7 +827,11 @@ class Vehicle:
 
     def sync_mission(self, force: bool = False) -> None:
         """Turn the stored MAVLink items into the mode machine's local-NED mission (after an upload,
-        a clear or a change of the current item; in MISSION the vehicle goes on from there)."""
+        a clear or a change of the current item; in MISSION the vehicle goes on from there), and the
+        stored fence into its shapes."""
+        if self.mission.fence_version != self._fence_version:
+            self._fence_version = self.mission.fence_version
+            self.fence = to_fence(self.mission.stores[m.MAV_MISSION_TYPE_FENCE], self.home)
         if self.mission.version == self._mission_version and not force:
             return
         self._mission_version = self.mission.version

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.dialect import vtol_formation as m
+from autopilot.flight.geofence import Fence
 from autopilot.flight.modes import MissionItem
 
 POSITIONED = {m.MAV_CMD_NAV_WAYPOINT, m.MAV_CMD_NAV_LOITER_TIME, m.MAV_CMD_NAV_LOITER_UNLIM}  # need lat/lon
@@ -144,26 +145,129 @@ def to_mission_items(items: list[Item], home, home_ned_m: np.ndarray, takeoff_al
     return out
 
 
+KINDS = {m.MAV_MISSION_TYPE_MISSION: "mission", m.MAV_MISSION_TYPE_FENCE: "fence", m.MAV_MISSION_TYPE_RALLY: "rally"}
+FENCE_POLYGON = {m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION}
+FENCE_CIRCLE = {m.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, m.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION}
+MAX_ITEMS = 1000
+
+
+def _latlon_ok(it: Item) -> bool:
+    return -90e7 <= it.x <= 90e7 and -180e7 <= it.y <= 180e7 and not (it.x == 0 and it.y == 0)
+
+
+def validate_fence_item(it: Item) -> str | None:
+    """A FENCE item as QGC's GeoFence editor and MAVSDK write them: polygon vertices (param1 = the
+    polygon's vertex count, >= 3), circles (param1 = radius, m), the breach return point."""
+    where = f"fence item {it.seq}"
+    if it.frame not in GLOBAL_FRAMES:
+        return f"{where}: frame {it.frame} not supported (global frames only)"
+    if it.command not in FENCE_POLYGON | FENCE_CIRCLE | {m.MAV_CMD_NAV_FENCE_RETURN_POINT}:
+        return f"{where}: command {it.command} not supported in a fence"
+    if not _latlon_ok(it):
+        return f"{where}: latitude/longitude {it.x}, {it.y} invalid"
+    if it.command in FENCE_POLYGON and not (math.isfinite(it.param1) and it.param1 >= 3):
+        return f"{where}: a polygon needs 3 or more vertices (param1 = {it.param1})"
+    if it.command in FENCE_CIRCLE and not (math.isfinite(it.param1) and 0 < it.param1 <= 100000):
+        return f"{where}: circle radius {it.param1} m invalid"
+    return None
+
+
+def validate_rally_item(it: Item) -> str | None:
+    where = f"rally item {it.seq}"
+    if it.command != m.MAV_CMD_NAV_RALLY_POINT:
+        return f"{where}: command {it.command} not supported (NAV_RALLY_POINT only)"
+    if it.frame not in GLOBAL_FRAMES:
+        return f"{where}: frame {it.frame} not supported (global frames only)"
+    if not _latlon_ok(it) or not math.isfinite(it.z) or abs(it.z) > HOME_AMSL_RANGE_M[1]:
+        return f"{where}: position invalid"
+    return None
+
+
+def fence_polygons_consistent(items: list[Item]) -> str | None:
+    """Each polygon's vertices consecutive, as many as each of them says."""
+    k = 0
+    while k < len(items):
+        it = items[k]
+        if it.command in FENCE_POLYGON:
+            n = int(round(it.param1))
+            run = items[k:k + n]
+            if len(run) < n or any(x.command != it.command or int(round(x.param1)) != n for x in run):
+                return f"fence item {it.seq}: polygon of {n} vertices is not {n} consecutive items"
+            k += n
+        else:
+            k += 1
+    return None
+
+
+def to_fence(items: list[Item], home) -> Fence:
+    """Stored FENCE items -> the shapes in local north/east metres about ``home`` (the geodetic origin)."""
+    fence = Fence()
+    k = 0
+    while k < len(items):
+        it = items[k]
+        if it.command in FENCE_POLYGON:
+            n = int(round(it.param1))
+            poly = np.array([home.to_ned(x.x / 1e7, x.y / 1e7, home.alt_m)[:2] for x in items[k:k + n]])
+            (fence.include_polygons if it.command == m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+             else fence.exclude_polygons).append(poly)
+            k += n
+            continue
+        if it.command in FENCE_CIRCLE:
+            cn, ce, _ = home.to_ned(it.x / 1e7, it.y / 1e7, home.alt_m)
+            (fence.include_circles if it.command == m.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+             else fence.exclude_circles).append((cn, ce, float(it.param1)))
+        k += 1
+    return fence
+
+
 class MissionServer:
-    """Holds the mission and runs the protocol; ``send`` is called with a built message."""
+    """Holds the mission, the fence and the rally points, and runs the protocol for each (mission
+    type MISSION, FENCE, RALLY); ``send`` is called with a built message."""
 
     def __init__(self, mav: m.MAVLink, home_alt_m: float = 0.0,
-                 feasible: Callable[[list[Item]], str | None] | None = None) -> None:
-        """``feasible(items)`` -> None, or why the vehicle cannot fly the whole uploaded mission
-        (e.g. a waypoint beyond the geofence): checked before the upload is accepted."""
+                 feasible: Callable[[list[Item], int], str | None] | None = None) -> None:
+        """``feasible(items, mission_type)`` -> None, or why the vehicle cannot take the whole
+        uploaded list (a waypoint beyond the geofence, a fence without home inside): checked before
+        the upload is accepted."""
         self.mav = mav  # only used to build messages (encode), never to send
         self.home_alt_m = home_alt_m  # AMSL altitude of home (validates AMSL item altitudes)
         self.feasible = feasible
-        self.items: list[Item] = []
+        self.stores: dict[int, list[Item]] = {t: [] for t in KINDS}
         self.current = 0
-        self.version = 0  # bumped on every accepted change
+        self.version = 0  # bumped on every accepted change of the mission
+        self.fence_version = 0  # of the fence and the rally points
         self._up: list[Item] | None = None
+        self._up_type = m.MAV_MISSION_TYPE_MISSION
         self._up_count = 0
         self._up_link = None
         self._up_target = (0, 0)
         self._up_deadline = 0.0
         self._up_retries = 0
         self.uploads_failed = 0
+
+    @property
+    def items(self) -> list[Item]:
+        """The mission's items."""
+        return self.stores[m.MAV_MISSION_TYPE_MISSION]
+
+    @items.setter
+    def items(self, value: list[Item]) -> None:
+        self.stores[m.MAV_MISSION_TYPE_MISSION] = value
+
+    def _store(self, mtype: int, items: list[Item]) -> None:
+        self.stores[mtype] = items
+        if mtype == m.MAV_MISSION_TYPE_MISSION:
+            self.current = 0
+            self.version += 1
+        else:
+            self.fence_version += 1
+
+    def _validate(self, item: Item, mtype: int) -> str | None:
+        if mtype == m.MAV_MISSION_TYPE_FENCE:
+            return validate_fence_item(item)
+        if mtype == m.MAV_MISSION_TYPE_RALLY:
+            return validate_rally_item(item)
+        return validate_item(item, self.home_alt_m)
 
     # -------------------------------------------------------------------------------- messages
     def handle(self, msg, link, now: float) -> list[str]:
@@ -172,78 +276,82 @@ class MissionServer:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", 0)
         notes: list[str] = []
+        kind = KINDS.get(mtype)
+
+        def ack(result: int) -> None:
+            link.send(self.mav.mission_ack_encode(src[0], src[1], result, mtype))
+
         if t == "MISSION_COUNT":
-            if mtype != m.MAV_MISSION_TYPE_MISSION:
-                link.send(self.mav.mission_ack_encode(src[0], src[1], m.MAV_MISSION_ACCEPTED if msg.count == 0
-                                                      else m.MAV_MISSION_UNSUPPORTED, mtype))
+            if kind is None:
+                ack(m.MAV_MISSION_UNSUPPORTED)
                 return notes
             if msg.count == 0:
-                self.items, self.current = [], 0
-                self.version += 1
-                link.send(self.mav.mission_ack_encode(src[0], src[1], m.MAV_MISSION_ACCEPTED, 0))
-                return ["mission cleared"]
-            if msg.count > 1000:
-                link.send(self.mav.mission_ack_encode(src[0], src[1], m.MAV_MISSION_NO_SPACE, 0))
+                self._store(mtype, [])
+                ack(m.MAV_MISSION_ACCEPTED)
+                return [f"{kind} cleared"]
+            if msg.count > MAX_ITEMS:
+                ack(m.MAV_MISSION_NO_SPACE)
                 return notes
-            self._up, self._up_count, self._up_link, self._up_target = [], msg.count, link, src
+            self._up, self._up_type, self._up_count, self._up_link, self._up_target = [], mtype, msg.count, link, src
             self._request(now)
         elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            if self._up is None or link is not self._up_link or mtype != m.MAV_MISSION_TYPE_MISSION:
+            if self._up is None or link is not self._up_link or mtype != self._up_type:
                 return notes
             if msg.seq != len(self._up):
                 self._request(now)  # duplicate or out of order: ask again for the one we need
                 return notes
-            if t == "MISSION_ITEM_INT":
+            if t == "MISSION_ITEM_INT":  # (QGC sends fence items as MISSION_ITEM_INT in MAV_FRAME_GLOBAL)
                 x, y = int(msg.x), int(msg.y)
             else:
                 x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
             item = Item(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
                         msg.param3, msg.param4, x, y, float(msg.z))
-            err = validate_item(item, self.home_alt_m)
+            err = self._validate(item, mtype)
             if err is not None:
-                code = m.MAV_MISSION_UNSUPPORTED if "supported" in err else m.MAV_MISSION_INVALID
-                link.send(self.mav.mission_ack_encode(src[0], src[1], code, 0))
+                ack(m.MAV_MISSION_UNSUPPORTED if "supported" in err else m.MAV_MISSION_INVALID)
                 self._up = None
                 self.uploads_failed += 1
-                return [f"mission refused: {err}"]
+                return [f"{kind} refused: {err}"]
             self._up.append(item)
-            why = self.feasible(self._up) if len(self._up) == self._up_count and self.feasible else None
+            if len(self._up) < self._up_count:
+                self._request(now)
+                return notes
+            why = fence_polygons_consistent(self._up) if mtype == m.MAV_MISSION_TYPE_FENCE else None
+            if why is None and self.feasible is not None:
+                why = self.feasible(self._up, mtype)
             if why is not None:
-                link.send(self.mav.mission_ack_encode(src[0], src[1], m.MAV_MISSION_DENIED, 0))
+                ack(m.MAV_MISSION_DENIED)
                 self._up = None
                 self.uploads_failed += 1
-                return [f"mission refused: {why}"]
-            if len(self._up) == self._up_count:
-                self.items, self.current = self._up, 0
-                self.version += 1
-                self._up = None
-                link.send(self.mav.mission_ack_encode(src[0], src[1], m.MAV_MISSION_ACCEPTED, 0))
-                notes.append(f"mission of {len(self.items)} items accepted")
-            else:
-                self._request(now)
+                return [f"{kind} refused: {why}"]
+            self._store(mtype, self._up)
+            self._up = None
+            ack(m.MAV_MISSION_ACCEPTED)
+            notes.append(f"{kind} of {len(self.stores[mtype])} items accepted")
         elif t == "MISSION_REQUEST_LIST":
-            count = len(self.items) if mtype == m.MAV_MISSION_TYPE_MISSION else 0
+            count = len(self.stores.get(mtype, []))
             link.send(self.mav.mission_count_encode(src[0], src[1], count, mtype))
         elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            if mtype != m.MAV_MISSION_TYPE_MISSION or not (0 <= msg.seq < len(self.items)):
-                link.send(self.mav.mission_ack_encode(src[0], src[1], m.MAV_MISSION_INVALID_SEQUENCE, mtype))
+            store = self.stores.get(mtype, [])
+            if not (0 <= msg.seq < len(store)):
+                ack(m.MAV_MISSION_INVALID_SEQUENCE)
                 return notes
-            it = self.items[msg.seq]
-            cur = 1 if it.seq == self.current else 0
+            it = store[msg.seq]
+            cur = 1 if mtype == m.MAV_MISSION_TYPE_MISSION and it.seq == self.current else 0
             if t == "MISSION_REQUEST_INT":
                 link.send(self.mav.mission_item_int_encode(src[0], src[1], it.seq, it.frame, it.command, cur,
                                                            it.autocontinue, it.param1, it.param2, it.param3,
-                                                           it.param4, it.x, it.y, it.z, 0))
+                                                           it.param4, it.x, it.y, it.z, mtype))
             else:
                 link.send(self.mav.mission_item_encode(src[0], src[1], it.seq, it.frame, it.command, cur,
                                                        it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                                                       it.x / 1e7, it.y / 1e7, it.z, 0))
+                                                       it.x / 1e7, it.y / 1e7, it.z, mtype))
         elif t == "MISSION_CLEAR_ALL":
-            if mtype in (m.MAV_MISSION_TYPE_MISSION, m.MAV_MISSION_TYPE_ALL):
-                self.items, self.current = [], 0
-                self.version += 1
-                notes.append("mission cleared")
-            link.send(self.mav.mission_ack_encode(src[0], src[1], m.MAV_MISSION_ACCEPTED, mtype))
+            for tp in (KINDS if mtype == m.MAV_MISSION_TYPE_ALL else [mtype] if kind else []):
+                if self.stores[tp]:
+                    self._store(tp, [])
+                    notes.append(f"{KINDS[tp]} cleared")
+            ack(m.MAV_MISSION_ACCEPTED if kind or mtype == m.MAV_MISSION_TYPE_ALL else m.MAV_MISSION_UNSUPPORTED)
         elif t == "MISSION_SET_CURRENT":
             if 0 <= msg.seq < len(self.items):
                 self.current = msg.seq
@@ -259,7 +367,7 @@ class MissionServer:
     def _send_request(self) -> None:
         assert self._up is not None
         s, c = self._up_target
-        self._up_link.send(self.mav.mission_request_int_encode(s, c, len(self._up), 0))
+        self._up_link.send(self.mav.mission_request_int_encode(s, c, len(self._up), self._up_type))
 
     def tick(self, now: float) -> list[str]:
         """Retry a pending request, or give the upload up (keeping the old mission)."""
@@ -267,10 +375,10 @@ class MissionServer:
             return []
         if self._up_retries >= REQUEST_RETRIES:
             s, c = self._up_target
-            self._up_link.send(self.mav.mission_ack_encode(s, c, m.MAV_MISSION_OPERATION_CANCELLED, 0))
+            self._up_link.send(self.mav.mission_ack_encode(s, c, m.MAV_MISSION_OPERATION_CANCELLED, self._up_type))
             self._up = None
             self.uploads_failed += 1
-            return ["mission upload timed out; previous mission kept"]
+            return [f"{KINDS[self._up_type]} upload timed out; the previous one kept"]
         self._up_retries += 1
         self._up_deadline = now + REQUEST_TIMEOUT_S
         self._send_request()

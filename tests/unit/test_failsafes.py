@@ -187,3 +187,63 @@ def test_battery_levels_out_of_order_are_refused(make_vehicle):
     assert echo.param_id == "BAT_CRIT_THR" and echo.param_value == pytest.approx(0.07)  # refused: the old value
     assert any("battery levels" in t for _, t in v.statustexts)
     assert v.pre_arm_ok()[0]
+
+
+def _upload(v, mtype: int, items: list[tuple]) -> int:
+    """Upload (command, param1, north, east, up) items of ``mtype`` as QGC does (MISSION_ITEM_INT,
+    MAV_FRAME_GLOBAL for fences, GLOBAL_RELATIVE_ALT for rally points); the MISSION_ACK's type."""
+    gcs, home = v.links[0], Home()
+    c = gcs.client
+    frame = m.MAV_FRAME_GLOBAL if mtype == m.MAV_MISSION_TYPE_FENCE else m.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    gcs.feed(c.mission_count_encode(1, 1, len(items), mtype))
+    pump(v)
+    for k, (cmd, p1, n, e, up) in enumerate(items):
+        lat, lon, _ = home.to_geodetic(n, e, -up)
+        gcs.feed(c.mission_item_int_encode(1, 1, k, frame, cmd, 0, 0, p1, 0, 0, 0, int(lat * 1e7), int(lon * 1e7),
+                                           up, mtype))
+        pump(v)
+    return gcs.sent("MISSION_ACK")[-1].type
+
+
+def test_fence_polygons_and_circles_uploaded_as_qgc_does_refuse_and_act(make_vehicle):
+    v = make_vehicle()
+    incl, excl = m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, m.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+    square = [(incl, 4, n, e, 0) for n, e in ((-30, -30), (-30, 30), (30, 30), (30, -30))]
+    # a fence that leaves home outside is refused whole (PX4 would drop it)
+    away = [(incl, 4, n + 100, e, 0) for _, _, n, e, _ in square]
+    assert _upload(v, m.MAV_MISSION_TYPE_FENCE, away) == m.MAV_MISSION_DENIED and v.fence.empty
+    assert any("home is outside inclusion polygon 1" in t for _, t in v.statustexts)
+    assert _upload(v, m.MAV_MISSION_TYPE_FENCE, square[:3] + [(excl, 5, 15, 0, 0)]) == m.MAV_MISSION_DENIED  # 3 of 4
+    assert _upload(v, m.MAV_MISSION_TYPE_FENCE, square + [(excl, 5, 15, 0, 0)]) == m.MAV_MISSION_ACCEPTED
+    assert len(v.fence.include_polygons) == 1 and len(v.fence.exclude_circles) == 1
+    # downloaded back as it went up (QGC's Plan view reads it)
+    gcs = v.links[0]
+    gcs.feed(gcs.client.mission_request_list_encode(1, 1, m.MAV_MISSION_TYPE_FENCE))
+    pump(v)
+    assert gcs.sent("MISSION_COUNT")[-1].count == 5
+    gcs.feed(gcs.client.mission_request_int_encode(1, 1, 4, m.MAV_MISSION_TYPE_FENCE))
+    pump(v)
+    it = gcs.sent("MISSION_ITEM_INT")[-1]
+    assert it.command == excl and it.param1 == 5 and it.mission_type == m.MAV_MISSION_TYPE_FENCE
+    # rally points likewise
+    assert _upload(v, m.MAV_MISSION_TYPE_RALLY, [(m.MAV_CMD_NAV_RALLY_POINT, 0, 10, 10, 15)]) == m.MAV_MISSION_ACCEPTED
+    assert len(v.mission.stores[m.MAV_MISSION_TYPE_RALLY]) == 1
+    home = Home()
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    fly(v, 6)
+    for n, e in ((15.0, 2.0), (45.0, 0.0)):  # into the exclusion circle; out of the square
+        lat, lon, _ = home.to_geodetic(n, e, -5)
+        assert send_command(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_DENIED
+    lat, lon, _ = home.to_geodetic(-20.0, 0.0, -5)
+    assert send_command(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    fly(v, 10)
+    # the fence moved under the vehicle (a new one without it inside is refused while it flies)
+    tight = [(incl, 4, n / 3, e / 3, 0) for _, _, n, e, _ in square]
+    assert _upload(v, m.MAV_MISSION_TYPE_FENCE, tight) == m.MAV_MISSION_DENIED
+    assert any("the vehicle is outside" in t for _, t in v.statustexts)
+    # clearing everything (MISSION_CLEAR_ALL, type ALL) clears the fence and the rally points too
+    gcs.feed(gcs.client.mission_clear_all_encode(1, 1, m.MAV_MISSION_TYPE_ALL))
+    pump(v)
+    v.sync_mission()
+    assert v.fence.empty and not v.mission.stores[m.MAV_MISSION_TYPE_RALLY]
