@@ -30,7 +30,7 @@ from autopilot.control.packed import AUX_ROWS, pack_gains
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
-from autopilot.spec import air_start_offset, translated
+from autopilot.spec import air_start_offset, parse_text, translated
 from autopilot.spec.plant import initial_state
 
 from . import clocks
@@ -39,7 +39,7 @@ from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe, ma
 from .flight.geofence import Fence
 from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
-from .flight.params import ParamStore
+from .flight.params import ParamStore, write_durably
 from .flight.plant import Plant
 from .mavlink import commands, streams
 from .mavlink.formation import FormationServer
@@ -55,6 +55,7 @@ from .mavlink.streams import StreamScheduler
 
 PHYSICS_RATE_HZ = 1000.0
 SIGNING_KEY_FILE = "signing.key"  # in the vehicle's state folder: a key set by SETUP_SIGNING
+FORMATION_FILE = "formation.json"  # in the vehicle's state folder: the formation last committed
 FAILSAFE_PERIOD_S = 0.05  # the failsafes are checked this often (sim s)
 
 @dataclass
@@ -448,14 +449,36 @@ class Vehicle:
         """Before the swarm's start: the neighbours get this vehicle's initial values."""
         self.member.hello(self.aux, self.x, self.body.inertia_kg_m2)
 
-    def fly_uploaded(self, version: int, scn) -> None:
+    def fly_uploaded(self, version: int, scn, text: str | None = None, resumed: bool = False) -> None:
         """Fly a committed formation (FORMATION_COMMAND COMMIT): same bus endpoints, the vehicle stays
-        where it is; the kernels loaded now, not at the start time."""
+        where it is; the kernels loaded now, not at the start time. ``text`` (the file as uploaded)
+        is kept in the state folder, so that a restarted vehicle resumes with it."""
         self.setup_formation(scn, self.sysid, epoch=self.epoch, start="keep")
         self.member.version = version
         self._load_kernels()
         clocks.yield_to_bus_threads()  # the new session's threads exist now
-        self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} committed")
+        if text is not None and not resumed:
+            write_durably(self.state_dir / FORMATION_FILE, json.dumps({"version": version, "text": text}))
+        self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} {'resumed' if resumed else 'committed'}")
+
+    def resume_formation(self) -> str | None:
+        """At start: the formation last committed here (FORMATION_FILE), loaded as it was; None if
+        there is none, else what was resumed or why it could not be (the file is then kept aside)."""
+        path = self.state_dir / FORMATION_FILE
+        if not path.is_file():
+            return None
+        try:
+            saved = json.loads(path.read_text())
+            version, text = int(saved["version"]), str(saved["text"])
+            scn = parse_text(text, "uploaded formation")
+            self.fly_uploaded(version, scn, text, resumed=True)
+            self.formation_server.receiver.active = (version, scn, text)
+            return f"resumed formation {scn.name} v{version}"
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            aside = path.with_name(path.name + ".bad")
+            path.replace(aside)
+            self.say(m.MAV_SEVERITY_WARNING, f"saved formation not resumed: {e}")
+            return f"saved formation not resumed ({e}); kept as {aside.name}"
 
     def place_at_home(self, pos_ned_m: np.ndarray) -> None:
         """On the ground at ``pos_ned_m`` (the swarm's frame), which becomes home (RTL, HOME_POSITION)."""

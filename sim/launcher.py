@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import autopilot
-from autopilot.flight.params import fsync_dir
+from autopilot.flight.params import write_durably
 from autopilot.spec import Scenario, load_scenario
 from autopilot.swarm import lockstep
 from autopilot.swarm.bus import zenoh_config
@@ -49,20 +49,8 @@ class Member:
     respawns: int = 0
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """Write, flush to disk, rename over ``path``, and flush the folder: a crash leaves the old file or
-    the new one."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with tmp.open("w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    tmp.replace(path)
-    fsync_dir(path.parent)
-
-
 def _write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
-    _write_atomic(state_dir / "swarm.json", json.dumps(dict(info, members=[m.__dict__ for m in members]), indent=1))
+    write_durably(state_dir / "swarm.json", json.dumps(dict(info, members=[m.__dict__ for m in members]), indent=1))
 
 
 def _is_vehicle(pid: int, state_dir: Path | None = None, module: bytes = b"sim.sitl_vehicle") -> bool:
@@ -129,6 +117,9 @@ def start_swarm(
             raise ValueError(f"scenario {scn.name} has {len(vids)} vehicles, -n says {n}")
     if not vids:
         raise ValueError("nothing to start: give -n N or a formation")
+    why = capacity_refusal(len(vids), speed, lockstep)
+    if why:
+        raise ValueError(why)
     state_dir.mkdir(parents=True, exist_ok=True)
     if lockstep and scenario is None:
         raise ValueError("--lockstep needs --formation")
@@ -179,6 +170,31 @@ def start_swarm(
     _write_swarm(state_dir, {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start,
                              "epoch": epoch, "lockstep": lockstep}, members)
     return members, procs, epoch
+
+
+VEHICLE_MEMORY_GB = 0.25  # resident memory of one vehicle process (bench/vehicle.py: 236 MB RSS)
+VEHICLE_CPU_AT_1X = 0.05  # of a core, per vehicle at 1x real time (bench/bus.py, bench/vehicle.py: 3.4-6.7 %)
+
+
+def capacity_refusal(n: int, speed: float, lockstep: bool = False) -> str | None:
+    """Why ``n`` vehicle processes at ``speed`` cannot run on this machine (None: they can): their
+    memory beyond 90 % of what is available, or (real time) their CPU beyond 1.5 times the cores
+    (lockstep waits for the slowest, so only memory counts there)."""
+    try:
+        avail_gb = next(int(line.split()[1]) for line in Path("/proc/meminfo").read_text().splitlines()
+                        if line.startswith("MemAvailable:")) / 2**20
+    except (OSError, StopIteration, ValueError):
+        avail_gb = math.inf
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    need_gb = n * VEHICLE_MEMORY_GB
+    if need_gb > 0.9 * avail_gb:
+        return (f"{n} vehicles need about {need_gb:.1f} GB of memory, this machine has {avail_gb:.1f} GB available: "
+                "start fewer")
+    need_cores = n * VEHICLE_CPU_AT_1X * speed
+    if not lockstep and need_cores > 1.5 * cores:
+        return (f"{n} vehicles at {speed:g}x real time need about {need_cores:.1f} cores, this machine has {cores}: "
+                "start fewer, lower --speed, or use --lockstep")
+    return None
 
 
 class Supervisor:

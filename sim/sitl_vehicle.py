@@ -300,6 +300,10 @@ def main(argv: list[str] | None = None) -> int:
     v.member.endpoints = BusEndpoints([e for e in args.bus_listen.split(",") if e],
                                       [e for e in args.bus_connect.split(",") if e], args.swarm, args.bus_mode,
                                       bus_key)
+    if not args.scenario:  # a formation uploaded before a restart is flown again
+        note = v.resume_formation()
+        if note:
+            print(f"autopilot: {note}", file=sys.stderr)
     if args.spawn is not None:
         if args.scenario:
             print("autopilot: --spawn is for a vehicle without --scenario (a formation spawns its own)",

@@ -123,3 +123,9 @@ def test_autopilot_refuses_idle_options_and_unflyable_overrides_and_keeps_a_corr
     assert len(aside) == 1 and aside[0].read_text() == '{"CTL_KP": 1.5,'
     assert "params.json unreadable" in r.stderr and aside[0].name in r.stderr
     assert json.loads((folder / "params.json").read_text())["CTL_KP"] == 1.2  # the default, saved anew
+
+
+def test_a_swarm_larger_than_the_machine_is_refused_with_the_reason(tmp_path: Path):
+    r = _sitl("up", "-n", "250", "--state-dir", str(tmp_path / "s"), timeout=60)
+    assert r.returncode == 2 and "need about" in r.stdout and "start fewer" in r.stdout, r.stdout
+    assert not (tmp_path / "s" / "swarm.json").exists()

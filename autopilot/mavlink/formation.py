@@ -54,7 +54,7 @@ class FormationServer:
                 result, why = rx.commit(version)
                 if result == m.FORMATION_RESULT_ACCEPTED and (member.config is None or member.version != version):
                     try:
-                        v.fly_uploaded(*rx.active[:2])
+                        v.fly_uploaded(*rx.active)
                     except (ValueError, OSError) as e:
                         rx.active = None
                         result, why = m.FORMATION_RESULT_INVALID, str(e)

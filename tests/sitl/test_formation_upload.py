@@ -171,3 +171,39 @@ def test_dialect_matches_its_xml(tmp_path, n):
         a = getattr(committed, f"MAVLink_{name.lower()}_message")
         b = getattr(fresh, f"MAVLink_{name.lower()}_message")
         assert (a.id, a.fieldnames, a.crc_extra) == (b.id, b.fieldnames, b.crc_extra)
+
+
+def test_a_restarted_vehicle_resumes_the_committed_formation(tmp_path, capsys):
+    from sim.launcher import Supervisor
+
+    gport = free_udp_port()
+    state = tmp_path / "swarm"
+    members, procs, epoch = start_swarm(4, state, None, 2.0, swarm=f"p{bus_port(0)}", bus_port=bus_port(4),
+                                        gcs_port=gport, api_base=free_udp_port(), start_delay_s=2.0)
+    supervisor = Supervisor(state, respawn=True, procs=procs)
+    try:
+        while time.time() < epoch + 0.5:
+            time.sleep(0.1)
+        code, out = _run(capsys, "--port", str(gport), "formation", "upload", SQUARE)
+        assert code == 0 and out.count("active") == 4, out
+        version = int(out.split("version ")[-1].split()[0])
+        saved = json.loads((state / "vehicle-3" / "formation.json").read_text())
+        assert saved["version"] == version and "thesis-6.1" in saved["text"]
+        os.kill(supervisor.members[2].pid, signal.SIGKILL)
+        end = time.monotonic() + 10
+        notes: list[str] = []
+        while time.monotonic() < end and not any("respawned" in n for n in notes):
+            notes += supervisor.poll()
+            time.sleep(0.1)
+        assert any("vehicle 3" in n and "respawned" in n for n in notes), notes
+        out_file = state / "vehicle-3.out"
+        end = time.monotonic() + 20
+        while time.monotonic() < end and f"resumed formation thesis-6.1 v{version}" not in out_file.read_text():
+            time.sleep(0.2)
+        assert f"resumed formation thesis-6.1 v{version}" in out_file.read_text()
+        # it answers for that version: START is accepted by all four once they fly (here: refused on
+        # the ground for the same reason by every one, the restarted one included)
+        code, out = _run(capsys, "--port", str(gport), "formation", "start")
+        assert out.count("not flying") == 4, out
+    finally:
+        stop_pids(supervisor.pids())
