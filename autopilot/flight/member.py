@@ -226,8 +226,8 @@ class FormationMember:
             heard = nbr.stats.last_rx_wall
             silent = wall_now - (heard if heard > self._waiting_since else self._waiting_since)
             age = sim_t - nbr.emu.bound_s() - min(nbr.newest, newest_s)
-            if silent > lost_s:
-                now = LOST
+            if silent > lost_s and before != WAITING:
+                now = LOST  # (a neighbour not heard since the law started is waited for, not lost)
             elif not math.isfinite(nbr.newest):
                 now = WAITING if before == WAITING else STALE
             else:
@@ -258,7 +258,8 @@ class FormationMember:
         return sum(st == FRESH for st in self.links.values())
 
     def abandoned(self) -> bool:
-        """The formation law has neighbours and none is fresh, none still awaited: the vehicle is alone."""
+        """The formation law has neighbours, none is fresh and none is still awaited: every neighbour
+        it has heard since the law started is gone (a vehicle engaged before its neighbours waits)."""
         return bool(self.links) and all(st in (STALE, LOST) for st in self.links.values())
 
     def warm_up(self, plant: Plant, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> None:

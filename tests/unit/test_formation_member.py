@@ -109,7 +109,15 @@ def test_link_states_announced_and_a_vehicle_left_alone_holds_then_rejoins(vehic
     time.sleep(LINKS_PERIOD_S)
     v.formation_batch(5)
     assert member.links[1] == STALE and "neighbour 1 silent" in member.announced[-1]
-    assert v.modes.mode == Mode.FORMATION  # 3 and 4 are still awaited
+    time.sleep(0.35)
+    v.formation_batch(5)
+    # 3 and 4, never heard since the law started, are waited for: the vehicle stays in FORMATION
+    assert member.links == {1: LOST, 3: WAITING, 4: WAITING} and v.modes.mode == Mode.FORMATION
+    send(3, v.sim_t - 0.02, v.sim_t)
+    send(4, v.sim_t - 0.02, v.sim_t)
+    time.sleep(LINKS_PERIOD_S)
+    v.formation_batch(5)
+    assert member.links == {1: LOST, 3: FRESH, 4: FRESH}
     time.sleep(0.35)  # nothing from anyone for FORM_NB_LOST_T: every link lost, the vehicle is alone
     v.formation_batch(5)
     assert set(member.links.values()) == {LOST}
