@@ -147,7 +147,7 @@ class FormationMember:
         self.wanted = True
         self._waiting_since = wall_now
         self._next_links = 0.0
-        self.links = {j: (FRESH if st == FRESH else WAITING) for j, st in self.links.items()}
+        self.links = dict.fromkeys(self.links, WAITING)  # judged afresh: old data do not count
         return a
 
     def initial_values(self, pos_ned_m: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> np.ndarray:
@@ -226,8 +226,10 @@ class FormationMember:
             heard = nbr.stats.last_rx_wall
             silent = wall_now - (heard if heard > self._waiting_since else self._waiting_since)
             age = sim_t - nbr.emu.bound_s() - min(nbr.newest, newest_s)
-            if silent > lost_s and before != WAITING:
-                now = LOST  # (a neighbour not heard since the law started is waited for, not lost)
+            if before == WAITING and heard <= self._waiting_since:
+                continue  # not heard since the law started: waited for, not judged on older data
+            if silent > lost_s:
+                now = LOST
             elif not math.isfinite(nbr.newest):
                 now = WAITING if before == WAITING else STALE
             else:

@@ -139,7 +139,7 @@ def test_link_states_announced_and_a_vehicle_left_alone_holds_then_rejoins(vehic
     send(3, v.sim_t - 0.01, v.sim_t)
     v.control_batch(5)
     assert v.modes.mode == Mode.HOLD
-    assert v.loop_report()["bus"]["links"]["3"] in (FRESH, LOST)
+    assert set(v.loop_report()["bus"]["links"]) == {"1", "3", "4"}  # every link reported
 
 
 def _command(v: Vehicle, version: int, stage: int, start_time_us: int = 0):

@@ -1,0 +1,120 @@
+"""Two hosts in two network namespaces joined by a veth pair (10.99.0.1 <-> 10.99.0.2, tc netem delay
+and loss on the link), meeting through `sitl router` on host A: the formation flies; a partition of
+4 s is detected on both sides (every cross-host link lost; host B's vehicles, which meet through
+A's router, alone and holding) and the formation recovers when it heals."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from autopilot.spec import load_scenario
+from tests.sitl.logs import events, formation_error, track
+
+A, B = "vtolA", "vtolB"
+ROUTER = "tcp/10.99.0.1:7446"
+SPEED = 2.0
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=10)
+
+
+def _netem(spec: str) -> None:
+    _ip("netns", "exec", A, "tc", "qdisc", "change", "dev", "vethA", "root", "netem", *spec.split())
+
+
+@pytest.fixture
+def two_hosts():
+    if os.geteuid() != 0 or shutil.which("ip") is None or shutil.which("tc") is None:
+        pytest.skip("needs root, ip and tc (network namespaces)")
+    for ns in (A, B):
+        subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+    try:
+        _ip("netns", "add", A)
+        _ip("netns", "add", B)
+        _ip("link", "add", "vethA", "netns", A, "type", "veth", "peer", "name", "vethB", "netns", B)
+        for ns, dev, addr in ((A, "vethA", "10.99.0.1/24"), (B, "vethB", "10.99.0.2/24")):
+            _ip("netns", "exec", ns, "ip", "addr", "add", addr, "dev", dev)
+            _ip("netns", "exec", ns, "ip", "link", "set", dev, "up")
+            _ip("netns", "exec", ns, "ip", "link", "set", "lo", "up")
+        _ip("netns", "exec", A, "tc", "qdisc", "add", "dev", "vethA", "root", "netem", "delay", "5ms", "loss", "1%")
+        yield
+    finally:
+        for ns in (A, B):
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+
+
+def _start(ns: str, args: list[str], log: Path) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    out = log.open("w")
+    # `ip netns exec` execs the command: the pid is the command's own
+    return subprocess.Popen(["ip", "netns", "exec", ns, sys.executable, "-m", "sim.cli", *args], stdout=out,
+                            stderr=subprocess.STDOUT, env=env, start_new_session=True)
+
+
+def _stop(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        os.kill(p.pid, signal.SIGTERM)
+    try:
+        p.wait(20)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait(10)
+
+
+def test_two_hosts_through_a_router_detect_a_partition_and_recover(two_hosts, tmp_path):
+    name = "thesis-6.1"
+    scn = load_scenario(name)
+    epoch = time.time() + 25.0  # both hosts precompile first
+    common = ["up", "--formation", name, "--router", ROUTER, "--speed", str(SPEED), "--epoch", repr(epoch),
+              "--swarm", "ns"]
+    procs = [_start(A, ["router", "--listen", ROUTER], tmp_path / "router.out")]
+    time.sleep(1.0)
+    procs.append(_start(A, [*common, "--ids", "1,2", "--state-dir", str(tmp_path / "A")], tmp_path / "a.out"))
+    procs.append(_start(B, [*common, "--ids", "3,4", "--first-instance", "2", "--state-dir", str(tmp_path / "B")],
+                        tmp_path / "b.out"))
+    t_cut = t_heal = 0.0
+    try:
+        def wait_sim(sim_s: float) -> None:
+            while time.time() < epoch + sim_s / SPEED:
+                assert all(p.poll() is None for p in procs), (tmp_path / "b.out").read_text()[-2000:]
+                time.sleep(0.2)
+
+        wait_sim(40.0)
+        t_cut = (time.time() - epoch) * SPEED
+        _netem("loss 100%")  # the partition
+        time.sleep(4.0)
+        _netem("delay 5ms loss 1%")
+        t_heal = (time.time() - epoch) * SPEED
+        wait_sim(100.0)
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+    state = {1: tmp_path / "A", 2: tmp_path / "A", 3: tmp_path / "B", 4: tmp_path / "B"}
+    # detected on both sides: 2 (host A) loses 3 and 4; 3 and 4 (host B, through A's router) are alone
+    ev = {v: events(state[v], v) for v in state}
+    lost_at = {v: [t for t, x in ev[v] if t_cut < t < t_heal + 2 and " lost" in x] for v in state}
+    assert lost_at[2] and min(lost_at[2]) - t_cut < (2.0 + 1.0) * SPEED, ev[2]
+    for v in (3, 4):
+        assert any("no fresh neighbour" in x for t, x in ev[v] if t > t_cut), ev[v]
+        assert any("neighbour back" in x for t, x in ev[v] if t > t_heal), ev[v]
+    tracks = {v.vid: track(state[v.vid], v.vid) for v in scn.vehicles}
+    slots = {v.vid: v.slot_ned_m for v in scn.vehicles}
+    pairs = [(a, b) for a in slots for b in slots if a < b]
+    assert formation_error(tracks, slots, pairs, t_cut - 1.0) < 0.05  # flying in formation before
+    t_end = min(t[-1] for t, _ in tracks.values()) - 0.1
+    final = formation_error(tracks, slots, pairs, t_end)
+    print(f"partition {t_cut:.1f}-{t_heal:.1f} s sim: 2 lost 3/4 after {(min(lost_at[2]) - t_cut) / SPEED:.2f} s; "
+          f"final formation error {final * 100:.2f} cm at {t_end:.1f} s")
+    assert final < 0.05
+    for _t, p in tracks.values():
+        assert np.all(np.isfinite(p))
