@@ -1,7 +1,8 @@
-"""Two hosts in two network namespaces joined by a veth pair (10.99.0.1 <-> 10.99.0.2, tc netem delay
-and loss on the link), meeting through `sitl router` on host A: the formation flies; a partition of
-4 s is detected on both sides (every cross-host link lost; host B's vehicles, which meet through
-A's router, alone and holding) and the formation recovers when it heals."""
+"""Two hosts in two network namespaces joined by a veth pair (10.99.0.1 <-> 10.99.0.2; tc netem delay
+and loss on the link where the kernel has netem, else the scenario's own emulated latency and loss),
+meeting through `sitl router` on host A: the formation flies; a partition of 4 s (the link down) is
+detected on both sides (every cross-host link lost; host B's vehicles, which meet through A's
+router, alone and holding) and the formation recovers when it heals."""
 
 from __future__ import annotations
 
@@ -21,15 +22,15 @@ from tests.sitl.logs import events, formation_error, track
 
 A, B = "vtolA", "vtolB"
 ROUTER = "tcp/10.99.0.1:7446"
-SPEED = 2.0
+SPEED = 3.0
 
 
 def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, timeout=10)
 
 
-def _netem(spec: str) -> None:
-    _ip("netns", "exec", A, "tc", "qdisc", "change", "dev", "vethA", "root", "netem", *spec.split())
+def _link(up: bool) -> None:
+    _ip("netns", "exec", A, "ip", "link", "set", "vethA", "up" if up else "down")
 
 
 @pytest.fixture
@@ -46,8 +47,9 @@ def two_hosts():
             _ip("netns", "exec", ns, "ip", "addr", "add", addr, "dev", dev)
             _ip("netns", "exec", ns, "ip", "link", "set", dev, "up")
             _ip("netns", "exec", ns, "ip", "link", "set", "lo", "up")
-        _ip("netns", "exec", A, "tc", "qdisc", "add", "dev", "vethA", "root", "netem", "delay", "5ms", "loss", "1%")
-        yield
+        netem = subprocess.run(["ip", "netns", "exec", A, "tc", "qdisc", "add", "dev", "vethA", "root", "netem",
+                                "delay", "5ms", "loss", "1%"], capture_output=True, text=True, timeout=10)
+        yield netem.returncode == 0
     finally:
         for ns in (A, B):
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
@@ -74,9 +76,11 @@ def _stop(p: subprocess.Popen) -> None:
 def test_two_hosts_through_a_router_detect_a_partition_and_recover(two_hosts, tmp_path):
     name = "thesis-6.1"
     scn = load_scenario(name)
-    epoch = time.time() + 25.0  # both hosts precompile first
+    epoch = time.time() + 10.0  # both hosts load the compiled kernels first
+    # the link's own delay and loss: netem's 5 ms / 1 % where the kernel has it, else the bus's emulation
+    lossy = [] if two_hosts else ["--latency", "0.1,loss=0.01"]
     common = ["up", "--formation", name, "--router", ROUTER, "--speed", str(SPEED), "--epoch", repr(epoch),
-              "--swarm", "ns"]
+              "--swarm", "ns", *lossy]
     procs = [_start(A, ["router", "--listen", ROUTER], tmp_path / "router.out")]
     time.sleep(1.0)
     procs.append(_start(A, [*common, "--ids", "1,2", "--state-dir", str(tmp_path / "A")], tmp_path / "a.out"))
@@ -91,11 +95,11 @@ def test_two_hosts_through_a_router_detect_a_partition_and_recover(two_hosts, tm
 
         wait_sim(40.0)
         t_cut = (time.time() - epoch) * SPEED
-        _netem("loss 100%")  # the partition
+        _link(False)  # the partition
         time.sleep(4.0)
-        _netem("delay 5ms loss 1%")
+        _link(True)
         t_heal = (time.time() - epoch) * SPEED
-        wait_sim(100.0)
+        wait_sim(80.0)
     finally:
         for p in reversed(procs):
             _stop(p)
@@ -114,7 +118,7 @@ def test_two_hosts_through_a_router_detect_a_partition_and_recover(two_hosts, tm
     t_end = min(t[-1] for t, _ in tracks.values()) - 0.1
     final = formation_error(tracks, slots, pairs, t_end)
     print(f"partition {t_cut:.1f}-{t_heal:.1f} s sim: 2 lost 3/4 after {(min(lost_at[2]) - t_cut) / SPEED:.2f} s; "
-          f"final formation error {final * 100:.2f} cm at {t_end:.1f} s")
+          f"final formation error {final * 1000:.2f} mm at {t_end:.1f} s")
     assert final < 0.05
     for _t, p in tracks.values():
         assert np.all(np.isfinite(p))
