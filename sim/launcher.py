@@ -131,7 +131,7 @@ def start_swarm(
     # kernels serve every law: any formation warms them)
     precompile(scn if scn is not None else "thesis-6.1", state_dir)
     if not lockstep and epoch is None:  # one clock for the swarm, formation or not (one may be uploaded)
-        epoch = time.time() + (start_delay_s if start_delay_s is not None else 4.0 + 0.3 * len(vids))
+        epoch = time.time() + (start_delay_s if start_delay_s is not None else 3.0 + 0.3 * len(vids))
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]

@@ -314,7 +314,7 @@ def test_an_authenticated_bus_refuses_impersonation_and_a_future_stamp_freezes_n
 
     from autopilot.swarm.auth import Secret, write_key_file
 
-    name, speed = "thesis-6.1", 3.0
+    name, speed = "thesis-6.1", 4.0
     scn = load_scenario(name)
     key_file = tmp_path / "swarm.key"
     write_key_file(key_file, "the swarm's passphrase")

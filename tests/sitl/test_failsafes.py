@@ -47,16 +47,16 @@ def _takeoff(c: Client, alt: float) -> None:
 
 def test_ground_station_killed_battery_drained_and_fence(tmp_path):
     procs = [
-        # at twice real time (COM_DL_LOSS_T counts wall seconds: a link is lost in the ground station's time)
-        AutopilotProcess(tmp_path / "a", 0, ["--speed", "2", "--param", "NAV_DLL_ACT=2",
+        # at 3x real time (COM_DL_LOSS_T counts wall seconds: a link is lost in the ground station's time)
+        AutopilotProcess(tmp_path / "a", 0, ["--speed", "3", "--param", "NAV_DLL_ACT=2",
                                              "--param", "COM_DL_LOSS_T=5"]),
-        AutopilotProcess(tmp_path / "b", 1, ["--speed", "2", "--param", "NAV_DLL_ACT=3",
+        AutopilotProcess(tmp_path / "b", 1, ["--speed", "3", "--param", "NAV_DLL_ACT=3",
                                              "--param", "COM_DL_LOSS_T=5"]),
         # 100 mAh, low at 50 %, critical at 45 %: some 10 s of hover, then 8 s of charge for the landing
-        AutopilotProcess(tmp_path / "c", 2, ["--speed", "2", "--param", "BAT_CAPACITY=100",
+        AutopilotProcess(tmp_path / "c", 2, ["--speed", "3", "--param", "BAT_CAPACITY=100",
                                              "--param", "COM_LOW_BAT_ACT=2",
                                              "--param", "BAT_LOW_THR=0.5", "--param", "BAT_CRIT_THR=0.45"]),
-        AutopilotProcess(tmp_path / "d", 3, ["--speed", "2", "--param", "GF_MAX_HOR_DIST=20",
+        AutopilotProcess(tmp_path / "d", 3, ["--speed", "3", "--param", "GF_MAX_HOR_DIST=20",
                                              "--param", "GF_ACTION=3"]),
     ]
     gcss = []

@@ -15,7 +15,7 @@ from sim.runner import Runner
 from tests.sitl.harness import bus_port, free_udp_port
 from tests.sitl.logs import events, formation_error, track
 
-SPEED = 4.0
+SPEED = 5.0
 
 
 def _fly(tmp_path, name: str, latency: str, sim_s: float, speed: float = SPEED):

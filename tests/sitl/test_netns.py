@@ -22,7 +22,7 @@ from tests.sitl.logs import events, formation_error, track
 
 A, B = "vtolA", "vtolB"
 ROUTER = "tcp/10.99.0.1:7446"
-SPEED = 3.0
+SPEED = 4.0
 
 
 def _ip(*args: str) -> None:
@@ -99,7 +99,7 @@ def test_two_hosts_through_a_router_detect_a_partition_and_recover(two_hosts, tm
         time.sleep(4.0)
         _link(True)
         t_heal = (time.time() - epoch) * SPEED
-        wait_sim(80.0)
+        wait_sim(76.0)
     finally:
         for p in reversed(procs):
             _stop(p)

@@ -21,7 +21,7 @@ from tests.sitl.logs import events, formation_error, track
 
 
 def test_a_killed_vehicle_is_reported_lost_and_rejoins_when_respawned(tmp_path):
-    name, speed = "thesis-6.1", 4.0
+    name, speed = "thesis-6.1", 5.0
     scn = load_scenario(name)
     state = tmp_path / "swarm"
     members, procs, epoch = start_swarm(None, state, name, speed, swarm=f"r{bus_port(0)}", bus_port=bus_port(scn.n),
@@ -41,9 +41,12 @@ def test_a_killed_vehicle_is_reported_lost_and_rejoins_when_respawned(tmp_path):
         t_kill = (time.time() - epoch) * speed
         os.kill(killed.pid, signal.SIGKILL)
         time.sleep(3.0)  # the supervisor looks away for 3 s (it respawns within 1.5 s: 4 would not be lost)
-        run_until(50.0)
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and not any("respawned" in n for n in notes):
+            notes.extend(supervisor.poll())
+            time.sleep(0.1)
         assert any("vehicle 4" in n and "respawned" in n for n in notes), notes
-        run_until(90.0)
+        run_until(100.0)
     finally:
         stop_pids(supervisor.pids())
     slots = {v.vid: v.slot_ned_m for v in scn.vehicles}
