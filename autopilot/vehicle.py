@@ -50,8 +50,9 @@ from .mavlink.metadata import ComponentMetadata
 from .mavlink.mission import MissionServer, to_fence, to_mission_items
 from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
-from .mavlink.signing import SigningKey, write_key_file
+from .mavlink.signing import SigningKey
 from .mavlink.streams import StreamScheduler
+from .swarm.auth import write_key_file
 
 PHYSICS_RATE_HZ = 1000.0
 SIGNING_KEY_FILE = "signing.key"  # in the vehicle's state folder: a key set by SETUP_SIGNING
@@ -287,7 +288,7 @@ class Vehicle:
             self.say(m.MAV_SEVERITY_CRITICAL, "fell to the ground")
         self.rotor_saturated = step.rotor_saturated
         self._after_periods(n, self.dt_ctrl)
-        if self._form_loss_mode is not None and self.member.wanted and self.member.bus is not None:
+        if self._form_loss_mode is not None and self.member.bus is not None:  # (set only with member.wanted)
             self._await_rejoin()
 
     def _after_periods(self, n: int, dt: float) -> None:

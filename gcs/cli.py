@@ -495,7 +495,8 @@ def _cmd_watch(args: argparse.Namespace) -> int:
 def _cmd_signing(args: argparse.Namespace) -> int:
     import secrets
 
-    from autopilot.mavlink.signing import SigningKey, timestamp_now, write_key_file
+    from autopilot.mavlink.signing import SigningKey, timestamp_now
+    from autopilot.swarm.auth import write_key_file
 
     if args.action == "keygen":
         path = Path(args.file)

@@ -139,9 +139,7 @@ class FormationMember:
         rows given as "pos" at ``pos_ned_m``; the reference v_d(t) is evaluated from ``t0`` (sim s,
         default ``sim_t``)."""
         f = self.config
-        a = f.aux0.copy() if aux is None else np.array(aux, float)
-        for r in f.aux_pos_rows:
-            a[r] = pos_ned_m
+        a = self.initial_aux(pos_ned_m, aux)
         f.t0 = sim_t if t0 is None else float(t0)
         f.active = True
         self.wanted = True
@@ -150,12 +148,17 @@ class FormationMember:
         self.links = dict.fromkeys(self.links, WAITING)  # judged afresh: old data do not count
         return a
 
-    def initial_values(self, pos_ned_m: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> np.ndarray:
-        """What this vehicle would tell its neighbours if it engaged now at ``pos_ned_m`` (msg_dim,)."""
-        a = self.config.aux0.copy()
+    def initial_aux(self, pos_ned_m: np.ndarray, aux: np.ndarray | None = None) -> np.ndarray:
+        """The law's initial states (AUX_ROWS, 3) at ``pos_ned_m``: the scenario's (or ``aux``), the rows
+        given as "pos" there."""
+        a = self.config.aux0.copy() if aux is None else np.array(aux, float)
         for r in self.config.aux_pos_rows:
             a[r] = pos_ned_m
-        return self.exchange(a, x, inertia_kg_m2)
+        return a
+
+    def initial_values(self, pos_ned_m: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> np.ndarray:
+        """What this vehicle would tell its neighbours if it engaged now at ``pos_ned_m`` (msg_dim,)."""
+        return self.exchange(self.initial_aux(pos_ned_m), x, inertia_kg_m2)
 
     def leave(self) -> bool:
         """Stop the law; False if it was not flying."""

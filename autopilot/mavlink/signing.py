@@ -20,7 +20,7 @@ import struct
 import time
 from dataclasses import dataclass
 
-from autopilot.swarm.auth import Secret, write_key_file  # noqa: F401 (key files: one implementation)
+from autopilot.swarm.auth import Secret
 
 EPOCH_2015 = 1420070400  # the signing timestamp counts 10 us units since 2015-01-01 00:00 UTC
 NEW_STREAM_BEHIND = 6_000_000  # a new stream may start at most 1 minute behind the local timestamp

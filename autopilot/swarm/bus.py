@@ -256,10 +256,6 @@ class FormationBus:
             kept += 1
         return kept
 
-    def silent(self, now_wall: float, timeout_s: float) -> list[int]:
-        """Neighbours from which nothing arrived for ``timeout_s`` of wall time."""
-        return [j for j, nb in self.neighbours.items() if now_wall - nb.stats.last_rx_wall > timeout_s]
-
     def latency_percentiles(self, recent: int | None = None) -> dict[str, float]:
         """p50/p99/max (ms) of the received samples' transport latency (the last ``recent`` per
         neighbour, or all kept), with the histogram over LATENCY_BINS_MS when all are asked for."""

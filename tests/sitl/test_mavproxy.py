@@ -109,7 +109,7 @@ def test_mavproxy_loads_parameters_without_ftp_wait_and_knows_the_ground_mode(tm
 def test_mavproxy_with_the_signing_key_commands_a_signed_vehicle(tmp_path):
     # the key as MAVProxy makes it: 'signing key PASSPHRASE' = sha256(passphrase); the vehicle's file
     # holds the same passphrase (MAVProxy takes one word). MAVProxy before the key: the vehicle ignores its arm command
-    from autopilot.mavlink.signing import write_key_file
+    from autopilot.swarm.auth import write_key_file
 
     write_key_file(tmp_path / "key", "field-day-passphrase")
     with AutopilotProcess(tmp_path / "state", extra=["--signing-key", str(tmp_path / "key")]) as ap:

@@ -36,7 +36,7 @@ def _link(up: bool) -> None:
 @pytest.fixture
 def two_hosts():
     if os.geteuid() != 0 or shutil.which("ip") is None or shutil.which("tc") is None:
-        pytest.skip("needs root, ip and tc (network namespaces)")
+        pytest.fail("this test makes two hosts in network namespaces: it needs root, ip and tc (iproute2)")
     for ns in (A, B):
         subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
     try:

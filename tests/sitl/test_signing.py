@@ -11,7 +11,8 @@ import sys
 import time
 
 from autopilot.dialect import vtol_formation as m
-from autopilot.mavlink.signing import SigningKey, write_key_file
+from autopilot.mavlink.signing import SigningKey
+from autopilot.swarm.auth import write_key_file
 from gcs.link import GroundLink
 from tests.sitl.harness import AutopilotProcess
 

@@ -8,7 +8,8 @@ import os
 import pytest
 
 from autopilot.dialect import vtol_formation as m
-from autopilot.mavlink.signing import SigningKey, Verifier, split_frames, timestamp_now, write_key_file
+from autopilot.mavlink.signing import SigningKey, Verifier, split_frames, timestamp_now
+from autopilot.swarm.auth import write_key_file
 from tests.unit.drive import pump
 
 KEY = SigningKey.from_passphrase("a swarm's secret")
