@@ -77,6 +77,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
     state = Path(args.state_dir)
     key = None
     bus_key = Path(args.bus_key).resolve() if args.bus_key else None
+    creds = Path(args.bus_credentials).resolve() if args.bus_credentials else None
     try:
         if bus_key is not None:
             from autopilot.swarm.auth import Secret
@@ -87,7 +88,8 @@ def _cmd_up(args: argparse.Namespace) -> int:
                                             log=not args.no_log, lockstep=args.lockstep, router=args.router,
                                             ids=ids, epoch=args.epoch, first_instance=args.first_instance,
                                             latency=args.latency, start=args.start, spawn=args.spawn,
-                                            spacing_m=args.spacing, bus_key=bus_key)
+                                            spacing_m=args.spacing, bus_key=bus_key,
+                                            bus_credentials=creds)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
@@ -97,7 +99,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
 
         try:
             sim_s, wall_s = run_clock([m.sysid for m in members], args.swarm, [m.bus_endpoint for m in members],
-                                      args.step, args.duration or 60.0, key=key)
+                                      args.step, args.duration or 60.0, key=key, credentials_dir=creds)
             print(f"lockstep: {sim_s:.2f} s simulated in {wall_s:.2f} s wall = {sim_s / wall_s:.1f}x real time")
         except (TimeoutError, KeyboardInterrupt) as e:
             print(f"sitl up: {e}", file=sys.stderr)
@@ -188,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--detach", action="store_true", help="leave the swarm running; stop with sitl down")
     up.add_argument("--bus-key", help="the swarm's key file (mode 0600; e.g. from 'gcs signing keygen'): every "
                                       "formation-bus and lockstep message authenticated")
+    up.add_argument("--bus-credentials", help="the swarm's zenoh credentials directory (sitl credentials), with "
+                                              "--router: each vehicle authenticates as vehicle-ID")
     up.add_argument("--respawn", action="store_true",
                     help="restart a vehicle that dies (it rejoins on the swarm's clock); sitl down stops them all")
     up.add_argument("--no-log", action="store_true")
@@ -217,6 +221,13 @@ def main(argv: list[str] | None = None) -> int:
     dm.add_argument("--no-live", action="store_true", help="no live view (for logs and CI)")
     rt = sub.add_parser("router", help="run a zenoh router for vehicles on several hosts")
     rt.add_argument("--listen", default="tcp/127.0.0.1:7446", help="endpoints, comma separated")
+    rt.add_argument("--credentials", help="the swarm's credentials directory (sitl credentials): only its "
+                                          "identities connect, each vehicle publishes only its own state")
+    cr = sub.add_parser("credentials", help="make the swarm's zenoh credentials (CA, certificates, passwords)")
+    cr.add_argument("dir", help="directory to make or complete (mode 0700)")
+    cr.add_argument("-n", type=int, required=True, help="vehicles 1..N (and the lockstep clock)")
+    cr.add_argument("--host", action="append", default=[],
+                    help="an address or name the router serves on, besides 127.0.0.1 (repeatable)")
     down = sub.add_parser("down", help="stop the swarm started with sitl up")
     down.add_argument("--state-dir", default="sitl_state")
     sv = sub.add_parser("supervise", help=argparse.SUPPRESS)
@@ -242,7 +253,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "router":
         from .router import serve
 
-        return serve([e for e in args.listen.split(",") if e])
+        return serve([e for e in args.listen.split(",") if e],
+                     Path(args.credentials) if args.credentials else None)
+    if args.command == "credentials":
+        from autopilot.swarm.credentials import CredentialsError
+
+        from .credentials import make_credentials
+
+        try:
+            made = make_credentials(Path(args.dir), args.n, args.host)
+        except (CredentialsError, OSError) as e:
+            print(f"sitl credentials: {e}", file=sys.stderr)
+            return 2
+        print(f"{args.dir}: {', '.join(made) if made else 'nothing new'}; copy ca.pem and vehicle-N.* to the "
+              f"host that flies vehicle N, users.txt and router.* to the router's")
+        return 0
     parser.error(f"unknown command {args.command}")
     return 2
 

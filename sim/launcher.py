@@ -26,6 +26,7 @@ from autopilot.flight.params import write_durably
 from autopilot.spec import Scenario, load_scenario
 from autopilot.swarm import lockstep
 from autopilot.swarm.bus import zenoh_config
+from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 
 from .sitl_vehicle import build_vehicle
 
@@ -88,7 +89,7 @@ def start_swarm(
     start_delay_s: float | None = None, lockstep: bool = False, router: str | None = None,
     ids: list[int] | None = None, epoch: float | None = None, first_instance: int = 0,
     latency: str | None = None, start: str = "air", spawn: str = "line", spacing_m: float = SPAWN_SPACING_M,
-    bus_key: Path | None = None,
+    bus_key: Path | None = None, bus_credentials: Path | None = None,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
     """Start the processes; returns the members, their Popen objects and the formation epoch.
 
@@ -96,10 +97,12 @@ def start_swarm(
     ``ids`` starts only those vehicles of the formation (this host's share) and ``epoch`` gives the
     swarm's common start time (the same on every host). ``latency`` replaces every link's latency
     (``sitl up --latency``); ``bus_key`` is the swarm's key file (every bus and clock message
-    sealed); ``start`` is "air" (the scenario's initial states, formation at the
-    epoch) or "ground" (on the ground, FORMATION entered from HOLD by command). Without a formation
-    the vehicles spawn on a ``spawn`` layout ("line", "grid" or "point") ``spacing_m`` apart, each
-    with its home there (a formation's vehicles spawn below their initial positions)."""
+    sealed); ``bus_credentials`` the swarm's zenoh credentials directory (sitl credentials; with a
+    ``router`` only: each vehicle authenticates to it as vehicle-ID); ``start`` is "air" (the
+    scenario's initial states, formation at the epoch) or "ground" (on the ground, FORMATION
+    entered from HOLD by command). Without a formation the vehicles spawn on a ``spawn`` layout
+    ("line", "grid" or "point") ``spacing_m`` apart, each with its home there (a formation's
+    vehicles spawn below their initial positions)."""
     vids = list(range(1, (n or 0) + 1))
     scn = None
     if scenario is not None:
@@ -127,6 +130,11 @@ def start_swarm(
         raise ValueError("--lockstep flies the formation from the scenario's initial states (--start air)")
     if latency is not None and scenario is None:
         raise ValueError("--latency needs --formation")
+    if bus_credentials is not None:
+        if router is None:
+            raise ValueError("--bus-credentials authenticate to a router: they need --router")
+        for vid in vids:
+            BusCredentials(bus_credentials, vehicle_identity(vid)).check([], [router])
     # compile (or load) every kernel here once, so that no vehicle misses the start compiling (the
     # kernels serve every law: any formation warms them)
     precompile(scn if scn is not None else "thesis-6.1", state_dir)
@@ -147,6 +155,8 @@ def start_swarm(
             cmd.append("--no-log")
         if bus_key is not None:
             cmd += ["--bus-key", str(bus_key)]
+        if bus_credentials is not None:
+            cmd += ["--bus-credentials", str(bus_credentials)]
         if scenario is not None:
             if router is not None:  # clients of the router: they meet only through it
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--bus-connect", router,
@@ -314,15 +324,17 @@ def precompile(scenario: str | Scenario, state_dir: Path, latency: str | None = 
 
 def run_clock(
     sysids: list[int], swarm: str, endpoints: list[str], step_s: float, duration_s: float,
-    timeout_s: float = 30.0, should_stop=lambda: False, key=None,
+    timeout_s: float = 30.0, should_stop=lambda: False, key=None, credentials_dir: Path | None = None,
 ) -> tuple[float, float]:
     """The lockstep clock: GO(k, k*step) to every vehicle, then wait for every DONE(k).
 
     Returns (simulated seconds, wall seconds from the first GO). Raises TimeoutError if a vehicle
-    does not answer within ``timeout_s``. ``key``: the swarm's key (autopilot.swarm.auth.Secret)."""
+    does not answer within ``timeout_s``. ``key``: the swarm's key (autopilot.swarm.auth.Secret);
+    ``credentials_dir``: the swarm's zenoh credentials (the clock authenticates to the router as "clock")."""
     import zenoh  # here: the launcher's other commands start without zenoh's runtime
 
-    session = zenoh.open(zenoh_config([], endpoints))
+    creds = None if credentials_dir is None else BusCredentials(credentials_dir, "clock")
+    session = zenoh.open(zenoh_config([], endpoints, credentials=creds))
     done: deque = deque()
     arrived = threading.Event()
 

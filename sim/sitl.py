@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.dialect import vtol_formation as m
+from autopilot.swarm.auth import Secret
 
 from .launcher import Member, run_clock, start_swarm, stop_pids, vehicle_command
 
@@ -185,18 +186,23 @@ class Swarm:
     clock (:meth:`run_clock`); ``start``: "air" (a formation's initial states, in formation at the
     epoch) or "ground"; ``latency``: replaces every link's latency (``sitl up --latency`` syntax);
     without a formation the vehicles spawn on ``spawn`` ("line", "grid", "point") ``spacing_m`` apart;
-    ``state_dir``: parameters and flight logs (default: a temporary folder); ``log``: flight logs."""
+    ``state_dir``: parameters and flight logs (default: a temporary folder); ``log``: flight logs;
+    ``router``: a zenoh router's endpoint the vehicles meet through (``sitl router``), with
+    ``bus_credentials`` (``sitl credentials``) to authenticate to it; ``bus_key``: the swarm's key file
+    (every bus message sealed)."""
 
     def __init__(self, n: int | None = None, formation: str | None = None, speed: float = 1.0,
                  lockstep: bool = False, start: str = "air", latency: str | None = None,
                  state_dir: Path | None = None, gcs_port: int | None = None, api_base: int | None = None,
                  log: bool = True, start_delay_s: float | None = None, spawn: str = "line",
-                 spacing_m: float = 3.0) -> None:
+                 spacing_m: float = 3.0, router: str | None = None, bus_key: Path | None = None,
+                 bus_credentials: Path | None = None) -> None:
         if n is None and formation is None:
             raise ValueError("give a vehicle count or a formation")
         self.n, self.formation, self.speed, self.lockstep = n, formation, speed, lockstep
         self.start_mode, self.latency, self.log, self.start_delay_s = start, latency, log, start_delay_s
         self.spawn, self.spacing_m = spawn, spacing_m
+        self.router, self.bus_key, self.bus_credentials = router, bus_key, bus_credentials
         self._tmp = None
         if state_dir is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="sitl-swarm-")
@@ -223,7 +229,7 @@ class Swarm:
             self.n, self.state_dir, self.formation, self.speed, swarm=self.swarm_name, bus_port=bus,
             gcs_port=self.gcs_port, api_base=self.api_base, log=self.log, start_delay_s=self.start_delay_s,
             lockstep=self.lockstep, latency=self.latency, start=self.start_mode, spawn=self.spawn,
-            spacing_m=self.spacing_m)
+            spacing_m=self.spacing_m, router=self.router, bus_key=self.bus_key, bus_credentials=self.bus_credentials)
         self.bus_endpoints = [mb.bus_endpoint for mb in self.members]
         return self
 
@@ -247,8 +253,9 @@ class Swarm:
         (sim seconds, wall seconds)."""
         if not self.lockstep:
             raise ValueError("run_clock needs Swarm(..., lockstep=True)")
+        key = Secret.from_file(self.bus_key) if self.bus_key is not None else None
         return run_clock([mb.sysid for mb in self.members], self.swarm_name, self.bus_endpoints, step_s,
-                         duration_s, timeout_s)
+                         duration_s, timeout_s, key=key, credentials_dir=self.bus_credentials)
 
     def stop(self, timeout_s: float = 10.0) -> None:
         """SIGTERM every vehicle, SIGKILL what is left after ``timeout_s``; reap them."""

@@ -32,6 +32,7 @@ from autopilot.mavlink.signing import SigningKey
 from autopilot.spec import Realism, ScenarioError, load_scenario
 from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
 from autopilot.swarm.auth import Secret
+from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 from autopilot.vehicle import SIGNING_KEY_FILE, Vehicle, vehicle_state_dir
 
 from . import engine
@@ -244,6 +245,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--spawn", type=_parse_spawn, help="N,E: where the vehicle spawns (m, swarm frame; its home)")
     ap.add_argument("--bus-key", type=Path, help="the swarm's key file (mode 0600): every formation-bus and lockstep "
                                                  "message sealed with its MAC, unsealed ones refused")
+    ap.add_argument("--bus-credentials", type=Path,
+                    help="the swarm's zenoh credentials directory (sitl credentials): authenticate to the router as "
+                         "vehicle-ID by password and, on tls/ endpoints, certificate (needs --bus-mode client)")
     ap.add_argument("--signing-key", type=Path, help="MAVLink 2 signing: a file (mode 0600) holding the passphrase "
                                                      "(key = sha256, as MAVProxy's 'signing key')")
     ap.add_argument("--signing-links", default="gcs,api",
@@ -293,13 +297,18 @@ def main(argv: list[str] | None = None) -> int:
     v.epoch = args.epoch
     try:
         bus_key = Secret.from_file(args.bus_key) if args.bus_key else None
+        if args.bus_credentials is not None:
+            if args.bus_mode != "client":
+                raise ValueError("--bus-credentials authenticate to a router: they need --bus-mode client")
+            BusCredentials(args.bus_credentials, vehicle_identity(args.vehicle_id or args.sysid)).check(
+                [e for e in args.bus_listen.split(",") if e], [e for e in args.bus_connect.split(",") if e])
     except (ValueError, OSError) as e:
         v.close()
         print(f"autopilot: {e}", file=sys.stderr)
         return 2
     v.member.endpoints = BusEndpoints([e for e in args.bus_listen.split(",") if e],
                                       [e for e in args.bus_connect.split(",") if e], args.swarm, args.bus_mode,
-                                      bus_key)
+                                      bus_key, args.bus_credentials)
     if not args.scenario:  # a formation uploaded before a restart is flown again
         note = v.resume_formation()
         if note:

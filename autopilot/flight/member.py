@@ -65,6 +65,7 @@ class BusEndpoints:
     swarm: str = "default"
     mode: str = "peer"
     key: Any = None  # the swarm's key (autopilot.swarm.auth.Secret): every packet sealed with its MAC
+    credentials_dir: Any = None  # the swarm's zenoh credentials (autopilot.swarm.credentials) for a router
 
 
 class FormationMember:
@@ -127,7 +128,8 @@ class FormationMember:
         self.close()
         e = self.endpoints
         self.bus = self.open_bus(e.swarm, scn.name, vehicle_id, scn.law.law_id, scn.law.msg_dim, emus, e.listen,
-                                 e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode, key=e.key)
+                                 e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode, key=e.key,
+                                 credentials_dir=e.credentials_dir)
         self.scn = scn
         self.config = config
         self.links = dict.fromkeys(config.nb_sysids, WAITING)

@@ -25,12 +25,14 @@ import os
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from autopilot.control.delay_line import DelayLine
 from autopilot.spec import LinkEmulation
 from autopilot.swarm.auth import BusAuthError, Secret
+from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 from autopilot.swarm.emulation import LinkEmulator, link_rng
 from autopilot.swarm.packet import BusFormatError, Packet, encode, parse, plausible
 
@@ -60,10 +62,12 @@ ZENOH_RUNTIME = ("(rx: (worker_threads: 1), tx: (worker_threads: 1), app: (worke
                  "acc: (handover: app), net: (handover: app))")
 
 
-def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer"):
-    """A loopback-only zenoh configuration (no multicast, no gossip). Also sets this process's zenoh
-    runtime threads (ZENOH_RUNTIME, unless the environment says otherwise): zenoh reads them when it
-    opens the process's first session, which follows this call."""
+def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer", credentials=None):
+    """A zenoh configuration on exactly these endpoints (no multicast, no gossip). Also sets this
+    process's zenoh runtime threads (ZENOH_RUNTIME, unless the environment says otherwise): zenoh
+    reads them when it opens the process's first session, which follows this call.
+    ``credentials``: an autopilot.swarm.credentials.BusCredentials (user/password, TLS, the router's
+    access control)."""
     os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
     import zenoh
 
@@ -73,6 +77,8 @@ def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer"):
     c.insert_json5("connect/endpoints", json.dumps(connect))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
+    if credentials is not None:
+        credentials.apply(c, listen, connect)
     return c
 
 
@@ -147,10 +153,11 @@ class FormationBus:
     def __init__(
         self, swarm: str, formation: str, sysid: int, law_id: int, msg_dim: int,
         neighbours: dict[int, LinkEmulation], listen: list[str], connect: list[str], horizon_s: float,
-        seed: int = 0, mode: str = "peer", key: Secret | None = None,
+        seed: int = 0, mode: str = "peer", key: Secret | None = None, credentials_dir: Path | None = None,
     ) -> None:
         """``key``: the swarm's key; every packet then carries its MAC and packets without a valid
-        one are refused (``rx_unauth``)."""
+        one are refused (``rx_unauth``). ``credentials_dir``: the swarm's credentials directory
+        (autopilot.swarm.credentials): this vehicle authenticates to the router as vehicle-SYSID."""
         import zenoh
 
         self.prefix = f"sitl/{swarm}/{formation}/state"
@@ -170,7 +177,8 @@ class FormationBus:
         self._last_wall: dict[int, float] = {}
         self._queue: deque = deque()
         self.wakeup_fd: int | None = None  # a pipe written on every sample (lockstep waits on it)
-        self.session = zenoh.open(zenoh_config(listen, connect, mode))
+        creds = None if credentials_dir is None else BusCredentials(credentials_dir, vehicle_identity(sysid))
+        self.session = zenoh.open(zenoh_config(listen, connect, mode, creds))
         self.publisher = self.session.declare_publisher(
             f"{self.prefix}/{sysid}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
         )

@@ -1,8 +1,9 @@
 """Two hosts in two network namespaces joined by a veth pair (10.99.0.1 <-> 10.99.0.2; tc netem delay
 and loss on the link where the kernel has netem, else the scenario's own emulated latency and loss),
-meeting through `sitl router` on host A: the formation flies; a partition of 4 s (the link down) is
-detected on both sides (every cross-host link lost; host B's vehicles, which meet through A's
-router, alone and holding) and the formation recovers when it heals."""
+meeting through `sitl router` on host A over TLS with the swarm's credentials: the formation flies;
+a partition of 4 s (the link down) is detected on both sides (every cross-host link lost; host B's
+vehicles, which meet through A's router, alone and holding) and the formation recovers when it
+heals."""
 
 from __future__ import annotations
 
@@ -18,10 +19,11 @@ import numpy as np
 import pytest
 
 from autopilot.spec import load_scenario
+from sim.credentials import make_credentials
 from tests.sitl.logs import events, formation_error, track
 
 A, B = "vtolA", "vtolB"
-ROUTER = "tcp/10.99.0.1:7446"
+ROUTER = "tls/10.99.0.1:7447"  # with the swarm's credentials (sitl credentials)
 SPEED = 4.0
 
 
@@ -79,9 +81,11 @@ def test_two_hosts_through_a_router_detect_a_partition_and_recover(two_hosts, tm
     epoch = time.time() + 10.0  # both hosts load the compiled kernels first
     # the link's own delay and loss: netem's 5 ms / 1 % where the kernel has it, else the bus's emulation
     lossy = [] if two_hosts else ["--latency", "0.1,loss=0.01"]
+    creds = tmp_path / "creds"
+    make_credentials(creds, scn.n, hosts=["10.99.0.1"])
     common = ["up", "--formation", name, "--router", ROUTER, "--speed", str(SPEED), "--epoch", repr(epoch),
-              "--swarm", "ns", *lossy]
-    procs = [_start(A, ["router", "--listen", ROUTER], tmp_path / "router.out")]
+              "--swarm", "ns", "--bus-credentials", str(creds), *lossy]
+    procs = [_start(A, ["router", "--listen", ROUTER, "--credentials", str(creds)], tmp_path / "router.out")]
     time.sleep(1.0)
     procs.append(_start(A, [*common, "--ids", "1,2", "--state-dir", str(tmp_path / "A")], tmp_path / "a.out"))
     procs.append(_start(B, [*common, "--ids", "3,4", "--first-instance", "2", "--state-dir", str(tmp_path / "B")],
