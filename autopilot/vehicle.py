@@ -47,7 +47,7 @@ from .mavlink.ftp import FtpServer
 from .mavlink.geodesy import Home
 from .mavlink.link import MavLink
 from .mavlink.metadata import ComponentMetadata
-from .mavlink.mission import MissionServer, to_fence, to_mission_items
+from .mavlink.mission import MissionServer, to_fence, to_mission_items, to_rally
 from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from .mavlink.signing import SigningKey
@@ -856,6 +856,7 @@ class Vehicle:
         if self.mission.fence_version != self._fence_version:
             self._fence_version = self.mission.fence_version
             self.fence = to_fence(self.mission.stores[m.MAV_MISSION_TYPE_FENCE], self.home)
+            self.modes.rally_ne_m = to_rally(self.mission.stores[m.MAV_MISSION_TYPE_RALLY], self.home)
         if self.mission.version == self._mission_version and not force:
             return
         self._mission_version = self.mission.version

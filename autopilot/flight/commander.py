@@ -28,7 +28,7 @@ Failsafe = Callable[["Commander", float], "FailsafeAction | None"]
 
 
 class Commander:
-    """Turns requests into mode changes. ``params`` is read for MIS_TAKEOFF_ALT, RTL_RETURN_ALT,
+    """Turns requests into mode changes. ``params`` is read for MIS_TAKEOFF_ALT, RTL_RETURN_ALT, RTL_TYPE,
     MPC_LAND_SPEED, NAV_ACC_RAD, COM_DISARM_LAND; ``pre_arm()`` -> (ok, why); ``position()`` -> the
     position estimate (NED m); ``stop_point()`` -> where the reference comes to rest if braked now;
     ``on_liftoff()`` is called when the vehicle leaves the ground (the reference restarts there);
@@ -110,6 +110,7 @@ class Commander:
 
     def rtl(self) -> tuple[bool, str]:
         self.leave_formation()
+        self.modes.rtl_type = int(self.params["RTL_TYPE"])
         return self.modes.rtl(self.position(), self.params["RTL_RETURN_ALT"])
 
     def hold(self) -> tuple[bool, str]:
@@ -172,6 +173,7 @@ class Commander:
     def tick(self, t_s: float) -> list[ModeEvent]:
         """Run the failsafes at sim time ``t_s`` (every loop pass); returns the events to report."""
         events: list[ModeEvent] = []
+        self.modes.rtl_type = int(self.params["RTL_TYPE"])  # a mission's RTL item goes where RTL would
         for check in self.failsafes:
             action = check(self, t_s)
             if action is None:

@@ -107,6 +107,9 @@ class FlightModes:
         self.takeoff_alt_m = 2.5
         self._land_xy: np.ndarray | None = None
         self._rtl_alt = 0.0
+        self.rally_ne_m = np.zeros((0, 2))  # rally points (K, 2), north/east m in the home frame
+        self.rtl_type = 0  # PX4's RTL_TYPE: 0 the closest of home and the rally points, 1 a rally point
+        self._rtl_dest = self.home_ned_m[:2].copy()  # where this RTL lands (north, east m)
         self._offboard_pos: np.ndarray | None = None
         self._offboard_vel: np.ndarray | None = None
 
@@ -164,6 +167,19 @@ class FlightModes:
         self._land_xy = np.array(est_pos[:2], float)
         return True, "landing"
 
+    def return_point(self, est_pos: np.ndarray) -> tuple[np.ndarray, int | None]:
+        """Where RTL goes from ``est_pos`` (PX4's RTL_TYPE 0/1): (north, east m, the rally point's
+        index or None for home). Type 0: the closest of home and the rally points; type 1: the
+        closest rally point, home only if there is none."""
+        home = self.home_ned_m[:2]
+        if len(self.rally_ne_m) == 0:
+            return home.copy(), None
+        d = np.linalg.norm(self.rally_ne_m - np.asarray(est_pos[:2]), axis=1)
+        k = int(np.argmin(d))
+        if self.rtl_type == 0 and np.linalg.norm(home - np.asarray(est_pos[:2])) <= d[k]:
+            return home.copy(), None
+        return self.rally_ne_m[k].copy(), k
+
     def rtl(self, est_pos: np.ndarray, return_alt_m: float) -> tuple[bool, str]:
         if self.landed:
             return False, "RTL refused: on the ground"
@@ -172,7 +188,11 @@ class FlightModes:
         self._rtl_alt = min(est_pos[2], self.home_ned_m[2] - return_alt_m)
         self.target_pos = np.array([est_pos[0], est_pos[1], self._rtl_alt])
         self.target_vel = None
-        return True, "returning to launch"
+        self._rtl_dest, k = self.return_point(est_pos)
+        if k is None:
+            return True, "returning to launch"
+        dist = float(np.linalg.norm(self._rtl_dest - np.asarray(est_pos[:2])))
+        return True, f"returning to rally point {k + 1} ({dist:.0f} m)"
 
     def goto(self, pos_ned_m: np.ndarray) -> tuple[bool, str]:
         if self.landed or not self.armed:
@@ -227,6 +247,7 @@ class FlightModes:
         elif item.kind == "rtl":
             self._rtl_alt = min(est_pos[2], item.pos_ned_m[2])  # climb first if below the return altitude
             self.target_pos = np.array([est_pos[0], est_pos[1], self._rtl_alt])
+            self._rtl_dest = self.return_point(est_pos)[0]
         elif item.kind in ("delay", "speed"):
             if self.target_pos is None or not np.all(np.isfinite(self.target_pos)):
                 self.target_pos = np.array(est_pos, float)
@@ -286,11 +307,11 @@ class FlightModes:
             if item.kind == "rtl":
                 if self._mission_rtl_phase == 0 and abs(est_pos[2] - self._rtl_alt) < accept_radius:
                     self._mission_rtl_phase = 1
-                    self.target_pos = np.array([self.home_ned_m[0], self.home_ned_m[1], self._rtl_alt])
-                elif self._mission_rtl_phase == 1 and np.linalg.norm(est_pos[:2] - self.home_ned_m[:2]) < accept_radius:
+                    self.target_pos = np.array([self._rtl_dest[0], self._rtl_dest[1], self._rtl_alt])
+                elif self._mission_rtl_phase == 1 and np.linalg.norm(est_pos[:2] - self._rtl_dest) < accept_radius:
                     self._mission_rtl_phase = 2
                     self.target_pos = None
-                    self._land_xy = self.home_ned_m[:2].copy()
+                    self._land_xy = self._rtl_dest.copy()
                 return
             arrived = item.kind == "delay" or np.linalg.norm(est_pos - self.target_pos) < accept_radius
             if not arrived:
@@ -327,12 +348,12 @@ class FlightModes:
         elif self.mode == Mode.RTL:
             if self.rtl_phase == 0 and abs(est_pos[2] - self._rtl_alt) < accept_radius:
                 self.rtl_phase = 1
-                self.target_pos = np.array([self.home_ned_m[0], self.home_ned_m[1], self._rtl_alt])
-            elif self.rtl_phase == 1 and np.linalg.norm(est_pos[:2] - self.home_ned_m[:2]) < accept_radius:
+                self.target_pos = np.array([self._rtl_dest[0], self._rtl_dest[1], self._rtl_alt])
+            elif self.rtl_phase == 1 and np.linalg.norm(est_pos[:2] - self._rtl_dest) < accept_radius:
                 self.rtl_phase = 2
                 self.land(est_pos)
                 self.mode = Mode.RTL
-                self._land_xy = self.home_ned_m[:2].copy()
+                self._land_xy = self._rtl_dest.copy()
         elif self.mode == Mode.MISSION:
             if not self.mission or self.mission_seq >= len(self.mission):  # never index a mission gone
                 self.mode = Mode.HOLD

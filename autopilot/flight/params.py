@@ -64,6 +64,9 @@ TABLE: tuple[ParamDef, ...] = (
     P("MPC_JERK_MAX", 6.0, 0.5, 50, "m/s^3", "jerk limit of the reference"),
     P("MPC_LAND_SPEED", 0.7, 0.2, 3, "m/s", "final descent speed in LAND"),
     P("RTL_RETURN_ALT", 10.0, 1, 150, "m", "return altitude above home in RTL"),
+    E("RTL_TYPE", 0, ((0, "Return to closest safe point (home or rally point)"),
+                      (1, "Return to closest rally point (home if none)")),
+      "where RTL goes (PX4's 0 and 1; the mission-landing types are not modelled)"),
     P("NAV_ACC_RAD", 0.5, 0.05, 10, "m", "waypoint acceptance radius"),
     P("COM_DISARM_LAND", 2.0, 0, 20, "s", "disarm this long after touchdown (0: never)"),
     # the tracking law (Theorem 4.1 / 4.2)

@@ -199,6 +199,12 @@ def fence_polygons_consistent(items: list[Item]) -> str | None:
     return None
 
 
+def to_rally(items: list[Item], home) -> np.ndarray:
+    """Stored RALLY items -> their north/east positions (K, 2) in metres about ``home``."""
+    ne = [home.to_ned(it.x / 1e7, it.y / 1e7, home.alt_m)[:2] for it in items]
+    return np.array(ne, float).reshape(-1, 2)
+
+
 def to_fence(items: list[Item], home) -> Fence:
     """Stored FENCE items -> the shapes in local north/east metres about ``home`` (the geodetic origin)."""
     fence = Fence()

@@ -247,3 +247,47 @@ def test_fence_polygons_and_circles_uploaded_as_qgc_does_refuse_and_act(make_veh
     pump(v)
     v.sync_mission()
     assert v.fence.empty and not v.mission.stores[m.MAV_MISSION_TYPE_RALLY]
+
+
+def _rtl_from(v, n_m: float, e_m: float) -> tuple[np.ndarray, list[str]]:
+    """Fly out to (n_m, e_m) at 5 m, command RTL, fly until landed: (where it landed NE, what it said)."""
+    home = Home()
+    assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+    assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    fly(v, 6)
+    lat, lon, _ = home.to_geodetic(n_m, e_m, -5.0)
+    assert send_command(v, m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+    fly(v, 15)
+    said = len(v.statustexts)
+    assert send_command(v, m.MAV_CMD_NAV_RETURN_TO_LAUNCH) == m.MAV_RESULT_ACCEPTED
+    for _ in range(60):
+        fly(v, 1)
+        if v.modes.landed:
+            break
+    assert v.modes.landed
+    return v.x[0:2].copy(), [t for _, t in v.statustexts[said:]]
+
+
+def test_rtl_goes_to_the_closest_safe_point_as_rtl_type_says(make_vehicle):
+    rally = [(m.MAV_CMD_NAV_RALLY_POINT, 0, 30.0, 10.0, 5.0), (m.MAV_CMD_NAV_RALLY_POINT, 0, -30.0, 0.0, 5.0)]
+    # RTL_TYPE 0: the closest of home and the rally points -- from (25, 5) the first rally point
+    v = make_vehicle()
+    assert _upload(v, m.MAV_MISSION_TYPE_RALLY, rally) == m.MAV_MISSION_ACCEPTED
+    where, said = _rtl_from(v, 25.0, 5.0)
+    assert np.linalg.norm(where - [30.0, 10.0]) < 1.0, where
+    assert any("rally point 1" in t for t in said), said
+    # ... and from (5, 0) home
+    v = make_vehicle()
+    assert _upload(v, m.MAV_MISSION_TYPE_RALLY, rally) == m.MAV_MISSION_ACCEPTED
+    where, said = _rtl_from(v, 5.0, 0.0)
+    assert np.linalg.norm(where) < 1.0 and any("returning to launch" in t for t in said), (where, said)
+    # RTL_TYPE 1: a rally point even when home is closer (the second one, 30 m south)
+    v = make_vehicle(RTL_TYPE=1)
+    assert _upload(v, m.MAV_MISSION_TYPE_RALLY, rally) == m.MAV_MISSION_ACCEPTED
+    where, said = _rtl_from(v, -5.0, 0.0)
+    assert np.linalg.norm(where - [-30.0, 0.0]) < 1.0, where
+    # no rally points: home whatever the type
+    v = make_vehicle(RTL_TYPE=1)
+    where, _ = _rtl_from(v, 10.0, 0.0)
+    assert np.linalg.norm(where) < 1.0
+    assert BY_NAME["RTL_TYPE"].check(2) is not None  # mission-landing returns: refused, not ignored

@@ -39,7 +39,7 @@ HOME = Home()
 def _commander(**kw) -> tuple[Commander, dict]:
     fm = FlightModes()
     seen = {"liftoff": 0, "t": 0.0}
-    params = {"MIS_TAKEOFF_ALT": 2.5, "RTL_RETURN_ALT": 10.0, "MPC_LAND_SPEED": 0.7, "NAV_ACC_RAD": 0.5,
+    params = {"MIS_TAKEOFF_ALT": 2.5, "RTL_RETURN_ALT": 10.0, "RTL_TYPE": 0, "MPC_LAND_SPEED": 0.7, "NAV_ACC_RAD": 0.5,
               "COM_DISARM_LAND": 2.0}
     c = Commander(fm, params, kw.get("pre_arm", lambda: (True, "")), lambda: np.zeros(3), lambda: np.zeros(3),
                   lambda: seen.__setitem__("liftoff", seen["liftoff"] + 1), lambda: (False, "no formation"),
