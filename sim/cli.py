@@ -71,6 +71,65 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_batch(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    from autopilot.spec import ScenarioError, load_scenario
+
+    from .batch import BatchRunner, generate, plot_batch
+
+    console = Console()
+    try:
+        base = load_scenario(args.scenario)
+        scn = base if args.n is None else generate(base, args.n, args.graph, args.slots, args.spacing,
+                                                     args.radius, args.duration)
+        sel = [int(v) - 1 for v in args.log_vehicles.split(",")] if args.log_vehicles else None
+        runner = BatchRunner(scn, check=not args.unchecked, log_vehicles=sel,
+                             trajectory_every_s=args.trajectory_every)
+    except (ScenarioError, ValueError) as e:
+        console.print(f"[red]refused:[/] {e}")
+        return 2
+    duration = args.duration if args.duration is not None else scn.duration_s
+    if duration <= 0:
+        console.print("[red]error:[/] --duration must be > 0")
+        return 2
+    console.print(f"[bold]{scn.name}[/]: {scn.description}; law {scn.law.name}, {duration:g} s at "
+                  f"{scn.control_rate_hz:g} Hz")
+    res = runner.run(duration, progress=not args.quiet)
+    s = res.summary
+    out = Path(args.out) if args.out else Path("runs") / scn.name
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(s, indent=2))
+    tmp.replace(out / "summary.json")
+    np.savez_compressed(out / "batch.npz", t=res.t, formation_error_m=res.formation_error_m,
+                        velocity_error_m_s=res.velocity_error_m_s, thrust_max_n=res.thrust_max_n,
+                        selected_ids=res.selected + 1, x_selected=res.x_selected, traj_t=res.traj_t, traj=res.traj)
+    files = [out / "summary.json", out / "batch.npz"]
+    if not args.no_plots:
+        files += plot_batch(res, scn, out)
+    table = Table(title=f"{scn.name}: {s['vehicles']} vehicles, {s['links']} links")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    for name, val in (
+        ("formation error over links, initial -> final (m)",
+         f"{s['initial_formation_error_m']:.3e} -> {s['final_formation_error_m']:.3e}"),
+        ("final velocity error (m/s)", f"{s['final_velocity_error_m_s']:.3e}"),
+        ("max thrust / a-priori bound (N)", f"{s['max_thrust_n']:.2f} / {s['thrust_bound_n']:.2f}"),
+        ("samples lost on links", f"{s['link_samples_lost']} ({100 * s['link_loss_fraction']:.2f} %)"),
+        ("wall time (s) / real-time factor", f"{s['wall_time_s']:.2f} / {s['real_time_factor']:.2f}x"),
+        ("cost per vehicle-step (us)", f"{s['cost_per_vehicle_step_us']:.3f}"),
+    ):
+        table.add_row(name, val)
+    console.print(table)
+    console.print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
 def _cmd_up(args: argparse.Namespace) -> int:
     from .launcher import print_table, start_swarm, stop_pids
 
@@ -180,6 +239,22 @@ def main(argv: list[str] | None = None) -> int:
     sc.add_argument("--unchecked", action="store_true", help="run even if a condition of the theorem fails")
     sc.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     sc.add_argument("--quiet", action="store_true", help="no progress bar")
+    bt = sub.add_parser("batch", help="fly a large formation in one compiled pass per period (N up to 10 000)")
+    bt.add_argument("scenario", nargs="?", default="thesis-5.1",
+                    help="the scenario, or with -n the base whose law, gains, reference and latency are copied")
+    bt.add_argument("-n", type=int, help="generate a formation of N vehicles from the scenario")
+    bt.add_argument("--graph", choices=("ring", "grid", "rgg"), default="ring", help="links (with -n)")
+    bt.add_argument("--slots", choices=("circle", "grid"), default="circle", help="slot layout (with -n)")
+    bt.add_argument("--spacing", type=float, default=3.0, help="slot spacing in m (with -n)")
+    bt.add_argument("--radius", type=float, help="rgg: link slots closer than this (m; default 1.6 x spacing)")
+    bt.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    bt.add_argument("--log-vehicles", help="vehicle ids logged in full at the log rate (default: 1-4)")
+    bt.add_argument("--trajectory-every", type=float, default=1.0,
+                    help="every vehicle's state every this many s (0: statistics only; default 1)")
+    bt.add_argument("--out", help="output directory (default: runs/NAME)")
+    bt.add_argument("--unchecked", action="store_true", help="run even if a condition of the theorem fails")
+    bt.add_argument("--no-plots", action="store_true")
+    bt.add_argument("--quiet", action="store_true", help="no progress bar")
     up = sub.add_parser("up", help="start a swarm of vehicle processes")
     up.add_argument("-n", type=int, help="number of vehicles (default: the formation's)")
     up.add_argument("--formation", help="fly this scenario's formation over the bus (built-in name or YAML)")
@@ -237,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_scenario(args)
     if args.command == "up":
         return _cmd_up(args)
+    if args.command == "batch":
+        return _cmd_batch(args)
     if args.command == "down":
         return _cmd_down(args)
     if args.command == "supervise":

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot.control.jit import njit
-from autopilot.control.laws import evaluate, exchange
+from autopilot.control.laws import evaluate, exchange_row
 from autopilot.control.packed import (
     integrate_aux,
     unpack_aux,
@@ -23,22 +23,35 @@ from autopilot.control.packed import (
     unpack_ref,
 )
 from autopilot.control.reference import generator_step
-from autopilot.control.types import Neighbours
+from autopilot.control.types import Estimate, Neighbours
+from autopilot.control.vec import mat3, v3
 
-from .rotors import rotor_step
-from .vehicle import rk4_step
-from .world import apply_noise, ground_contact
+from .rotors import rotor_update
+from .vehicle import rk4_tuple
+from .world import ground_contact13, noisy13
+
+
+@njit
+def as13(x):
+    """The 13-state (array row or tuple) as a 13-tuple."""
+    return (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12])
+
+
+@njit
+def store13(out: np.ndarray, t) -> None:
+    for k in range(13):
+        out[k] = t[k]
 
 
 @njit
 def physics_period(
-    x: np.ndarray,
+    x,
     thrust_cmd_n: float,
-    torque_cmd_frd_nm: np.ndarray,
+    torque_cmd_frd_nm,
     force_ext_ned_n: np.ndarray,
     mass_kg: float,
-    inertia: np.ndarray,
-    inertia_inv: np.ndarray,
+    inertia,
+    inertia_inv,
     gravity: float,
     dt_phys: float,
     n_sub: int,
@@ -50,27 +63,27 @@ def physics_period(
     rotor_lag: float,
     ground_on: bool,
     ground_down_m: float,
-) -> tuple[np.ndarray, float, np.ndarray, int, int]:
+):
     """``n_sub`` RK4 steps of one vehicle with a held command, through the rotor model (which
-    updates ``rotor_thrust`` (4,) in place) and the ground plane. Returns (x, applied thrust,
-    applied torque, rotor saturation seen, landed)."""
-    xi = x.copy()
+    updates ``rotor_thrust`` (4,) in place) and the ground plane. ``inertia``/``inertia_inv``:
+    3x3 tuple matrices (vec.mat3). Returns (x as a 13-tuple, applied thrust, applied torque (3
+    floats), rotor saturation seen, landed). No allocation."""
+    xi = as13(x)
     thrust = thrust_cmd_n
-    torque = torque_cmd_frd_nm.copy()
+    torque = v3(torque_cmd_frd_nm)
     weight = mass_kg * gravity
     sat_seen = 0
     landed = 0
     for _ in range(n_sub):
         if rotors_on:
-            f, thrust, torque, sat = rotor_step(
+            thrust, torque, sat = rotor_update(
                 rotor_thrust, thrust_cmd_n, torque_cmd_frd_nm, alloc, alloc_inv, rotor_max_n, rotor_lag
             )
-            rotor_thrust[:] = f
             if sat:
                 sat_seen = 1
-        xi = rk4_step(xi, dt_phys, thrust, torque, force_ext_ned_n, mass_kg, inertia, inertia_inv, gravity)
+        xi = rk4_tuple(xi, dt_phys, thrust, torque, force_ext_ned_n, mass_kg, inertia, inertia_inv, gravity)
         if ground_on:
-            xi, landed = ground_contact(xi, ground_down_m, thrust, weight)
+            xi, landed = ground_contact13(xi, ground_down_m, thrust, weight)
     return xi, thrust, torque, sat_seen, landed
 
 
@@ -108,13 +121,55 @@ def control_period(
     [rotor saturation seen, landed]).
     """
     n = x.shape[0]
-    r = unpack_ref(ref)
     x_new = np.empty_like(x)
     aux_new = aux.copy()
     cmd = np.zeros((n, 4))
     applied = np.zeros((n, 4))
     margin = np.zeros(n)
     flags = np.zeros((n, 2))
+    control_period_into(law_id, aux_new, x, est, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
+                        nb_weight, nb_offset, nb_msg, force_ext, dt_ctrl, n_sub, rotors_on, rotor_thrust, alloc,
+                        alloc_inv, rotor_max_n, rotor_lag, ground_on, ground_down_m, x_new, cmd, applied, margin,
+                        flags)
+    return x_new, aux_new, cmd, applied, margin, flags
+
+
+@njit
+def control_period_into(
+    law_id: int,
+    aux: np.ndarray,
+    x: np.ndarray,
+    est: np.ndarray,
+    ref: np.ndarray,
+    gain_rows: np.ndarray,
+    inertia: np.ndarray,
+    inertia_inv: np.ndarray,
+    k_omega_axis: np.ndarray,
+    nb_ptr: np.ndarray,
+    nb_weight: np.ndarray,
+    nb_offset: np.ndarray,
+    nb_msg: np.ndarray,
+    force_ext: np.ndarray,
+    dt_ctrl: float,
+    n_sub: int,
+    rotors_on: bool,
+    rotor_thrust: np.ndarray,
+    alloc: np.ndarray,
+    alloc_inv: np.ndarray,
+    rotor_max_n: float,
+    rotor_lag: float,
+    ground_on: bool,
+    ground_down_m: float,
+    x_out: np.ndarray,
+    cmd: np.ndarray,
+    applied: np.ndarray,
+    margin: np.ndarray,
+    flags: np.ndarray,
+) -> None:
+    """:func:`control_period` into given arrays: ``aux`` is integrated in place, the new states
+    go to ``x_out`` (may be ``x`` itself: each vehicle's row is read before it is written)."""
+    n = x.shape[0]
+    r = unpack_ref(ref)
     dt_phys = dt_ctrl / n_sub
     for i in range(n):
         g = unpack_gains(gain_rows[i], inertia[i], k_omega_axis[i])
@@ -122,21 +177,24 @@ def control_period(
         a1 = nb_ptr[i + 1]
         nb = Neighbours(nb_weight[a0:a1], nb_offset[a0:a1], nb_msg[a0:a1])
         out = evaluate(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, nb, g)
-        integrate_aux(aux_new[i], out.aux_rate, dt_ctrl)
+        integrate_aux(aux[i], out.aux_rate, dt_ctrl)
         margin[i] = out.extraction_margin
         cmd[i, 0] = out.thrust_n
-        cmd[i, 1:] = out.torque_frd_nm
+        cmd[i, 1] = out.torque_frd_nm[0]
+        cmd[i, 2] = out.torque_frd_nm[1]
+        cmd[i, 3] = out.torque_frd_nm[2]
         xi, thrust, torque, sat, landed = physics_period(
-            x[i], out.thrust_n, out.torque_frd_nm, force_ext[i], g.mass_kg, inertia[i], inertia_inv[i],
+            x[i], out.thrust_n, out.torque_frd_nm, force_ext[i], g.mass_kg, mat3(inertia[i]), mat3(inertia_inv[i]),
             g.gravity_m_s2, dt_phys, n_sub, rotors_on, rotor_thrust[i], alloc, alloc_inv, rotor_max_n,
             rotor_lag, ground_on, ground_down_m,
         )
         flags[i, 0] = sat
         flags[i, 1] = landed
-        x_new[i, :] = xi
+        store13(x_out[i], xi)
         applied[i, 0] = thrust
-        applied[i, 1:] = torque
-    return x_new, aux_new, cmd, applied, margin, flags
+        applied[i, 1] = torque[0]
+        applied[i, 2] = torque[1]
+        applied[i, 3] = torque[2]
 
 
 @njit
@@ -179,6 +237,8 @@ def vehicle_periods(
     the last estimate (13,)).
     """
     g = unpack_gains(gain_row, inertia, k_omega_axis)
+    j = mat3(inertia)
+    j_inv = mat3(inertia_inv)
     nb = Neighbours(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 0)))
     cmd = np.zeros(4)
     applied = np.zeros(4)
@@ -187,33 +247,47 @@ def vehicle_periods(
     landed = 0
     dt_phys = dt_ctrl / n_sub
     aux = aux.copy()
-    est = x
+    xt = as13(x)
+    est = xt
     for k in range(n):
-        est = apply_noise(x, noise[k], noise_scales, gyro_bias)
+        est = noisy13(xt, noise[k], noise_scales, gyro_bias)
         if flying:
             ref = generator_step(ref, dt_ctrl, limits[0], limits[1], limits[2], limits[3], limits[4],
                                  target_pos, target_vel)
-            out = evaluate(law_id, unpack_aux(aux), unpack_est(est), unpack_ref(ref), nb, g)
+            out = evaluate(law_id, unpack_aux(aux), Estimate((est[0], est[1], est[2]), (est[3], est[4], est[5]),
+                                                             (est[6], est[7], est[8], est[9]),
+                                                             (est[10], est[11], est[12])),
+                           unpack_ref(ref), nb, g)
             integrate_aux(aux, out.aux_rate, dt_ctrl)
             cmd[0] = out.thrust_n
-            cmd[1:] = out.torque_frd_nm
+            cmd[1] = out.torque_frd_nm[0]
+            cmd[2] = out.torque_frd_nm[1]
+            cmd[3] = out.torque_frd_nm[2]
             if out.extraction_margin < margin:
                 margin = out.extraction_margin
         else:
             cmd[:] = 0.0
             cmd[0] = idle_thrust_n
             ref = np.zeros((5, 3))
-            ref[0] = est[0:3]
+            ref[0, 0] = est[0]
+            ref[0, 1] = est[1]
+            ref[0, 2] = est[2]
             aux[:] = 0.0
-        x, thrust, torque, sat, landed = physics_period(
-            x, cmd[0], cmd[1:].copy(), force_ext, g.mass_kg, inertia, inertia_inv, g.gravity_m_s2, dt_phys, n_sub,
+        xt, thrust, torque, sat, landed = physics_period(
+            xt, cmd[0], (cmd[1], cmd[2], cmd[3]), force_ext, g.mass_kg, j, j_inv, g.gravity_m_s2, dt_phys, n_sub,
             rotors_on, rotor_thrust, alloc, alloc_inv, rotor_max_n, rotor_lag, True, 0.0,
         )
         if sat:
             sat_seen = 1
         applied[0] = thrust
-        applied[1:] = torque
-    return x, aux, ref, cmd, applied, margin, sat_seen, landed, est
+        applied[1] = torque[0]
+        applied[2] = torque[1]
+        applied[3] = torque[2]
+    x_out = np.empty(13)
+    store13(x_out, xt)
+    est_out = np.empty(13)
+    store13(est_out, est)
+    return x_out, aux, ref, cmd, applied, margin, sat_seen, landed, est_out
 
 
 @njit
@@ -254,29 +328,41 @@ def formation_periods(
     applied (4,), min extraction margin, exchanged (n, d)).
     """
     g = unpack_gains(gain_row, inertia, k_omega_axis)
+    j = mat3(inertia)
+    j_inv = mat3(inertia_inv)
     cmd = np.zeros(4)
     applied = np.zeros(4)
     margin = np.inf
     out_msgs = np.zeros((n, msg_dim))
     dt_phys = dt_ctrl / n_sub
     aux = aux.copy()
+    xt = as13(x)
     for k in range(n):
-        est = apply_noise(x, noise[k], noise_scales, gyro_bias)
+        est = noisy13(xt, noise[k], noise_scales, gyro_bias)
         r = unpack_ref(refs[k])
         a = unpack_aux(aux)
-        e = unpack_est(est)
-        out_msgs[k, :] = exchange(law_id, a, e, r, g)
+        e = Estimate((est[0], est[1], est[2]), (est[3], est[4], est[5]), (est[6], est[7], est[8], est[9]),
+                     (est[10], est[11], est[12]))
+        row = exchange_row(law_id, a, e, r, g)
+        for c in range(msg_dim):
+            out_msgs[k, c] = row[c]
         nb = Neighbours(nb_weight, nb_offset, nb_msgs[k])
         out = evaluate(law_id, a, e, r, nb, g)
         integrate_aux(aux, out.aux_rate, dt_ctrl)
         cmd[0] = out.thrust_n
-        cmd[1:] = out.torque_frd_nm
+        cmd[1] = out.torque_frd_nm[0]
+        cmd[2] = out.torque_frd_nm[1]
+        cmd[3] = out.torque_frd_nm[2]
         if out.extraction_margin < margin:
             margin = out.extraction_margin
-        x, thrust, torque, sat, landed = physics_period(
-            x, cmd[0], cmd[1:].copy(), force_ext, g.mass_kg, inertia, inertia_inv, g.gravity_m_s2, dt_phys, n_sub,
+        xt, thrust, torque, sat, landed = physics_period(
+            xt, out.thrust_n, out.torque_frd_nm, force_ext, g.mass_kg, j, j_inv, g.gravity_m_s2, dt_phys, n_sub,
             rotors_on, rotor_thrust, alloc, alloc_inv, rotor_max_n, rotor_lag, ground_on, 0.0,
         )
         applied[0] = thrust
-        applied[1:] = torque
-    return x, aux, cmd, applied, margin, out_msgs
+        applied[1] = torque[0]
+        applied[2] = torque[1]
+        applied[3] = torque[2]
+    x_out = np.empty(13)
+    store13(x_out, xt)
+    return x_out, aux, cmd, applied, margin, out_msgs

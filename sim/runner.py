@@ -53,7 +53,11 @@ class RunResult:
 class Runner:
     """Holds the state of one scenario run; :meth:`run` advances it to the end."""
 
-    def __init__(self, scn: Scenario, check: bool = True) -> None:
+    def __init__(self, scn: Scenario, check: bool = True, compiled: bool = True) -> None:
+        """``compiled``: :meth:`run` advances whole chunks of periods in one compiled call
+        (:mod:`sim.batch`, the same law code and delay semantics) when the scenario has no wind,
+        sensor noise, jitter or loss; False keeps this class's per-period loop (:meth:`step`, the
+        reference the batch pass is tested against)."""
         bad = failed(scn.verdicts)
         if check and bad:
             raise ScenarioRefused(
@@ -119,6 +123,15 @@ class Runner:
         self.rotor_saturated = np.zeros(n, dtype=bool)
         self.cmd = np.zeros((n, 4))
         self.applied = np.zeros((n, 4))
+        self.compiled = compiled and self._batch_semantics_equal()
+
+    def _batch_semantics_equal(self) -> bool:
+        """The batch pass flies this scenario sample for sample as :meth:`step` does: no per-vehicle
+        random processes (wind, sensor noise) and no random link emulation (jitter, loss: the
+        batch pass draws those from its own generator)."""
+        rz = self.scn.realism
+        ideal = all(e.jitter_s <= 0 and e.loss <= 0 for lk in self.scn.links for e in (lk.emu_ij, lk.emu_ji))
+        return rz.wind is None and rz.sensor_noise is None and ideal
 
     def warm_up(self) -> None:
         """Compile (or load from the disk cache) the kernels on copies of the state, so that a first
@@ -174,6 +187,8 @@ class Runner:
     def run(self, duration_s: float | None = None, progress: bool = False) -> RunResult:
         scn = self.scn
         duration = scn.duration_s if duration_s is None else duration_s
+        if self.compiled and self.step_index == 0:
+            return self._run_compiled(duration, progress)
         n_steps = int(round(duration / self.dt_ctrl))
         log_every = max(1, int(round(scn.control_rate_hz / scn.log_rate_hz)))
         n_log = n_steps // log_every + 1
@@ -217,6 +232,29 @@ class Runner:
         fe, ve = self._errors(x_log, r_log)
         summary = self._summary(t_log, fe, ve, a_log, wall, duration)
         return RunResult(t_log, x_log, a_log, r_log, fe, ve, summary, wall)
+
+    def _run_compiled(self, duration: float, progress: bool) -> RunResult:
+        """:meth:`run` through the batch pass (every vehicle logged), then this runner's state and
+        summary as if :meth:`step` had flown it."""
+        from .batch import BatchRunner
+
+        br = BatchRunner(self.scn, check=False, log_vehicles=list(range(self.scn.n)), chunk_s=0.5)
+        res = br.run(duration, progress=progress)
+        self.x, self.aux, self.cmd, self.applied = br.x, br.aux, br.cmd, br.applied
+        self.rotor_thrust = br.rotor_thrust
+        self.step_index = br.k
+        self.t = br.k * self.dt_ctrl
+        self.max_thrust_cmd = float(br.peaks[0])
+        self.min_margin = float(br.peaks[1])
+        self.rotor_saturated = br.sat_seen.copy()
+        a_log = res.applied_selected.copy()
+        if len(a_log):
+            a_log[0] = self._initial_applied()
+        r_log = self.scn.reference.arrays(res.t)
+        fe, ve = self._errors(res.x_selected, r_log)
+        wall = res.summary["wall_time_s"]
+        summary = self._summary(res.t, fe, ve, a_log, wall, duration)
+        return RunResult(res.t, res.x_selected, a_log, r_log, fe, ve, summary, wall)
 
     def _initial_applied(self) -> np.ndarray:
         out = np.zeros((self.scn.n, 4))

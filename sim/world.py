@@ -15,35 +15,33 @@ from autopilot.spec.plant import SensorNoiseParams, WindParams
 
 
 @njit
-def ground_contact(x: np.ndarray, ground_down_m: float, thrust_n: float, weight_n: float) -> tuple[np.ndarray, int]:
-    """Enforce the ground plane ``pos_d <= ground_down_m`` (NED: down positive).
+def ground_contact13(x, ground_down_m: float, thrust_n: float, weight_n: float):
+    """Enforce the ground plane ``pos_d <= ground_down_m`` (NED: down positive) on the 13-state
+    (array or tuple); returns (the state as a 13-tuple, landed flag). No allocation.
 
     A vehicle at or below the plane is put on it; downward velocity is removed; while the thrust
     cannot lift the weight it is landed: velocity and body rate are zeroed and roll/pitch are
-    levelled (a landed multirotor sits on its legs), yaw is kept. Returns (x, landed flag).
+    levelled (a landed multirotor sits on its legs), yaw is kept.
     """
     if x[2] < ground_down_m:
-        return x, 0
-    out = x.copy()
-    out[2] = ground_down_m
-    if out[5] > 0.0:
-        out[5] = 0.0
+        return (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12]), 0
     if thrust_n < weight_n:
-        out[3] = 0.0
-        out[4] = 0.0
-        out[5] = 0.0
-        out[10] = 0.0
-        out[11] = 0.0
-        out[12] = 0.0
-        # keep only the yaw part of the attitude
-        qx, qy, qz, qw = out[6], out[7], out[8], out[9]
+        qx, qy, qz, qw = x[6], x[7], x[8], x[9]
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        out[6] = 0.0
-        out[7] = 0.0
-        out[8] = math.sin(0.5 * yaw)
-        out[9] = math.cos(0.5 * yaw)
-        return out, 1
-    return out, 0
+        return (x[0], x[1], ground_down_m, 0.0, 0.0, 0.0, 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw),
+                0.0, 0.0, 0.0), 1
+    vd = x[5] if x[5] <= 0.0 else 0.0
+    return (x[0], x[1], ground_down_m, x[3], x[4], vd, x[6], x[7], x[8], x[9], x[10], x[11], x[12]), 0
+
+
+@njit
+def ground_contact(x: np.ndarray, ground_down_m: float, thrust_n: float, weight_n: float) -> tuple[np.ndarray, int]:
+    """:func:`ground_contact13` on an array: returns (x (13,), landed flag)."""
+    t, landed = ground_contact13(x, ground_down_m, thrust_n, weight_n)
+    out = np.empty(13)
+    for k in range(13):
+        out[k] = t[k]
+    return out, landed
 
 
 class Wind:
@@ -109,27 +107,34 @@ class Sensors:
 
 
 @njit
-def apply_noise(x: np.ndarray, r: np.ndarray, scales: np.ndarray, gyro_bias: np.ndarray) -> np.ndarray:
-    """x (13,) plus white noise from the standard normals r (12,): position, velocity, a small
-    body rotation of the attitude, body rate plus bias. ``scales`` = (pos m, vel m/s, att rad, rate rad/s)."""
-    out = x.copy()
-    for k in range(3):
-        out[k] += scales[0] * r[k]
-        out[3 + k] += scales[1] * r[3 + k]
-        out[10 + k] += scales[3] * r[9 + k] + gyro_bias[k]
+def noisy13(x, r: np.ndarray, scales: np.ndarray, gyro_bias: np.ndarray):
+    """x (13,) plus white noise from the standard normals r (12,) as a 13-tuple: position, velocity,
+    a small body rotation of the attitude, body rate plus bias. ``scales`` = (pos m, vel m/s, att
+    rad, rate rad/s). No allocation."""
+    qx, qy, qz, qw = x[6], x[7], x[8], x[9]
     if scales[2] > 0.0:
         dx = 0.5 * scales[2] * r[6]
         dy = 0.5 * scales[2] * r[7]
         dz = 0.5 * scales[2] * r[8]
-        qx, qy, qz, qw = x[6], x[7], x[8], x[9]
         # Q (.) (d, 1): right-multiplication by a small body rotation
         nx = qw * dx + qx + (qy * dz - qz * dy)
         ny = qw * dy + qy + (qz * dx - qx * dz)
         nz = qw * dz + qz + (qx * dy - qy * dx)
         nw = qw - (qx * dx + qy * dy + qz * dz)
         n = math.sqrt(nx * nx + ny * ny + nz * nz + nw * nw)
-        out[6] = nx / n
-        out[7] = ny / n
-        out[8] = nz / n
-        out[9] = nw / n
+        qx, qy, qz, qw = nx / n, ny / n, nz / n, nw / n
+    return (x[0] + scales[0] * r[0], x[1] + scales[0] * r[1], x[2] + scales[0] * r[2],
+            x[3] + scales[1] * r[3], x[4] + scales[1] * r[4], x[5] + scales[1] * r[5],
+            qx, qy, qz, qw,
+            x[10] + scales[3] * r[9] + gyro_bias[0], x[11] + scales[3] * r[10] + gyro_bias[1],
+            x[12] + scales[3] * r[11] + gyro_bias[2])
+
+
+@njit
+def apply_noise(x: np.ndarray, r: np.ndarray, scales: np.ndarray, gyro_bias: np.ndarray) -> np.ndarray:
+    """:func:`noisy13` as an array (13,)."""
+    t = noisy13(x, r, scales, gyro_bias)
+    out = np.empty(13)
+    for k in range(13):
+        out[k] = t[k]
     return out

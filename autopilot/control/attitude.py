@@ -18,27 +18,24 @@ the estimated ``omega_d_dot = Psi1 - Psi2 w_hat``; the laws pass that estimate i
 
 from __future__ import annotations
 
-import numpy as np
-
 from .jit import njit
-from .quaternion import cross, q_bar, quat_inv, quat_mul, rot_ned_to_body, skew
+from .quaternion import q_bar, quat_inv, quat_mul, rot_ned_to_body
+from .vec import add, axpy, cross, dot, matTvec, matvec, mul, scale, sub, v3
 
 
 @njit
-def attitude_error(
-    quat_xyzw: np.ndarray, rate_frd: np.ndarray, quat_d_xyzw: np.ndarray, rate_d_frd: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def attitude_error(quat_xyzw, rate_frd, quat_d_xyzw, rate_d_frd):
     """(2.13), (2.15), (2.17): error quaternion Q~ = Q_d^-1 (.) Q, R(Q~), and omega~ (FRD, rad/s)."""
     err = quat_mul(quat_inv(quat_d_xyzw), quat_xyzw)
     r_err = rot_ned_to_body(err)
-    rate_err = rate_frd - r_err @ rate_d_frd
+    rate_err = sub(rate_frd, matvec(r_err, rate_d_frd))
     return err, r_err, rate_err
 
 
 @njit
-def thrust_perturbation(thrust_over_mass: float, r_body: np.ndarray, err_xyzw: np.ndarray) -> np.ndarray:
+def thrust_perturbation(thrust_over_mass: float, r_body, err_xyzw) -> tuple[float, float, float]:
     """(2T/m) R(Q)^T S(qbar) q~ (NED, m/s^2): the translational perturbation of (4.11)/(5.1)."""
-    return 2.0 * thrust_over_mass * (r_body.T @ (skew(q_bar(err_xyzw)) @ err_xyzw[:3]))
+    return scale(2.0 * thrust_over_mass, matTvec(r_body, cross(q_bar(err_xyzw), err_xyzw)))
 
 
 @njit
@@ -47,55 +44,53 @@ def beta_and_rate(
     k_q: float,
     thrust_over_mass: float,
     thrust_over_mass_dot: float,
-    err_xyzw: np.ndarray,
-    rate_err: np.ndarray,
-    r_body: np.ndarray,
-    rate_frd: np.ndarray,
-    y: np.ndarray,
-    y_dot: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
+    err_xyzw,
+    rate_err,
+    r_body,
+    rate_frd,
+    y,
+    y_dot,
+):
     """beta and d(beta)/dt of the compensating family; y = y_dot = 0 gives the plain beta.
 
     ``thrust_over_mass`` is T/m (m/s^2), ``y``/``y_dot`` a translational error in NED and its rate.
     """
-    q = err_xyzw[:3]
+    q = v3(err_xyzw)
     eta = err_xyzw[3]
-    q_dot = 0.5 * (eta * rate_err + cross(q, rate_err))
-    eta_dot = -0.5 * (q[0] * rate_err[0] + q[1] * rate_err[1] + q[2] * rate_err[2])
+    q_dot = scale(0.5, axpy(eta, rate_err, cross(q, rate_err)))
+    eta_dot = -0.5 * dot(q, rate_err)
     qb = q_bar(err_xyzw)
-    qb_dot = np.empty(3)
-    qb_dot[0] = q_dot[1]
-    qb_dot[1] = -q_dot[0]
-    qb_dot[2] = -eta_dot
+    qb_dot = (q_dot[1], -q_dot[0], -eta_dot)
     c = 2.0 * thrust_over_mass / k_q
     c_dot = 2.0 * thrust_over_mass_dot / k_q  # erratum 4: = -(2m/(k_q T)) (g e3 - F)^T F_dot
-    ry = r_body @ y
-    s_t = skew(qb).T
-    beta = -k_beta * q + c * (s_t @ ry)
+    ry = matvec(r_body, y)
+    # S(qbar)^T v = -qbar x v
+    s_t_ry = cross(ry, qb)
+    beta = axpy(-k_beta, q, scale(c, s_t_ry))
     # d/dt (S(qbar)^T R) = S(qbar_dot)^T R - S(qbar)^T S(omega) R
-    d_ry = skew(qb_dot).T @ ry - s_t @ cross(rate_frd, ry)
-    beta_dot = -k_beta * q_dot + c_dot * (s_t @ ry) + c * (d_ry + s_t @ (r_body @ y_dot))
+    d_ry = sub(cross(ry, qb_dot), cross(cross(rate_frd, ry), qb))
+    inner = add(d_ry, cross(matvec(r_body, y_dot), qb))
+    beta_dot = add(axpy(-k_beta, q_dot, scale(c_dot, s_t_ry)), scale(c, inner))
     return beta, beta_dot
 
 
 @njit
 def tracking_torque(
-    inertia: np.ndarray,
+    inertia,
     k_q: float,
-    k_omega_axis: np.ndarray,
-    rate_frd: np.ndarray,
-    err_xyzw: np.ndarray,
-    r_err: np.ndarray,
-    rate_err: np.ndarray,
-    rate_d_frd: np.ndarray,
-    rate_d_dot_frd: np.ndarray,
-    beta: np.ndarray,
-    beta_dot: np.ndarray,
-) -> np.ndarray:
-    """Torque (5.13) with H of (5.15), FRD N m. ``k_omega_axis`` is the per-axis damping gain."""
-    h = (
-        cross(rate_frd, inertia @ rate_frd)
-        - inertia @ cross(rate_err, r_err @ rate_d_frd)
-        + inertia @ (r_err @ rate_d_dot_frd)
-    )
-    return h + inertia @ beta_dot - k_q * err_xyzw[:3] - k_omega_axis * (rate_err - beta)
+    k_omega_axis,
+    rate_frd,
+    err_xyzw,
+    r_err,
+    rate_err,
+    rate_d_frd,
+    rate_d_dot_frd,
+    beta,
+    beta_dot,
+) -> tuple[float, float, float]:
+    """Torque (5.13) with H of (5.15), FRD N m. ``inertia``: a 3x3 tuple matrix (see vec.mat3);
+    ``k_omega_axis`` the per-axis damping gain."""
+    h = add(sub(cross(rate_frd, matvec(inertia, rate_frd)),
+                matvec(inertia, cross(rate_err, matvec(r_err, rate_d_frd)))),
+            matvec(inertia, matvec(r_err, rate_d_dot_frd)))
+    return sub(sub(add(h, matvec(inertia, beta_dot)), scale(k_q, err_xyzw)), mul(k_omega_axis, sub(rate_err, beta)))

@@ -13,40 +13,28 @@ each law only supplies its auxiliary input u and u_dot.
 
 from __future__ import annotations
 
-import numpy as np
-
 from .jit import njit
 from .saturation import chi, h_diag, h_dot_diag
+from .vec import axpy, mul, scale, sub
 
 
 @njit
-def theta_force(theta: np.ndarray, theta_dot: np.ndarray, acc_d: np.ndarray, k_p: float, k_d: float) -> np.ndarray:
+def theta_force(theta, theta_dot, acc_d, k_p: float, k_d: float) -> tuple[float, float, float]:
     """F of (5.4), NED m/s^2."""
-    return acc_d - k_p * chi(theta) - k_d * chi(theta_dot)
+    return sub(sub(acc_d, scale(k_p, chi(theta))), scale(k_d, chi(theta_dot)))
 
 
 @njit
-def theta_force_rate(
-    theta: np.ndarray, theta_dot: np.ndarray, theta_ddot: np.ndarray, jerk_d: np.ndarray, k_p: float, k_d: float
-) -> np.ndarray:
+def theta_force_rate(theta, theta_dot, theta_ddot, jerk_d, k_p: float, k_d: float) -> tuple[float, float, float]:
     """F_dot of (5.11)."""
-    return jerk_d - k_p * h_diag(theta) * theta_dot - k_d * h_diag(theta_dot) * theta_ddot
+    return sub(sub(jerk_d, scale(k_p, mul(h_diag(theta), theta_dot))), scale(k_d, mul(h_diag(theta_dot), theta_ddot)))
 
 
 @njit
 def theta_force_accel(
-    theta: np.ndarray,
-    theta_dot: np.ndarray,
-    theta_ddot: np.ndarray,
-    theta_dddot: np.ndarray,
-    snap_d: np.ndarray,
-    k_p: float,
-    k_d: float,
-) -> np.ndarray:
+    theta, theta_dot, theta_ddot, theta_dddot, snap_d, k_p: float, k_d: float
+) -> tuple[float, float, float]:
     """F_ddot of (5.12) / (6.9) with erratum 6 (the last term carries h, not hdot)."""
-    return (
-        snap_d
-        - k_p * h_dot_diag(theta, theta_dot) * theta_dot
-        - (k_p * h_diag(theta) + k_d * h_dot_diag(theta_dot, theta_ddot)) * theta_ddot
-        - k_d * h_diag(theta_dot) * theta_dddot
-    )
+    mid = axpy(k_p, h_diag(theta), scale(k_d, h_dot_diag(theta_dot, theta_ddot)))
+    return sub(sub(sub(snap_d, scale(k_p, mul(h_dot_diag(theta, theta_dot), theta_dot))), mul(mid, theta_ddot)),
+               scale(k_d, mul(h_diag(theta_dot), theta_dddot)))

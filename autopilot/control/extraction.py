@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .jit import njit
 
 # Below this value of gamma2 = |g e3 - F| + g - mu3 the extraction condition (4.8) is violated
@@ -23,7 +21,7 @@ GAMMA2_MIN = 1e-9
 
 
 @njit
-def extraction_margin(force_ned: np.ndarray, gravity: float) -> float:
+def extraction_margin(force_ned, gravity: float) -> float:
     """gamma2 of (4.10): > 0 iff (4.8) holds. Units m/s^2."""
     dx = -force_ned[0]
     dy = -force_ned[1]
@@ -33,8 +31,8 @@ def extraction_margin(force_ned: np.ndarray, gravity: float) -> float:
 
 
 @njit
-def extract(force_ned: np.ndarray, mass_kg: float, gravity: float) -> tuple[float, np.ndarray]:
-    """(4.6)-(4.7): thrust_n (N) and the desired attitude quat_xyzw.
+def extract(force_ned, mass_kg: float, gravity: float) -> tuple[float, tuple[float, float, float, float]]:
+    """(4.6)-(4.7): thrust_n (N) and the desired attitude quat_xyzw (4 floats).
 
     Raises nothing: when (4.8) fails the returned thrust is still m |g e3 - F| and the attitude is
     the nearest realisable one (inverted); callers check :func:`extraction_margin` first.
@@ -45,49 +43,34 @@ def extract(force_ned: np.ndarray, mass_kg: float, gravity: float) -> tuple[floa
     dz = gravity - mu3
     gamma1 = math.sqrt(mu1 * mu1 + mu2 * mu2 + dz * dz)
     thrust = mass_kg * gamma1
-    quat = np.zeros(4)
     if gamma1 <= 0.0:
-        quat[3] = 1.0
-        return thrust, quat
+        return thrust, (0.0, 0.0, 0.0, 1.0)
     eta2 = 0.5 + 0.5 * dz / gamma1  # m (g - mu3) / (2T)
     if eta2 < 0.0:
         eta2 = 0.0
     eta = math.sqrt(eta2)
     if eta < 1e-12:  # on the forbidden half-line: any rotation by pi about a horizontal axis
-        quat[0] = 1.0
-        return thrust, quat
+        return thrust, (1.0, 0.0, 0.0, 0.0)
     c = 1.0 / (2.0 * gamma1 * eta)
-    quat[0] = c * mu2
-    quat[1] = -c * mu1
-    quat[2] = 0.0
-    quat[3] = eta
-    return thrust, quat
+    return thrust, (c * mu2, -c * mu1, 0.0, eta)
 
 
 @njit
-def xi_matrix(force_ned: np.ndarray, gravity: float) -> np.ndarray:
-    """Xi(F) of (4.10), (3, 3), so that omega_d (FRD, rad/s) = Xi(F) @ F_dot."""
+def xi_matrix(force_ned, gravity: float):
+    """Xi(F) of (4.10), a 3x3 tuple matrix, so that omega_d (FRD, rad/s) = Xi(F) F_dot."""
     mu1 = force_ned[0]
     mu2 = force_ned[1]
     dz = gravity - force_ned[2]
     g1 = math.sqrt(mu1 * mu1 + mu2 * mu2 + dz * dz)
     g2 = g1 + dz
-    d = g1 * g1 * g2
-    xi = np.empty((3, 3))
-    xi[0, 0] = -mu1 * mu2
-    xi[0, 1] = -mu2 * mu2 + g1 * g2
-    xi[0, 2] = mu2 * g2
-    xi[1, 0] = mu1 * mu1 - g1 * g2
-    xi[1, 1] = mu1 * mu2
-    xi[1, 2] = -mu1 * g2
-    xi[2, 0] = mu2 * g1
-    xi[2, 1] = -mu1 * g1
-    xi[2, 2] = 0.0
-    return xi / d
+    r = 1.0 / (g1 * g1 * g2)
+    return ((-mu1 * mu2 * r, (-mu2 * mu2 + g1 * g2) * r, mu2 * g2 * r),
+            ((mu1 * mu1 - g1 * g2) * r, mu1 * mu2 * r, -mu1 * g2 * r),
+            (mu2 * g1 * r, -mu1 * g1 * r, 0.0))
 
 
 @njit
-def xi_matrix_dot(force_ned: np.ndarray, force_dot: np.ndarray, gravity: float) -> np.ndarray:
+def xi_matrix_dot(force_ned, force_dot, gravity: float):
     """d/dt Xi(F(t)) given F and F_dot: the matrix Xi-bar(F, F_dot) of (4.17)."""
     mu1 = force_ned[0]
     mu2 = force_ned[1]
@@ -102,31 +85,22 @@ def xi_matrix_dot(force_ned: np.ndarray, force_dot: np.ndarray, gravity: float) 
     g2d = g1d - m3d
     d = g1 * g1 * g2
     dd = 2.0 * g1 * g1d * g2 + g1 * g1 * g2d
-    n = np.empty((3, 3))
-    n[0, 0] = -mu1 * mu2
-    n[0, 1] = -mu2 * mu2 + g1 * g2
-    n[0, 2] = mu2 * g2
-    n[1, 0] = mu1 * mu1 - g1 * g2
-    n[1, 1] = mu1 * mu2
-    n[1, 2] = -mu1 * g2
-    n[2, 0] = mu2 * g1
-    n[2, 1] = -mu1 * g1
-    n[2, 2] = 0.0
-    nd = np.empty((3, 3))
-    nd[0, 0] = -(m1d * mu2 + mu1 * m2d)
-    nd[0, 1] = -2.0 * mu2 * m2d + g1d * g2 + g1 * g2d
-    nd[0, 2] = m2d * g2 + mu2 * g2d
-    nd[1, 0] = 2.0 * mu1 * m1d - (g1d * g2 + g1 * g2d)
-    nd[1, 1] = m1d * mu2 + mu1 * m2d
-    nd[1, 2] = -(m1d * g2 + mu1 * g2d)
-    nd[2, 0] = m2d * g1 + mu2 * g1d
-    nd[2, 1] = -(m1d * g1 + mu1 * g1d)
-    nd[2, 2] = 0.0
-    return nd / d - n * (dd / (d * d))
+    a = 1.0 / d
+    b = dd / (d * d)
+    # d/dt (N / d) = N_dot / d - N d_dot / d^2
+    return ((-(m1d * mu2 + mu1 * m2d) * a + mu1 * mu2 * b,
+             (-2.0 * mu2 * m2d + g1d * g2 + g1 * g2d) * a - (-mu2 * mu2 + g1 * g2) * b,
+             (m2d * g2 + mu2 * g2d) * a - mu2 * g2 * b),
+            ((2.0 * mu1 * m1d - (g1d * g2 + g1 * g2d)) * a - (mu1 * mu1 - g1 * g2) * b,
+             (m1d * mu2 + mu1 * m2d) * a - mu1 * mu2 * b,
+             -(m1d * g2 + mu1 * g2d) * a + mu1 * g2 * b),
+            ((m2d * g1 + mu2 * g1d) * a - mu2 * g1 * b,
+             -(m1d * g1 + mu1 * g1d) * a + mu1 * g1 * b,
+             0.0))
 
 
 @njit
-def thrust_rate_over_mass(force_ned: np.ndarray, force_dot: np.ndarray, gravity: float) -> float:
+def thrust_rate_over_mass(force_ned, force_dot, gravity: float) -> float:
     """d/dt (T/m) = -(g e3 - F).F_dot / |g e3 - F| (1/s * m/s^2); used by erratum 4's term."""
     dx = -force_ned[0]
     dy = -force_ned[1]

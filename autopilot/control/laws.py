@@ -101,8 +101,9 @@ def evaluate(
 
 
 @njit
-def exchange(law_id: int, aux: AuxState, est: Estimate, ref: Reference, gains: Gains) -> np.ndarray:
-    """The variables vehicle i publishes for its neighbours at this instant (law ``law_id``)."""
+def exchange_row(law_id: int, aux: AuxState, est: Estimate, ref: Reference, gains: Gains) -> tuple:
+    """The variables vehicle i publishes for its neighbours at this instant (law ``law_id``), as a
+    row of MSG_DIM_MAX floats: the law's msg_dim columns, then zeros (allocation-free)."""
     if law_id == 0 or law_id == 1:
         return exchange_none(aux, est, ref, gains)
     if law_id == 2 or law_id == 6:
@@ -118,3 +119,18 @@ def exchange(law_id: int, aux: AuxState, est: Estimate, ref: Reference, gains: G
     if law_id == 8:
         return exchange_thm6_3(aux, est, ref, gains)
     return exchange_thm6_4(aux, est, ref, gains)
+
+
+# msg_dim of each law id (LAWS), for compiled callers
+MSG_DIMS = tuple(s.msg_dim for s in sorted(LAWS.values(), key=lambda s: s.law_id))
+
+
+@njit
+def exchange(law_id: int, aux: AuxState, est: Estimate, ref: Reference, gains: Gains) -> np.ndarray:
+    """The exchanged variables as an array (msg_dim,) (see :func:`exchange_row`)."""
+    row = exchange_row(law_id, aux, est, ref, gains)
+    d = MSG_DIMS[law_id]
+    out = np.empty(d)
+    for k in range(d):
+        out[k] = row[k]
+    return out

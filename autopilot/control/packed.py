@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .jit import njit
-from .laws import exchange
+from .laws import exchange_row
 from .types import GAIN_NAMES, AuxState, Estimate, Gains, Reference
 
 # Column order of a packed gains row (see pack_gains).
@@ -39,30 +39,52 @@ def unpack_gains(row: np.ndarray, inertia: np.ndarray, k_omega_axis: np.ndarray)
 
 @njit
 def unpack_aux(a: np.ndarray) -> AuxState:
-    return AuxState(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7])
+    """A packed (8, 3) AuxState as an AuxState of tuples."""
+    return AuxState(_r3(a, 0), _r3(a, 1), _r3(a, 2), _r3(a, 3), _r3(a, 4), _r3(a, 5), _r3(a, 6), _r3(a, 7))
+
+
+@njit
+def _euler_row(aux: np.ndarray, k: int, rate, dt: float) -> None:
+    aux[k, 0] += dt * rate[0]
+    aux[k, 1] += dt * rate[1]
+    aux[k, 2] += dt * rate[2]
 
 
 @njit
 def integrate_aux(aux: np.ndarray, rate: AuxState, dt: float) -> None:
     """Explicit Euler on a packed (8, 3) AuxState in place; the memo row takes its new value."""
-    aux[0] += dt * rate.theta
-    aux[1] += dt * rate.theta_dot
-    aux[2] += dt * rate.alpha
-    aux[3] += dt * rate.alpha_dot
-    aux[4] += dt * rate.psi
-    aux[5] += dt * rate.xi_hat
-    aux[6] += dt * rate.nu
-    aux[7] = rate.memo
+    _euler_row(aux, 0, rate.theta, dt)
+    _euler_row(aux, 1, rate.theta_dot, dt)
+    _euler_row(aux, 2, rate.alpha, dt)
+    _euler_row(aux, 3, rate.alpha_dot, dt)
+    _euler_row(aux, 4, rate.psi, dt)
+    _euler_row(aux, 5, rate.xi_hat, dt)
+    _euler_row(aux, 6, rate.nu, dt)
+    aux[7, 0] = rate.memo[0]
+    aux[7, 1] = rate.memo[1]
+    aux[7, 2] = rate.memo[2]
+
+
+@njit
+def _t3(a: np.ndarray, k: int) -> tuple[float, float, float]:
+    return (a[k], a[k + 1], a[k + 2])
+
+
+@njit
+def _r3(a: np.ndarray, k: int) -> tuple[float, float, float]:
+    return (a[k, 0], a[k, 1], a[k, 2])
 
 
 @njit
 def unpack_est(x: np.ndarray) -> Estimate:
-    return Estimate(x[0:3], x[3:6], x[6:10], x[10:13])
+    """The 13-state as an Estimate of tuples (no allocation)."""
+    return Estimate(_t3(x, 0), _t3(x, 3), (x[6], x[7], x[8], x[9]), _t3(x, 10))
 
 
 @njit
 def unpack_ref(r: np.ndarray) -> Reference:
-    return Reference(r[0], r[1], r[2], r[3], r[4])
+    """A (5, 3) reference as a Reference of tuples."""
+    return Reference(_r3(r, 0), _r3(r, 1), _r3(r, 2), _r3(r, 3), _r3(r, 4))
 
 
 @njit
@@ -82,8 +104,9 @@ def exchange_all(
     r = unpack_ref(ref)
     for i in range(n):
         g = unpack_gains(gain_rows[i], inertia[i], k_omega_axis[i])
-        m = exchange(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, g)
-        out[i, :] = m
+        m = exchange_row(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, g)
+        for k in range(msg_dim):
+            out[i, k] = m[k]
     return out
 
 

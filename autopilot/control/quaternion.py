@@ -1,7 +1,8 @@
 """Unit-quaternion algebra of Section 2.2 (equations (2.1)-(2.25)).
 
-Order: the document's ``Q = (q, eta)`` with the vector part first, stored as a length-4 float64
-array ``quat_xyzw = (q1, q2, q3, eta)``. With (2.4) and (2.7) this is exactly the Hamilton
+Order: the document's ``Q = (q, eta)`` with the vector part first, ``quat_xyzw = (q1, q2, q3,
+eta)``: four floats, a tuple in the laws (see :mod:`.vec`; the functions here take arrays too and
+return tuples, matrices as tuples of rows). With (2.4) and (2.7) this is exactly the Hamilton
 quaternion that rotates FRD body coordinates into NED, i.e. MAVLink's ATTITUDE_QUATERNION
 ``(w, x, y, z) = (eta, q1, q2, q3)``; :func:`xyzw_to_wxyz` is the only conversion, used at the
 MAVLink and CSV boundaries.
@@ -17,100 +18,74 @@ import math
 
 import numpy as np
 
+from . import vec
 from .jit import njit
 
 
 @njit
-def skew(x: np.ndarray) -> np.ndarray:
-    """S(x) of (2.5): ``skew(x) @ y == cross(x, y)``. x: (3,)."""
-    s = np.zeros((3, 3))
-    s[0, 1] = -x[2]
-    s[0, 2] = x[1]
-    s[1, 0] = x[2]
-    s[1, 2] = -x[0]
-    s[2, 0] = -x[1]
-    s[2, 1] = x[0]
-    return s
+def skew(x):
+    """S(x) of (2.5) as a 3x3 tuple matrix: ``matvec(skew(x), y) == cross(x, y)``. x: 3 floats."""
+    return vec.skew(x)
+
+
+cross = vec.cross
 
 
 @njit
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for (3,) arrays."""
-    out = np.empty(3)
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-    return out
+def rot_ned_to_body(quat_xyzw):
+    """R(Q) of (2.4), a 3x3 tuple matrix: ``v_body = matvec(R, v_ned)``."""
+    x = quat_xyzw[0]
+    y = quat_xyzw[1]
+    z = quat_xyzw[2]
+    w = quat_xyzw[3]
+    d = w * w - (x * x + y * y + z * z)
+    # (eta^2 - q^T q) I + 2 q q^T - 2 eta S(q)
+    return ((d + 2.0 * x * x, 2.0 * x * y + 2.0 * w * z, 2.0 * x * z - 2.0 * w * y),
+            (2.0 * y * x - 2.0 * w * z, d + 2.0 * y * y, 2.0 * y * z + 2.0 * w * x),
+            (2.0 * z * x + 2.0 * w * y, 2.0 * z * y - 2.0 * w * x, d + 2.0 * z * z))
 
 
 @njit
-def rot_ned_to_body(quat_xyzw: np.ndarray) -> np.ndarray:
-    """R(Q) of (2.4), (3, 3): ``v_body = R @ v_ned``."""
-    q = quat_xyzw[:3]
-    eta = quat_xyzw[3]
-    r = (eta * eta - (q[0] * q[0] + q[1] * q[1] + q[2] * q[2])) * np.eye(3)
-    r += 2.0 * np.outer(q, q)
-    r -= 2.0 * eta * skew(q)
-    return r
+def t_matrix(quat_xyzw):
+    """T(Q) of (2.10), four rows of three: ``d/dt quat_xyzw = T(Q) omega`` (row k . omega)."""
+    x = quat_xyzw[0]
+    y = quat_xyzw[1]
+    z = quat_xyzw[2]
+    w = quat_xyzw[3]
+    return ((0.5 * w, -0.5 * z, 0.5 * y), (0.5 * z, 0.5 * w, -0.5 * x), (-0.5 * y, 0.5 * x, 0.5 * w),
+            (-0.5 * x, -0.5 * y, -0.5 * z))
 
 
 @njit
-def t_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
-    """T(Q) of (2.10), (4, 3): ``d/dt quat_xyzw = T(Q) @ rate_frd_rad_s``."""
-    q = quat_xyzw[:3]
-    eta = quat_xyzw[3]
-    t = np.zeros((4, 3))
-    t[:3, :] = 0.5 * (eta * np.eye(3) + skew(q))
-    t[3, :] = -0.5 * q
-    return t
-
-
-@njit
-def quat_mul(a_xyzw: np.ndarray, b_xyzw: np.ndarray) -> np.ndarray:
-    """Q1 (.) Q2 of (2.7) (the Hamilton product in vector-first order)."""
-    qa = a_xyzw[:3]
-    qb = b_xyzw[:3]
+def quat_mul(a_xyzw, b_xyzw):
+    """Q1 (.) Q2 of (2.7) (the Hamilton product in vector-first order), 4 floats."""
     ea = a_xyzw[3]
     eb = b_xyzw[3]
-    out = np.empty(4)
-    c = cross(qa, qb)
-    out[0] = ea * qb[0] + eb * qa[0] + c[0]
-    out[1] = ea * qb[1] + eb * qa[1] + c[1]
-    out[2] = ea * qb[2] + eb * qa[2] + c[2]
-    out[3] = ea * eb - (qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2])
-    return out
+    c = vec.cross(a_xyzw, b_xyzw)  # reads the vector parts only
+    return (ea * b_xyzw[0] + eb * a_xyzw[0] + c[0], ea * b_xyzw[1] + eb * a_xyzw[1] + c[1],
+            ea * b_xyzw[2] + eb * a_xyzw[2] + c[2],
+            ea * eb - (a_xyzw[0] * b_xyzw[0] + a_xyzw[1] * b_xyzw[1] + a_xyzw[2] * b_xyzw[2]))
 
 
 @njit
-def quat_inv(quat_xyzw: np.ndarray) -> np.ndarray:
+def quat_inv(quat_xyzw):
     """Q^-1 of (2.6) for a unit quaternion."""
-    out = np.empty(4)
-    out[0] = -quat_xyzw[0]
-    out[1] = -quat_xyzw[1]
-    out[2] = -quat_xyzw[2]
-    out[3] = quat_xyzw[3]
-    return out
+    return (-quat_xyzw[0], -quat_xyzw[1], -quat_xyzw[2], float(quat_xyzw[3]))
 
 
 @njit
-def quat_normalize(quat_xyzw: np.ndarray) -> np.ndarray:
+def quat_normalize(quat_xyzw):
     """Unit quaternion in the same direction (identity if the input is zero)."""
     n = math.sqrt(quat_xyzw[0] ** 2 + quat_xyzw[1] ** 2 + quat_xyzw[2] ** 2 + quat_xyzw[3] ** 2)
-    out = np.zeros(4)
     if n == 0.0:
-        out[3] = 1.0
-        return out
-    return quat_xyzw / n
+        return (0.0, 0.0, 0.0, 1.0)
+    return (quat_xyzw[0] / n, quat_xyzw[1] / n, quat_xyzw[2] / n, quat_xyzw[3] / n)
 
 
 @njit
-def q_bar(err_xyzw: np.ndarray) -> np.ndarray:
+def q_bar(err_xyzw):
     """The vector q-bar of Property 2.1 for an attitude error (q~, eta~): (q~2, -q~1, -eta~)."""
-    out = np.empty(3)
-    out[0] = err_xyzw[1]
-    out[1] = -err_xyzw[0]
-    out[2] = -err_xyzw[3]
-    return out
+    return (float(err_xyzw[1]), -err_xyzw[0], -err_xyzw[3])
 
 
 def xyzw_to_wxyz(quat_xyzw: np.ndarray) -> np.ndarray:

@@ -1,7 +1,9 @@
 """Typed inputs and outputs of the pure laws.
 
-NamedTuples of float64 arrays, so that the compiled kernels take them as they are and a typo in a
-field name fails at the call, not in flight. Frames and units are in the field names.
+NamedTuples, so that the compiled kernels take them as they are and a typo in a field name fails at
+the call, not in flight. Frames and units are in the field names. The vector fields are 3 (or 4)
+floats: numpy arrays or tuples on input (the laws only index them), tuples on output (see
+:mod:`.vec`: the laws' arithmetic on tuples allocates nothing). ``Neighbours`` holds arrays.
 """
 
 from __future__ import annotations
@@ -90,17 +92,22 @@ class Gains(NamedTuple):
 
 
 class LawOutput(NamedTuple):
-    """Command and diagnostics of one law evaluation."""
+    """Command and diagnostics of one law evaluation (vectors as tuples of floats)."""
 
     thrust_n: float
-    torque_frd_nm: np.ndarray  # (3,)
-    force_ned_m_s2: np.ndarray  # (3,) intermediary input F
-    quat_d_xyzw: np.ndarray  # (4,) extracted desired attitude
-    rate_d_frd_rad_s: np.ndarray  # (3,) omega_d
-    omega_aux_frd_rad_s: np.ndarray  # (3,) Omega = omega~ - beta of (4.18); -> 0 in closed loop
+    torque_frd_nm: tuple  # 3 floats
+    force_ned_m_s2: tuple  # 3: intermediary input F
+    quat_d_xyzw: tuple  # 4: extracted desired attitude
+    rate_d_frd_rad_s: tuple  # 3: omega_d
+    omega_aux_frd_rad_s: tuple  # 3: Omega = omega~ - beta of (4.18); -> 0 in closed loop
     aux_rate: AuxState  # d/dt of the integrated AuxState fields (memo field: its new value)
     extraction_margin: float  # gamma2 of (4.10); must stay > 0
 
+
+# The widest exchanged row (Theorem 5.2's and the classical law's 9 columns): compiled callers get
+# every law's message padded to it with zeros (laws.exchange_row).
+MSG_DIM_MAX = 9
+MSG_ZERO = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 # The document's gain symbols, in the order of :class:`Gains` (the one list of gain names).
 GAIN_NAMES = tuple(f for f in Gains._fields if f.startswith(("k_", "l_")) and f != "k_omega_axis") + ("lam",)

@@ -4,14 +4,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.control.extraction import (
-    extract,
-    extraction_margin,
-    thrust_rate_over_mass,
-    xi_matrix,
-    xi_matrix_dot,
-)
-from autopilot.control.quaternion import rot_ned_to_body, t_matrix
+from autopilot.control import extraction, quaternion
+from autopilot.control.extraction import extraction_margin, thrust_rate_over_mass
+
+
+# the kernels return tuples (allocation-free); these tests do their arithmetic on arrays
+def _arr(f):
+    return lambda *a: np.asarray(f(*a))
+
+
+xi_matrix, xi_matrix_dot = _arr(extraction.xi_matrix), _arr(extraction.xi_matrix_dot)
+rot_ned_to_body, t_matrix = _arr(quaternion.rot_ned_to_body), _arr(quaternion.t_matrix)
+
+
+def extract(f, m, g):
+    thrust, q = extraction.extract(f, m, g)
+    return thrust, np.asarray(q)
 
 G = 9.8
 M = 3.0

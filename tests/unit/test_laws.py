@@ -11,7 +11,7 @@ import pytest
 from autopilot.control.laws import LAWS, evaluate, exchange
 from autopilot.control.quaternion import quat_inv, quat_mul
 from autopilot.control.reference import HarmonicReference
-from autopilot.control.types import AuxState, Estimate, Neighbours, make_gains
+from autopilot.control.types import AuxState, Estimate, LawOutput, Neighbours, make_gains
 from autopilot.spec.plant import initial_state
 from sim.vehicle import rk4_step
 
@@ -81,9 +81,15 @@ def _phantoms(rng, law):
     return nb
 
 
+def _arrays(out: LawOutput) -> LawOutput:
+    """A law's output (vectors as tuples) with numpy arrays, for the arithmetic below."""
+    return LawOutput(out.thrust_n, *(np.asarray(v) for v in out[1:6]),
+                     AuxState(*(np.asarray(v) for v in out.aux_rate)), out.extraction_margin)
+
+
 def _run(law_id, aux, x, t, nb):
     est = Estimate(x[0:3], x[3:6], x[6:10], x[10:13])
-    return evaluate(law_id, aux, est, REF.at(t), nb(t), GAINS)
+    return _arrays(evaluate(law_id, aux, est, REF.at(t), nb(t), GAINS))
 
 
 def _advance(aux, out, x, h):
@@ -110,7 +116,7 @@ def test_attitude_closed_loop_identity(law, rng):
         am, xm = _advance(aux, out, x, -h)
         om_dot = (_run(spec.law_id, ap, xp, t + h, nb).omega_aux_frd_rad_s
                   - _run(spec.law_id, am, xm, t - h, nb).omega_aux_frd_rad_s) / (2 * h)
-        err = quat_mul(quat_inv(out.quat_d_xyzw), x[6:10])
+        err = np.asarray(quat_mul(quat_inv(out.quat_d_xyzw), x[6:10]))
         lhs = GAINS.inertia_kg_m2 @ om_dot
         rhs = -GAINS.k_q * err[:3] - GAINS.k_omega * out.omega_aux_frd_rad_s
         np.testing.assert_allclose(lhs, rhs, atol=2e-5 * (1 + np.abs(rhs).max()))
@@ -127,14 +133,15 @@ def test_lyapunov_derivative_theorem_5_1(rng):
         ref = REF.at(t)
         ests = [Estimate(x[0:3], x[3:6], x[6:10], x[10:13]) for x in xs]
         msgs = [exchange(law_id, a, e, ref, g) for a, e in zip(auxs, ests, strict=True)]
-        outs = [evaluate(law_id, auxs[i], ests[i], ref, Neighbours(np.array([k_ij]), off * (1 if i == 0 else -1),
-                                                                     msgs[1 - i][None, :]), g) for i in range(2)]
+        outs = [_arrays(evaluate(law_id, auxs[i], ests[i], ref,
+                                 Neighbours(np.array([k_ij]), off * (1 if i == 0 else -1), msgs[1 - i][None, :]), g))
+                for i in range(2)]
         v = 0.0
         vdot = 0.0
         for i in range(2):
             z = msgs[i][3:6]
             om = outs[i].omega_aux_frd_rad_s
-            err = quat_mul(quat_inv(outs[i].quat_d_xyzw), xs[i][6:10])
+            err = np.asarray(quat_mul(quat_inv(outs[i].quat_d_xyzw), xs[i][6:10]))
             v += 0.5 * z @ z + 0.5 * om @ g.inertia_kg_m2 @ om + 2 * g.k_q * (1 - err[3])
             vdot += -g.k_v * z @ z - g.k_omega * om @ om - g.k_q * g.k_beta * err[:3] @ err[:3]
         xi_ij = msgs[0][:3] - msgs[1][:3] - off[0]
@@ -209,7 +216,7 @@ def test_quaternion_sign(law, rng):
             x3[6:10] = sign * a.quat_d_xyzw
             x3[10:13] = a.rate_d_frd_rad_s  # omega~ = omega - R(Q~) omega_d = 0
             o = _run(spec.law_id, aux, x3, 1.0, nb)
-            err = quat_mul(quat_inv(o.quat_d_xyzw), x3[6:10])
+            err = np.asarray(quat_mul(quat_inv(o.quat_d_xyzw), x3[6:10]))
             assert np.linalg.norm(err[:3]) < 1e-12
             torques.append(o.torque_frd_nm)
         np.testing.assert_allclose(torques[0], torques[1], atol=1e-9)

@@ -43,7 +43,7 @@ def test_torque_free_rotation_conserves_energy_and_momentum():
 
     def invariants(s):
         w = s[10:13]
-        h_world = rot_ned_to_body(s[6:10]).T @ (j @ w)
+        h_world = np.asarray(rot_ned_to_body(s[6:10])).T @ (j @ w)
         return 0.5 * w @ j @ w, h_world
 
     e0, h0 = invariants(x)

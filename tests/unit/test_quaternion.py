@@ -5,22 +5,30 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from autopilot.control.extraction import extract
+from autopilot.control import extraction, quaternion
 from autopilot.control.quaternion import (
     euler_from_quat,
-    q_bar,
     quat_from_euler,
-    quat_inv,
-    quat_mul,
-    rot_ned_to_body,
-    skew,
-    t_matrix,
     wxyz_to_xyzw,
     xyzw_to_wxyz,
 )
 from autopilot.spec.plant import initial_state
 from sim.vehicle import rk4_steps, state_derivative
 from tests.conftest import random_quat
+
+
+# the kernels return tuples (allocation-free); these tests do their arithmetic on arrays
+def _arr(f):
+    return lambda *a: np.asarray(f(*a))
+
+
+q_bar, quat_inv, quat_mul = _arr(quaternion.q_bar), _arr(quaternion.quat_inv), _arr(quaternion.quat_mul)
+rot_ned_to_body, skew, t_matrix = _arr(quaternion.rot_ned_to_body), _arr(quaternion.skew), _arr(quaternion.t_matrix)
+
+
+def extract(f, m, g):
+    thrust, q = extraction.extract(f, m, g)
+    return thrust, np.asarray(q)
 
 
 def test_rotation_is_transpose_of_hamilton_body_to_ned(rng):

@@ -1,0 +1,646 @@
+"""Batch runner for large formations: N vehicles, the same law code, one compiled pass per period.
+
+Where :class:`sim.runner.Runner` calls one compiled kernel per control period and keeps the delay
+lines and the link emulation in Python (one object per link), this runner moves a whole chunk of
+periods into one compiled call: every vehicle's exchange, every link's emulation (loss, jitter,
+in-order delivery) and delay (constant, tau~|sin wt|, periodic) with linear interpolation between
+received samples, the laws and the physics, and the statistics that a thousand vehicles can be
+judged by (formation error over the links, velocity error, thrust) -- with no per-vehicle Python.
+
+Semantics are the runner's: at period k (t = k dt) each vehicle publishes its exchanged variables
+computed from its state at t; link j -> i admits the sample (loss; the first always arrives) and
+stamps it t + jitter shift (in order); vehicle i reads x_j(t - tau_ij(t)) interpolated between
+the samples it holds, the oldest before them, the newest after them (no extrapolation); then the
+law and the physics advance one period under a zero-order hold. The random draws of loss and
+jitter come from a counter-based generator (seed, link, period), so a run is repeatable and
+independent of chunking (they are not the per-vehicle runner's numpy streams: with loss or jitter
+the two runners agree in statistics, without them sample for sample).
+
+:func:`generate` makes formations of any size from a base scenario (its law, gains, reference,
+latency and the pattern of its initial errors): ring, grid or random geometric graphs on slots on
+a grid or a circle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control.jit import njit
+from autopilot.control.laws import exchange_row
+from autopilot.control.packed import pack_gains, unpack_aux, unpack_est, unpack_gains, unpack_ref
+from autopilot.control.types import AUX_NAMES
+from autopilot.spec import Scenario
+from autopilot.spec.checks import check_scenario, failed
+from autopilot.spec.model import Link
+
+from .engine import control_period_into
+
+GRAPHS = ("ring", "grid", "rgg")
+SLOTS = ("circle", "grid")
+DELAY_KINDS = {"constant": 0, "abs_sine": 1, "periodic": 2}
+MAX_HARMONICS = 4
+
+
+# ------------------------------------------------------------------------------------ generation
+def _slots(n: int, layout: str, spacing_m: float) -> np.ndarray:
+    """(n, 3) slots NED m, centred on the origin, neighbours about ``spacing_m`` apart."""
+    if layout == "circle":
+        radius = max(spacing_m, n * spacing_m / (2 * math.pi))
+        a = 2 * math.pi * np.arange(n) / n
+        return np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(n)], axis=1)
+    cols = math.ceil(math.sqrt(n))
+    k = np.arange(n)
+    s = np.stack([(k // cols) * spacing_m, (k % cols) * spacing_m, np.zeros(n)], axis=1)
+    return s - s.mean(axis=0)
+
+
+def _edges(n: int, graph: str, slots: np.ndarray, spacing_m: float, radius_m: float | None) -> list[tuple[int, int]]:
+    if graph == "ring":
+        return [(i, (i + 1) % n) for i in range(n)] if n > 2 else [(0, 1)][: n - 1]
+    if graph == "grid":  # the index lattice, row-major with ceil(sqrt n) columns
+        cols = math.ceil(math.sqrt(n))
+        out = []
+        for i in range(n):
+            if (i % cols) + 1 < cols and i + 1 < n:
+                out.append((i, i + 1))
+            if i + cols < n:
+                out.append((i, i + cols))
+        return out
+    from scipy.spatial import cKDTree
+
+    r = radius_m if radius_m is not None else 1.6 * spacing_m
+    pairs = cKDTree(slots[:, :2]).query_pairs(r, output_type="ndarray")
+    return [(int(a), int(b)) for a, b in pairs]
+
+
+def generate(base: Scenario, n: int, graph: str = "ring", slots: str = "circle", spacing_m: float = 3.0,
+             radius_m: float | None = None, duration_s: float | None = None) -> Scenario:
+    """A formation of ``n`` vehicles flying ``base``'s law, gains, reference and latency.
+
+    Vehicle i (index) copies base vehicle i mod n_base: its gains and body, its initial state
+    moved with its slot (the same initial error about the slot), its auxiliary states likewise;
+    every link copies the weight of the base's first link and, per direction, the latency of a
+    base link into base vehicle (receiver mod n_base). ``graph``: "ring", "grid" (the index
+    lattice) or "rgg" (slots closer than ``radius_m``, default 1.6 x spacing); ``slots``: "circle"
+    or "grid", ``spacing_m`` apart. Ids run 1..n (the batch runner is not bound to MAVLink's
+    250). Every condition of the theorem is checked again (:func:`autopilot.spec.checks`)."""
+    if graph not in GRAPHS or slots not in SLOTS:
+        raise ValueError(f"graph: one of {GRAPHS}; slots: one of {SLOTS}")
+    if n < 2 or not base.law.formation:
+        raise ValueError("a formation needs n >= 2 and a formation law (Chapters 5-6)")
+    if not base.links:
+        raise ValueError(f"{base.name} has no links to copy")
+    pos = _slots(n, slots, spacing_m)
+    nb = base.n
+    law_rows = {AUX_NAMES.index(name) for name in base.law.position_states}
+    incoming = {}
+    for lk in base.links:  # a latency into each base vehicle
+        incoming.setdefault(lk.i, lk.emu_ij)
+        incoming.setdefault(lk.j, lk.emu_ji)
+    default_emu = base.links[0].emu_ij
+    vehicles = []
+    for i in range(n):
+        b = base.vehicles[i % nb]
+        d = pos[i] - b.slot_ned_m
+        x0 = b.x0.copy()
+        x0[0:3] += d
+        aux0 = b.aux0.copy()
+        for r in law_rows | set(b.aux_pos_rows):
+            aux0[r] += d
+        vehicles.append(dataclasses.replace(b, vid=i + 1, slot_ned_m=pos[i].copy(), x0=x0, aux0=aux0))
+    w = base.links[0].weight
+    links = [Link(i, j, w, incoming.get(i % nb, default_emu), incoming.get(j % nb, default_emu))
+             for i, j in _edges(n, graph, pos, spacing_m, radius_m)]
+    scn = dataclasses.replace(
+        base, name=f"{base.name}-{graph}{n}", vehicles=vehicles, links=links,
+        description=f"{n} vehicles, {graph} graph on {slots} slots {spacing_m:g} m apart, from {base.name}",
+        duration_s=base.duration_s if duration_s is None else duration_s, verdicts=[])
+    scn.verdicts = check_scenario(scn)
+    return scn
+
+
+# ------------------------------------------------------------------------------------ compiled pass
+@njit
+def _uniform(seed: int, link: int, k: int, stream: int) -> float:
+    """A counter-based uniform draw in [0, 1) (splitmix64 of seed, link, period, stream)."""
+    z = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15)
+    z ^= np.uint64(link) * np.uint64(0xBF58476D1CE4E5B9)
+    z ^= np.uint64(k) * np.uint64(0x94D049BB133111EB)
+    z ^= np.uint64(stream) * np.uint64(0xD6E8FEB86659FD93)
+    z += np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit
+def _tau(kind: int, tau: float, omega: float, offset: float, harm: np.ndarray, n_harm: int, t: float) -> float:
+    """tau(t) of autopilot.control.delay_line.DelaySpec."""
+    if kind == 0:
+        return tau
+    if kind == 1:
+        return tau * abs(math.sin(omega * t))
+    v = offset
+    for h in range(n_harm):
+        v += harm[h, 0] * math.sin(harm[h, 1] * t + harm[h, 2])
+    return v if v > 0.0 else 0.0
+
+
+@njit
+def _sample(stamps: np.ndarray, hist: np.ndarray, last_val: np.ndarray, lnk: int, src: int, k: int, tq: float,
+            cursor: np.ndarray, out: np.ndarray, d: int) -> int:
+    """x_src(tq) for link ``lnk`` from the samples it holds (stamps[lnk, m % H], NaN if lost, of
+    the periods m still in the ring), as DelayLine.sample: hold the first held sample before it,
+    interpolate between the two around tq, hold the newest past it (returns 1: starved); with
+    nothing held in the ring (a long loss burst), the last sample ever received (``last_val``).
+    ``cursor[lnk]`` remembers the period of the last sample found at or before tq, so that the
+    search is O(1) per period while tq = t - tau(t) moves forward."""
+    h = stamps.shape[1]
+    oldest = k - h + 1
+    if oldest < 0:
+        oldest = 0
+    m = cursor[lnk]
+    if m < oldest:
+        m = oldest
+    if m > k:
+        m = k
+    while m > oldest and (math.isnan(stamps[lnk, m % h]) or stamps[lnk, m % h] > tq):
+        m -= 1
+    s0 = stamps[lnk, m % h]
+    if math.isnan(s0) or s0 > tq:  # nothing held at or before tq: the first held sample after it
+        while m <= k and math.isnan(stamps[lnk, m % h]):
+            m += 1
+        if m > k:
+            for c in range(d):
+                out[c] = last_val[lnk, c]
+            return 1
+        cursor[lnk] = m
+        for c in range(d):
+            out[c] = hist[m % h, src, c]
+        return 0
+    nxt = -1
+    j = m + 1
+    while j <= k:
+        s = stamps[lnk, j % h]
+        if not math.isnan(s):
+            if s <= tq:
+                m = j
+            else:
+                nxt = j
+                break
+        j += 1
+    cursor[lnk] = m
+    s0 = stamps[lnk, m % h]
+    if nxt < 0:  # at or past the newest held sample
+        for c in range(d):
+            out[c] = hist[m % h, src, c]
+        return 1 if tq > s0 else 0
+    w = (tq - s0) / (stamps[lnk, nxt % h] - s0)
+    for c in range(d):
+        out[c] = (1.0 - w) * hist[m % h, src, c] + w * hist[nxt % h, src, c]
+    return 0
+
+
+@njit
+def batch_periods(
+    n_periods: int, k0: int, law_id: int, msg_dim: int, delayed: bool, seed: int,
+    x: np.ndarray, aux: np.ndarray, refs: np.ndarray, gain_rows: np.ndarray, inertia: np.ndarray,
+    inertia_inv: np.ndarray, k_omega_axis: np.ndarray,
+    nb_ptr: np.ndarray, nb_src: np.ndarray, nb_dst: np.ndarray, nb_weight: np.ndarray, nb_offset: np.ndarray,
+    d_kind: np.ndarray, d_tau: np.ndarray, d_omega: np.ndarray, d_offset: np.ndarray, d_harm: np.ndarray,
+    d_nharm: np.ndarray, jitter: np.ndarray, loss: np.ndarray, burst: np.ndarray,
+    hist: np.ndarray, stamps: np.ndarray, cursor: np.ndarray, bad: np.ndarray, t_prev: np.ndarray,
+    arrival_prev: np.ndarray, link_counts: np.ndarray, last_val: np.ndarray, nb_msg: np.ndarray,
+    force_ext: np.ndarray, dt_ctrl: float, n_sub: int, rotors_on: bool, rotor_thrust: np.ndarray,
+    alloc: np.ndarray, alloc_inv: np.ndarray, rotor_max_n: float, rotor_lag: float, ground_on: bool,
+    ground_down_m: float, log_every: int, sel: np.ndarray,
+    log_t: np.ndarray, log_fe: np.ndarray, log_ve: np.ndarray, log_thrust: np.ndarray, log_x: np.ndarray,
+    log_applied: np.ndarray, sat_seen: np.ndarray, traj_every: int, traj: np.ndarray, cmd: np.ndarray,
+    applied: np.ndarray, margin: np.ndarray,
+    flags: np.ndarray, peaks: np.ndarray,
+) -> int:
+    """Advance the whole formation ``n_periods`` control periods from period ``k0`` in place.
+
+    x (N, 13), aux (N, 8, 3): the states; refs (n_periods, 5, 3) the reference at each period.
+    Links (L, receiver-grouped CSR ``nb_ptr``): src, dst, weight, offset (L, 3), their delay
+    (kind, tau, omega, offset, harmonics (L, MAX_HARMONICS, 3)), jitter, loss, burst; their
+    state: stamps (L, H) (NaN: lost), cursor, the loss chain (bad, t_prev), arrival_prev, counts
+    (L, 3) = passed, lost, starved. hist (H, N, msg_dim) holds what every vehicle published in the
+    last H periods. Every ``log_every`` periods (before the step) it writes one row of log_t,
+    log_fe (max over links of |p_i - p_j - delta_ij|), log_ve (max |v_i - v_d|), log_thrust (the
+    largest commanded thrust since the last row), log_x (the selected vehicles' states) and
+    log_applied (their applied thrust and torque, from the step before); every
+    ``traj_every`` periods (0: never) every vehicle's state into traj. ``peaks`` = [max thrust,
+    min extraction margin, rotor saturation seen, max thrust since the last row] over the run,
+    ``sat_seen`` (N,) the vehicles whose rotors saturated. Returns the number of log rows
+    written (their index is (k0 + k) // log_every)."""
+    n = x.shape[0]
+    n_links = nb_src.shape[0]
+    h = hist.shape[0]
+    rows = 0
+    for kk in range(n_periods):
+        k = k0 + kk
+        t = k * dt_ctrl
+        ref = refs[kk]
+        r = unpack_ref(ref)
+        if k % log_every == 0:
+            row = k // log_every
+            if row < log_t.shape[0]:
+                fe = 0.0
+                for lnk in range(n_links):
+                    i = nb_dst[lnk]
+                    j = nb_src[lnk]
+                    e0 = x[i, 0] - x[j, 0] - nb_offset[lnk, 0]
+                    e1 = x[i, 1] - x[j, 1] - nb_offset[lnk, 1]
+                    e2 = x[i, 2] - x[j, 2] - nb_offset[lnk, 2]
+                    e = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+                    if e > fe:
+                        fe = e
+                ve = 0.0
+                for i in range(n):
+                    e0 = x[i, 3] - ref[1, 0]
+                    e1 = x[i, 4] - ref[1, 1]
+                    e2 = x[i, 5] - ref[1, 2]
+                    e = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+                    if e > ve:
+                        ve = e
+                log_t[row] = t
+                log_fe[row] = fe
+                log_ve[row] = ve
+                log_thrust[row] = peaks[3]
+                peaks[3] = 0.0
+                for s in range(sel.shape[0]):
+                    for c in range(13):
+                        log_x[row, s, c] = x[sel[s], c]
+                    for c in range(4):
+                        log_applied[row, s, c] = applied[sel[s], c]
+                rows += 1
+        if traj_every > 0 and k % traj_every == 0 and k // traj_every < traj.shape[0]:
+            traj[k // traj_every, :, :] = x
+        # every vehicle publishes (from its state at t)
+        slot = k % h
+        for j in range(n):
+            g = unpack_gains(gain_rows[j], inertia[j], k_omega_axis[j])
+            m = exchange_row(law_id, unpack_aux(aux[j]), unpack_est(x[j]), r, g)
+            for c in range(msg_dim):
+                hist[slot, j, c] = m[c]
+        # every link delivers
+        for lnk in range(n_links):
+            j = nb_src[lnk]
+            if not delayed:
+                for c in range(msg_dim):
+                    nb_msg[lnk, c] = hist[slot, j, c]
+                continue
+            lost = False
+            if k > 0 and loss[lnk] > 0.0:  # the first sample always arrives (the bus's hello)
+                u = _uniform(seed, lnk, k, 0)
+                if burst[lnk] <= 0.0:
+                    lost = u < loss[lnk]
+                else:  # the Gilbert-Elliott chain of autopilot.swarm.emulation
+                    dtp = t - t_prev[lnk] if t_prev[lnk] > -1e300 else 1e300
+                    good_s = burst[lnk] * (1.0 - loss[lnk]) / loss[lnk]
+                    decay = math.exp(-dtp * (1.0 / burst[lnk] + 1.0 / good_s))
+                    p_bad = loss[lnk] + (1.0 - loss[lnk]) * decay if bad[lnk] else loss[lnk] * (1.0 - decay)
+                    bad[lnk] = u < p_bad
+                    lost = bad[lnk]
+            t_prev[lnk] = t
+            if lost:
+                stamps[lnk, slot] = np.nan
+                link_counts[lnk, 1] += 1
+            else:
+                shift = 0.0
+                if k > 0 and jitter[lnk] > 0.0:
+                    shift = _uniform(seed, lnk, k, 1) * jitter[lnk]
+                    if shift < arrival_prev[lnk] + 1e-9 - t:  # in order
+                        shift = arrival_prev[lnk] + 1e-9 - t
+                    arrival_prev[lnk] = t + shift
+                stamps[lnk, slot] = t + shift
+                link_counts[lnk, 0] += 1
+                for c in range(msg_dim):
+                    last_val[lnk, c] = hist[slot, j, c]
+            tq = t - _tau(d_kind[lnk], d_tau[lnk], d_omega[lnk], d_offset[lnk], d_harm[lnk], d_nharm[lnk], t)
+            link_counts[lnk, 2] += _sample(stamps, hist, last_val, lnk, j, k, tq, cursor, nb_msg[lnk], msg_dim)
+        # the laws and the physics, every vehicle, in place
+        control_period_into(law_id, aux, x, x, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
+                            nb_weight, nb_offset, nb_msg, force_ext, dt_ctrl, n_sub, rotors_on, rotor_thrust, alloc,
+                            alloc_inv, rotor_max_n, rotor_lag, ground_on, ground_down_m, x, cmd, applied, margin,
+                            flags)
+        for i in range(n):
+            if cmd[i, 0] > peaks[0]:
+                peaks[0] = cmd[i, 0]
+            if cmd[i, 0] > peaks[3]:
+                peaks[3] = cmd[i, 0]
+            if margin[i] < peaks[1]:
+                peaks[1] = margin[i]
+            if flags[i, 0] > 0:
+                peaks[2] = 1.0
+                sat_seen[i] = True
+    return rows
+
+
+# ------------------------------------------------------------------------------------ the runner
+@dataclass
+class BatchResult:
+    """What a batch run keeps: statistics for all, states of the selected vehicles."""
+
+    t: np.ndarray  # (K,) s
+    formation_error_m: np.ndarray  # (K,) max over links |p_i - p_j - delta_ij|
+    velocity_error_m_s: np.ndarray  # (K,) max over vehicles |v_i - v_d|
+    thrust_max_n: np.ndarray  # (K,) largest commanded thrust in the interval before each row
+    selected: np.ndarray  # (S,) vehicle indices logged in full
+    x_selected: np.ndarray  # (K, S, 13)
+    applied_selected: np.ndarray  # (K, S, 4) thrust and torque acting at each row (the step before)
+    traj_t: np.ndarray  # (K2,) times of the full snapshots
+    traj: np.ndarray  # (K2, N, 13) every vehicle (empty if not asked for)
+    summary: dict
+
+
+class BatchRunner:
+    """Holds the state of a large formation; :meth:`run` advances it.
+
+    ``log_vehicles``: indices logged at the log rate in full (default: the first four);
+    ``trajectory_every_s``: also keep every vehicle's state this often (0: only the statistics).
+    Wind and sensor noise are refused here (they are per-vehicle processes of the runner)."""
+
+    def __init__(self, scn: Scenario, check: bool = True, log_vehicles: list[int] | None = None,
+                 trajectory_every_s: float = 0.0, chunk_s: float = 0.1) -> None:
+        bad = failed(scn.verdicts)
+        if check and bad:
+            raise ValueError(f"scenario {scn.name!r} breaks its theorem's conditions: "
+                             + "; ".join(f"{v.equation}: {v.detail}" for v in bad[:3]))
+        rz = scn.realism
+        if rz.wind is not None or rz.sensor_noise is not None:
+            raise ValueError("the batch runner has no wind or sensor noise (use sitl scenario for those)")
+        self.scn = scn
+        n = scn.n
+        self.n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
+        self.dt = 1.0 / scn.control_rate_hz
+        self.x = np.stack([v.x0 for v in scn.vehicles]).astype(float)
+        self.aux = np.stack([v.aux0 for v in scn.vehicles]).astype(float)
+        self.gain_rows = np.stack([pack_gains(v.gains) for v in scn.vehicles])
+        self.inertia = np.stack([v.body.inertia_kg_m2 for v in scn.vehicles])
+        self.inertia_inv = np.stack([v.body.inertia_inv for v in scn.vehicles])
+        self.k_axis = np.stack([np.asarray(v.gains.k_omega_axis, float) for v in scn.vehicles])
+        slots = np.stack([v.slot_ned_m for v in scn.vehicles])
+        rows = []
+        for lk in scn.links:
+            rows.append((lk.i, lk.j, lk.weight, lk.emu_ij))
+            rows.append((lk.j, lk.i, lk.weight, lk.emu_ji))
+        rows.sort(key=lambda r: r[0])
+        n_links = len(rows)
+        self.nb_dst = np.array([r[0] for r in rows], dtype=np.int64)
+        self.nb_src = np.array([r[1] for r in rows], dtype=np.int64)
+        self.nb_weight = np.array([r[2] for r in rows], float)
+        self.nb_offset = (slots[self.nb_dst] - slots[self.nb_src]) if rows else np.zeros((0, 3))
+        self.nb_ptr = np.concatenate([[0], np.cumsum(np.bincount(self.nb_dst, minlength=n))]).astype(np.int64)
+        emus = [r[3] for r in rows]
+        self.d_kind = np.array([DELAY_KINDS[e.delay.kind] for e in emus], dtype=np.int64)
+        self.d_tau = np.array([e.delay.tau_s for e in emus], float)
+        self.d_omega = np.array([e.delay.omega_rad_s for e in emus], float)
+        self.d_offset = np.array([e.delay.offset_s for e in emus], float)
+        self.d_harm = np.zeros((n_links, MAX_HARMONICS, 3))
+        self.d_nharm = np.zeros(n_links, dtype=np.int64)
+        for r, e in enumerate(emus):
+            hs = e.delay.harmonics
+            if len(hs) > MAX_HARMONICS:
+                raise ValueError(f"the batch runner takes at most {MAX_HARMONICS} delay harmonics per link")
+            self.d_nharm[r] = len(hs)
+            for q, hh in enumerate(hs):
+                self.d_harm[r, q] = hh
+        self.jitter = np.array([e.jitter_s for e in emus], float)
+        self.loss = np.array([e.loss for e in emus], float)
+        self.burst = np.array([e.burst_s for e in emus], float)
+        self.delayed = scn.has_delays
+        self.msg_dim = scn.law.msg_dim
+        horizon = scn.delay_bound_s + float(self.jitter.max(initial=0.0)) + 4 * self.dt + 0.1
+        h = int(math.ceil(horizon / self.dt)) + 2 if self.delayed else 1
+        self.hist = np.zeros((h, n, self.msg_dim))
+        self.stamps = np.full((n_links, h), np.nan)
+        self.cursor = np.zeros(n_links, dtype=np.int64)
+        self.bad = np.zeros(n_links, dtype=np.bool_)
+        self.t_prev = np.full(n_links, -np.inf)
+        self.arrival_prev = np.full(n_links, -np.inf)
+        self.link_counts = np.zeros((n_links, 3), dtype=np.int64)
+        self.nb_msg = np.zeros((n_links, self.msg_dim))
+        self.last_val = np.zeros((n_links, self.msg_dim))
+        if rz.rotors:
+            self.alloc = rz.rotors.allocation()
+            self.alloc_inv = np.linalg.inv(self.alloc)
+            tau = rz.rotors.motor_time_constant_s
+            self.rotor_lag = math.exp(-self.dt / self.n_sub / tau) if tau > 0 else 0.0
+            hover = np.array([v.body.mass_kg * v.body.gravity_m_s2 / 4 for v in scn.vehicles])
+            self.rotor_thrust = np.repeat(hover[:, None], 4, axis=1)
+            self.rotor_max = rz.rotors.max_thrust_per_rotor_n
+        else:
+            self.alloc = np.eye(4)
+            self.alloc_inv = np.eye(4)
+            self.rotor_lag = 0.0
+            self.rotor_thrust = np.zeros((n, 4))
+            self.rotor_max = math.inf
+        self.force_ext = np.zeros((n, 3))
+        self.cmd = np.zeros((n, 4))
+        self.applied = np.zeros((n, 4))
+        self.margin = np.zeros(n)
+        self.flags = np.zeros((n, 2))
+        self.peaks = np.array([0.0, np.inf, 0.0, 0.0])
+        self.sat_seen = np.zeros(n, dtype=np.bool_)
+        self.k = 0
+        self.log_every = max(1, int(round(scn.control_rate_hz / scn.log_rate_hz)))
+        self.selected = np.array(log_vehicles if log_vehicles is not None else list(range(min(4, n))), dtype=np.int64)
+        if self.selected.size and (self.selected.min() < 0 or self.selected.max() >= n):
+            raise ValueError(f"log_vehicles: indices 0..{n - 1}")
+        self.traj_every = int(round(trajectory_every_s / self.dt)) if trajectory_every_s > 0 else 0
+        self.chunk = max(1, int(round(chunk_s / self.dt)))
+
+    def _call(self, n_periods: int, refs, log_t, log_fe, log_ve, log_thr, log_x, log_a, traj) -> int:
+        rz = self.scn.realism
+        return batch_periods(
+            n_periods, self.k, self.scn.law.law_id, self.msg_dim, self.delayed, int(rz.seed),
+            self.x, self.aux, refs, self.gain_rows, self.inertia, self.inertia_inv, self.k_axis,
+            self.nb_ptr, self.nb_src, self.nb_dst, self.nb_weight, self.nb_offset,
+            self.d_kind, self.d_tau, self.d_omega, self.d_offset, self.d_harm, self.d_nharm,
+            self.jitter, self.loss, self.burst, self.hist, self.stamps, self.cursor, self.bad, self.t_prev,
+            self.arrival_prev, self.link_counts, self.last_val, self.nb_msg, self.force_ext, self.dt, self.n_sub,
+            rz.rotors is not None, self.rotor_thrust, self.alloc, self.alloc_inv, self.rotor_max, self.rotor_lag,
+            rz.ground_down_m is not None, 0.0 if rz.ground_down_m is None else rz.ground_down_m,
+            self.log_every, self.selected, log_t, log_fe, log_ve, log_thr, log_x, log_a, self.sat_seen,
+            self.traj_every, traj,
+            self.cmd, self.applied, self.margin, self.flags, self.peaks,
+        )
+
+    def warm_up(self) -> None:
+        """Compile (or load from the disk cache) the pass on a throw-away copy of one vehicle pair."""
+        keep = {k: getattr(self, k) for k in ("x", "aux", "hist", "stamps", "cursor", "bad", "t_prev",
+                                                "arrival_prev", "link_counts", "last_val", "nb_msg", "rotor_thrust",
+                                                "peaks", "cmd", "applied", "margin", "flags", "sat_seen")}
+        k = self.k
+        for name, val in keep.items():
+            setattr(self, name, val.copy())
+        try:
+            refs = self.scn.reference.arrays(np.zeros(1))
+            z1 = np.zeros(1)
+            self._call(1, refs, z1, z1.copy(), z1.copy(), z1.copy(), np.zeros((1, self.selected.size, 13)),
+                       np.zeros((1, self.selected.size, 4)), np.zeros((1, self.scn.n, 13)))
+        finally:
+            for name, val in keep.items():
+                setattr(self, name, val)
+            self.k = k
+
+    def run(self, duration_s: float | None = None, progress: bool = False) -> BatchResult:
+        scn = self.scn
+        duration = scn.duration_s if duration_s is None else duration_s
+        n_steps = int(round(duration / self.dt))
+        n_log = (self.k + n_steps) // self.log_every + 1
+        log_t = np.full(n_log, np.nan)
+        log_fe = np.full(n_log, np.nan)
+        log_ve = np.full(n_log, np.nan)
+        log_thr = np.full(n_log, np.nan)
+        log_x = np.full((n_log, self.selected.size, 13), np.nan)
+        log_a = np.full((n_log, self.selected.size, 4), np.nan)
+        n_traj = (self.k + n_steps) // self.traj_every + 1 if self.traj_every else 0
+        traj = np.full((max(n_traj, 1), scn.n if n_traj else 0, 13), np.nan)
+        self.warm_up()
+        bar = None
+        if progress:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            bar = Progress(TextColumn(f"[bold]{scn.name}"), BarColumn(), TextColumn("{task.fields[simt]}"),
+                           TimeRemainingColumn(), transient=False)
+            task = bar.add_task("run", total=n_steps, simt="t=0.0 s")
+            bar.start()
+        wall0 = time.perf_counter()
+        done = 0
+        try:
+            while done <= n_steps:
+                # one more period than steps: the row at the end is logged before a step not taken
+                m = min(self.chunk, n_steps + 1 - done)
+                refs = scn.reference.arrays((self.k + np.arange(m)) * self.dt)
+                last = done + m > n_steps
+                steps = m - 1 if last else m
+                if steps > 0:
+                    self._call(steps, refs[:steps], log_t, log_fe, log_ve, log_thr, log_x, log_a, traj)
+                    self.k += steps
+                    done += steps
+                if last:
+                    self._log_final(log_t, log_fe, log_ve, log_thr, log_x, log_a, traj)
+                    done += 1
+                if not np.all(np.isfinite(self.x)):
+                    raise FloatingPointError(f"state became non-finite by t = {self.k * self.dt:.3f} s")
+                if bar is not None:
+                    bar.update(task, completed=min(done, n_steps), simt=f"t={self.k * self.dt:.1f} s")
+        finally:
+            if bar is not None:
+                bar.stop()
+        wall = time.perf_counter() - wall0
+        keep = ~np.isnan(log_t)
+        res_t = log_t[keep]
+        traj_t = np.arange(n_traj) * self.traj_every * self.dt if n_traj else np.zeros(0)
+        summary = self._summary(res_t, log_fe[keep], log_ve[keep], wall, duration)
+        return BatchResult(res_t, log_fe[keep], log_ve[keep], log_thr[keep], self.selected, log_x[keep], log_a[keep],
+                           traj_t, traj[:n_traj] if n_traj else np.zeros((0, scn.n, 13)), summary)
+
+    def _log_final(self, log_t, log_fe, log_ve, log_thr, log_x, log_a, traj) -> None:
+        """The rows due at the end (period k, before its step): statistics only, no step taken."""
+        k = self.k
+        if k % self.log_every == 0 or (self.traj_every and k % self.traj_every == 0):
+            saved = {a: getattr(self, a).copy() for a in ("x", "aux", "hist", "stamps", "cursor", "bad", "t_prev",
+                                                         "arrival_prev", "link_counts", "last_val", "nb_msg",
+                                                         "rotor_thrust", "peaks", "applied", "cmd", "margin",
+                                                         "flags", "sat_seen")}
+            refs = self.scn.reference.arrays(np.array([k * self.dt]))
+            self._call(1, refs, log_t, log_fe, log_ve, log_thr, log_x, log_a, traj)
+            for a, v in saved.items():
+                getattr(self, a)[...] = v
+
+    def _summary(self, t: np.ndarray, fe: np.ndarray, ve: np.ndarray, wall: float, duration: float) -> dict:
+        scn = self.scn
+        from autopilot.control import conditions as cond
+
+        acc = scn.reference.acc_sup_norm()
+        weight_sum = np.bincount(self.nb_dst, weights=self.nb_weight, minlength=scn.n)
+        bound = max(cond.thrust_bound_n(v.gains.mass_kg, v.gains.gravity_m_s2, acc,
+                                        cond.saturated_gain_sum(scn.law.name, v.gains.k_p, v.gains.k_d, v.gains.k_v,
+                                                                weight_sum[k]))
+                    for k, v in enumerate(scn.vehicles))
+        steps = int(round(duration / self.dt))
+        counts = self.link_counts.sum(axis=0)
+        sent = int(counts[0] + counts[1])
+        return {
+            "scenario": scn.name,
+            "law": scn.law.name,
+            "vehicles": scn.n,
+            "links": int(len(scn.links)),
+            "duration_s": float(duration),
+            "control_rate_hz": scn.control_rate_hz,
+            "physics_rate_hz": scn.physics_rate_hz,
+            "initial_formation_error_m": float(fe[0]) if fe.size else None,
+            "final_formation_error_m": float(fe[-1]) if fe.size else None,
+            "final_velocity_error_m_s": float(ve[-1]) if ve.size else None,
+            "max_thrust_n": float(self.peaks[0]),
+            "thrust_bound_n": float(bound),
+            "thrust_within_bound": bool(self.peaks[0] <= bound + 1e-9),
+            "min_extraction_margin_m_s2": float(self.peaks[1]),
+            "rotor_saturation": bool(self.peaks[2] > 0),
+            "link_samples_lost": int(counts[1]),
+            "link_loss_fraction": float(counts[1] / sent) if sent else 0.0,
+            "link_queries_starved": int(counts[2]),
+            "wall_time_s": wall,
+            "real_time_factor": float(duration / wall) if wall > 0 else None,
+            "cost_per_vehicle_step_us": float(wall / max(1, steps * scn.n) * 1e6),
+            "conditions_passed": not failed(scn.verdicts),
+        }
+
+
+def plot_batch(res: BatchResult, scn: Scenario, out_dir, snapshots: int = 4) -> list:
+    """formation_error.png (errors against time, log scale) and formation_snapshots.png (north-east
+    positions at a few times, links drawn up to 3000 of them): readable at a thousand vehicles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.semilogy(res.t, np.maximum(res.formation_error_m, 1e-12), label="max over links |p_i - p_j - δ_ij| (m)")
+    ax.semilogy(res.t, np.maximum(res.velocity_error_m_s, 1e-12), label="max over vehicles |v_i - v_d| (m/s)")
+    ax.set_xlabel("t (s)")
+    ax.set_title(f"{scn.name}: {scn.n} vehicles, {len(scn.links)} links")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    f = out / "formation_error.png"
+    fig.tight_layout()
+    fig.savefig(f, dpi=110)
+    plt.close(fig)
+    files.append(f)
+    if res.traj.shape[0]:
+        picks = np.unique(np.linspace(0, res.traj.shape[0] - 1, snapshots).round().astype(int))
+        fig, axes = plt.subplots(1, len(picks), figsize=(4 * len(picks), 4), squeeze=False)
+        src = np.array([lk.i for lk in scn.links])
+        dst = np.array([lk.j for lk in scn.links])
+        for ax, p in zip(axes[0], picks, strict=True):
+            pos = res.traj[p, :, :2]
+            if len(src) <= 3000:
+                segs = np.stack([pos[src][:, ::-1], pos[dst][:, ::-1]], axis=1)  # east right, north up
+                ax.add_collection(LineCollection(segs, colors="0.75", linewidths=0.4))
+            ax.scatter(pos[:, 1], pos[:, 0], s=max(0.5, 30 / math.sqrt(scn.n)), c="C0")
+            ax.set_title(f"t = {res.traj_t[p]:.1f} s")
+            ax.set_xlabel("east (m)")
+            ax.set_aspect("equal", adjustable="datalim")
+        axes[0][0].set_ylabel("north (m)")
+        f = out / "formation_snapshots.png"
+        fig.tight_layout()
+        fig.savefig(f, dpi=110)
+        plt.close(fig)
+        files.append(f)
+    return files
