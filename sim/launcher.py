@@ -29,6 +29,8 @@ from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 
 from .sitl_vehicle import build_vehicle
+from .zygote import ForkedProcess, is_zygote, wait_ready
+from .zygote import spawn as zygote_spawn
 
 BUS_PORT = 7447
 SPAWN_SPACING_M = 3.0  # PX4's multi-vehicle SITL scripts: 3 m apart
@@ -89,9 +91,14 @@ def start_swarm(
     start_delay_s: float | None = None, lockstep: bool = False, router: str | None = None,
     ids: list[int] | None = None, epoch: float | None = None, first_instance: int = 0,
     latency: str | None = None, start: str = "air", spawn: str = "line", spacing_m: float = SPAWN_SPACING_M,
-    bus_key: Path | None = None, bus_credentials: Path | None = None,
+    bus_key: Path | None = None, bus_credentials: Path | None = None, zygote: bool = True,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
-    """Start the processes; returns the members, their Popen objects and the formation epoch.
+    """Start the processes; returns the members, their process objects (then the zygote's, if
+    any: stop them all) and the formation epoch.
+
+    With ``zygote`` (the default) the vehicles are forked from one warmed-up parent
+    (:mod:`sim.zygote`): they share its imports and compiled kernels and start in milliseconds;
+    without it each is an interpreter of its own.
 
     With ``router`` every vehicle connects only to that Zenoh router (vehicles on several hosts);
     ``ids`` starts only those vehicles of the formation (this host's share) and ``epoch`` gives the
@@ -135,15 +142,20 @@ def start_swarm(
             raise ValueError("--bus-credentials authenticate to a router: they need --router")
         for vid in vids:
             BusCredentials(bus_credentials, vehicle_identity(vid)).check([], [router])
-    # compile (or load) every kernel here once, so that no vehicle misses the start compiling (the
-    # kernels serve every law: any formation warms them)
-    precompile(scn if scn is not None else "thesis-6.1", state_dir)
+    prefix, env = vehicle_command()
+    zproc = None
+    sock = state_dir / "zygote.sock"
+    if zygote:  # it loads (or compiles) every kernel before it forks the first vehicle
+        zproc = start_zygote(state_dir, sock)
+    else:
+        # compile (or load) every kernel here once, so that no vehicle misses the start compiling
+        # (the kernels serve every law: any formation warms them)
+        precompile(scn if scn is not None else "thesis-6.1", state_dir)
     if not lockstep and epoch is None:  # one clock for the swarm, formation or not (one may be uploaded)
         epoch = time.time() + (start_delay_s if start_delay_s is not None else 3.0 + 0.3 * len(vids))
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
-    prefix, env = vehicle_command()
     spots = spawn_positions(len(vids), spawn, spacing_m)
     for i, vid in enumerate(vids):
         inst = first_instance + i
@@ -170,16 +182,40 @@ def start_swarm(
             cmd += ["--epoch", repr(epoch), "--spawn", f"{spots[i][0]!r},{spots[i][1]!r}"]
             cmd += (["--bus-connect", router, "--bus-mode", "client"] if router is not None else
                     ["--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])])
-        out = (state_dir / f"vehicle-{vid}.out").open("w")
-        # a new session: Ctrl-C reaches the launcher, which stops the vehicles in order
-        p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
-        out.close()
+        out_path = state_dir / f"vehicle-{vid}.out"
+        if zproc is not None:
+            out_path.write_text("")
+            p = ForkedProcess(zygote_spawn(sock, cmd[len(prefix):], out_path), state_dir)
+        else:
+            out = out_path.open("w")
+            # a new session: Ctrl-C reaches the launcher, which stops the vehicles in order
+            p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+            out.close()
         procs.append(p)
         bus = router if router else endpoints[i]
         members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus, cmd))
     _write_swarm(state_dir, {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start,
-                             "epoch": epoch, "lockstep": lockstep}, members)
+                             "epoch": epoch, "lockstep": lockstep,
+                             "zygote": {"pid": zproc.pid, "socket": str(sock)} if zproc is not None else None},
+                 members)
+    if zproc is not None:
+        procs.append(zproc)
     return members, procs, epoch
+
+
+def start_zygote(state_dir: Path, sock: Path, timeout_s: float = 180.0) -> subprocess.Popen:
+    """The swarm's zygote (``autopilot --zygote``), ready to fork vehicles."""
+    prefix, env = vehicle_command()
+    out = (state_dir / "zygote.out").open("w")
+    p = subprocess.Popen([*prefix, "--zygote", str(sock), "--state-dir", str(state_dir)], stdout=out,
+                         stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    out.close()
+    try:
+        wait_ready(sock, p, timeout_s)
+    except (OSError, TimeoutError) as e:
+        stop_pids([p.pid])
+        raise OSError(f"{e}: see {state_dir / 'zygote.out'}") from None
+    return p
 
 
 VEHICLE_MEMORY_GB = 0.25  # resident memory of one vehicle process (bench/vehicle.py: 236 MB RSS)
@@ -255,9 +291,7 @@ class Supervisor:
                 self.gave_up.add(mem.sysid)
                 continue
             times.append(now)
-            with (self.state_dir / f"vehicle-{mem.sysid}.out").open("a") as out:
-                new = subprocess.Popen(mem.cmd, stdout=out, stderr=subprocess.STDOUT, env=self._env,
-                                       start_new_session=True)
+            new = self._respawn(mem)
             self.procs[new.pid] = new
             notes.append(f"vehicle {mem.sysid} (pid {mem.pid}) exited ({code}): respawned as pid {new.pid}")
             mem.pid = new.pid
@@ -266,6 +300,20 @@ class Supervisor:
         if changed:
             _write_swarm(self.state_dir, self.info, self.members)
         return notes
+
+    def _respawn(self, mem: Member):
+        """The vehicle again: forked by the swarm's zygote while it runs, else its own interpreter."""
+        out_path = self.state_dir / f"vehicle-{mem.sysid}.out"
+        z = self.info.get("zygote")
+        prefix = vehicle_command()[0]
+        if z and _is_vehicle(z["pid"], self.state_dir) and mem.cmd[:len(prefix)] == prefix:
+            try:
+                return ForkedProcess(zygote_spawn(Path(z["socket"]), mem.cmd[len(prefix):], out_path), self.state_dir)
+            except OSError:
+                pass  # the zygote is gone or refused: a process of its own
+        with out_path.open("a") as out:
+            return subprocess.Popen(mem.cmd, stdout=out, stderr=subprocess.STDOUT, env=self._env,
+                                    start_new_session=True)
 
     def pids(self) -> list[int]:
         return [m.pid for m in self.members]
@@ -310,6 +358,7 @@ def vehicle_command() -> tuple[list[str], dict[str, str]]:
     with the package installed, they would otherwise import the tree, whose compiled kernels
     precompile() did not cache, and compile them, four at once, while the swarm's clock runs."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")  # 3x3 algebra: a BLAS thread pool per vehicle only costs
     # bytecode in a cache of our own (never beside the sources): a vehicle then starts in 0.45 s
     # instead of 0.70 s where the environment says PYTHONDONTWRITEBYTECODE (many containers do)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
@@ -422,7 +471,7 @@ def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
 def stop_swarm(state_dir: Path) -> list[int]:
     """Stop the swarm in STATE_DIR: its supervisor first (no respawn while stopping), then every
     vehicle recorded in swarm.json and every other vehicle process of that state folder (respawned or
-    restarted by hand); returns the vehicle pids it signalled."""
+    restarted by hand), then its zygote; returns the vehicle pids it signalled."""
     f = state_dir / "swarm.json"
     supervisors = swarm_vehicle_pids(state_dir, b"supervise")
     if supervisors:
@@ -430,9 +479,12 @@ def stop_swarm(state_dir: Path) -> list[int]:
     info = json.loads(f.read_text()) if f.is_file() else {}  # (the pids a supervisor respawned last)
     pids = {m["pid"] for m in info.get("members", []) if _is_vehicle(m["pid"])}
     pids |= set(swarm_vehicle_pids(state_dir))
-    stop_pids(sorted(pids))
+    zygotes = {p for p in pids if is_zygote(p)}
+    vehicles = sorted(pids - zygotes)
+    stop_pids(vehicles)
+    stop_pids(sorted(zygotes))
     f.unlink(missing_ok=True)
-    return sorted(pids)
+    return vehicles
 
 
 def print_table(members: list[Member], epoch: float | None) -> None:

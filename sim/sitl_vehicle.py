@@ -216,6 +216,33 @@ def _parse_param(s: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--param must be NAME=VALUE, got {s!r}") from None
 
 
+def preload(state_dir: Path) -> None:
+    """Import and load everything a vehicle process needs before it flies (its compiled kernels
+    from the disk cache, for tracking and for every formation law: one kernel serves them all),
+    without keeping a socket or opening a bus session: what the zygote does before it forks."""
+    import zenoh  # noqa: F401 (the module only: its runtime starts with a session, in each child)
+    from pymavlink import mavutil  # noqa: F401
+
+    from autopilot.control.packed import AUX_ROWS, exchange_all
+
+    scn = load_scenario("thesis-6.1")
+    v = build_vehicle(0, sysid=1, state_dir=state_dir, log=False, gcs_url="udp://127.0.0.1:9",
+                      api_url="udp://127.0.0.1:9")
+    try:
+        v._load_kernels()
+        me = scn.vehicles[0]
+        law, d = scn.law.law_id, scn.law.msg_dim
+        gain_row = v.gain_row
+        aux = np.zeros((AUX_ROWS, 3))
+        exchange_all(law, aux[None], me.x0[None], scn.reference.array(0.0), gain_row[None],
+                     v.body.inertia_kg_m2[None], v.k_axis[None], d)
+        scn.reference.arrays(np.zeros(2))
+        v.plant.formation_periods(1, v.dt_ctrl, v.n_sub, law, aux, scn.reference.array(0.0)[None], np.zeros(2),
+                                  np.zeros((2, 3)), np.zeros((1, 2, d)), gain_row, v.k_axis, d, dry=True)
+    finally:
+        v.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     # the bus callbacks run on a zenoh thread that needs the GIL: hand it over within 0.5 ms, not 5
     sys.setswitchinterval(0.0005)
@@ -255,7 +282,12 @@ def main(argv: list[str] | None = None) -> int:
                          "open for MAVSDK, which cannot sign)")
     ap.add_argument("--latency", help="replace every link's latency: DELAY[,jitter=S][,loss=P][,burst=S] "
                                       "(DELAY: seconds or abs_sine:TAU[:OMEGA])")
+    ap.add_argument("--zygote", type=Path, help=argparse.SUPPRESS)  # sim.zygote: fork vehicles from here
     args = ap.parse_args(argv)
+    if args.zygote is not None:
+        from .zygote import serve
+
+        return serve(args.zygote, args.state_dir or Path("sitl_state"))
     if args.instance < 0 or args.instance > 249:
         ap.error("--instance must be in 0..249")
     if not args.scenario:

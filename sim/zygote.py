@@ -1,0 +1,257 @@
+"""Vehicle processes forked from one warmed-up parent, so that they share its memory.
+
+A vehicle process is mostly its imports and its compiled kernels (numba, LLVM, numpy, pymavlink,
+zenoh: some 190 MB resident before it flies, of which a vehicle changes little). ``autopilot
+--zygote SOCKET --state-dir DIR`` imports all of it once, loads every kernel from the disk cache
+(or compiles it), moves its objects out of the garbage collector's reach (``gc.freeze``: a
+collection would write to every object and unshare its page), and then forks one vehicle per
+request on a Unix socket. A forked vehicle shares every page it does not write with the parent
+and its siblings (copy on write), so its proportional share (PSS) falls with the swarm's size, and
+it starts in milliseconds instead of an interpreter's start and a kernel load.
+
+The parent never opens a Zenoh session or keeps a MAVLink socket (threads and sockets do not
+survive a fork); its children open their own. It reaps every child and records its exit status
+(``zygote-exits.txt`` in the state folder), so that the launcher and the supervisor, which are not
+the children's parents, can tell how a vehicle ended. The parent's command line names the state
+folder and ``sim.sitl_vehicle``, and a forked child keeps it: ``sitl down`` finds and stops them
+all, parent included, by the same rule as vehicles started by themselves.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import json
+import os
+import signal
+import socket
+import sys
+import time
+from pathlib import Path
+
+EXITS_FILE = "zygote-exits.txt"
+READY = "zygote ready"
+ZYGOTE_NAME = "sitl-zygote"  # /proc/PID/comm of the parent; a forked vehicle is "autopilot-SYSID"
+
+
+def set_process_name(name: str) -> None:
+    """This process's name in /proc/PID/comm (what ps and top show; 15 bytes), where Linux has it."""
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(15, ctypes.c_char_p(name.encode()[:15]), 0, 0, 0)  # PR_SET_NAME
+
+
+def is_zygote(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/comm").read_text().strip() == ZYGOTE_NAME
+    except OSError:
+        return False
+
+
+def _start_time(pid: int) -> int | None:
+    """The kernel's start time of ``pid`` (clock ticks since boot), None if it is gone or a zombie."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    if fields[0] in ("Z", "X"):
+        return None
+    return int(fields[19])
+
+
+class ForkedProcess:
+    """A vehicle forked by the zygote, with the part of subprocess.Popen the launcher uses (it is
+    not this process's child: liveness from /proc, the exit status from the zygote's record)."""
+
+    def __init__(self, pid: int, state_dir: Path) -> None:
+        self.pid = pid
+        self.state_dir = Path(state_dir)
+        self._start = _start_time(pid)
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is not None:
+            return self.returncode
+        if self._start is not None and _start_time(self.pid) == self._start:
+            return None
+        code = -1
+        f = self.state_dir / EXITS_FILE
+        # the zygote writes the status when it reaps the child: give it a moment
+        for _ in range(20):
+            for line in f.read_text().splitlines() if f.is_file() else []:
+                pid, _, status = line.partition(" ")
+                if pid == str(self.pid):
+                    code = int(status)
+            if code != -1:
+                break
+            time.sleep(0.01)
+        self.returncode = code
+        return code
+
+    def wait(self, timeout: float | None = None) -> int:
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if end is not None and time.monotonic() > end:
+                import subprocess
+
+                raise subprocess.TimeoutExpired(f"pid {self.pid}", timeout)
+            time.sleep(0.02)
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        if self.poll() is None:
+            os.kill(self.pid, sig)
+
+    def terminate(self) -> None:
+        self.send_signal(signal.SIGTERM)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+def spawn(sock_path: Path, argv: list[str], out_path: Path, timeout_s: float = 10.0) -> int:
+    """Ask the zygote at ``sock_path`` for a vehicle running ``autopilot ARGV`` with its output in
+    ``out_path``; returns its pid."""
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        s.settimeout(timeout_s)
+        s.connect(str(sock_path))
+        s.sendall(json.dumps({"argv": argv, "out": str(out_path)}).encode() + b"\n")
+        data = b""
+        while not data.endswith(b"\n"):
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            data += chunk
+    reply = json.loads(data or b"{}")
+    if "pid" not in reply:
+        raise OSError(f"zygote refused: {reply.get('error', 'no answer')}")
+    return int(reply["pid"])
+
+
+def wait_ready(sock_path: Path, proc, timeout_s: float = 120.0) -> None:
+    """Until the zygote listens (it first loads, perhaps compiles, every kernel)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            raise OSError(f"the zygote exited ({proc.returncode}) before it was ready")
+        if sock_path.exists():
+            with contextlib.suppress(OSError), socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+                s.connect(str(sock_path))
+                s.sendall(b'{"ping": 1}\n')
+                if s.recv(64).startswith(b'{"ready"'):
+                    return
+        time.sleep(0.05)
+    raise TimeoutError(f"the zygote did not become ready within {timeout_s:g} s")
+
+
+def _child(conn: socket.socket, srv: socket.socket, req: dict) -> None:
+    """In the forked child: a vehicle process of its own (never returns)."""
+    code = 1
+    try:
+        srv.close()
+        conn.close()
+        os.setsid()
+        for sig in (signal.SIGCHLD, signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, signal.SIG_DFL)
+        fd = os.open(req["out"], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        os.close(fd)
+        null = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(null, 0)
+        os.close(null)
+        from . import sitl_vehicle
+
+        argv = [str(a) for a in req["argv"]]
+        sysid = argv[argv.index("--sysid") + 1] if "--sysid" in argv[:-1] else "?"
+        set_process_name(f"autopilot-{sysid}")
+        sys.argv = ["autopilot", *argv]
+        code = sitl_vehicle.main(argv) or 0
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+    except BaseException:  # noqa: BLE001 - the child must report and exit, whatever happened
+        import traceback
+
+        traceback.print_exc()
+        code = 1
+    finally:
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(code)
+
+
+def serve(sock_path: Path, state_dir: Path) -> int:
+    """Load everything a vehicle needs, then fork vehicles on request until SIGTERM."""
+    from . import sitl_vehicle
+
+    state_dir = Path(state_dir)
+    set_process_name(ZYGOTE_NAME)
+    sitl_vehicle.preload(state_dir / "zygote")
+    gc.collect()
+    gc.freeze()
+    exits = state_dir / EXITS_FILE
+
+    def reap(*_: object) -> None:
+        while True:
+            try:
+                pid, status = os.waitpid(-1, os.WNOHANG)
+            except ChildProcessError:
+                return
+            if pid == 0:
+                return
+            code = os.waitstatus_to_exitcode(status)
+            with exits.open("a") as f:
+                f.write(f"{pid} {code}\n")
+
+    stop = {"flag": False}
+
+    def on_term(*_: object) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGCHLD, reap)
+    signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGINT, on_term)
+    sock_path = Path(sock_path)
+    sock_path.unlink(missing_ok=True)
+    srv = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    srv.bind(str(sock_path))
+    os.chmod(sock_path, 0o600)  # only this user may fork vehicles
+    srv.listen(64)
+    srv.settimeout(0.2)
+    print(READY, flush=True)
+    try:
+        while not stop["flag"]:
+            try:
+                conn, _ = srv.accept()
+            except (TimeoutError, InterruptedError):
+                continue
+            with conn:
+                conn.settimeout(5.0)
+                try:
+                    data = b""
+                    while not data.endswith(b"\n") and len(data) < 65536:
+                        chunk = conn.recv(65536)
+                        if not chunk:
+                            break
+                        data += chunk
+                    req = json.loads(data)
+                    if "ping" in req:
+                        conn.sendall(b'{"ready": 1}\n')
+                        continue
+                    if not isinstance(req.get("argv"), list) or not isinstance(req.get("out"), str):
+                        raise ValueError("a request holds argv (list) and out (path)")
+                except (OSError, ValueError) as e:
+                    with contextlib.suppress(OSError):
+                        conn.sendall(json.dumps({"error": str(e)}).encode() + b"\n")
+                    continue
+                pid = os.fork()
+                if pid == 0:
+                    _child(conn, srv, req)
+                conn.sendall(json.dumps({"pid": pid}).encode() + b"\n")
+    finally:
+        srv.close()
+        sock_path.unlink(missing_ok=True)
+    return 0
