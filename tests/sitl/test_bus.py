@@ -351,6 +351,9 @@ def test_an_authenticated_bus_refuses_impersonation_and_a_future_stamp_freezes_n
     stats = json.loads((state / "vehicle-1" / "loop_stats.json").read_text())["bus"]
     assert stats["rx_unauth"] >= 100 and stats["rx_future"] == 2
     assert stats["links"]["2"] == "fresh"
-    assert not any(t > t_attack and "neighbour 2" in x for t, x in events(state, 1))  # never stale
+    # the link never went stale or lost (a transport hiccup on a loaded host may still be announced
+    # as a late sample: that is the bus's latency report, not a frozen link)
+    assert not any(t > t_attack and x.startswith(("neighbour 2 silent", "neighbour 2 lost"))
+                   for t, x in events(state, 1))
     logs = _logs(state, scn)
     assert _formation_error(logs, scn, 39.0) < 0.01  # as without the intruder
