@@ -47,7 +47,7 @@ def rollup(pid: int) -> dict:
 
 
 def import_stages() -> dict:
-    code = ["import sys; sys.path.insert(0, %r)" % str(Path(__file__).resolve().parents[1]),
+    code = [f"import sys; sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})",
             "def rss():\n    for l in open('/proc/self/status'):\n        if l.startswith('VmRSS'):"
             "\n            return int(l.split()[1]) / 1024"]
     for name, stmt in STAGES:

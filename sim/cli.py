@@ -148,7 +148,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
                                             ids=ids, epoch=args.epoch, first_instance=args.first_instance,
                                             latency=args.latency, start=args.start, spawn=args.spawn,
                                             spacing_m=args.spacing, bus_key=bus_key,
-                                            bus_credentials=creds)
+                                            bus_credentials=creds, zygote=not args.no_zygote)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
@@ -270,6 +270,9 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--respawn", action="store_true",
                     help="restart a vehicle that dies (it rejoins on the swarm's clock); sitl down stops them all")
     up.add_argument("--no-log", action="store_true")
+    up.add_argument("--no-zygote", action="store_true",
+                    help="start each vehicle as an interpreter of its own (default: forked from one warmed-up "
+                         "parent, sharing its memory)")
     up.add_argument("--latency", help="every link's latency: DELAY[,jitter=S][,loss=P][,burst=S], DELAY in "
                                       "seconds or abs_sine:TAU[:OMEGA] (default: the formation file's)")
     up.add_argument("--spawn", choices=("line", "grid", "point"), default="line",

@@ -1,0 +1,77 @@
+"""Benchmark of start-up (issue target: ``sitl up -n 16``: every vehicle heartbeating within 10 s of
+the command, after the first compile).
+
+Runs the real command, ``sitl up -n N --detach`` in a fresh state folder, with a pymavlink ground
+station listening on the port the vehicles send to (udpin, 127.0.0.1), and times from just before
+the command to the first HEARTBEAT of every system id 1..N; then ``sitl down``. The first
+``--repeat`` run includes whatever the disk caches hold; the figure is the median.
+
+    python bench/startup.py [--sizes 16] [--repeat 3] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def once(n: int, zygote: bool) -> float:
+    from pymavlink import mavutil
+
+    with tempfile.TemporaryDirectory() as tmp:
+        state = Path(tmp) / "s"
+        # the vehicles send to udp 127.0.0.1:14550 (PX4's port); listen there
+        conn = mavutil.mavlink_connection("udpin:127.0.0.1:14550", source_system=255)
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        cmd = [sys.executable, "-m", "sim.cli", "up", "-n", str(n), "--detach", "--state-dir", str(state),
+               "--no-log"] + ([] if zygote else ["--no-zygote"])
+        t0 = time.monotonic()
+        up = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        seen: set[int] = set()
+        try:
+            deadline = t0 + 120.0
+            while len(seen) < n and time.monotonic() < deadline:
+                m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+                if m is not None and 1 <= m.get_srcSystem() <= n:
+                    seen.add(m.get_srcSystem())
+            elapsed = time.monotonic() - t0
+            up.wait(60)
+        finally:
+            subprocess.run([sys.executable, "-m", "sim.cli", "down", "--state-dir", str(state)], env=env,
+                           capture_output=True, timeout=60)
+            conn.close()
+        if len(seen) < n:
+            raise RuntimeError(f"only {len(seen)} of {n} vehicles heartbeated")
+        return elapsed
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="16")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    out = []
+    for n in [int(v) for v in args.sizes.split(",") if v]:
+        for zygote in (True, False):
+            runs = [once(n, zygote) for _ in range(args.repeat)]
+            r = {"bench": "startup", "vehicles": n, "zygote": zygote, "heartbeats_s_median": statistics.median(runs),
+                 "runs_s": runs}
+            out.append(r)
+            print(json.dumps(r), flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
