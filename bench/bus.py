@@ -43,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from proc import cpu_seconds, emit, host_reference_s  # noqa: E402
 
 from sim.launcher import start_swarm, stop_pids  # noqa: E402
+from sim.zygote import is_zygote  # noqa: E402 (the vehicles' parent: not a vehicle)
 
 
 def ring_formation(n: int, rate_hz: float) -> dict:
@@ -76,10 +77,10 @@ def run(n: int, seconds: float, rate: float, tmp: Path) -> dict:
     try:
         while time.time() < epoch + 2.0:
             time.sleep(0.1)
-        c0 = [cpu_seconds(p.pid) for p in procs]
+        c0 = [cpu_seconds(p.pid) for p in procs if not is_zygote(p.pid)]
         w0 = time.monotonic()
         time.sleep(seconds)
-        c1 = [cpu_seconds(p.pid) for p in procs]
+        c1 = [cpu_seconds(p.pid) for p in procs if not is_zygote(p.pid)]
         wall = time.monotonic() - w0
     finally:
         stop_pids([p.pid for p in procs])
@@ -175,11 +176,11 @@ def lockstep(scenario: str, n: int, sim_s: float, step: float, tmp: Path) -> dic
     port = 18400 + 40 * n
     members, procs, _ = start_swarm(None, state, scenario, 1.0, swarm=f"ls{n}", bus_port=port, gcs_port=19551,
                                     api_base=19700, log=False, lockstep=True)
-    c0 = [cpu_seconds(p.pid) for p in procs]
+    c0 = [cpu_seconds(p.pid) for p in procs if not is_zygote(p.pid)]
     try:
         sim_done, wall = run_clock([m.sysid for m in members], f"ls{n}", [m.bus_endpoint for m in members], step,
                                    sim_s)
-        c1 = [cpu_seconds(p.pid) for p in procs]
+        c1 = [cpu_seconds(p.pid) for p in procs if not is_zygote(p.pid)]
     finally:
         stop_pids([p.pid for p in procs])
     return {"lockstep": Path(scenario).stem, "vehicles": n, "step_s": step, "simulated_s": sim_done,
