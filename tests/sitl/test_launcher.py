@@ -22,6 +22,14 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _name(pid: int) -> str:
+    return Path(f"/proc/{pid}/comm").read_text().strip()
+
+
+def _zygote(state: Path) -> int:
+    return json.loads((state / "swarm.json").read_text())["zygote"]["pid"]
+
+
 def _wait_swarm(state: Path, timeout: float = 30.0) -> list[int]:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -39,10 +47,13 @@ def test_up_detach_then_down(tmp_path):
     assert r.returncode == 0 and "sitl down" in r.stdout
     pids = _wait_swarm(state)
     assert len(pids) == 2 and all(_alive(p) for p in pids)
+    zygote = _zygote(state)
+    assert _alive(zygote) and _name(zygote) == "sitl-zygote"
+    assert sorted(_name(p) for p in pids) == ["autopilot-1", "autopilot-2"]  # forked from it
     r = subprocess.run([sys.executable, "-m", "sim.cli", "down", "--state-dir", str(state)], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 0 and "stopped 2" in r.stdout
-    assert not any(_alive(p) for p in pids)
+    assert not any(_alive(p) for p in [*pids, zygote])
 
 
 def test_ctrl_c_leaves_no_process_behind(tmp_path):
@@ -51,8 +62,9 @@ def test_ctrl_c_leaves_no_process_behind(tmp_path):
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         pids = _wait_swarm(state)
+        zygote = _zygote(state)
         time.sleep(1.0)
-        assert all(_alive(p) for p in pids)
+        assert all(_alive(p) for p in [*pids, zygote])
         up.send_signal(signal.SIGINT)
         out, _ = up.communicate(timeout=30)
     finally:
@@ -60,5 +72,24 @@ def test_ctrl_c_leaves_no_process_behind(tmp_path):
             up.kill()
             up.wait(10)
     assert "stopped 3 vehicles" in out
-    assert not any(_alive(p) for p in pids)
+    assert not any(_alive(p) for p in [*pids, zygote])
     assert not (state / "swarm.json").exists()
+
+
+def test_a_forked_vehicle_reports_how_it_ended(tmp_path):
+    from sim.launcher import start_swarm, stop_pids
+    from sim.sitl import free_udp_port
+    from sim.zygote import ForkedProcess
+
+    members, procs, _ = start_swarm(2, tmp_path / "s", gcs_port=free_udp_port(), api_base=free_udp_port(),
+                                    log=False)
+    try:
+        v1, v2 = procs[0], procs[1]
+        assert isinstance(v1, ForkedProcess) and v1.poll() is None and v2.poll() is None
+        os.kill(v1.pid, signal.SIGKILL)
+        assert v1.wait(10) == -signal.SIGKILL  # the zygote reaped it and recorded the signal
+        v2.terminate()
+        assert v2.wait(20) == 0  # a vehicle stopped by SIGTERM exits cleanly
+        assert procs[2].poll() is None  # the zygote lives on for respawns
+    finally:
+        stop_pids([p.pid for p in procs])
