@@ -198,10 +198,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
                 break
             time.sleep(0.2)
     finally:
-        stop_pids(supervisor.pids())
-        z = supervisor.info.get("zygote")
-        if z:  # after the vehicles: no respawn is asked of it while they stop
-            stop_pids([z["pid"]])
+        supervisor.stop()
         (state / "swarm.json").unlink(missing_ok=True)
     codes = [supervisor.procs[pid].poll() for pid in supervisor.pids() if pid in supervisor.procs]
     print(f"stopped {len(codes)} vehicles (exit codes {codes})")

@@ -318,6 +318,13 @@ class Supervisor:
     def pids(self) -> list[int]:
         return [m.pid for m in self.members]
 
+    def stop(self, timeout_s: float = 10.0) -> None:
+        """Stop every vehicle, then the swarm's zygote (no respawn is asked of it meanwhile)."""
+        stop_pids(self.pids(), timeout_s)
+        z = self.info.get("zygote")
+        if z and is_zygote(z["pid"]):
+            stop_pids([z["pid"]], timeout_s)
+
 
 def start_supervisor(state_dir: Path) -> int:
     """``sitl supervise`` in the background for the swarm in ``state_dir``; its pid (in swarm.json)."""

@@ -258,8 +258,9 @@ class Swarm:
                          duration_s, timeout_s, key=key, credentials_dir=self.bus_credentials)
 
     def stop(self, timeout_s: float = 10.0) -> None:
-        """SIGTERM every vehicle, SIGKILL what is left after ``timeout_s``; reap them."""
+        """SIGTERM every vehicle, SIGKILL what is left after ``timeout_s``; then their zygote; reap them."""
         stop_pids(self.pids, timeout_s)
+        stop_pids([p.pid for p in self._procs if p.pid not in self.pids], timeout_s)  # the zygote
         for p in self._procs:
             try:
                 p.wait(timeout_s)

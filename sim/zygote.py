@@ -10,7 +10,8 @@ and its siblings (copy on write), so its proportional share (PSS) falls with the
 it starts in milliseconds instead of an interpreter's start and a kernel load.
 
 The parent never opens a Zenoh session or keeps a MAVLink socket (threads and sockets do not
-survive a fork); its children open their own. It reaps every child and records its exit status
+survive a fork); its children open their own. It exits when whoever started it has gone and so
+has every vehicle it forked (nobody can ask it for one again). It reaps every child and records its exit status
 (``zygote-exits.txt`` in the state folder), so that the launcher and the supervisor, which are not
 the children's parents, can tell how a vehicle ended. The parent's command line names the state
 folder and ``sim.sitl_vehicle``, and a forked child keeps it: ``sitl down`` finds and stops them
@@ -193,6 +194,8 @@ def serve(sock_path: Path, state_dir: Path) -> int:
     gc.collect()
     gc.freeze()
     exits = state_dir / EXITS_FILE
+    parent = os.getppid()
+    children: set[int] = set()
 
     def reap(*_: object) -> None:
         while True:
@@ -203,6 +206,7 @@ def serve(sock_path: Path, state_dir: Path) -> int:
             if pid == 0:
                 return
             code = os.waitstatus_to_exitcode(status)
+            children.discard(pid)
             with exits.open("a") as f:
                 f.write(f"{pid} {code}\n")
 
@@ -227,6 +231,10 @@ def serve(sock_path: Path, state_dir: Path) -> int:
             try:
                 conn, _ = srv.accept()
             except (TimeoutError, InterruptedError):
+                # whoever started it is gone and so is every vehicle: nobody will ask for one again
+                # (a supervisor that does starts an interpreter instead)
+                if os.getppid() != parent and not children:
+                    break
                 continue
             with conn:
                 conn.settimeout(5.0)
@@ -250,6 +258,7 @@ def serve(sock_path: Path, state_dir: Path) -> int:
                 pid = os.fork()
                 if pid == 0:
                     _child(conn, srv, req)
+                children.add(pid)
                 conn.sendall(json.dumps({"pid": pid}).encode() + b"\n")
     finally:
         srv.close()

@@ -206,4 +206,4 @@ def test_a_restarted_vehicle_resumes_the_committed_formation(tmp_path, capsys):
         code, out = _run(capsys, "--port", str(gport), "formation", "start")
         assert out.count("not flying") == 4, out
     finally:
-        stop_pids(supervisor.pids())
+        supervisor.stop()

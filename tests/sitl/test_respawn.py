@@ -48,7 +48,7 @@ def test_a_killed_vehicle_is_reported_lost_and_rejoins_when_respawned(tmp_path):
         assert any("vehicle 4" in n and "respawned" in n for n in notes), notes
         run_until(100.0)
     finally:
-        stop_pids(supervisor.pids())
+        supervisor.stop()
     slots = {v.vid: v.slot_ned_m for v in scn.vehicles}
     tracks = {v.vid: track(state, v.vid) for v in scn.vehicles}
     # vehicle 2 (4's only neighbour) said it: stale first, then lost, then fresh again
