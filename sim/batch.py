@@ -124,6 +124,41 @@ def generate(base: Scenario, n: int, graph: str = "ring", slots: str = "circle",
     return scn
 
 
+def load_batch(name_or_file: str, latency: str | None = None, apply_generate: bool = True) -> Scenario:
+    """A scenario for the batch runner: a built-in name or a YAML file, which may add a top-level
+    ``generate: {n, graph, slots, spacing_m, radius_m}`` mapping (the formation of :func:`generate`
+    built from the rest of the file; ``apply_generate=False`` leaves it out)."""
+    from autopilot.spec import ScenarioError
+    from autopilot.spec.files import parse_scenario, parse_yaml, read_text, resolve
+    from autopilot.spec.latency import parse_latency_spec, with_latency
+
+    path = resolve(name_or_file)
+    data = parse_yaml(read_text(str(path)), str(path))
+    gen = data.pop("generate", None) if isinstance(data, dict) else None
+    if latency is not None:
+        data = with_latency(data, parse_latency_spec(latency))
+    base = parse_scenario(data, source=str(path))
+    if gen is None or not apply_generate:
+        return base
+    if not isinstance(gen, dict):
+        raise ScenarioError("generate", "must be a mapping: n, graph, slots, spacing_m, radius_m")
+    unknown = set(gen) - {"n", "graph", "slots", "spacing_m", "radius_m"}
+    if unknown:
+        raise ScenarioError("generate", f"unknown key(s) {sorted(unknown)}: n, graph, slots, spacing_m, radius_m")
+    n = gen.get("n")
+    if not isinstance(n, int) or isinstance(n, bool) or not 2 <= n <= 100_000:
+        raise ScenarioError("generate.n", f"an integer 2..100000, got {n!r}")
+    for key, ok in (("graph", GRAPHS), ("slots", SLOTS)):
+        if key in gen and gen[key] not in ok:
+            raise ScenarioError(f"generate.{key}", f"one of {', '.join(ok)}, got {gen[key]!r}")
+    for key in ("spacing_m", "radius_m"):
+        v = gen.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0):
+            raise ScenarioError(f"generate.{key}", f"a length > 0 m, got {v!r}")
+    return generate(base, n, gen.get("graph", "ring"), gen.get("slots", "circle"), float(gen.get("spacing_m", 3.0)),
+                    None if gen.get("radius_m") is None else float(gen["radius_m"]))
+
+
 # ------------------------------------------------------------------------------------ compiled pass
 @njit
 def _uniform(seed: int, link: int, k: int, stream: int) -> float:

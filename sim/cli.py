@@ -78,13 +78,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from autopilot.spec import ScenarioError, load_scenario
+    from autopilot.spec import ScenarioError
 
-    from .batch import BatchRunner, generate, plot_batch
+    from .batch import BatchRunner, generate, load_batch, plot_batch
 
     console = Console()
     try:
-        base = load_scenario(args.scenario)
+        base = load_batch(args.scenario, apply_generate=args.n is None)
         scn = base if args.n is None else generate(base, args.n, args.graph, args.slots, args.spacing,
                                                      args.radius, args.duration)
         sel = [int(v) - 1 for v in args.log_vehicles.split(",")] if args.log_vehicles else None
@@ -241,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     sc.add_argument("--quiet", action="store_true", help="no progress bar")
     bt = sub.add_parser("batch", help="fly a large formation in one compiled pass per period (N up to 10 000)")
     bt.add_argument("scenario", nargs="?", default="thesis-5.1",
-                    help="the scenario, or with -n the base whose law, gains, reference and latency are copied")
+                    help="the scenario (a file may hold generate: {n, graph, slots, spacing_m, radius_m}), or with -n "
+                         "the base whose law, gains, reference and latency are copied")
     bt.add_argument("-n", type=int, help="generate a formation of N vehicles from the scenario")
     bt.add_argument("--graph", choices=("ring", "grid", "rgg"), default="ring", help="links (with -n)")
     bt.add_argument("--slots", choices=("circle", "grid"), default="circle", help="slot layout (with -n)")

@@ -67,3 +67,24 @@ def test_refusals_name_the_reason():
         generate(load_scenario("thesis-4.1"), 10)
     with pytest.raises(ValueError, match="log_vehicles"):
         BatchRunner(base, log_vehicles=[7])
+
+
+def test_a_file_generates_its_formation(tmp_path):
+    import yaml
+
+    from autopilot.spec.files import read_text
+    from sim.batch import load_batch
+    from sim.cli import main
+
+    data = yaml.safe_load(read_text("thesis-6.2"))
+    data["generate"] = {"n": 40, "graph": "rgg", "slots": "grid", "spacing_m": 3, "radius_m": 4.5}
+    f = tmp_path / "big.yaml"
+    f.write_text(yaml.safe_dump(data))
+    scn = load_batch(str(f))
+    assert scn.n == 40 and scn.law.name == "thm6.2" and not scn.refused
+    assert all(lk.emu_ij.delay.kind == "abs_sine" for lk in scn.links)  # the file's delays on every link
+    assert main(["batch", str(f), "--duration", "2", "--quiet", "--no-plots", "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "summary.json").is_file()
+    data["generate"] = {"n": 1}
+    f.write_text(yaml.safe_dump(data))
+    assert main(["batch", str(f), "--quiet"]) == 2  # refused with the field named
