@@ -144,7 +144,7 @@ def start_swarm(
             BusCredentials(bus_credentials, vehicle_identity(vid)).check([], [router])
     prefix, env = vehicle_command()
     zproc = None
-    sock = state_dir / "zygote.sock"
+    sock = zygote_socket_path(first_instance)
     if zygote:  # it loads (or compiles) every kernel before it forks the first vehicle
         zproc = start_zygote(state_dir, sock)
     else:
@@ -201,6 +201,19 @@ def start_swarm(
     if zproc is not None:
         procs.append(zproc)
     return members, procs, epoch
+
+
+def zygote_socket_path(first_instance: int = 0) -> Path:
+    """A socket path of its own for each launch (two launches may share a state folder, as two
+    "hosts" of one machine do), short enough for AF_UNIX (108 bytes), in a folder only this user
+    may enter."""
+    import tempfile
+
+    d = Path(tempfile.gettempdir()) / f"sitl-zygote-{os.getuid()}"
+    d.mkdir(mode=0o700, exist_ok=True)
+    if d.stat().st_uid != os.getuid() or d.stat().st_mode & 0o077:
+        raise OSError(f"{d} is not this user's alone: remove it")
+    return d / f"{os.getpid()}-{first_instance}-{time.monotonic_ns() % 10**9}.sock"
 
 
 def start_zygote(state_dir: Path, sock: Path, timeout_s: float = 180.0) -> subprocess.Popen:

@@ -190,7 +190,11 @@ def serve(sock_path: Path, state_dir: Path) -> int:
 
     state_dir = Path(state_dir)
     set_process_name(ZYGOTE_NAME)
-    sitl_vehicle.preload(state_dir / "zygote")
+    import tempfile
+
+    # a folder of its own for the warm-up vehicle (two zygotes may share a state folder)
+    with tempfile.TemporaryDirectory(prefix="sitl-zygote-") as tmp:
+        sitl_vehicle.preload(Path(tmp))
     gc.collect()
     gc.freeze()
     exits = state_dir / EXITS_FILE
