@@ -28,7 +28,7 @@ def rotorpy_rtf(seconds: float, rate: float) -> dict:
         import rotorpy
         from rotorpy.controllers.quadrotor_control import SE3Control
         from rotorpy.environments import Environment
-        from rotorpy.trajectories.circular_traj import CircularTraj
+        from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
         from rotorpy.vehicles.hummingbird_params import quad_params
         from rotorpy.vehicles.multirotor import Multirotor
     except ImportError as e:
@@ -36,7 +36,7 @@ def rotorpy_rtf(seconds: float, rate: float) -> dict:
     from rotorpy.simulate import simulate
 
     env = Environment(vehicle=Multirotor(quad_params), controller=SE3Control(quad_params),
-                      trajectory=CircularTraj(radius=2), sim_rate=rate)
+                      trajectory=ThreeDCircularTraj(), sim_rate=rate)
     t0 = time.perf_counter()
     out = simulate(env.world, env.vehicle.initial_state, env.vehicle, env.controller, env.trajectory,
                    env.wind_profile, env.imu, env.mocap, env.estimator, seconds, 1.0 / rate, env.safety_margin,
