@@ -127,7 +127,7 @@ def start_swarm(
             raise ValueError(f"scenario {scn.name} has {len(vids)} vehicles, -n says {n}")
     if not vids:
         raise ValueError("nothing to start: give -n N or a formation")
-    why = capacity_refusal(len(vids), speed, lockstep)
+    why = capacity_refusal(len(vids), speed, lockstep, zygote)
     if why:
         raise ValueError(why)
     state_dir.mkdir(parents=True, exist_ok=True)
@@ -232,20 +232,23 @@ def start_zygote(state_dir: Path, sock: Path, timeout_s: float = 180.0) -> subpr
 
 
 VEHICLE_MEMORY_GB = 0.25  # resident memory of one vehicle process (bench/vehicle.py: 236 MB RSS)
+VEHICLE_FORKED_MEMORY_GB = 0.025  # forked from the zygote: PSS 13.5-18.7 MB in a 16-swarm (bench/memory.py)
+ZYGOTE_MEMORY_GB = 0.2  # the zygote itself (190 MB resident, shared out among its vehicles)
 VEHICLE_CPU_AT_1X = 0.05  # of a core, per vehicle at 1x real time (bench/bus.py, bench/vehicle.py: 3.4-6.7 %)
 
 
-def capacity_refusal(n: int, speed: float, lockstep: bool = False) -> str | None:
+def capacity_refusal(n: int, speed: float, lockstep: bool = False, zygote: bool = True) -> str | None:
     """Why ``n`` vehicle processes at ``speed`` cannot run on this machine (None: they can): their
-    memory beyond 90 % of what is available, or (real time) their CPU beyond 1.5 times the cores
-    (lockstep waits for the slowest, so only memory counts there)."""
+    memory beyond 90 % of what is available (forked from a zygote they share most of it), or (real
+    time) their CPU beyond 1.5 times the cores (lockstep waits for the slowest, so only memory
+    counts there)."""
     try:
         avail_gb = next(int(line.split()[1]) for line in Path("/proc/meminfo").read_text().splitlines()
                         if line.startswith("MemAvailable:")) / 2**20
     except (OSError, StopIteration, ValueError):
         avail_gb = math.inf
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    need_gb = n * VEHICLE_MEMORY_GB
+    need_gb = ZYGOTE_MEMORY_GB + n * VEHICLE_FORKED_MEMORY_GB if zygote else n * VEHICLE_MEMORY_GB
     if need_gb > 0.9 * avail_gb:
         return (f"{n} vehicles need about {need_gb:.1f} GB of memory, this machine has {avail_gb:.1f} GB available: "
                 "start fewer")
