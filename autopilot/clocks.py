@@ -118,6 +118,8 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
         sim0 = 0.0
         v.sim_t = max(v.sim_t, (time.time() - v.epoch) * v.speed)
     next_hello = 0.0
+    t_boot = time.monotonic()
+    restart_streams = False
     # a swarm shares one clock: spread the vehicles' wake-ups over the period so that they do not
     # all compete for the cores at the same instant (a packet is then read while its receiver idles)
     spread = (v.instance * 0.6180339887) % 1.0 if swarm else 0.0
@@ -165,7 +167,16 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
         for tick_note in v.mission.tick(now):
             v.say(m.MAV_SEVERITY_WARNING, tick_note)
         v.sync_mission()
-        v.send_streams()
+        if swarm and target < 0.0:
+            # before the swarm's start sim time stands still: telemetry (the heartbeat first) runs
+            # on the time since this process started, as PX4's does from boot
+            v.send_streams((now - t_boot) * v.speed)
+            restart_streams = True
+        else:
+            if restart_streams:
+                v.streams.restart()
+                restart_streams = False
+            v.send_streams()
         v.stats.busy_s += time.monotonic() - busy0
         if end is not None and now >= end:
             break

@@ -653,8 +653,10 @@ class Vehicle:
         """Share of wall time the loop has been busy since the start (SYS_STATUS load)."""
         return self.stats.busy_s / max(1e-9, time.monotonic() - self._t_start)
 
-    def send_streams(self) -> None:
-        t = self.sim_t
+    def send_streams(self, t: float | None = None) -> None:
+        """What is due at sim time ``t`` (default: the vehicle's; before a swarm's epoch, when sim
+        time has not begun, the clock gives the time since the process started)."""
+        t = self.sim_t if t is None else t
         if not self.statustexts and t + 1e-9 < self.streams.next_due:
             return
         # what is due now leaves in one datagram per link (as PX4 packs its UDP links): one system

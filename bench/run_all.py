@@ -44,6 +44,8 @@ def _load(path: Path):
     if not path.is_file():
         return []
     data = json.loads(path.read_text())
+    if isinstance(data, dict) and "runs" in data:  # bench/vehicle.py: {"largest_fleet_in_real_time", "runs"}
+        data = data["runs"]
     return data if isinstance(data, list) else [data]
 
 
@@ -138,15 +140,24 @@ def main() -> None:
                                 str(out)], capture_output=True, text=True, timeout=3600)
             ref1 = host_reference_s()
             data = _load(out)
-            raw[name] = {"returncode": r.returncode, "seconds": time.monotonic() - t0, "results": data,
-                         "stderr_tail": r.stderr[-2000:] if r.returncode else ""}
             host = f"{ref0:.3f}/{ref1:.3f} s"
+            raw[name] = {"returncode": r.returncode, "seconds": time.monotonic() - t0, "results": data,
+                         "host_reference": host, "stderr_tail": r.stderr[-2000:] if r.returncode else ""}
             if r.returncode:
                 table.append((f"{name}: FAILED (exit {r.returncode})", None, "", "", False, host))
                 print(r.stderr[-2000:], file=sys.stderr)
-            for row in rows_for(name, data):
-                table.append((*row, host))
+            try:
+                for row in rows_for(name, data):
+                    table.append((*row, host))
+            except (KeyError, TypeError, ValueError) as e:  # a figure it cannot read: say so, keep the rest
+                table.append((f"{name}: unreadable output ({e!r})", None, "", "", False, host))
             print(f"{name}: done in {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
+    if args.only and Path(args.out).is_file():
+        # a partial run: the other benchmarks' rows of the last full run stay
+        old = json.loads(Path(args.out).read_text())
+        kept = {k: v for k, v in old.get("raw", {}).items() if k not in raw}
+        raw = {**kept, **raw}
+        table = [row for name in BENCHES if name in kept for row in _rows_from_raw(name, kept[name])] + table
     result = {
         "host": {"machine": platform.machine(), "python": platform.python_version(), "cpus": _cpus(),
                  "host_reference_quiet_s": 0.06, "quick": args.quick},
@@ -168,6 +179,14 @@ def main() -> None:
         t.add_row(f, val, u, tg, {True: "yes", False: "NO", None: ""}[m], h)
     Console().print(t)
     print(f"wrote {args.out}")
+
+
+def _rows_from_raw(name: str, entry: dict) -> list[tuple]:
+    data = entry.get("results", [])
+    if isinstance(data, dict) and "runs" in data:
+        data = data["runs"]
+    host = entry.get("host_reference", "")
+    return [(*row, host) for row in rows_for(name, data if isinstance(data, list) else [data])]
 
 
 def _cpus() -> int:

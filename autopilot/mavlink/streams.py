@@ -308,6 +308,11 @@ class StreamScheduler:
         }
         self.next_due = 0.0
 
+    def restart(self) -> None:
+        """Every stream from its phase again (the clock the times refer to has restarted)."""
+        self.next_send.clear()
+        self.next_due = 0.0
+
     def due(self, t: float, speed: float) -> list[tuple[Any, int, Encoder | None]]:
         """The (link, message id, encoder) triples to send at sim time ``t``; advances their next times."""
         out = []

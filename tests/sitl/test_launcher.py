@@ -93,3 +93,28 @@ def test_a_forked_vehicle_reports_how_it_ended(tmp_path):
         assert procs[2].poll() is None  # the zygote lives on for respawns
     finally:
         stop_pids([p.pid for p in procs])
+
+
+def test_vehicles_heartbeat_before_the_swarms_start(tmp_path):
+    """A swarm's sim time starts at its epoch; its vehicles serve MAVLink, the heartbeat first, from
+    the moment they run (as PX4 does from boot), not from the epoch."""
+    from pymavlink import mavutil
+
+    from sim.launcher import start_swarm, stop_pids
+    from sim.sitl import free_udp_port
+
+    port = free_udp_port()
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    _, procs, epoch = start_swarm(4, tmp_path / "s", gcs_port=port, api_base=free_udp_port(), log=False,
+                                  start_delay_s=60.0)
+    try:
+        seen: set[int] = set()
+        deadline = time.monotonic() + 30.0
+        while len(seen) < 4 and time.monotonic() < deadline:
+            m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+            if m is not None:
+                seen.add(m.get_srcSystem())
+        assert seen == {1, 2, 3, 4} and time.time() < epoch
+    finally:
+        stop_pids([p.pid for p in procs])
+        conn.close()
