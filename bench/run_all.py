@@ -85,7 +85,8 @@ def rows_for(name: str, data: list[dict]) -> list[tuple]:
             tag = "formation" if d["formation"] else "hover"
             out += [(f"vehicle PSS in a 16-swarm ({tag})", d["pss_mb_median"], "MB", "< 60", d["pss_mb_median"] < 60),
                      (f"vehicle RSS in a 16-swarm ({tag})", d["rss_mb_median"], "MB", "", None),
-                     (f"zygote's PSS shared out per vehicle ({tag})", d["total_pss_mb_per_vehicle"], "MB", "", None),
+                     (f"PSS per vehicle with its share of the zygote ({tag})", d["total_pss_mb_per_vehicle"], "MB", "",
+                      None),
                      (f"vehicle CPU in a 16-swarm ({tag}, median)", d["cpu_pct_median"], "% core", "", None)]
     elif name == "bus":
         for d in data:
@@ -95,7 +96,8 @@ def rows_for(name: str, data: list[dict]) -> list[tuple]:
                         (f"bus latency p99, {n} vehicles", d["latency_ms_p99_all"], "ms",
                          "< 2" if n == 16 else "", d["latency_ms_p99_all"] < 2 if n == 16 else None)]
             elif "lockstep" in d:
-                out.append((f"lockstep real-time factor, {d['lockstep']} ({d['vehicles']} vehicles)",
+                label = "thesis-5.1" if d["lockstep"] == "thesis-5" else d["lockstep"]  # (bus.py: Path.stem)
+                out.append((f"lockstep real-time factor, {label} ({d['vehicles']} vehicles)",
                             d["real_time_factor"], "x", "", None))
     elif name == "gcs":
         for d in data:
