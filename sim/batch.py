@@ -38,6 +38,7 @@ from autopilot.spec import Scenario
 from autopilot.spec.checks import check_scenario, failed
 from autopilot.spec.model import Link
 
+from . import engine
 from .engine import control_period_into
 
 GRAPHS = ("ring", "grid", "rgg")
@@ -464,20 +465,8 @@ class BatchRunner:
         self.link_counts = np.zeros((n_links, 3), dtype=np.int64)
         self.nb_msg = np.zeros((n_links, self.msg_dim))
         self.last_val = np.zeros((n_links, self.msg_dim))
-        if rz.rotors:
-            self.alloc = rz.rotors.allocation()
-            self.alloc_inv = np.linalg.inv(self.alloc)
-            tau = rz.rotors.motor_time_constant_s
-            self.rotor_lag = math.exp(-self.dt / self.n_sub / tau) if tau > 0 else 0.0
-            hover = np.array([v.body.mass_kg * v.body.gravity_m_s2 / 4 for v in scn.vehicles])
-            self.rotor_thrust = np.repeat(hover[:, None], 4, axis=1)
-            self.rotor_max = rz.rotors.max_thrust_per_rotor_n
-        else:
-            self.alloc = np.eye(4)
-            self.alloc_inv = np.eye(4)
-            self.rotor_lag = 0.0
-            self.rotor_thrust = np.zeros((n, 4))
-            self.rotor_max = math.inf
+        self.alloc, self.alloc_inv, self.rotor_lag, self.rotor_thrust, self.rotor_max = (
+            engine.rotor_arrays(scn, self.dt, self.n_sub))
         self.force_ext = np.zeros((n, 3))
         self.cmd = np.zeros((n, 4))
         self.applied = np.zeros((n, 4))

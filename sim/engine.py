@@ -11,6 +11,8 @@ Neighbour data arrive as a CSR table grouped by receiver: rows ``nb_ptr[i]:nb_pt
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from autopilot.control.jit import njit
@@ -29,6 +31,21 @@ from autopilot.control.vec import mat3, v3
 from .rotors import rotor_update
 from .vehicle import rk4_tuple
 from .world import ground_contact13, noisy13
+
+
+def rotor_arrays(scn, dt_ctrl: float, n_sub: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, float]:
+    """The rotor model's arrays for a scenario's N vehicles: (alloc (4, 4), its inverse, the lag
+    factor exp(-dt_phys / tau), the rotors' thrusts (N, 4) at hover, the thrust limit per rotor N);
+    identity, 0, zeros and infinity without rotors (the model is then bypassed)."""
+    rz = scn.realism
+    n = scn.n
+    if not rz.rotors:
+        return np.eye(4), np.eye(4), 0.0, np.zeros((n, 4)), math.inf
+    alloc = rz.rotors.allocation()
+    tau = rz.rotors.motor_time_constant_s
+    lag = math.exp(-dt_ctrl / n_sub / tau) if tau > 0 else 0.0
+    hover = np.array([v.body.mass_kg * v.body.gravity_m_s2 / 4 for v in scn.vehicles])
+    return alloc, np.linalg.inv(alloc), lag, np.repeat(hover[:, None], 4, axis=1), rz.rotors.max_thrust_per_rotor_n
 
 
 @njit
@@ -88,53 +105,6 @@ def physics_period(
 
 
 @njit
-def control_period(
-    law_id: int,
-    aux: np.ndarray,
-    x: np.ndarray,
-    est: np.ndarray,
-    ref: np.ndarray,
-    gain_rows: np.ndarray,
-    inertia: np.ndarray,
-    inertia_inv: np.ndarray,
-    k_omega_axis: np.ndarray,
-    nb_ptr: np.ndarray,
-    nb_weight: np.ndarray,
-    nb_offset: np.ndarray,
-    nb_msg: np.ndarray,
-    force_ext: np.ndarray,
-    dt_ctrl: float,
-    n_sub: int,
-    rotors_on: bool,
-    rotor_thrust: np.ndarray,
-    alloc: np.ndarray,
-    alloc_inv: np.ndarray,
-    rotor_max_n: float,
-    rotor_lag: float,
-    ground_on: bool,
-    ground_down_m: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Advance every vehicle one control period. Shapes: aux (N, 8, 3), x/est (N, 13), ref (5, 3).
-
-    Returns (x_new, aux_new, cmd (N, 4) = commanded [T, Gx, Gy, Gz], applied (N, 4) = what the
-    rotors delivered at the end of the period, margin (N,) = extraction gamma2, flags (N, 2) =
-    [rotor saturation seen, landed]).
-    """
-    n = x.shape[0]
-    x_new = np.empty_like(x)
-    aux_new = aux.copy()
-    cmd = np.zeros((n, 4))
-    applied = np.zeros((n, 4))
-    margin = np.zeros(n)
-    flags = np.zeros((n, 2))
-    control_period_into(law_id, aux_new, x, est, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
-                        nb_weight, nb_offset, nb_msg, force_ext, dt_ctrl, n_sub, rotors_on, rotor_thrust, alloc,
-                        alloc_inv, rotor_max_n, rotor_lag, ground_on, ground_down_m, x_new, cmd, applied, margin,
-                        flags)
-    return x_new, aux_new, cmd, applied, margin, flags
-
-
-@njit
 def control_period_into(
     law_id: int,
     aux: np.ndarray,
@@ -166,8 +136,12 @@ def control_period_into(
     margin: np.ndarray,
     flags: np.ndarray,
 ) -> None:
-    """:func:`control_period` into given arrays: ``aux`` is integrated in place, the new states
-    go to ``x_out`` (may be ``x`` itself: each vehicle's row is read before it is written)."""
+    """Advance every vehicle one control period. Shapes: aux (N, 8, 3), x/est (N, 13), ref (5, 3).
+
+    ``aux`` is integrated in place; the new states go to ``x_out`` (may be ``x`` itself: each
+    vehicle's row is read before it is written), cmd (N, 4) = commanded [T, Gx, Gy, Gz], applied
+    (N, 4) = what the rotors delivered at the end of the period, margin (N,) = extraction gamma2,
+    flags (N, 2) = [rotor saturation seen, landed]."""
     n = x.shape[0]
     r = unpack_ref(ref)
     dt_phys = dt_ctrl / n_sub

@@ -2,7 +2,7 @@
 
 Each control period: every vehicle publishes its exchanged variables (computed from its own state
 at t), the runner delivers them through one :class:`DelayLine` per directed link (or directly when
-the link has no delay), then :func:`sim.engine.control_period` evaluates the laws and advances the
+the link has no delay), then :func:`sim.engine.control_period_into` evaluates the laws and advances the
 physics under a zero-order hold.
 """
 
@@ -101,20 +101,8 @@ class Runner:
         rng = np.random.default_rng(rz.seed)
         self.sensors = [Sensors(rz.sensor_noise, rng) for _ in range(n)] if rz.sensor_noise else None
         self.winds = [Wind(rz.wind, rng) for _ in range(n)] if rz.wind else None
-        if rz.rotors:
-            self.alloc = rz.rotors.allocation()
-            self.alloc_inv = np.linalg.inv(self.alloc)
-            tau = rz.rotors.motor_time_constant_s
-            self.rotor_lag = math.exp(-self.dt_ctrl / self.n_sub / tau) if tau > 0 else 0.0
-            hover = np.array([v.body.mass_kg * v.body.gravity_m_s2 / 4 for v in scn.vehicles])
-            self.rotor_thrust = np.repeat(hover[:, None], 4, axis=1)
-            self.rotor_max = rz.rotors.max_thrust_per_rotor_n
-        else:
-            self.alloc = np.eye(4)
-            self.alloc_inv = np.eye(4)
-            self.rotor_lag = 0.0
-            self.rotor_thrust = np.zeros((n, 4))
-            self.rotor_max = math.inf
+        self.alloc, self.alloc_inv, self.rotor_lag, self.rotor_thrust, self.rotor_max = (
+            engine.rotor_arrays(scn, self.dt_ctrl, self.n_sub))
         self.force_ext = np.zeros((n, 3))
         self.t = 0.0
         self.step_index = 0
@@ -143,14 +131,23 @@ class Runner:
         self._control(self.aux.copy(), self.x.copy(), self.x.copy(), ref, nb_msg, self.rotor_thrust.copy())
 
     def _control(self, aux, x, est, ref, nb_msg, rotor_thrust):
+        """One period of every vehicle: (x_new, aux_new, cmd, applied, margin, flags), new arrays."""
         rz = self.scn.realism
-        return engine.control_period(
-            self.scn.law.law_id, aux, x, est, ref, self.gain_rows, self.inertia, self.inertia_inv,
+        n = x.shape[0]
+        x_new = np.empty_like(x)
+        aux_new = aux.copy()
+        cmd = np.zeros((n, 4))
+        applied = np.zeros((n, 4))
+        margin = np.zeros(n)
+        flags = np.zeros((n, 2))
+        engine.control_period_into(
+            self.scn.law.law_id, aux_new, x, est, ref, self.gain_rows, self.inertia, self.inertia_inv,
             self.k_omega_axis, self.nb_ptr, self.nb_weight, self.nb_offset, nb_msg, self.force_ext,
             self.dt_ctrl, self.n_sub, rz.rotors is not None, rotor_thrust, self.alloc, self.alloc_inv,
             self.rotor_max, self.rotor_lag, rz.ground_down_m is not None,
-            0.0 if rz.ground_down_m is None else rz.ground_down_m,
+            0.0 if rz.ground_down_m is None else rz.ground_down_m, x_new, cmd, applied, margin, flags,
         )
+        return x_new, aux_new, cmd, applied, margin, flags
 
     # ------------------------------------------------------------------------------ one period
     def step(self) -> None:
