@@ -68,7 +68,9 @@ def rows_for(name: str, data: list[dict]) -> list[tuple]:
             target = ">= 1" if n == 1000 else ""
             out += [(f"batch {n} vehicles real-time factor (ring, 1 kHz, one core)", d["real_time_factor"], "x",
                      target, d["real_time_factor"] >= 1 if n == 1000 else None),
-                    (f"batch {n} vehicles cost per vehicle-step", d["cost_per_vehicle_step_us"], "us", "", None)]
+                    (f"batch {n} vehicles cost per vehicle-step", d["cost_per_vehicle_step_us"], "us", "", None),
+                    (f"batch {n} vehicles: of it law / physics / rest (exchange, links, statistics)",
+                     f"{d['law_us']:.3f} / {d['physics_us']:.3f} / {d['overhead_us']:.3f}", "us", "", None)]
     elif name == "vehicle":
         held = [d["vehicles"] for d in data if d.get("real_time")]
         for d in data:
