@@ -32,7 +32,7 @@ import numpy as np
 
 from autopilot.control.jit import njit
 from autopilot.control.laws import exchange_row
-from autopilot.control.packed import pack_gains, unpack_aux, unpack_est, unpack_gains, unpack_ref
+from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref
 from autopilot.control.types import AUX_NAMES
 from autopilot.spec import Scenario
 from autopilot.spec.checks import check_scenario, failed
@@ -417,25 +417,9 @@ class BatchRunner:
         n = scn.n
         self.n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
         self.dt = 1.0 / scn.control_rate_hz
-        self.x = np.stack([v.x0 for v in scn.vehicles]).astype(float)
-        self.aux = np.stack([v.aux0 for v in scn.vehicles]).astype(float)
-        self.gain_rows = np.stack([pack_gains(v.gains) for v in scn.vehicles])
-        self.inertia = np.stack([v.body.inertia_kg_m2 for v in scn.vehicles])
-        self.inertia_inv = np.stack([v.body.inertia_inv for v in scn.vehicles])
-        self.k_axis = np.stack([np.asarray(v.gains.k_omega_axis, float) for v in scn.vehicles])
-        slots = np.stack([v.slot_ned_m for v in scn.vehicles])
-        rows = []
-        for lk in scn.links:
-            rows.append((lk.i, lk.j, lk.weight, lk.emu_ij))
-            rows.append((lk.j, lk.i, lk.weight, lk.emu_ji))
-        rows.sort(key=lambda r: r[0])
-        n_links = len(rows)
-        self.nb_dst = np.array([r[0] for r in rows], dtype=np.int64)
-        self.nb_src = np.array([r[1] for r in rows], dtype=np.int64)
-        self.nb_weight = np.array([r[2] for r in rows], float)
-        self.nb_offset = (slots[self.nb_dst] - slots[self.nb_src]) if rows else np.zeros((0, 3))
-        self.nb_ptr = np.concatenate([[0], np.cumsum(np.bincount(self.nb_dst, minlength=n))]).astype(np.int64)
-        emus = [r[3] for r in rows]
+        self.x, self.aux, self.gain_rows, self.inertia, self.inertia_inv, self.k_axis, slots = engine.fleet_arrays(scn)
+        self.nb_dst, self.nb_src, self.nb_weight, self.nb_offset, self.nb_ptr, emus = engine.directed_links(scn, slots)
+        n_links = len(emus)
         self.d_kind = np.array([DELAY_KINDS[e.delay.kind] for e in emus], dtype=np.int64)
         self.d_tau = np.array([e.delay.tau_s for e in emus], float)
         self.d_omega = np.array([e.delay.omega_rad_s for e in emus], float)

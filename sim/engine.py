@@ -33,6 +33,34 @@ from .vehicle import rk4_tuple
 from .world import ground_contact13, noisy13
 
 
+def fleet_arrays(scn) -> tuple[np.ndarray, ...]:
+    """A scenario's vehicles packed for the kernels: (x (N, 13), aux (N, 8, 3), gain rows (N, G),
+    inertia (N, 3, 3), its inverse, k_omega per axis (N, 3), slots (N, 3) NED m)."""
+    from autopilot.control.packed import pack_gains
+
+    vs = scn.vehicles
+    return (np.stack([v.x0 for v in vs]).astype(float), np.stack([v.aux0 for v in vs]).astype(float),
+            np.stack([pack_gains(v.gains) for v in vs]), np.stack([v.body.inertia_kg_m2 for v in vs]),
+            np.stack([v.body.inertia_inv for v in vs]),
+            np.stack([np.asarray(v.gains.k_omega_axis, float) for v in vs]), np.stack([v.slot_ned_m for v in vs]))
+
+
+def directed_links(scn, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list]:
+    """The receiver-grouped CSR of directed links, row r = receiver i hearing sender j: (dst (L,),
+    src (L,), weight (L,), offset delta_ij (L, 3), ptr (N + 1,), the emulation of each row)."""
+    rows = []
+    for lk in scn.links:
+        rows.append((lk.i, lk.j, lk.weight, lk.emu_ij))
+        rows.append((lk.j, lk.i, lk.weight, lk.emu_ji))
+    rows.sort(key=lambda r: r[0])
+    dst = np.array([r[0] for r in rows], dtype=np.int64)
+    src = np.array([r[1] for r in rows], dtype=np.int64)
+    weight = np.array([r[2] for r in rows], dtype=float)
+    offset = (slots[dst] - slots[src]) if rows else np.zeros((0, 3))
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(dst, minlength=scn.n))]).astype(np.int64)
+    return dst, src, weight, offset, ptr, [r[3] for r in rows]
+
+
 def rotor_arrays(scn, dt_ctrl: float, n_sub: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, float]:
     """The rotor model's arrays for a scenario's N vehicles: (alloc (4, 4), its inverse, the lag
     factor exp(-dt_phys / tau), the rotors' thrusts (N, 4) at hover, the thrust limit per rotor N);

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control.delay_line import DelayLine
-from autopilot.control.packed import exchange_all, pack_gains
+from autopilot.control.packed import exchange_all
 from autopilot.control.quaternion import xyzw_to_wxyz
 from autopilot.spec import Scenario, failed
 from autopilot.swarm.emulation import LinkEmulator, link_rng
@@ -68,35 +68,20 @@ class Runner:
         n = scn.n
         self.n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
         self.dt_ctrl = 1.0 / scn.control_rate_hz
-        self.x = np.stack([v.x0 for v in scn.vehicles]).astype(float)
-        self.aux = np.stack([v.aux0 for v in scn.vehicles]).astype(float)
-        self.gain_rows = np.stack([pack_gains(v.gains) for v in scn.vehicles])
-        self.inertia = np.stack([v.body.inertia_kg_m2 for v in scn.vehicles])
-        self.inertia_inv = np.stack([v.body.inertia_inv for v in scn.vehicles])
-        self.k_omega_axis = np.stack([np.asarray(v.gains.k_omega_axis, float) for v in scn.vehicles])
-        self.slots = np.stack([v.slot_ned_m for v in scn.vehicles])
+        (self.x, self.aux, self.gain_rows, self.inertia, self.inertia_inv, self.k_omega_axis,
+         self.slots) = engine.fleet_arrays(scn)
         # receiver-grouped CSR of directed links: row r = (receiver i, sender j)
-        rows: list[tuple[int, int, float, object]] = []
-        for lk in scn.links:
-            rows.append((lk.i, lk.j, lk.weight, lk.emu_ij))
-            rows.append((lk.j, lk.i, lk.weight, lk.emu_ji))
-        rows.sort(key=lambda r: r[0])
-        self.nb_dst = np.array([r[0] for r in rows], dtype=np.int64)
-        self.nb_src = np.array([r[1] for r in rows], dtype=np.int64)
-        self.nb_weight = np.array([r[2] for r in rows], dtype=float)
-        self.nb_delay = [r[3].delay for r in rows]
+        self.nb_dst, self.nb_src, self.nb_weight, self.nb_offset, self.nb_ptr, emus = engine.directed_links(
+            scn, self.slots)
+        self.nb_delay = [e.delay for e in emus]
         # the same emulation as the bus receiver, seeded per link (sysid = vehicle id)
         ids = [v.vid for v in scn.vehicles]
-        self.emulators = [LinkEmulator(r[3], link_rng(scn.realism.seed, ids[r[0]], ids[r[1]])) for r in rows]
-        self.nb_offset = (self.slots[self.nb_dst] - self.slots[self.nb_src]) if rows else np.zeros((0, 3))
-        self.nb_ptr = np.zeros(n + 1, dtype=np.int64)
-        for d in self.nb_dst:
-            self.nb_ptr[d + 1] += 1
-        self.nb_ptr = np.cumsum(self.nb_ptr)
+        self.emulators = [LinkEmulator(e, link_rng(scn.realism.seed, ids[i], ids[j]))
+                          for e, i, j in zip(emus, self.nb_dst, self.nb_src, strict=True)]
         self.msg_dim = scn.law.msg_dim
         self.delayed = scn.has_delays
         horizon = scn.delay_bound_s + 4 * self.dt_ctrl + 0.1
-        self.lines = [DelayLine(self.msg_dim, horizon) for _ in rows] if self.delayed else []
+        self.lines = [DelayLine(self.msg_dim, horizon) for _ in emus] if self.delayed else []
         rz = scn.realism
         rng = np.random.default_rng(rz.seed)
         self.sensors = [Sensors(rz.sensor_noise, rng) for _ in range(n)] if rz.sensor_noise else None
