@@ -23,6 +23,7 @@ a grid or a circle.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -482,23 +483,29 @@ class BatchRunner:
             self.cmd, self.applied, self.margin, self.flags, self.peaks,
         )
 
-    def warm_up(self) -> None:
-        """Compile (or load from the disk cache) the pass on a throw-away copy of one vehicle pair."""
-        keep = {k: getattr(self, k) for k in ("x", "aux", "hist", "stamps", "cursor", "bad", "t_prev",
-                                                "arrival_prev", "link_counts", "last_val", "nb_msg", "rotor_thrust",
-                                                "peaks", "cmd", "applied", "margin", "flags", "sat_seen")}
+    # everything one pass writes (the throw-away passes below restore it)
+    _STATE = ("x", "aux", "hist", "stamps", "cursor", "bad", "t_prev", "arrival_prev", "link_counts", "last_val",
+              "nb_msg", "rotor_thrust", "peaks", "cmd", "applied", "margin", "flags", "sat_seen")
+
+    @contextlib.contextmanager
+    def _unchanged(self):
+        """A pass inside leaves the runner's state (and its period count) as it was."""
+        saved = {name: getattr(self, name).copy() for name in self._STATE}
         k = self.k
-        for name, val in keep.items():
-            setattr(self, name, val.copy())
         try:
+            yield
+        finally:
+            for name, val in saved.items():
+                getattr(self, name)[...] = val
+            self.k = k
+
+    def warm_up(self) -> None:
+        """Compile (or load from the disk cache) the pass: one period of the whole fleet, undone."""
+        with self._unchanged():
             refs = self.scn.reference.arrays(np.zeros(1))
             z1 = np.zeros(1)
             self._call(1, refs, z1, z1.copy(), z1.copy(), z1.copy(), np.zeros((1, self.selected.size, 13)),
                        np.zeros((1, self.selected.size, 4)), np.zeros((1, self.scn.n, 13)))
-        finally:
-            for name, val in keep.items():
-                setattr(self, name, val)
-            self.k = k
 
     def run(self, duration_s: float | None = None, progress: bool = False) -> BatchResult:
         scn = self.scn
@@ -557,14 +564,9 @@ class BatchRunner:
         """The rows due at the end (period k, before its step): statistics only, no step taken."""
         k = self.k
         if k % self.log_every == 0 or (self.traj_every and k % self.traj_every == 0):
-            saved = {a: getattr(self, a).copy() for a in ("x", "aux", "hist", "stamps", "cursor", "bad", "t_prev",
-                                                         "arrival_prev", "link_counts", "last_val", "nb_msg",
-                                                         "rotor_thrust", "peaks", "applied", "cmd", "margin",
-                                                         "flags", "sat_seen")}
-            refs = self.scn.reference.arrays(np.array([k * self.dt]))
-            self._call(1, refs, log_t, log_fe, log_ve, log_thr, log_x, log_a, traj)
-            for a, v in saved.items():
-                getattr(self, a)[...] = v
+            with self._unchanged():  # the pass logs before its step; the step is undone
+                self._call(1, self.scn.reference.arrays(np.array([k * self.dt])), log_t, log_fe, log_ve, log_thr,
+                           log_x, log_a, traj)
 
     def _summary(self, t: np.ndarray, fe: np.ndarray, ve: np.ndarray, wall: float, duration: float) -> dict:
         scn = self.scn
