@@ -36,7 +36,7 @@ from autopilot.control.laws import exchange_row
 from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref
 from autopilot.control.types import AUX_NAMES
 from autopilot.spec import Scenario
-from autopilot.spec.checks import check_scenario, failed
+from autopilot.spec.checks import check_scenario, failed, thrust_bound_n
 from autopilot.spec.model import Link
 
 from . import engine
@@ -570,14 +570,7 @@ class BatchRunner:
 
     def _summary(self, t: np.ndarray, fe: np.ndarray, ve: np.ndarray, wall: float, duration: float) -> dict:
         scn = self.scn
-        from autopilot.control import conditions as cond
-
-        acc = scn.reference.acc_sup_norm()
-        weight_sum = np.bincount(self.nb_dst, weights=self.nb_weight, minlength=scn.n)
-        bound = max(cond.thrust_bound_n(v.gains.mass_kg, v.gains.gravity_m_s2, acc,
-                                        cond.saturated_gain_sum(scn.law.name, v.gains.k_p, v.gains.k_d, v.gains.k_v,
-                                                                weight_sum[k]))
-                    for k, v in enumerate(scn.vehicles))
+        bound = thrust_bound_n(scn)
         steps = int(round(duration / self.dt))
         counts = self.link_counts.sum(axis=0)
         sent = int(counts[0] + counts[1])

@@ -21,6 +21,7 @@ from autopilot.control.delay_line import DelayLine
 from autopilot.control.packed import exchange_all
 from autopilot.control.quaternion import xyzw_to_wxyz
 from autopilot.spec import Scenario, failed
+from autopilot.spec.checks import thrust_bound_n
 from autopilot.swarm.emulation import LinkEmulator, link_rng
 
 from . import engine
@@ -257,19 +258,7 @@ class Runner:
     def _summary(self, t: np.ndarray, fe: np.ndarray, ve: np.ndarray, a_log: np.ndarray, wall: float,
                  duration: float) -> dict:
         scn = self.scn
-        from autopilot.control import conditions as cond
-
-        acc = scn.reference.acc_sup_norm()
-        weight_sum = np.zeros(scn.n)
-        for lk in scn.links:
-            weight_sum[lk.i] += lk.weight
-            weight_sum[lk.j] += lk.weight
-        bounds = [
-            cond.thrust_bound_n(v.gains.mass_kg, v.gains.gravity_m_s2, acc,
-                                cond.saturated_gain_sum(scn.law.name, v.gains.k_p, v.gains.k_d, v.gains.k_v,
-                                                        weight_sum[k]))
-            for k, v in enumerate(scn.vehicles)
-        ]
+        bound = thrust_bound_n(scn)
 
         def time_below(err: np.ndarray, tol: float) -> float | None:
             above = np.flatnonzero(err >= tol)
@@ -300,8 +289,8 @@ class Runner:
             "initial_formation_error_m": float(fe[0]),
             "final_velocity_error_m_s": float(ve[-1]),
             "max_thrust_n": float(self.max_thrust_cmd),
-            "thrust_bound_n": float(max(bounds)),
-            "thrust_within_bound": bool(self.max_thrust_cmd <= max(bounds) + 1e-9),
+            "thrust_bound_n": float(bound),
+            "thrust_within_bound": bool(self.max_thrust_cmd <= bound + 1e-9),
             "min_extraction_margin_m_s2": float(self.min_margin),
             "time_to_formation_1cm_s": time_below(fe, 0.01),
             "time_to_formation_1mm_s": time_below(fe, 0.001),

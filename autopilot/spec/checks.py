@@ -18,15 +18,31 @@ from autopilot.control import conditions as cond
 from .model import Scenario
 
 
+def link_weight_sums(scn: Scenario) -> np.ndarray:
+    """sum_j k_ij for each vehicle (N,): the weights of its links."""
+    weight_sum = np.zeros(scn.n)
+    for lk in scn.links:
+        weight_sum[lk.i] += lk.weight
+        weight_sum[lk.j] += lk.weight
+    return weight_sum
+
+
+def thrust_bound_n(scn: Scenario) -> float:
+    """The largest a-priori thrust bound (4.14)/(5.26)/(6.7) over the scenario's vehicles (N)."""
+    acc = scn.reference.acc_sup_norm()
+    weight_sum = link_weight_sums(scn)
+    return max(cond.thrust_bound_n(v.gains.mass_kg, v.gains.gravity_m_s2, acc,
+                                   cond.saturated_gain_sum(scn.law.name, v.gains.k_p, v.gains.k_d, v.gains.k_v,
+                                                           weight_sum[k]))
+               for k, v in enumerate(scn.vehicles))
+
+
 def check_scenario(scn: Scenario) -> list[cond.Verdict]:
     """Every condition the chosen theorem needs, evaluated on the scenario's numbers."""
     out: list[cond.Verdict] = []
     law = scn.law
     n = scn.n
-    weight_sum = np.zeros(n)
-    for lk in scn.links:
-        weight_sum[lk.i] += lk.weight
-        weight_sum[lk.j] += lk.weight
+    weight_sum = link_weight_sums(scn)
     if law.formation and n > 1:
         out.append(cond.check_connected(n, [(lk.i, lk.j) for lk in scn.links]))
     acc_sup = scn.reference.acc_sup_norm()
