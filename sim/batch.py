@@ -34,10 +34,9 @@ import numpy as np
 from autopilot.control.jit import njit
 from autopilot.control.laws import exchange_row
 from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref
-from autopilot.control.types import AUX_NAMES
 from autopilot.spec import Scenario
 from autopilot.spec.checks import check_scenario, failed, thrust_bound_n
-from autopilot.spec.model import Link
+from autopilot.spec.model import Link, moved
 
 from . import engine
 from .engine import control_period_into
@@ -99,7 +98,6 @@ def generate(base: Scenario, n: int, graph: str = "ring", slots: str = "circle",
         raise ValueError(f"{base.name} has no links to copy")
     pos = _slots(n, slots, spacing_m)
     nb = base.n
-    law_rows = {AUX_NAMES.index(name) for name in base.law.position_states}
     incoming = {}
     for lk in base.links:  # a latency into each base vehicle
         incoming.setdefault(lk.i, lk.emu_ij)
@@ -108,13 +106,8 @@ def generate(base: Scenario, n: int, graph: str = "ring", slots: str = "circle",
     vehicles = []
     for i in range(n):
         b = base.vehicles[i % nb]
-        d = pos[i] - b.slot_ned_m
-        x0 = b.x0.copy()
-        x0[0:3] += d
-        aux0 = b.aux0.copy()
-        for r in law_rows | set(b.aux_pos_rows):
-            aux0[r] += d
-        vehicles.append(dataclasses.replace(b, vid=i + 1, slot_ned_m=pos[i].copy(), x0=x0, aux0=aux0))
+        vehicles.append(dataclasses.replace(moved(b, base.law, pos[i] - b.slot_ned_m), vid=i + 1,
+                                            slot_ned_m=pos[i].copy()))
     w = base.links[0].weight
     links = [Link(i, j, w, incoming.get(i % nb, default_emu), incoming.get(j % nb, default_emu))
              for i, j in _edges(n, graph, pos, spacing_m, radius_m)]

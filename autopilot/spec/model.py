@@ -119,16 +119,19 @@ def translated(scn: Scenario, offset_ned_m: np.ndarray) -> Scenario:
     The document's formation laws are invariant under it: the vehicles fly the same trajectories,
     moved (tests/closed_loop/test_translation.py)."""
     d = np.asarray(offset_ned_m, float).reshape(3)
-    law_rows = {AUX_NAMES.index(name) for name in scn.law.position_states}
-    vehicles = []
-    for v in scn.vehicles:
-        x0 = v.x0.copy()
-        x0[0:3] += d
-        aux0 = v.aux0.copy()
-        for r in law_rows | set(v.aux_pos_rows):
-            aux0[r] += d
-        vehicles.append(dataclasses.replace(v, x0=x0, aux0=aux0))
-    return dataclasses.replace(scn, vehicles=vehicles)
+    return dataclasses.replace(scn, vehicles=[moved(v, scn.law, d) for v in scn.vehicles])
+
+
+def moved(v: VehicleSetup, law: LawSpec, offset_ned_m: np.ndarray) -> VehicleSetup:
+    """Vehicle ``v`` with its initial position, its auxiliary states given as "pos" and ``law``'s
+    position states moved by ``offset_ned_m`` (3,) NED m (its slot unchanged)."""
+    d = np.asarray(offset_ned_m, float).reshape(3)
+    x0 = v.x0.copy()
+    x0[0:3] += d
+    aux0 = v.aux0.copy()
+    for r in {AUX_NAMES.index(name) for name in law.position_states} | set(v.aux_pos_rows):
+        aux0[r] += d
+    return dataclasses.replace(v, x0=x0, aux0=aux0)
 
 
 def air_start_offset(scn: Scenario, min_alt_m: float = AIR_START_MIN_ALT_M) -> np.ndarray:
