@@ -223,22 +223,17 @@ def preload(state_dir: Path) -> None:
     import zenoh  # noqa: F401 (the module only: its runtime starts with a session, in each child)
     from pymavlink import mavutil  # noqa: F401
 
-    from autopilot.control.packed import AUX_ROWS, exchange_all
+    from autopilot.control.packed import AUX_ROWS
+    from autopilot.flight.member import warm_formation_kernels
 
     scn = load_scenario("thesis-6.1")
     v = build_vehicle(0, sysid=1, state_dir=state_dir, log=False, gcs_url="udp://127.0.0.1:9",
                       api_url="udp://127.0.0.1:9")
     try:
         v._load_kernels()
-        me = scn.vehicles[0]
-        law, d = scn.law.law_id, scn.law.msg_dim
-        gain_row = v.gain_row
-        aux = np.zeros((AUX_ROWS, 3))
-        exchange_all(law, aux[None], me.x0[None], scn.reference.array(0.0), gain_row[None],
-                     v.body.inertia_kg_m2[None], v.k_axis[None], d)
-        scn.reference.arrays(np.zeros(2))
-        v.plant.formation_periods(1, v.dt_ctrl, v.n_sub, law, aux, scn.reference.array(0.0)[None], np.zeros(2),
-                                  np.zeros((2, 3)), np.zeros((1, 2, d)), gain_row, v.k_axis, d, dry=True)
+        warm_formation_kernels(v.plant, scn.reference, scn.law.law_id, scn.law.msg_dim, v.dt_ctrl, v.n_sub,
+                               np.zeros((AUX_ROWS, 3)), scn.vehicles[0].x0, v.gain_row, v.k_axis,
+                               v.body.inertia_kg_m2, np.zeros((2, 3)))
     finally:
         v.close()
 

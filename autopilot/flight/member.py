@@ -68,6 +68,20 @@ class BusEndpoints:
     credentials_dir: Any = None  # the swarm's zenoh credentials (autopilot.swarm.credentials) for a router
 
 
+def warm_formation_kernels(plant: Plant, reference, law_id: int, msg_dim: int, dt_ctrl: float, n_sub: int,
+                           aux: np.ndarray, x: np.ndarray, gain_row: np.ndarray, k_axis: np.ndarray,
+                           inertia_kg_m2: np.ndarray, nb_offset: np.ndarray) -> None:
+    """Load (or compile) the kernels a formation member runs -- the exchange, the reference, the
+    formation periods -- on copies: one set serves every law. aux (AUX_ROWS, 3), x (13,),
+    nb_offset (L, 3) NED m."""
+    ref0 = reference.array(0.0)
+    exchange_all(law_id, aux[None], x[None], ref0, gain_row[None], inertia_kg_m2[None], k_axis[None], msg_dim)
+    reference.arrays(np.zeros(2))
+    n_links = len(nb_offset)
+    plant.formation_periods(1, dt_ctrl, n_sub, law_id, aux, ref0[None], np.zeros(n_links), nb_offset,
+                            np.zeros((1, n_links, msg_dim)), gain_row, k_axis, msg_dim, dry=True)
+
+
 class FormationMember:
     """Vehicle ``sysid``'s membership of a formation (none loaded until :meth:`load`)."""
 
@@ -272,12 +286,8 @@ class FormationMember:
     def warm_up(self, plant: Plant, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
         """Load the compiled kernels of this law (from the disk cache) on copies, before the clock runs."""
         f = self.config
-        self.exchange(aux, x, inertia_kg_m2)
-        self.scn.reference.arrays(np.zeros(2))
-        L = len(f.nb_sysids)
-        plant.formation_periods(1, f.dt_ctrl, f.n_sub, f.law_id, aux, self.scn.reference.array(0.0)[None],
-                                np.zeros(L), f.nb_offset, np.zeros((1, L, f.msg_dim)), f.gain_row, f.k_axis,
-                                f.msg_dim, dry=True)
+        warm_formation_kernels(plant, self.scn.reference, f.law_id, f.msg_dim, f.dt_ctrl, f.n_sub, aux, x,
+                               f.gain_row, f.k_axis, inertia_kg_m2, f.nb_offset)
 
     def report(self) -> dict | None:
         """The bus's counters and latency, per neighbour (None: no bus)."""
