@@ -143,10 +143,10 @@ def start_swarm(
         for vid in vids:
             BusCredentials(bus_credentials, vehicle_identity(vid)).check([], [router])
     prefix, env = vehicle_command()
-    zproc = None
-    sock = zygote_socket_path(first_instance)
+    zproc = sock = None
     if zygote:  # it loads (or compiles) every kernel before it forks the first vehicle
-        zproc = start_zygote(state_dir, sock)
+        sock = zygote_socket_path(first_instance)
+        zproc = start_zygote(state_dir, sock, prefix, env)
     else:
         # compile (or load) every kernel here once, so that no vehicle misses the start compiling
         # (the kernels serve every law: any formation warms them)
@@ -216,9 +216,10 @@ def zygote_socket_path(first_instance: int = 0) -> Path:
     return d / f"{os.getpid()}-{first_instance}-{time.monotonic_ns() % 10**9}.sock"
 
 
-def start_zygote(state_dir: Path, sock: Path, timeout_s: float = 180.0) -> subprocess.Popen:
-    """The swarm's zygote (``autopilot --zygote``), ready to fork vehicles."""
-    prefix, env = vehicle_command()
+def start_zygote(state_dir: Path, sock: Path, prefix: list[str], env: dict[str, str],
+                 timeout_s: float = 180.0) -> subprocess.Popen:
+    """The swarm's zygote (``autopilot --zygote``, with the vehicles' command ``prefix`` and
+    environment), ready to fork vehicles."""
     out = (state_dir / "zygote.out").open("w")
     p = subprocess.Popen([*prefix, "--zygote", str(sock), "--state-dir", str(state_dir)], stdout=out,
                          stderr=subprocess.STDOUT, env=env, start_new_session=True)
@@ -276,7 +277,7 @@ class Supervisor:
         self.gave_up: set[int] = set()
         if self.info.get("lockstep") and respawn:
             raise ValueError("--respawn: a lockstep swarm cannot take a vehicle back mid-run")
-        self._env = vehicle_command()[1]
+        self._prefix, self._env = vehicle_command()
 
     def _alive(self, pid: int) -> bool:
         p = self.procs.get(pid)
@@ -320,9 +321,9 @@ class Supervisor:
     def _respawn(self, mem: Member):
         """The vehicle again: forked by the swarm's zygote while it runs, else its own interpreter."""
         out_path = self.state_dir / f"vehicle-{mem.sysid}.out"
-        z = self.info.get("zygote")
-        prefix = vehicle_command()[0]
-        if z and _is_vehicle(z["pid"], self.state_dir) and mem.cmd[:len(prefix)] == prefix:
+        z = self._zygote()
+        prefix = self._prefix
+        if z and mem.cmd[:len(prefix)] == prefix:
             try:
                 return ForkedProcess(zygote_spawn(Path(z["socket"]), mem.cmd[len(prefix):], out_path), self.state_dir)
             except OSError:
@@ -337,9 +338,14 @@ class Supervisor:
     def stop(self, timeout_s: float = 10.0) -> None:
         """Stop every vehicle, then the swarm's zygote (no respawn is asked of it meanwhile)."""
         stop_pids(self.pids(), timeout_s)
-        z = self.info.get("zygote")
-        if z and is_zygote(z["pid"]):
+        z = self._zygote()
+        if z:
             stop_pids([z["pid"]], timeout_s)
+
+    def _zygote(self) -> dict | None:
+        """The swarm's zygote ({pid, socket}) while it runs (never a recycled pid), else None."""
+        z = self.info.get("zygote")
+        return z if z and is_zygote(z["pid"]) and _is_vehicle(z["pid"], self.state_dir) else None
 
 
 def start_supervisor(state_dir: Path) -> int:

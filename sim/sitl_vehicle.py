@@ -327,7 +327,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.bus_credentials is not None:
             if args.bus_mode != "client":
                 raise ValueError("--bus-credentials authenticate to a router: they need --bus-mode client")
-            BusCredentials(args.bus_credentials, vehicle_identity(args.vehicle_id or args.sysid)).check(
+            vid = args.vehicle_id if args.vehicle_id is not None else v.sysid  # the id the bus publishes
+            BusCredentials(args.bus_credentials, vehicle_identity(vid)).check(
                 [e for e in args.bus_listen.split(",") if e], [e for e in args.bus_connect.split(",") if e])
     except (ValueError, OSError) as e:
         v.close()

@@ -77,7 +77,7 @@ class ForkedProcess:
             return self.returncode
         if self._start is not None and _start_time(self.pid) == self._start:
             return None
-        code = -1
+        code = None
         f = self.state_dir / EXITS_FILE
         # the zygote writes the status when it reaps the child: give it a moment
         for _ in range(20):
@@ -85,11 +85,11 @@ class ForkedProcess:
                 pid, _, status = line.partition(" ")
                 if pid == str(self.pid):
                     code = int(status)
-            if code != -1:
+            if code is not None:
                 break
             time.sleep(0.01)
-        self.returncode = code
-        return code
+        self.returncode = -1 if code is None else code  # -1: gone without a record (its zygote died first)
+        return self.returncode
 
     def wait(self, timeout: float | None = None) -> int:
         end = None if timeout is None else time.monotonic() + timeout
