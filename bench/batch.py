@@ -14,7 +14,6 @@ statistics), and the final formation error. The pass runs on one thread.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -22,6 +21,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from proc import emit, save  # noqa: E402
 
 from autopilot.control.jit import njit  # noqa: E402
 from autopilot.control.laws import LAWS, evaluate  # noqa: E402
@@ -110,14 +112,11 @@ def main() -> None:
     ap.add_argument("--json")
     args = ap.parse_args()
     parts = component_costs()
-    print(json.dumps({"bench": "batch_components", **parts}), flush=True)
-    out = [{"bench": "batch_components", **parts}]
+    out: list[dict] = []
+    emit(out, {"bench": "batch_components", **parts})
     for n in [int(v) for v in args.sizes.split(",") if v]:
-        r = run(n, parts)
-        out.append(r)
-        print(json.dumps(r), flush=True)
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+        emit(out, run(n, parts))
+    save(args.json, out)
 
 
 if __name__ == "__main__":

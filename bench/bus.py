@@ -40,7 +40,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from proc import cpu_seconds, emit, host_reference_s  # noqa: E402
+from proc import cpu_seconds, emit, host_reference_s, save  # noqa: E402
 
 from sim.launcher import start_swarm, stop_pids  # noqa: E402
 from sim.zygote import is_zygote  # noqa: E402 (the vehicles' parent: not a vehicle)
@@ -219,8 +219,7 @@ def main() -> None:
             r = lockstep(str(f), n, 20.0, args.step, Path(tmp))
             emit(out, r)
     emit(out, {"host_reference_s": host_reference_s()})
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+    save(args.json, out)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ COMMAND_ACK (MAV_CMD_REQUEST_MESSAGE for AUTOPILOT_VERSION) to each vehicle.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -25,6 +24,7 @@ import yaml
 _HERE = Path(__file__).resolve().parent
 sys.path = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 sys.path.insert(0, str(_HERE.parent))
+sys.path.append(str(_HERE))  # last, after the gcs package: bench/proc.py
 
 
 def _ring_formation(n: int, rate: float) -> dict:
@@ -36,6 +36,8 @@ def _ring_formation(n: int, rate: float) -> dict:
     spec.loader.exec_module(mod)
     return mod.ring_formation(n, rate)
 
+
+from proc import emit, save  # noqa: E402
 
 from autopilot.dialect import vtol_formation as m  # noqa: E402
 from gcs.formation import upload  # noqa: E402
@@ -83,11 +85,8 @@ def main() -> None:
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
-            r = run(n, args.repeat, Path(tmp))
-            out.append(r)
-            print(json.dumps(r), flush=True)
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+            emit(out, run(n, args.repeat, Path(tmp)))
+    save(args.json, out)
 
 
 if __name__ == "__main__":

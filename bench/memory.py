@@ -15,7 +15,6 @@ private and shared memory from /proc/PID/smaps_rollup, and the CPU share over a 
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import tempfile
@@ -25,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from proc import cpu_seconds  # noqa: E402
+from proc import cpu_seconds, emit, save  # noqa: E402
 
 STAGES = [
     ("python", ""),
@@ -109,15 +108,12 @@ def main() -> None:
     ap.add_argument("--window", type=float, default=10.0)
     ap.add_argument("--json")
     args = ap.parse_args()
-    out = [{"bench": "memory_imports_rss_mb", **import_stages()}]
-    print(json.dumps(out[0]), flush=True)
+    out: list[dict] = []
+    emit(out, {"bench": "memory_imports_rss_mb", **import_stages()})
     for n in [int(v) for v in args.sizes.split(",") if v]:
         for f in ((False, True) if args.formation == "both" else (args.formation == "ring",)):
-            r = swarm(n, f, args.window)
-            out.append(r)
-            print(json.dumps(r), flush=True)
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+            emit(out, swarm(n, f, args.window))
+    save(args.json, out)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,12 @@ def emit(out: list[dict], r: dict) -> None:
     print(json.dumps(r), flush=True)
 
 
+def save(path: str | None, out) -> None:
+    """Write the kept results to ``path`` (--json), if given."""
+    if path:
+        Path(path).write_text(json.dumps(out, indent=2))
+
+
 def host_reference_s(n: int = 2_000_000) -> float:
     """Seconds one core takes for a fixed pure-Python loop (best of three): on a shared host it
     tells a busy minute (slower) from a change in the code being measured."""

@@ -12,7 +12,6 @@ the command to the first HEARTBEAT of every system id 1..N; then ``sitl down``. 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -23,6 +22,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from proc import emit, save  # noqa: E402
 
 
 def once(n: int, zygote: bool) -> float:
@@ -65,12 +67,9 @@ def main() -> None:
     for n in [int(v) for v in args.sizes.split(",") if v]:
         for zygote in (True, False):
             runs = [once(n, zygote) for _ in range(args.repeat)]
-            r = {"bench": "startup", "vehicles": n, "zygote": zygote, "heartbeats_s_median": statistics.median(runs),
-                 "runs_s": runs}
-            out.append(r)
-            print(json.dumps(r), flush=True)
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+            emit(out, {"bench": "startup", "vehicles": n, "zygote": zygote,
+                       "heartbeats_s_median": statistics.median(runs), "runs_s": runs})
+    save(args.json, out)
 
 
 if __name__ == "__main__":
