@@ -40,6 +40,7 @@ from autopilot.spec.model import Link, moved
 
 from . import engine
 from .engine import control_period_into
+from .runner import progress_bar
 
 GRAPHS = ("ring", "grid", "rgg")
 SLOTS = ("circle", "grid")
@@ -514,14 +515,7 @@ class BatchRunner:
         n_traj = (self.k + n_steps) // self.traj_every + 1 if self.traj_every else 0
         traj = np.full((max(n_traj, 1), scn.n if n_traj else 0, 13), np.nan)
         self.warm_up()
-        bar = None
-        if progress:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            bar = Progress(TextColumn(f"[bold]{scn.name}"), BarColumn(), TextColumn("{task.fields[simt]}"),
-                           TimeRemainingColumn(), transient=False)
-            task = bar.add_task("run", total=n_steps, simt="t=0.0 s")
-            bar.start()
+        bar, task = progress_bar(scn.name, n_steps) if progress else (None, None)
         wall0 = time.perf_counter()
         done = 0
         try:

@@ -33,6 +33,18 @@ TRAJ_COLUMNS = (
 ).split(",")
 
 
+def progress_bar(name: str, total_steps: int):
+    """A started rich progress bar over ``total_steps`` periods, with the sim time as a field
+    (``bar.update(task, completed=k, simt="t=... s")``); returns (bar, task)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    bar = Progress(TextColumn(f"[bold]{name}"), BarColumn(), TextColumn("{task.fields[simt]}"),
+                   TimeRemainingColumn(), transient=False)
+    task = bar.add_task("run", total=total_steps, simt="t=0.0 s")
+    bar.start()
+    return bar, task
+
+
 class ScenarioRefused(RuntimeError):
     """The scenario fails a condition of its theorem; the message lists each failure."""
 
@@ -181,14 +193,7 @@ class Runner:
         a_log = np.empty((n_log, n, 4))
         r_log = np.empty((n_log, 5, 3))
         k_log = 0
-        bar = None
-        if progress:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            bar = Progress(TextColumn(f"[bold]{scn.name}"), BarColumn(), TextColumn("{task.fields[simt]}"),
-                           TimeRemainingColumn(), transient=False)
-            task = bar.add_task("run", total=n_steps, simt="t=0.0 s")
-            bar.start()
+        bar, task = progress_bar(scn.name, n_steps) if progress else (None, None)
         self.warm_up()
         wall0 = time.perf_counter()
         try:
