@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -121,13 +120,7 @@ def test_formation_through_an_authenticating_router_and_no_impersonation(tmp_pat
         for s in sessions:
             s.close()
         stop_pids([p.pid for p in procs])
-        if router.poll() is None:
-            os.kill(router.pid, signal.SIGTERM)
-        try:
-            router.wait(15)
-        except subprocess.TimeoutExpired:
-            os.killpg(router.pid, signal.SIGKILL)
-            router.wait(5)
+        stop_pids([router.pid], 15.0)  # SIGTERM, then SIGKILL, reaped
     # the thief was connected (its probe on vehicle 1's own key passed) but nothing as vehicle 2 did
     assert len(heard["probe"]) > 150, heard["probe"][:3]
     assert heard["2"] and max(heard["2"]) < 10**8, "a forged vehicle-2 sample passed the router"
