@@ -45,6 +45,36 @@ def progress_bar(name: str, total_steps: int):
     return bar, task
 
 
+class LinkDelivery:
+    """Every directed link's emulation (loss, jitter) and delay line: the bus's receive semantics
+    in one process. Row r of the link table is receiver ``dst[r]`` hearing sender ``src[r]``."""
+
+    def __init__(self, scn: Scenario, dst: np.ndarray, src: np.ndarray, emus: list, msg_dim: int,
+                 dt_ctrl: float) -> None:
+        self.delays = [e.delay for e in emus]
+        # the same emulation as the bus receiver, seeded per link (sysid = vehicle id)
+        ids = [v.vid for v in scn.vehicles]
+        self.emulators = [LinkEmulator(e, link_rng(scn.realism.seed, ids[i], ids[j]))
+                          for e, i, j in zip(emus, dst, src, strict=True)]
+        self.delayed = scn.has_delays
+        horizon = scn.delay_bound_s + 4 * dt_ctrl + 0.1
+        self.lines = [DelayLine(msg_dim, horizon) for _ in emus] if self.delayed else []
+
+    def deliver(self, step_index: int, t: float, rows: np.ndarray) -> np.ndarray:
+        """``rows`` (L, d): what each row's sender publishes at t; returns what each receiver holds
+        (the same array when no link has a delay, jitter or loss)."""
+        if not self.delayed:
+            return rows
+        out = np.empty_like(rows)
+        for r, line in enumerate(self.lines):
+            # each period's sample is one packet; the first always arrives (the bus's hello)
+            shift = self.emulators[r].admit(t, t) if step_index else 0.0
+            if shift is not None:
+                line.push(t + shift, rows[r])
+            out[r] = line.delayed(t, self.delays[r])
+        return out
+
+
 class ScenarioRefused(RuntimeError):
     """The scenario fails a condition of its theorem; the message lists each failure."""
 
@@ -86,15 +116,8 @@ class Runner:
         # receiver-grouped CSR of directed links: row r = (receiver i, sender j)
         self.nb_dst, self.nb_src, self.nb_weight, self.nb_offset, self.nb_ptr, emus = engine.directed_links(
             scn, self.slots)
-        self.nb_delay = [e.delay for e in emus]
-        # the same emulation as the bus receiver, seeded per link (sysid = vehicle id)
-        ids = [v.vid for v in scn.vehicles]
-        self.emulators = [LinkEmulator(e, link_rng(scn.realism.seed, ids[i], ids[j]))
-                          for e, i, j in zip(emus, self.nb_dst, self.nb_src, strict=True)]
         self.msg_dim = scn.law.msg_dim
-        self.delayed = scn.has_delays
-        horizon = scn.delay_bound_s + 4 * self.dt_ctrl + 0.1
-        self.lines = [DelayLine(self.msg_dim, horizon) for _ in emus] if self.delayed else []
+        self.delivery = LinkDelivery(scn, self.nb_dst, self.nb_src, emus, self.msg_dim, self.dt_ctrl)
         rz = scn.realism
         rng = np.random.default_rng(rz.seed)
         self.sensors = [Sensors(rz.sensor_noise, rng) for _ in range(n)] if rz.sensor_noise else None
@@ -156,16 +179,8 @@ class Runner:
             [s.measure(xi, self.dt_ctrl) for s, xi in zip(self.sensors, self.x, strict=True)])
         msgs = exchange_all(scn.law.law_id, self.aux, est, ref, self.gain_rows, self.inertia,
                                    self.k_omega_axis, self.msg_dim)
-        if self.delayed:
-            nb_msg = np.empty((len(self.lines), self.msg_dim))
-            for r, line in enumerate(self.lines):
-                # each period's sample is one packet; the first always arrives (the bus's hello)
-                shift = self.emulators[r].admit(t, t) if self.step_index else 0.0
-                if shift is not None:
-                    line.push(t + shift, msgs[self.nb_src[r]])
-                nb_msg[r] = line.delayed(t, self.nb_delay[r])
-        else:
-            nb_msg = msgs[self.nb_src] if self.nb_src.size else np.zeros((0, self.msg_dim))
+        rows = msgs[self.nb_src] if self.nb_src.size else np.zeros((0, self.msg_dim))
+        nb_msg = self.delivery.deliver(self.step_index, t, rows)
         if self.winds is not None:
             for i, w in enumerate(self.winds):
                 self.force_ext[i] = w.drag_force_ned_n(self.x[i, 3:6], w.step(self.dt_ctrl))

@@ -290,3 +290,58 @@ def check_loop_rate(
         {"rate_hz": rate_hz, "spectral_radius": max(radii), "spectral_radius_with_margin": max(radii_m),
          "k_omega_axis": k_axis.tolist(), "matched": matched},
     )
+
+
+# ------------------------------------------------------------------------------------ Chapter 3
+def check_tree(n: int, edges: list[tuple[int, int]], law: str) -> Verdict:
+    """The communication graph is a tree (connected, n - 1 edges): what Corollary 3.1 and
+    Theorems 3.2, 3.4, 3.5 need (Lemma 2.5). Their alternative, eta_i of one sign after some t_0,
+    is a property of the run, not of the file, so a graph with a cycle is refused before flight."""
+    conn = check_connected(n, edges)
+    m = len({(min(a, b), max(a, b)) for a, b in edges})
+    ok = conn.passed and m == n - 1
+    if ok:
+        detail = f"a tree ({m} links on {n} vehicles)"
+    elif not conn.passed:
+        detail = f"not connected: {conn.detail}"
+    else:
+        detail = (f"{m} links on {n} vehicles: the graph has {m - n + 1} independent cycle(s); {law} covers a tree "
+                  "only (the document's alternative, every eta_i of one sign after some t0, cannot be checked "
+                  "before flight): remove links until n - 1 remain")
+    return Verdict("graph_tree", "Lemma 2.5", ok, detail, {"links": m, "vehicles": n})
+
+
+def check_gain_2_31(k_p: float, weight_sum: float) -> Verdict:
+    """(2.31) of Lemma 2.4: k_i^p > 2 sum_j k^p_ij (the tracking gain dominates the coupling)."""
+    ok = k_p > 2.0 * weight_sum
+    return Verdict("gain_2_31", "(2.31)", ok,
+                   f"k_p = {k_p:g} {'>' if ok else '<='} 2 sum_j k^p_ij = {2.0 * weight_sum:g}",
+                   {"k_p": k_p, "twice_weight_sum": 2.0 * weight_sum})
+
+
+def torque_bound_nm(law: str, inertia_norm: float, rate_sup: float, rate_dot_sup: float, k_p: float, k_d: float,
+                    weight_p_sum: float, weight_d_sum: float) -> float | None:
+    """The a-priori bound on |Gamma_i| (N m): (3.27) for Theorem 3.1 / Corollary 3.1,
+    ``|J|(varrho + rho^2) + k_p + k_d + sum_j (k^p_ij + 2 k^d_ij)``; (3.37) for Theorem 3.2,
+    ``sum_j (k^p_ij + 3 k^d_ij)``; None for the laws the chapter bounds only through the run."""
+    if law in ("thm3.1", "cor3.1"):
+        return inertia_norm * (rate_dot_sup + rate_sup**2) + k_p + k_d + weight_p_sum + 2.0 * weight_d_sum
+    if law == "thm3.2":
+        return weight_p_sum + 3.0 * weight_d_sum
+    return None
+
+
+def check_torque_bound(law: str, bound_nm: float | None, max_torque_nm: float | None) -> Verdict:
+    """The a-priori torque bound against the actuators' limit (None: no limit declared)."""
+    eq = {"thm3.2": "(3.37)"}.get(law, "(3.27)")
+    values = {"torque_bound_nm": bound_nm if bound_nm is not None else "none",
+              "max_torque_nm": max_torque_nm if max_torque_nm is not None else "none"}
+    if bound_nm is None:
+        return Verdict("torque_bound", "Section 3.5", True,
+                       f"{law} has no a-priori torque bound (its torque grows with beta_i and needs J exactly); "
+                       "the plant limits |Gamma| to max_torque_nm and the run reports the peak", values)
+    if max_torque_nm is None:
+        return Verdict("torque_bound", eq, True, f"|Gamma| <= {bound_nm:.1f} N m (no max_torque_nm declared)", values)
+    ok = bound_nm <= max_torque_nm
+    return Verdict("torque_bound", eq, ok, f"|Gamma| <= {bound_nm:.1f} N m {'<=' if ok else '>'} max_torque_nm "
+                   f"{max_torque_nm:.1f}", values)

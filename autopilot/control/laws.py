@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import attitude_sync as sync
 from .delayed import exchange_thm6_2, exchange_thm6_3, exchange_thm6_4, thm6_2, thm6_3, thm6_4
 from .formation import (
     classical,
@@ -45,6 +46,11 @@ class LawSpec:
     # (5.48) integrates v_d + k_psi (xi - psi); xi_hat estimates xi; alpha of (6.38) is a position;
     # theta (5.5) is not: its dynamics are saturated). Checked in tests/closed_loop/test_translation.py.
     position_states: tuple[str, ...] = ()
+    # "vtol" (Chapters 4-6: thrust + torque, dispatched by evaluate) or "rigid-body" (Chapter 3:
+    # torque only, dispatched by attitude_sync.evaluate_sync with law_id in its own numbering)
+    body: str = "vtol"
+    # Chapter 3: the law tracks a reference attitude Q_d(t) (3.61)
+    attitude_reference: bool = False
 
 
 LAWS: dict[str, LawSpec] = {
@@ -67,13 +73,38 @@ LAWS: dict[str, LawSpec] = {
     ]
 }
 
+# Chapter 3 (autopilot.control.attitude_sync): message columns Q_j (4), q^e_ji or omega_j (3), Q^e_j (4)
+SYNC_LAWS: dict[str, LawSpec] = {
+    s.name: s
+    for s in [
+        LawSpec("full3.3", sync.LAW_FULL3_3, 7, ("Q", "omega"), True, True, "none", "none", "(3.3)-(3.5)",
+                body="rigid-body", attitude_reference=True),
+        LawSpec("full3.8", sync.LAW_FULL3_8, 7, ("Q", "omega"), True, True, "none", "none", "(3.8), (3.5)",
+                body="rigid-body"),
+        LawSpec("thm3.1", sync.LAW_THM3_1, 7, ("Q", "qe_ji"), False, True, "none", "none", "(3.11)-(3.21)",
+                body="rigid-body", attitude_reference=True),
+        LawSpec("cor3.1", sync.LAW_COR3_1, 7, ("Q", "qe_ji"), False, True, "none", "none",
+                "(3.11)-(3.21) with k_p = 0", body="rigid-body", attitude_reference=True),
+        LawSpec("thm3.2", sync.LAW_THM3_2, 11, ("Q", "qe_ji", "Qe"), False, True, "none", "none", "(3.28)-(3.33)",
+                body="rigid-body"),
+        LawSpec("thm3.3", sync.LAW_THM3_3, 4, ("Q",), False, True, "none", "none", "(3.38)-(3.44)",
+                body="rigid-body", attitude_reference=True),
+        LawSpec("thm3.4", sync.LAW_THM3_4, 4, ("Q",), False, True, "none", "none", "(3.38), (3.48)-(3.49)",
+                body="rigid-body"),
+        LawSpec("thm3.5", sync.LAW_THM3_5, 4, ("Q",), False, True, "none", "none", "(3.53)-(3.57)",
+                body="rigid-body"),
+    ]
+}
+# every law by name, both bodies
+ALL_LAWS: dict[str, LawSpec] = {**LAWS, **SYNC_LAWS}
+
 
 def law_spec(name: str) -> LawSpec:
-    """Look a law up by name; the error lists the known names."""
+    """Look a law up by name (either body); the error lists the known names."""
     try:
-        return LAWS[name]
+        return ALL_LAWS[name]
     except KeyError:
-        raise ValueError(f"unknown law {name!r}; known laws: {', '.join(LAWS)}") from None
+        raise ValueError(f"unknown law {name!r}; known laws: {', '.join(ALL_LAWS)}") from None
 
 
 @njit

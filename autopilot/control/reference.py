@@ -217,3 +217,92 @@ def _harmonic_arrays(ts: np.ndarray, p0: np.ndarray, c: np.ndarray, amp: np.ndar
             out[k, 3, j] = -a * w * w * w * cs
             out[k, 4, j] = a * w * w * w * w * sn
     return out
+
+
+@dataclass
+class SpinReference:
+    """Chapter 3's reference attitude: a rotation about one fixed axis n of the desired frame,
+    ``omega_d(t) = n (c + a sin(w t + phi))`` rad/s, ``dQ_d/dt = T(Q_d) omega_d`` from
+    ``quat0_xyzw``. Exact: ``Q_d(t) = Q_d(0) (.) (n sin(theta/2), cos(theta/2))`` with theta the
+    integral of the rate (rotations about one axis commute). (3.61) is :meth:`thesis_ch3`.
+    ``array(t)`` packs (10,) = Q_d (4), omega_d (3), d omega_d/dt (3)."""
+
+    axis: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    rate_rad_s: float = 0.0  # c
+    amp_rad_s: float = 0.0  # a
+    omega_rad_s: float = 0.0  # w
+    phase_rad: float = 0.0  # phi
+    quat0_xyzw: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+
+    def __post_init__(self) -> None:
+        ax = _vec(self.axis, "reference.axis")
+        nrm = float(np.linalg.norm(ax))
+        if nrm == 0.0:
+            raise ValueError("reference.axis must not be zero")
+        self.axis = ax / nrm
+        q0 = np.asarray(self.quat0_xyzw, float).reshape(-1)
+        if q0.shape != (4,) or not np.all(np.isfinite(q0)) or abs(np.linalg.norm(q0) - 1) > 1e-6:
+            raise ValueError(f"reference.quat0_xyzw must be a unit quaternion (x, y, z, w), got {q0.tolist()}")
+        self.quat0_xyzw = q0 / np.linalg.norm(q0)
+        for name in ("rate_rad_s", "amp_rad_s", "omega_rad_s", "phase_rad"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v):
+                raise ValueError(f"reference.{name} must be finite")
+            setattr(self, name, v)
+        if self.omega_rad_s < 0:
+            raise ValueError("reference.omega_rad_s must be >= 0")
+
+    @classmethod
+    def rest(cls) -> SpinReference:
+        """No reference: Q_d = identity, omega_d = 0 (Theorems 3.2, 3.4, 3.5 use none)."""
+        return cls()
+
+    @classmethod
+    def thesis_ch3(cls) -> SpinReference:
+        """(3.61): omega_d = 0.5 sin(0.1 pi t) (1, 1, 1) rad/s, Q_d(0) = (0, 0, 0, 1)."""
+        return cls(axis=np.ones(3), amp_rad_s=0.5 * math.sqrt(3.0), omega_rad_s=0.1 * math.pi)
+
+    def packed(self) -> np.ndarray:
+        """The parameters as (11,): axis (3), c, a, w, phi, quat0_xyzw (4) (:func:`spin_reference_at`)."""
+        return np.concatenate([self.axis, [self.rate_rad_s, self.amp_rad_s, self.omega_rad_s, self.phase_rad],
+                               self.quat0_xyzw])
+
+    def array(self, t: float) -> np.ndarray:
+        return np.asarray(spin_reference_at(self.packed(), float(t)))
+
+    def arrays(self, ts: np.ndarray) -> np.ndarray:
+        """(K, 10) at the times ``ts``."""
+        return np.stack([self.array(float(t)) for t in np.asarray(ts, float).reshape(-1)])
+
+    def rate_sup_rad_s(self) -> float:
+        """rho: sup |omega_d| (the bound (3.27) uses rho^2)."""
+        return abs(self.rate_rad_s) + abs(self.amp_rad_s)
+
+    def rate_dot_sup_rad_s2(self) -> float:
+        """varrho: sup |d omega_d / dt|."""
+        return abs(self.amp_rad_s) * self.omega_rad_s
+
+    @property
+    def is_rest(self) -> bool:
+        return self.rate_sup_rad_s() == 0.0 and bool(np.allclose(self.quat0_xyzw, [0, 0, 0, 1]))
+
+
+@njit
+def spin_reference_at(p: np.ndarray, t: float) -> tuple:
+    """:class:`SpinReference` at t from its packed parameters ``p`` (11,): (Q_d (4), omega_d (3),
+    d omega_d/dt (3)) as 10 floats. theta(t), the integral of c + a sin(w s + phi) over [0, t],
+    turns Q_d(0) about the axis: Q_d = Q_d(0) (.) (n sin(theta/2), cos(theta/2))."""
+    c, a, w, ph = p[3], p[4], p[5], p[6]
+    if w == 0.0:
+        th = (c + a * math.sin(ph)) * t
+    else:
+        th = c * t + a * (math.cos(ph) - math.cos(w * t + ph)) / w
+    sh = math.sin(0.5 * th)
+    x1, y1, z1, w1 = p[0] * sh, p[1] * sh, p[2] * sh, math.cos(0.5 * th)
+    x0, y0, z0, w0 = p[7], p[8], p[9], p[10]
+    s = c + a * math.sin(w * t + ph)
+    sd = a * w * math.cos(w * t + ph)
+    # (2.7): Q_d(0) (.) d
+    return (w0 * x1 + w1 * x0 + (y0 * z1 - z0 * y1), w0 * y1 + w1 * y0 + (z0 * x1 - x0 * z1),
+            w0 * z1 + w1 * z0 + (x0 * y1 - y0 * x1), w0 * w1 - (x0 * x1 + y0 * y1 + z0 * z1),
+            p[0] * s, p[1] * s, p[2] * s, p[0] * sd, p[1] * sd, p[2] * sd)

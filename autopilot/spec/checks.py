@@ -37,8 +37,86 @@ def thrust_bound_n(scn: Scenario) -> float:
                for k, v in enumerate(scn.vehicles))
 
 
+# Chapter 3's laws: what each needs of the graph, the gains and the reference
+TREE_LAWS = {"cor3.1", "thm3.2", "thm3.4", "thm3.5", "full3.8"}
+GAIN_2_31_LAWS = {"full3.3", "thm3.1", "thm3.3"}
+POSITIVE_GAINS = {
+    "full3.3": ("k_p", "k_d"), "full3.8": (), "thm3.1": ("k_p", "k_d", "lam", "lam_link"),
+    "cor3.1": ("k_d", "lam", "lam_link"), "thm3.2": ("lam", "lam_link"), "thm3.3": ("k_p", "lam"),
+    "thm3.4": ("lam",), "thm3.5": ("lam",),
+}
+WEIGHT_D_LAWS = {"full3.3", "full3.8", "thm3.1", "cor3.1", "thm3.2"}
+
+
+def check_rigid_body(scn: Scenario) -> list[cond.Verdict]:
+    """The conditions of Chapter 3's theorems (and the baselines' (3.3)-(3.8))."""
+    out: list[cond.Verdict] = []
+    law = scn.law
+    n = scn.n
+    edges = [(lk.i, lk.j) for lk in scn.links]
+    out.append(cond.check_connected(n, edges))
+    if law.name in TREE_LAWS:
+        out.append(cond.check_tree(n, edges, law.name))
+    ref = scn.attitude_reference
+    if not law.attitude_reference and ref is not None and not ref.is_rest:
+        out.append(cond.Verdict("reference_none", law.equations, False,
+                                f"{law.name} synchronises without a reference: remove formation.reference"))
+    if law.name in WEIGHT_D_LAWS:
+        thin = [f"{scn.vehicles[lk.i].vid}-{scn.vehicles[lk.j].vid}" for lk in scn.links if lk.weight_d <= 0]
+        if thin:
+            out.append(cond.Verdict("weight_d_positive", law.equations, False,
+                                    f"{law.name} needs k^d_ij > 0 (links' weight_d) on every link; missing on "
+                                    f"{', '.join(thin)}"))
+    if any(e.delay.bound_s() > 0 or e.jitter_s > 0 for lk in scn.links for e in (lk.emu_ij, lk.emu_ji)):
+        out.append(cond.Verdict("delay_free", law.equations, False,
+                                f"{law.name} assumes undelayed communication (Chapter 3 has no delay analysis)"))
+    wp = np.zeros(n)
+    wd = np.zeros(n)
+    for lk in scn.links:
+        wp[lk.i] += lk.weight
+        wp[lk.j] += lk.weight
+        wd[lk.i] += lk.weight_d
+        wd[lk.j] += lk.weight_d
+    rho = ref.rate_sup_rad_s() if ref is not None else 0.0
+    varrho = ref.rate_dot_sup_rad_s2() if ref is not None else 0.0
+    in_set = [v.vid for v in scn.vehicles if v.sync_gains.k_v > 0]
+    if law.name == "thm3.5":
+        out.append(cond.Verdict("set_I", "(3.53)", bool(in_set),
+                                f"the set I (k_v > 0) is {in_set}" if in_set else
+                                "Theorem 3.5 needs k_v > 0 on at least one vehicle (the set I is empty)",
+                                {"set_I": in_set}))
+    for k, v in enumerate(scn.vehicles):
+        g = v.sync_gains
+        tag = f"vehicle {v.vid}"
+        if law.name in GAIN_2_31_LAWS:
+            vg = cond.check_gain_2_31(g.k_p, wp[k])
+            vg.detail = f"{tag}: {vg.detail}"
+            out.append(vg)
+        if law.name == "cor3.1" and g.k_p != 0:
+            out.append(cond.Verdict("corollary_k_p_zero", "Corollary 3.1", False,
+                                    f"{tag}: Corollary 3.1 sets k_p = 0 (got {g.k_p:g}); with k_p > 0 use thm3.1"))
+        needed = POSITIVE_GAINS[law.name] + (("lam_bar",) if law.name == "thm3.5" and g.k_v > 0 else ())
+        for gname in needed:
+            if getattr(g, gname) <= 0:
+                out.append(cond.Verdict("gain_positive", law.equations, False, f"{tag}: {gname} must be > 0"))
+        j_norm = float(np.linalg.eigvalsh(np.asarray(g.inertia_kg_m2, float)).max())
+        bound = cond.torque_bound_nm(law.name, j_norm, rho, varrho, g.k_p, g.k_d, wp[k], wd[k])
+        vt = cond.check_torque_bound(law.name, bound, v.max_torque_nm)
+        vt.detail = f"{tag}: {vt.detail}"
+        out.append(vt)
+    return out
+
+
+def torque_bounds_nm(scn: Scenario) -> list[float | None]:
+    """Each vehicle's a-priori torque bound ((3.27)/(3.37); None where the law has none)."""
+    return [None if vd.values["torque_bound_nm"] == "none" else float(vd.values["torque_bound_nm"])
+            for vd in scn.verdicts if vd.name == "torque_bound"]
+
+
 def check_scenario(scn: Scenario) -> list[cond.Verdict]:
     """Every condition the chosen theorem needs, evaluated on the scenario's numbers."""
+    if scn.rigid_body:
+        return check_rigid_body(scn)
     out: list[cond.Verdict] = []
     law = scn.law
     n = scn.n

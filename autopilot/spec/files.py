@@ -14,8 +14,9 @@ from typing import Any
 
 import yaml
 
-from autopilot.control.laws import LAWS
+from autopilot.control.laws import ALL_LAWS
 
+from . import rigid_body as rb
 from .checks import check_scenario
 from .fields import ScenarioError, check_finite, known_keys, mapping, number
 from .latency import parse_latency_spec, with_latency
@@ -36,6 +37,7 @@ from .sections import (
 )
 
 BUILTIN_PACKAGE = "autopilot.spec.builtin"
+VEHICLE_TYPES = ("vtol", "rigid-body")
 
 
 def builtin_names() -> list[str]:
@@ -109,30 +111,53 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         raise ScenarioError("formation", "is required (a mapping with law, gains, vehicles, links)")
     known_keys(fm, FORMATION_KEYS, "formation")
     law_name = fm.get("law")
-    if not isinstance(law_name, str) or law_name not in LAWS:
-        raise ScenarioError("formation.law", f"unknown law {law_name!r}; known laws: {', '.join(LAWS)}")
-    law = LAWS[law_name]
+    if not isinstance(law_name, str) or law_name not in ALL_LAWS:
+        raise ScenarioError("formation.law", f"unknown law {law_name!r}; known laws: {', '.join(ALL_LAWS)}")
+    law = ALL_LAWS[law_name]
     sim = parse_sim(data.get("sim"))
     duration = number(data, "duration_s", "", 40.0, lo=0, strict_lo=True)
-    defaults = mapping(data.get("vehicle"), "vehicle")
-    known_keys(defaults, {"mass_kg", "inertia_kg_m2", "gravity_m_s2", "max_thrust_n"}, "vehicle")
-    reference = parse_reference(fm.get("reference"), "formation.reference")
-    base_gains = parse_gains(fm.get("gains"), "formation.gains")
-    ids = parse_members(fm.get("vehicles"), law.formation, law.name)
+    defaults = dict(mapping(data.get("vehicle"), "vehicle"))
+    vtype = defaults.pop("type", "vtol")
+    if vtype not in VEHICLE_TYPES:
+        raise ScenarioError("vehicle.type", f"must be one of {', '.join(VEHICLE_TYPES)}, got {vtype!r}")
+    if vtype != law.body:
+        raise ScenarioError("vehicle.type", f"law {law.name} flies a {law.body} vehicle; the file says {vtype!r} "
+                            f"(set vehicle.type: {law.body})")
+    rigid = vtype == "rigid-body"
+    ids = parse_members(fm.get("vehicles"), law.formation, law.name, law.body)
     init_def, init_by_id = parse_initial(data.get("initial"), ids)
-    vehicles = [parse_vehicle(k, v, defaults, base_gains, init_def, init_by_id.get(v["id"], {}), sim)
-                for k, v in enumerate(fm["vehicles"])]
+    attitude_ref = None
+    if rigid:
+        rb.check_vehicle_section(defaults)
+        reference = parse_reference(None, "formation.reference")
+        attitude_ref = rb.parse_attitude_reference(fm.get("reference"), "formation.reference")
+        base_gains = rb.parse_sync_gains(fm.get("gains"), "formation.gains")
+        vehicles = [rb.parse_rigid_vehicle(k, v, defaults, base_gains, init_def, init_by_id.get(v["id"], {}))
+                    for k, v in enumerate(fm["vehicles"])]
+        if "offsets" in fm:
+            raise ScenarioError("formation.offsets", "a rigid-body formation aligns attitudes: it has no offsets")
+    else:
+        known_keys(defaults, {"mass_kg", "inertia_kg_m2", "gravity_m_s2", "max_thrust_n"}, "vehicle")
+        reference = parse_reference(fm.get("reference"), "formation.reference")
+        base_gains = parse_gains(fm.get("gains"), "formation.gains")
+        vehicles = [parse_vehicle(k, v, defaults, base_gains, init_def, init_by_id.get(v["id"], {}), sim)
+                    for k, v in enumerate(fm["vehicles"])]
     links, bound = parse_links(fm.get("links"), fm.get("latency"), ids)
     if law.formation and not links and len(vehicles) > 1:
         raise ScenarioError("formation.links", "a formation needs at least one link")
-    apply_offsets(fm.get("offsets"), vehicles, ids)
+    if not rigid:
+        apply_offsets(fm.get("offsets"), vehicles, ids)
     realism = parse_realism(data.get("realism"))
+    if rigid and (realism.rotors or realism.wind or realism.sensor_noise or realism.ground_down_m is not None):
+        raise ScenarioError("realism", "a rigid-body vehicle has no rotors, ground or wind, and its sensor "
+                            "noise is not modelled; only realism.seed applies")
     name, description = parse_names(data, Path(source).stem if source else "scenario")
     scn = Scenario(
         name=name, description=description, law=law, duration_s=duration,
         control_rate_hz=sim.control_rate_hz, physics_rate_hz=sim.physics_rate_hz,
         matched_damping=sim.matched_damping, log_rate_hz=sim.log_rate_hz, reference=reference, vehicles=vehicles,
-        links=links, delay_bound_s=bound, realism=realism, source=source,
+        links=links, delay_bound_s=bound, realism=realism, source=source, vehicle_type=vtype,
+        attitude_reference=attitude_ref,
     )
     scn.verdicts = check_scenario(scn)
     return scn

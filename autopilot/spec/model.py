@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autopilot.control import conditions as cond
+from autopilot.control.attitude_sync import SyncGains
 from autopilot.control.delay_line import DelaySpec
 from autopilot.control.laws import LawSpec
-from autopilot.control.reference import HarmonicReference
+from autopilot.control.reference import HarmonicReference, SpinReference
 from autopilot.control.types import AUX_NAMES, Gains
 
 from .latency import LinkEmulation
@@ -39,6 +40,11 @@ class VehicleSetup:
     x0: np.ndarray  # (13,) initial physics state
     aux0: np.ndarray  # (8, 3)
     aux_pos_rows: tuple[int, ...] = ()  # rows of aux0 given as "pos" (start at the vehicle's position)
+    # a rigid body (Chapter 3): its gains, packed aux (11,) and the Q-bar_ij(0) of its links (4,)
+    sync_gains: SyncGains | None = None
+    sync_aux0: np.ndarray | None = None
+    link_qbar0: np.ndarray | None = None
+    max_torque_nm: float | None = None  # norm of the torque vector the actuators can apply
 
 
 @dataclass
@@ -52,6 +58,7 @@ class Link:
     weight: float
     emu_ij: LinkEmulation
     emu_ji: LinkEmulation
+    weight_d: float = 0.0  # k^d_ij of a rigid-body formation (Chapter 3's second graph G_d)
 
     @property
     def delay_ij(self) -> DelaySpec:
@@ -93,6 +100,12 @@ class Scenario:
     realism: Realism
     source: str = ""
     verdicts: list[cond.Verdict] = field(default_factory=list)
+    vehicle_type: str = "vtol"  # or "rigid-body" (Chapter 3)
+    attitude_reference: SpinReference | None = None  # Q_d(t) of a rigid-body law that tracks one
+
+    @property
+    def rigid_body(self) -> bool:
+        return self.vehicle_type == "rigid-body"
 
     @property
     def n(self) -> int:

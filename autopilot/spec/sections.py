@@ -109,7 +109,11 @@ def parse_gains(d: Any, path: str) -> dict[str, float]:
     return {k: float(v) for k, v in g.items()}
 
 
-def parse_members(vlist: Any, formation: bool, law_name: str) -> list[int]:
+MEMBER_KEYS = {"vtol": {"id", "slot_ned_m", "gains", "mass_kg", "max_thrust_n"},
+               "rigid-body": {"id", "gains", "inertia_kg_m2", "max_torque_nm"}}
+
+
+def parse_members(vlist: Any, formation: bool, law_name: str, body: str = "vtol") -> list[int]:
     """``formation.vehicles``: the ids (MAVLink system ids 1..250), in file order."""
     if not isinstance(vlist, list) or not vlist:
         raise ScenarioError("formation.vehicles", "must be a non-empty list")
@@ -119,7 +123,7 @@ def parse_members(vlist: Any, formation: bool, law_name: str) -> list[int]:
     for k, v in enumerate(vlist):
         if not isinstance(v, dict) or not isinstance(v.get("id"), int) or isinstance(v.get("id"), bool):
             raise ScenarioError(f"formation.vehicles[{k}].id", "each vehicle needs an integer id")
-        known_keys(v, {"id", "slot_ned_m", "gains", "mass_kg", "max_thrust_n"}, f"formation.vehicles[{k}]")
+        known_keys(v, MEMBER_KEYS[body], f"formation.vehicles[{k}]")
         if not 1 <= v["id"] <= 250:
             raise ScenarioError(f"formation.vehicles[{k}].id", f"must be a MAVLink system id 1..250, got {v['id']}")
         if v["id"] in ids:
@@ -220,7 +224,7 @@ def parse_links(links_raw: Any, lat_raw: Any, ids: list[int]) -> tuple[list[Link
             lk = {"between": lk}
         if not isinstance(lk, dict):
             raise ScenarioError(path, "must be [id_i, id_j] or a mapping with 'between'")
-        known_keys(lk, {"between", "weight", "delay_ij", "delay_ji"}, path)
+        known_keys(lk, {"between", "weight", "weight_d", "delay_ij", "delay_ji"}, path)
         pair = lk.get("between")
         if not (isinstance(pair, list) and len(pair) == 2 and all(
                 isinstance(p, int) and p in index for p in pair) and pair[0] != pair[1]):
@@ -235,7 +239,8 @@ def parse_links(links_raw: Any, lat_raw: Any, ids: list[int]) -> tuple[list[Link
                                                                                                      default_delay)
         d_ba = parse_delay(lk["delay_ji"], f"{path}.delay_ji") if "delay_ji" in lk else per_recv.get(pair[1],
                                                                                                      default_delay)
-        links.append(Link(a, b, w, d_ab, d_ba))
+        w_d = number(lk, "weight_d", path, 0.0, lo=0)
+        links.append(Link(a, b, w, d_ab, d_ba, w_d))
     max_delay = max([max(lk.emu_ij.bound_s(), lk.emu_ji.bound_s()) for lk in links] + [0.0])
     bound = number(lat, "bound_s", "formation.latency", max_delay, lo=0)
     if bound < max_delay - 1e-12:

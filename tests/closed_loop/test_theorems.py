@@ -104,7 +104,8 @@ def test_theorem_6_2_converges_through_jitter_and_bursty_loss():
     res, s = _run_with(runner, 40)
     errs = _decreasing(res, [10, 20, 30, 40])
     assert errs[-1] < 0.02, errs
-    lost = sum(e.lost for e in runner.emulators) / sum(e.lost + e.passed for e in runner.emulators)
+    emus = runner.delivery.emulators
+    lost = sum(e.lost for e in emus) / sum(e.lost + e.passed for e in emus)
     assert lost == pytest.approx(0.1, abs=0.03)
 
 
