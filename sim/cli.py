@@ -16,6 +16,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     from autopilot.spec import ScenarioError, builtin_names, load_scenario
 
     from .runner import Runner, ScenarioRefused, write_outputs
+    from .sync_runner import AttitudeRunner
 
     console = Console(stderr=False)
     if args.list:
@@ -27,7 +28,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         return 2
     try:
         scn = load_scenario(args.name)
-        runner = Runner(scn, check=not args.unchecked)
+        runner = (AttitudeRunner if scn.rigid_body else Runner)(scn, check=not args.unchecked)
     except (ScenarioError, ScenarioRefused) as e:
         console.print(f"[red]refused:[/] {e}")
         return 2
@@ -37,9 +38,9 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         console.print("[red]error:[/] --duration must be > 0")
         return 2
     console.print(f"[bold]{scn.name}[/]: {scn.description}")
-    console.print(f"law {scn.law.name} {scn.law.equations}, {scn.n} vehicle(s), {duration:g} s simulated, "
-                  f"control {scn.control_rate_hz:g} Hz ({'matched' if scn.matched_damping else 'ZOH'} damping), "
-                  f"physics RK4 {scn.physics_rate_hz:g} Hz")
+    damping = "" if scn.rigid_body else f" ({'matched' if scn.matched_damping else 'ZOH'} damping)"
+    console.print(f"law {scn.law.name} {scn.law.equations}, {scn.n} {scn.vehicle_type} vehicle(s), {duration:g} s "
+                  f"simulated, control {scn.control_rate_hz:g} Hz{damping}, physics RK4 {scn.physics_rate_hz:g} Hz")
     try:
         res = runner.run(duration, progress=not args.quiet)
     except FloatingPointError as e:
@@ -48,6 +49,12 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     files = write_outputs(res, out, plots=not args.no_plots)
     s = res.summary
     table = Table(title=f"{scn.name} summary", show_header=False)
+    if scn.rigid_body:
+        for a, b in _attitude_rows(s):
+            table.add_row(a, b)
+        console.print(table)
+        console.print(f"wrote {', '.join(str(f) for f in files)}")
+        return 0
     single = s["final_formation_error_m"] is None
     err_name = "tracking" if single else "formation"
     final_err = s["final_tracking_error_m"] if single else s["final_formation_error_m"]
@@ -69,6 +76,38 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     console.print(table)
     console.print(f"wrote {', '.join(str(f) for f in files)}")
     return 0
+
+
+def _attitude_rows(s: dict) -> list[tuple[str, str]]:
+    """The summary table of a rigid-body run (sim.sync_runner)."""
+    def deg(v: float | None) -> str:
+        return "-" if v is None else f"{v:.3g}"
+
+    def when(v: float | None) -> str:
+        return "not reached" if v is None else f"{v:.2f}"
+
+    bound = s["torque_bound_nm"]
+    rows = [
+        ("final relative attitude (deg, largest pair)", deg(s["final_relative_attitude_deg"])),
+        ("time to 1 deg relative (s)", when(s["time_to_relative_1deg_s"])),
+    ]
+    if s["final_tracking_attitude_deg"] is not None:
+        rows += [("final tracking error (deg)", deg(s["final_tracking_attitude_deg"])),
+                 ("time to 1 deg tracking (s)", when(s["time_to_tracking_1deg_s"]))]
+    rows += [
+        ("final rates |omega_i| (rad/s)", ", ".join(f"{v:.3g}" for v in s["final_rate_norms_rad_s"])),
+        ("final rate spread (rad/s)", f"{s['final_rate_spread_rad_s']:.2e}"),
+        ("max |torque| (N m)", f"{s['max_torque_nm']:.1f}"),
+        ("a-priori torque bound (N m)", "none (the chapter gives none)" if bound is None else f"{bound:.1f}"),
+        ("Lyapunov V(0) -> V(T)", f"{s['lyapunov_initial']:.4g} -> {s['lyapunov_final']:.3g}"),
+        ("conditions", "all pass" if s["conditions_passed"] else "FAILED (run with --unchecked)"),
+        ("wall time (s) / real-time factor", f"{s['wall_time_s']:.2f} / {s['real_time_factor']:.0f}x"),
+    ]
+    for k, v in s["checkpoints"].items():
+        trk = "" if v["tracking_attitude_deg"] is None else f", tracking {deg(v['tracking_attitude_deg'])}"
+        rows.append((f"at {k}: relative (deg){', tracking' if trk else ''}, |omega| max",
+                     f"{deg(v['relative_attitude_deg'])}{trk}, {v['max_rate_rad_s']:.3g}"))
+    return rows
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:

@@ -1,5 +1,6 @@
 """PNG plots of a run, like the document's figures: 3-D trajectories, velocity errors,
-formation error over time, thrust."""
+formation error over time, thrust; for a rigid-body run attitudes, rates, torques and the
+relative attitudes (Figures 3.4-3.10)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from .runner import RunResult
+    from .sync_runner import AttitudeRunResult
 
 
 def plot_run(res: RunResult, out_dir: Path) -> list[Path]:
@@ -76,4 +78,79 @@ def plot_run(res: RunResult, out_dir: Path) -> list[Path]:
     fig.savefig(p, dpi=110, bbox_inches="tight")
     plt.close(fig)
     written.append(p)
+    return written
+
+
+def _save(fig, path: Path, written: list[Path]) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    written.append(path)
+
+
+def plot_attitude_run(res: AttitudeRunResult, out_dir: Path) -> list[Path]:
+    """A rigid-body run like Figures 3.4-3.10: the attitudes' vector parts q_i^j and the rates
+    omega_i^j per component (with the reference's where the law tracks one), the torques, and the
+    relative attitude of each link with the Lyapunov function."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    name = res.summary.get("scenario", "")
+    ids = res.summary.get("vehicle_ids") or list(range(1, res.x.shape[1] + 1))
+    tracking = res.tracking_attitude_deg is not None
+    written: list[Path] = []
+    for fname, col, ref_col, label, title in (
+        ("attitudes.png", 6, 0, "q^{j}", "attitudes (vector parts)"),
+        ("rates.png", 10, 4, "omega^{j} (rad/s)", "angular velocities (FRD)"),
+    ):
+        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        for c in range(3):
+            for i, vid in enumerate(ids):
+                axes[c].plot(res.t, res.x[:, i, col + c], label=f"body {vid}")
+            if tracking:
+                axes[c].plot(res.t, res.attitude_ref[:, ref_col + c], "k--", label="desired")
+            axes[c].set_ylabel(label.format(j=c + 1))
+            axes[c].grid(True, alpha=0.3)
+        axes[0].legend(fontsize=8, ncol=5)
+        axes[-1].set_xlabel("t (s)")
+        axes[0].set_title(f"{name}: {title}")
+        _save(fig, out_dir / fname, written)
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    for c in range(3):
+        for i, vid in enumerate(ids):
+            axes[c].plot(res.t, res.applied[:, i, 1 + c], label=f"body {vid}")
+        axes[c].set_ylabel(f"Gamma^{c + 1} (N m)")
+        axes[c].grid(True, alpha=0.3)
+    for i, vid in enumerate(ids):
+        axes[3].plot(res.t, np.linalg.norm(res.applied[:, i, 1:4], axis=1), label=f"body {vid}")
+    bound = res.summary.get("torque_bound_nm")
+    if bound:
+        axes[3].axhline(bound, color="red", ls="--", label="a-priori bound")
+    axes[3].set_ylabel("|Gamma| (N m)")
+    axes[3].grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=4)
+    axes[3].legend(fontsize=8, ncol=5)
+    axes[-1].set_xlabel("t (s)")
+    axes[0].set_title(f"{name}: torques")
+    _save(fig, out_dir / "torques.png", written)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    edges = res.summary.get("links") or []
+    for e in range(res.link_angles_deg.shape[1]):
+        lab = f"link {edges[e][0]}-{edges[e][1]}" if e < len(edges) else f"link {e}"
+        axes[0].semilogy(res.t, np.maximum(res.link_angles_deg[:, e], 1e-6), label=lab)
+    if tracking:
+        axes[0].semilogy(res.t, np.maximum(res.tracking_attitude_deg, 1e-6), "k--", label="max tracking")
+    axes[0].axhline(1.0, color="grey", ls=":", label="1 deg")
+    axes[0].set_ylabel("relative attitude (deg)")
+    axes[0].legend(fontsize=8, ncol=3)
+    axes[0].grid(True, which="both", alpha=0.3)
+    axes[1].semilogy(res.lyapunov_t, np.maximum(res.lyapunov, 1e-12))
+    axes[1].set_ylabel(f"V of {res.summary.get('law', '')}")
+    axes[1].set_xlabel("t (s)")
+    axes[1].grid(True, which="both", alpha=0.3)
+    axes[0].set_title(f"{name}: relative attitudes and the Lyapunov function")
+    _save(fig, out_dir / "attitude_errors.png", written)
     return written

@@ -326,7 +326,8 @@ class Runner:
 
 # ------------------------------------------------------------------------------------ outputs
 def write_outputs(res: RunResult, out_dir: Path, plots: bool = True) -> list[Path]:
-    """trajectory.csv, summary.json and PNG plots into out_dir; returns the written paths."""
+    """trajectory.csv, summary.json and PNG plots into out_dir (a rigid-body run's
+    :class:`sim.sync_runner.AttitudeRunResult` too: same columns, thrust 0); returns the written paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     traj = out_dir / "trajectory.csv"
@@ -354,7 +355,8 @@ def write_outputs(res: RunResult, out_dir: Path, plots: bool = True) -> list[Pat
     tmp.replace(summ)
     written.append(summ)
     if plots:
-        from .plots import plot_run
+        from .plots import plot_attitude_run, plot_run
 
-        written += plot_run(res, out_dir)
+        plot = plot_attitude_run if res.summary.get("vehicle_type") == "rigid-body" else plot_run
+        written += plot(res, out_dir)
     return written

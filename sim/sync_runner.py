@@ -261,6 +261,7 @@ class AttitudeRunner:
             "vehicle_type": scn.vehicle_type,
             "vehicles": scn.n,
             "vehicle_ids": [vs.vid for vs in scn.vehicles],
+            "links": [[scn.vehicles[i].vid, scn.vehicles[j].vid] for i, j in self.edges],
             "duration_s": float(duration),
             "control_rate_hz": scn.control_rate_hz,
             "physics_rate_hz": scn.physics_rate_hz,
