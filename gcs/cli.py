@@ -63,7 +63,7 @@ def _cmd_formation_check(args: argparse.Namespace) -> int:
         console.print(f"[red]{len(bad)} condition(s) fail[/]")
         sug = _suggest(args.file)
         if sug:
-            console.print("nearest gains that pass: " + ", ".join(f"{k} = {v:.4g} (was {g0:g})" for k, (v, g0)
+            console.print("nearest gains that pass: " + ", ".join(f"{k} = {v:.6g} (was {g0:g})" for k, (v, g0)
                                                                  in sug.items()))
         else:
             console.print("no gain change makes every condition pass (the failures are not about gains)")

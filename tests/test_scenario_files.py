@@ -13,10 +13,11 @@ import yaml
 
 from autopilot.spec import ScenarioError, builtin_names, load_scenario, parse_scenario, parse_text
 from sim.runner import Runner, ScenarioRefused
+from sim.sync_runner import AttitudeRunner
 
 ROOT = Path(__file__).resolve().parents[1]
-BUILTINS = ["thesis-4.1", "thesis-4.2", "thesis-5.1", "thesis-5.2", "thesis-5.3",
-            "thesis-6.1", "thesis-6.2", "thesis-6.3", "thesis-6.4"]
+BUILTINS = ["thesis-3.1", "thesis-3.2", "thesis-3.3", "thesis-3.4", "thesis-3.5", "thesis-4.1", "thesis-4.2",
+            "thesis-5.1", "thesis-5.2", "thesis-5.3", "thesis-6.1", "thesis-6.2", "thesis-6.3", "thesis-6.4"]
 
 
 def _data(name: str) -> dict:
@@ -36,7 +37,7 @@ def test_builtin_passes_its_conditions(name):
     scn = load_scenario(name)
     bad = [v for v in scn.verdicts if not v.passed]
     assert not bad, [v.detail for v in bad]
-    Runner(scn)  # constructs without refusal
+    (AttitudeRunner if scn.rigid_body else Runner)(scn)  # constructs without refusal
 
 
 def _refused(data: dict, field_part: str, text: str) -> None:

@@ -4,8 +4,8 @@ For a whole fleet at one instant (plain numpy, not compiled: analysis and tests,
 Sums over j run over the directed rows (i receives j) of the fleet's link table, so each undirected
 link counts twice, as the document's double sums do. ``lyapunov(name, f)`` is V,
 ``lyapunov_rate(name, f)`` the closed form of dV/dt the proof gives; the tests compare the second
-with a numerical derivative of the first along the closed-loop vector field, which is how errata 7
-and 8 of docs/errata.md were found ((3.6) and (3.9) double the relative-attitude term).
+with a numerical derivative of the first along the closed-loop vector field, which is how errata
+17 and 18 of docs/errata.md were found ((3.6) and (3.9) double the relative-attitude term).
 
 =========  ================  ===================================
 law        V                 dV/dt

@@ -122,7 +122,7 @@ def test_lyapunov_rate_is_the_proofs(law):
 
 @pytest.mark.parametrize("law", ["full3.3", "full3.8"])
 def test_printed_3_6_and_3_9_double_the_relative_term(law):
-    """Errata 7 and 8: with the factor 2 printed before sum_j k^p_ij (1 - eta_ij) in (3.6)/(3.9),
+    """Errata 17 and 18: with the factor 2 printed before sum_j k^p_ij (1 - eta_ij) in (3.6)/(3.9),
     dV/dt is not (3.7)/(3.10) (the law (3.5) feeds back k^p_ij q_ij once)."""
     run = runner_for(law)
     rng = np.random.default_rng(3)
