@@ -51,8 +51,8 @@ def beta_from_rate(run: AttitudeRunner, beta_dot: np.ndarray) -> list[list[float
         nb = sync.SyncNeighbours(run.nb_wp[a0:a1], run.nb_wd[a0:a1], run.link_qbar[a0:a1], rows[a0:a1])
         aux = run.aux[i].copy()
         aux[4:7] = 0.0
-        o = sync.evaluate_sync(run.law_id, sync.unpack_sync_aux(aux), Estimate(np.zeros(3), np.zeros(3),
-                                                                              run.x[i, 6:10], run.x[i, 10:13]), r, nb, g)
+        est = Estimate(np.zeros(3), np.zeros(3), run.x[i, 6:10], run.x[i, 10:13])
+        o = sync.evaluate_sync(run.law_id, sync.unpack_sync_aux(aux), est, r, nb, g)
         beta_bar = np.asarray(o.beta_dot_frd_rad_s2)  # with beta = 0, d beta/dt = beta-bar
         out.append(((beta_bar - beta_dot) / g.lam).tolist())
     return out
