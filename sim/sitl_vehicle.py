@@ -25,7 +25,7 @@ import numpy as np
 
 from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import ParamStore
-from autopilot.flight.plant import FormationStep, TrackingStep
+from autopilot.flight.plant import FormationStep, SyncStep, TrackingStep
 from autopilot.mavlink.geodesy import Home
 from autopilot.mavlink.link import MavLink
 from autopilot.mavlink.signing import SigningKey
@@ -35,7 +35,7 @@ from autopilot.swarm.auth import Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 from autopilot.vehicle import SIGNING_KEY_FILE, Vehicle, vehicle_state_dir
 
-from . import engine
+from . import engine, spacecraft
 from .world import Sensors, Wind
 
 
@@ -160,6 +160,24 @@ class SimPlant:
             self.x = x
             self.est = x
         return FormationStep(aux, cmd, applied, margin, msgs)
+
+    def sync_periods(self, n: int, dt_ctrl: float, n_sub: int, law_id: int, aux: np.ndarray, link_qbar: np.ndarray,
+                     ref_params: np.ndarray, ref_t0: float, gain_row: np.ndarray, max_torque_nm: float,
+                     weight_p: np.ndarray, weight_d: np.ndarray, nb_rows: np.ndarray, bus_dim: int,
+                     first_entry: int, dry: bool = False) -> SyncStep:
+        b = self.body
+        x, aux, link_qbar, cmd, applied, msgs, worst = spacecraft.sync_vehicle_periods(
+            n, law_id, aux, link_qbar, self.x, ref_params, ref_t0, gain_row, b.inertia_kg_m2, b.inertia_inv,
+            max_torque_nm, weight_p, weight_d, nb_rows, dt_ctrl, n_sub, bus_dim, first_entry)
+        if not dry:
+            self.x = x
+            self.est = x
+        return SyncStep(aux, link_qbar, np.concatenate([[0.0], cmd]), np.concatenate([[0.0], applied]), msgs, worst)
+
+    def coast_periods(self, n: int, dt_ctrl: float, n_sub: int) -> None:
+        """``n`` periods of a rigid body without torque (outside its formation law)."""
+        self.x = spacecraft.coast_periods(n, self.x, self.body.inertia_kg_m2, self.body.inertia_inv, dt_ctrl, n_sub)
+        self.est = self.x
 
 
 def build_vehicle(

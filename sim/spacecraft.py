@@ -26,6 +26,7 @@ from autopilot.control.attitude_sync import (
     AttitudeReference,
     SyncGains,
     SyncNeighbours,
+    bus_row_into,
     evaluate_sync,
     exchange_link,
     integrate_sync_aux,
@@ -40,9 +41,6 @@ from autopilot.control.reference import spin_reference_at
 from autopilot.control.vec import ZERO3, mat3, scale
 
 from .vehicle import rk4_tuple
-
-# columns of a packed SyncGains row
-SYNC_GAIN_COLUMNS = ("k_p", "k_d", "k_v", "lam", "lam_link", "lam_bar")
 
 
 @njit
@@ -216,3 +214,85 @@ def sync_periods(
             if c2 > max_torque_nm[i] ** 2:
                 limited[i] = True
     return m
+
+
+@njit
+def sync_vehicle_periods(
+    n: int,
+    law_id: int,
+    aux: np.ndarray,
+    link_qbar: np.ndarray,
+    x: np.ndarray,
+    ref_params: np.ndarray,
+    ref_t0: float,
+    gain_row: np.ndarray,
+    inertia: np.ndarray,
+    inertia_inv: np.ndarray,
+    max_torque_nm: float,
+    nb_weight_p: np.ndarray,
+    nb_weight_d: np.ndarray,
+    nb_rows: np.ndarray,
+    dt_ctrl: float,
+    n_sub: int,
+    bus_dim: int,
+    first_entry: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """``n`` control periods of one body flying Chapter 3 law ``law_id`` (the vehicle process's
+    inner loop). ``nb_rows`` (n, L, SYNC_MSG_DIM): what it holds of its L neighbours (sorted by id)
+    for each period, already delayed; period k publishes the bus row (bus_dim,) built from the state
+    at its start and its latest copies of the neighbours' attitudes, as the runner does. The
+    reference is :func:`spin_reference_at` at ``ref_t0 + k dt``. Returns (x (13,), aux (11,),
+    link_qbar (L, 4), cmd (3,), applied (3,), bus rows (n, bus_dim), largest relative angle rad)."""
+    g = unpack_sync_gains(gain_row, mat3(inertia))
+    j = mat3(inertia)
+    j_inv = mat3(inertia_inv)
+    aux = aux.copy()
+    link_qbar = link_qbar.copy()
+    msgs = np.zeros((n, bus_dim))
+    cmd = np.zeros(3)
+    applied = np.zeros(3)
+    worst = 0.0
+    links = uses_link_aux(law_id)
+    dt_phys = dt_ctrl / n_sub
+    xt = (x[0], x[1], x[2], 0.0, 0.0, 0.0, x[6], x[7], x[8], x[9], x[10], x[11], x[12])
+    for k in range(n):
+        e = unpack_est(np.array(xt))
+        a = unpack_sync_aux(aux)
+        bus_row_into(law_id, a, e, link_qbar, nb_rows[k], first_entry, msgs[k])
+        r = unpack_attitude_ref(np.array(spin_reference_at(ref_params, ref_t0 + k * dt_ctrl)))
+        nb = SyncNeighbours(nb_weight_p, nb_weight_d, link_qbar, nb_rows[k])
+        out = evaluate_sync(law_id, a, e, r, nb, g)
+        integrate_sync_aux(aux, out, dt_ctrl, law_id)
+        if links:
+            for s in range(link_qbar.shape[0]):
+                qb = (link_qbar[s, 0], link_qbar[s, 1], link_qbar[s, 2], link_qbar[s, 3])
+                q_j = (nb_rows[k, s, 0], nb_rows[k, s, 1], nb_rows[k, s, 2], nb_rows[k, s, 3])
+                qn = quat_step(qb, link_rate(qb, e.quat_xyzw, q_j, g.lam_link), dt_ctrl)
+                for c in range(4):
+                    link_qbar[s, c] = qn[c]
+        if out.sync_error_rad > worst:
+            worst = out.sync_error_rad
+        for c in range(3):
+            cmd[c] = out.torque_frd_nm[c]
+        xt, tq = spacecraft_period(xt, out.torque_frd_nm, j, j_inv, dt_phys, n_sub, max_torque_nm)
+        for c in range(3):
+            applied[c] = tq[c]
+    x_out = np.empty(13)
+    for c in range(13):
+        x_out[c] = xt[c]
+    return x_out, aux, link_qbar, cmd, applied, msgs, worst
+
+
+@njit
+def coast_periods(n: int, x: np.ndarray, inertia: np.ndarray, inertia_inv: np.ndarray, dt_ctrl: float,
+                  n_sub: int) -> np.ndarray:
+    """``n`` control periods without torque (a body outside its formation law drifts): x (13,)."""
+    j = mat3(inertia)
+    j_inv = mat3(inertia_inv)
+    xt = (x[0], x[1], x[2], 0.0, 0.0, 0.0, x[6], x[7], x[8], x[9], x[10], x[11], x[12])
+    for _ in range(n):
+        xt, _tq = spacecraft_period(xt, ZERO3, j, j_inv, dt_ctrl / n_sub, n_sub, math.inf)
+    out = np.empty(13)
+    for c in range(13):
+        out[c] = xt[c]
+    return out

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.control.attitude_lyapunov import FleetState, lyapunov, relative_angles_deg, tracking_angles_deg
-from autopilot.control.attitude_sync import SYNC_MSG_DIM, rot_t
+from autopilot.control.attitude_sync import SYNC_GAIN_COLUMNS, SYNC_MSG_DIM, rot_t
 from autopilot.control.reference import SpinReference
 from autopilot.spec import Scenario, failed
 from autopilot.spec.checks import torque_bounds_nm
@@ -68,7 +68,7 @@ class AttitudeRunner:
         vs = scn.vehicles
         self.x = np.stack([v.x0 for v in vs]).astype(float)
         self.aux = np.stack([v.sync_aux0 for v in vs]).astype(float)
-        self.gain_rows = np.array([[getattr(v.sync_gains, c) for c in spacecraft.SYNC_GAIN_COLUMNS] for v in vs])
+        self.gain_rows = np.array([[getattr(v.sync_gains, c) for c in SYNC_GAIN_COLUMNS] for v in vs])
         self.inertia = np.stack([v.body.inertia_kg_m2 for v in vs])
         self.inertia_inv = np.stack([v.body.inertia_inv for v in vs])
         self.max_torque = np.array([math.inf if v.max_torque_nm is None else v.max_torque_nm for v in vs])

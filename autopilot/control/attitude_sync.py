@@ -96,6 +96,10 @@ class SyncGains(NamedTuple):
     lam_bar: float  # lambda-bar_i of (3.57)
 
 
+# columns of a packed SyncGains row (the gains after the inertia)
+SYNC_GAIN_COLUMNS = SyncGains._fields[1:]
+
+
 class SyncOutput(NamedTuple):
     """Command and auxiliary-system inputs of one evaluation (tuples of floats)."""
 
@@ -418,3 +422,64 @@ def initial_sync_aux(qbar_xyzw=IDENTITY_XYZW, beta_frd_rad_s=ZERO3, phi_xyzw=IDE
     """A packed aux row (11,); the defaults are (3.60) (with beta_i(0) = 0)."""
     return np.concatenate([np.asarray(qbar_xyzw, float), np.asarray(beta_frd_rad_s, float),
                            np.asarray(phi_xyzw, float)])
+
+
+# ------------------------------------------------------------------------------------ the bus row
+# On the formation bus a sender publishes one row for all its receivers: Q_j, then per the law Q^e_j
+# (Theorem 3.2) and q^e_jk for each neighbour k in increasing system id (Theorems 3.1, 3.2), or
+# omega_j (the baselines). A receiver takes its own q^e_jk by its place among the sender's
+# neighbours. What each law puts there is what its theorem says must be exchanged: Q_j only for
+# Theorems 3.3-3.5.
+BUS_LAW_ID_BASE = 100  # the bus's law id of a rigid-body law: BUS_LAW_ID_BASE + law_id (VTOL laws: < 100)
+
+
+def bus_layout(law_id: int, max_degree: int) -> tuple[int, int]:
+    """(columns of the sender's bus row, column of its first q^e_jk entry or -1)."""
+    if law_id in (LAW_FULL3_3, LAW_FULL3_8):
+        return 7, -1
+    if law_id in (LAW_THM3_1, LAW_COR3_1):
+        return 4 + 3 * max_degree, 4
+    if law_id == LAW_THM3_2:
+        return 8 + 3 * max_degree, 8
+    return 4, -1
+
+
+@njit
+def bus_row_into(law_id: int, aux: SyncAux, est: Estimate, link_qbar: np.ndarray, views: np.ndarray,
+                 first_entry: int, out: np.ndarray) -> None:
+    """The sender's bus row (see :func:`bus_layout`) into ``out``: its links in ``link_qbar`` (L, 4)
+    sorted by neighbour id, ``views`` (L, >= 4) its latest copies of those neighbours' attitudes."""
+    q = quat_normalize(est.quat_xyzw)
+    for c in range(4):
+        out[c] = q[c]
+    if law_id == LAW_FULL3_3 or law_id == LAW_FULL3_8:
+        for c in range(3):
+            out[4 + c] = est.rate_frd_rad_s[c]
+        return
+    if law_id == LAW_THM3_2:
+        qe = qerr(quat_normalize(aux.qbar_xyzw), q)
+        for c in range(4):
+            out[4 + c] = qe[c]
+    if first_entry >= 0:
+        for s in range(link_qbar.shape[0]):
+            e = link_mismatch(link_qbar[s], q, (views[s, 0], views[s, 1], views[s, 2], views[s, 3]))
+            for c in range(3):
+                out[first_entry + 3 * s + c] = e[c]
+
+
+def link_rows_from_bus(law_id: int, bus_rows: np.ndarray, slots: np.ndarray, first_entry: int) -> np.ndarray:
+    """What the laws read (..., L, SYNC_MSG_DIM) from the senders' bus rows (..., L, D): Q_j, the
+    entry at this receiver's place ``slots`` (L,) among each sender's neighbours (or omega_j), Q^e_j."""
+    out = np.zeros(bus_rows.shape[:-1] + (SYNC_MSG_DIM,))
+    out[..., MSG_AUX + 3] = 1.0
+    out[..., 0:4] = bus_rows[..., 0:4]
+    if law_id in (LAW_FULL3_3, LAW_FULL3_8):
+        out[..., MSG_LINK:MSG_LINK + 3] = bus_rows[..., 4:7]
+        return out
+    if law_id == LAW_THM3_2:
+        out[..., MSG_AUX:MSG_AUX + 4] = bus_rows[..., 4:8]
+    if first_entry >= 0:
+        for r, s in enumerate(slots):
+            c = first_entry + 3 * int(s)
+            out[..., r, MSG_LINK:MSG_LINK + 3] = bus_rows[..., r, c:c + 3]
+    return out

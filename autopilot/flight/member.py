@@ -20,7 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from autopilot.control import attitude_sync as sync
 from autopilot.control.packed import exchange_all, pack_gains
+from autopilot.control.reference import SpinReference
+from autopilot.control.types import Estimate
 
 from .plant import FormationStep, Plant
 
@@ -53,6 +56,51 @@ class FormationConfig:
     nb_offset: np.ndarray  # (L, 3) delta_ij NED m
     t0: float = 0.0  # sim time at which the reference's t = 0
     active: bool = False
+
+
+@dataclass
+class AttitudeLinks:
+    """What a rigid body's member holds besides :class:`FormationConfig` (Chapter 3): the second
+    graph's weights, one auxiliary quaternion Q-bar_ij per link (the first approach integrates them),
+    its place among each neighbour's neighbours (where its q^e_ji sits in their bus rows), the bus
+    row's layout and the reference attitude. The links are in increasing neighbour id."""
+
+    weight_d: np.ndarray  # (L,) k^d_ij
+    link_qbar0: np.ndarray  # (4,) Q-bar_ij(0)
+    link_qbar: np.ndarray  # (L, 4) Q-bar_ij now
+    slots: np.ndarray  # (L,) this vehicle's index among neighbour j's neighbours (sorted ids)
+    first_entry: int  # column of the first q^e_jk in a bus row (-1: none)
+    max_torque_nm: float
+    ref_params: np.ndarray  # (11,) SpinReference.packed()
+    views: np.ndarray  # (L, 4) the latest attitude received from each neighbour
+
+
+def attitude_links(scn, index: int) -> tuple[list[tuple[int, float, float]], AttitudeLinks, int]:
+    """A rigid body's links in scenario ``scn`` (vehicle ``index``): ([(neighbour id, k^p, k^d)] in
+    increasing id, its AttitudeLinks, the bus row's columns)."""
+    ids = [v.vid for v in scn.vehicles]
+    nbrs: dict[int, list[int]] = {vid: [] for vid in ids}
+    rows = []
+    me = ids[index]
+    for lk in scn.links:
+        a, b = ids[lk.i], ids[lk.j]
+        nbrs[a].append(b)
+        nbrs[b].append(a)
+        if me in (a, b):
+            rows.append((b if a == me else a, lk.weight, lk.weight_d))
+    rows.sort()
+    degree = max(len(v) for v in nbrs.values())
+    dim, first = sync.bus_layout(scn.law.law_id, degree)
+    v = scn.vehicles[index]
+    ref = scn.attitude_reference
+    links = AttitudeLinks(
+        weight_d=np.array([r[2] for r in rows], float), link_qbar0=np.asarray(v.link_qbar0, float),
+        link_qbar=np.tile(np.asarray(v.link_qbar0, float), (len(rows), 1)),
+        slots=np.array([sorted(nbrs[r[0]]).index(me) for r in rows], dtype=np.int64), first_entry=first,
+        max_torque_nm=math.inf if v.max_torque_nm is None else float(v.max_torque_nm),
+        ref_params=(ref if ref is not None else SpinReference.rest()).packed(),
+        views=np.tile([0.0, 0.0, 0.0, 1.0], (len(rows), 1)))
+    return rows, links, dim
 
 
 @dataclass
@@ -103,6 +151,8 @@ class FormationMember:
         self.version = 0  # the uploaded formation version flown (0: from the command line)
         self.endpoints = BusEndpoints()
         self.announced: list[str] = []  # every link-state change said so far (loop_stats.json)
+        self.attitude: AttitudeLinks | None = None  # a rigid body's links (Chapter 3)
+        self.sync_error_rad = 0.0  # a rigid body: the largest relative angle to a neighbour, last batch
 
     @property
     def active(self) -> bool:
@@ -129,19 +179,33 @@ class FormationMember:
                 vid = scn.vehicles[other].vid
                 rows.append((vid, lk.weight, me.slot_ned_m - scn.vehicles[other].slot_ned_m))
                 emus[vid] = lk.emu_ij if lk.i == index else lk.emu_ji
-        config = FormationConfig(
-            law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=pack_gains(me.gains),
-            k_axis=np.asarray(me.gains.k_omega_axis, float), dt_ctrl=1.0 / scn.control_rate_hz,
-            n_sub=int(round(scn.physics_rate_hz / scn.control_rate_hz)), aux0=me.aux0.copy(),
-            aux_pos_rows=me.aux_pos_rows, nb_sysids=[r[0] for r in rows],
-            nb_weight=np.array([r[1] for r in rows], float),
-            nb_offset=np.array([r[2] for r in rows], float).reshape(-1, 3),
-        )
+        dt_ctrl = 1.0 / scn.control_rate_hz
+        n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
+        self.attitude = None
+        bus_law_id = scn.law.law_id
+        if scn.rigid_body:
+            arows, self.attitude, msg_dim = attitude_links(scn, index)
+            g = me.sync_gains
+            config = FormationConfig(
+                law_id=scn.law.law_id, msg_dim=msg_dim,
+                gain_row=np.array([getattr(g, c) for c in sync.SYNC_GAIN_COLUMNS], float), k_axis=np.zeros(3),
+                dt_ctrl=dt_ctrl, n_sub=n_sub, aux0=np.asarray(me.sync_aux0, float).copy(), aux_pos_rows=(),
+                nb_sysids=[r[0] for r in arows], nb_weight=np.array([r[1] for r in arows], float),
+                nb_offset=np.zeros((len(arows), 3)))
+            bus_law_id = sync.BUS_LAW_ID_BASE + scn.law.law_id
+        else:
+            config = FormationConfig(
+                law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=pack_gains(me.gains),
+                k_axis=np.asarray(me.gains.k_omega_axis, float), dt_ctrl=dt_ctrl, n_sub=n_sub, aux0=me.aux0.copy(),
+                aux_pos_rows=me.aux_pos_rows, nb_sysids=[r[0] for r in rows],
+                nb_weight=np.array([r[1] for r in rows], float),
+                nb_offset=np.array([r[2] for r in rows], float).reshape(-1, 3),
+            )
         if endpoints is not None:
             self.endpoints = endpoints
         self.close()
         e = self.endpoints
-        self.bus = self.open_bus(e.swarm, scn.name, vehicle_id, scn.law.law_id, scn.law.msg_dim, emus, e.listen,
+        self.bus = self.open_bus(e.swarm, scn.name, vehicle_id, bus_law_id, config.msg_dim, emus, e.listen,
                                  e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode, key=e.key,
                                  credentials_dir=e.credentials_dir)
         self.scn = scn
@@ -156,6 +220,8 @@ class FormationMember:
         default ``sim_t``)."""
         f = self.config
         a = self.initial_aux(pos_ned_m, aux)
+        if self.attitude is not None:
+            self.attitude.link_qbar[:] = self.attitude.link_qbar0
         f.t0 = sim_t if t0 is None else float(t0)
         f.active = True
         self.wanted = True
@@ -186,9 +252,26 @@ class FormationMember:
     def exchange(self, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> np.ndarray:
         """What this vehicle tells its neighbours now (msg_dim,), from its law states and true state (13,)."""
         f = self.config
+        if self.attitude is not None:
+            at = self.attitude
+            out = np.zeros(f.msg_dim)
+            self._update_views()
+            sync.bus_row_into(f.law_id, sync.unpack_sync_aux(aux), Estimate(x[0:3], x[3:6], x[6:10], x[10:13]),
+                              at.link_qbar, at.views, at.first_entry, out)
+            return out
         msgs = exchange_all(f.law_id, aux[None], x[None], self.scn.reference.array(0.0), f.gain_row[None],
                             inertia_kg_m2[None], f.k_axis[None], f.msg_dim)
         return msgs[0]
+
+    def _update_views(self) -> None:
+        """A rigid body's latest copy of each neighbour's attitude (what it tells them q^e_ji with)."""
+        at = self.attitude
+        for r, j in enumerate(self.config.nb_sysids):
+            nbr = self.bus.neighbours[j]
+            if math.isfinite(nbr.newest):
+                v = nbr.line.sample(nbr.newest)
+                if v is not None:
+                    at.views[r] = v[0:4]
 
     def hello(self, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
         """Publish the initial values, stamped sim time 0 (before the swarm's start)."""
@@ -225,6 +308,8 @@ class FormationMember:
         f = self.config
         self.bus.drain(speed, sim_t)
         ts = sim_t + f.dt_ctrl * np.arange(n)
+        if self.attitude is not None:
+            return self._attitude_periods(plant, n, ts, aux, wall_now, newest_s)
         refs = self.scn.reference.arrays(ts - f.t0)
         weight, nb_msgs = self.neighbour_inputs(ts, newest_s)
         step = plant.formation_periods(n, f.dt_ctrl, f.n_sub, f.law_id, aux, refs, weight, f.nb_offset, nb_msgs,
@@ -232,6 +317,24 @@ class FormationMember:
         self.bus.publish(ts, step.msgs)
         self.update_links(float(ts[-1]), wall_now, newest_s)
         return step
+
+    def _attitude_periods(self, plant: Plant, n: int, ts: np.ndarray, aux: np.ndarray, wall_now: float,
+                          newest_s: float) -> FormationStep:
+        """A rigid body's periods (see :meth:`periods`): the neighbours' bus rows turned into the
+        law's link rows (its own q^e_ji picked from each), the Chapter 3 law and the torque-actuated
+        plant, the bus row published."""
+        f, at = self.config, self.attitude
+        weight, bus_rows = self.neighbour_inputs(ts, newest_s)
+        nb_rows = sync.link_rows_from_bus(f.law_id, bus_rows, at.slots, at.first_entry)
+        weight_d = np.where(weight > 0, at.weight_d, 0.0)
+        step = plant.sync_periods(n, f.dt_ctrl, f.n_sub, f.law_id, aux, at.link_qbar, at.ref_params,
+                                  float(ts[0] - f.t0), f.gain_row, at.max_torque_nm, weight, weight_d, nb_rows,
+                                  f.msg_dim, at.first_entry)
+        at.link_qbar = step.link_qbar
+        self.sync_error_rad = step.sync_error_rad
+        self.bus.publish(ts, step.msgs)
+        self.update_links(float(ts[-1]), wall_now, newest_s)
+        return FormationStep(step.aux, step.cmd, step.applied, math.inf, step.msgs)
 
     def update_links(self, sim_t: float, wall_now: float, newest_s: float = math.inf) -> None:
         """Each link's state at sim time ``sim_t`` and wall time ``wall_now`` (s since the epoch, the
@@ -286,6 +389,13 @@ class FormationMember:
     def warm_up(self, plant: Plant, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
         """Load the compiled kernels of this law (from the disk cache) on copies, before the clock runs."""
         f = self.config
+        if self.attitude is not None:
+            at = self.attitude
+            n_links = len(f.nb_sysids)
+            plant.sync_periods(1, f.dt_ctrl, f.n_sub, f.law_id, aux, at.link_qbar, at.ref_params, 0.0, f.gain_row,
+                               at.max_torque_nm, np.zeros(n_links), np.zeros(n_links),
+                               np.zeros((1, n_links, sync.SYNC_MSG_DIM)), f.msg_dim, at.first_entry, dry=True)
+            return
         warm_formation_kernels(plant, self.scn.reference, f.law_id, f.msg_dim, f.dt_ctrl, f.n_sub, aux, x,
                                f.gain_row, f.k_axis, inertia_kg_m2, f.nb_offset)
 

@@ -43,6 +43,19 @@ class FormationStep(NamedTuple):
     msgs: np.ndarray
 
 
+class SyncStep(NamedTuple):
+    """What ``sync_periods`` returns (a rigid body's Chapter 3 law): the law's states, the command
+    and applied torque as (4,) [0, torque], the bus rows to publish (n, bus_dim), and the largest
+    relative angle to a neighbour seen (rad)."""
+
+    aux: np.ndarray  # (11,) packed SyncAux
+    link_qbar: np.ndarray  # (L, 4)
+    cmd: np.ndarray
+    applied: np.ndarray
+    msgs: np.ndarray
+    sync_error_rad: float
+
+
 class Plant(Protocol):
     """The body under one vehicle's flight software."""
 
@@ -74,3 +87,12 @@ class Plant(Protocol):
                           weight: np.ndarray, nb_offset: np.ndarray, nb_msgs: np.ndarray, gain_row: np.ndarray,
                           k_axis: np.ndarray, msg_dim: int, dry: bool = False) -> FormationStep:
         """``n`` periods of a formation law with the neighbours' (already delayed) data."""
+
+    def sync_periods(self, n: int, dt_ctrl: float, n_sub: int, law_id: int, aux: np.ndarray, link_qbar: np.ndarray,
+                     ref_params: np.ndarray, ref_t0: float, gain_row: np.ndarray, max_torque_nm: float,
+                     weight_p: np.ndarray, weight_d: np.ndarray, nb_rows: np.ndarray, bus_dim: int,
+                     first_entry: int, dry: bool = False) -> SyncStep:
+        """``n`` periods of a rigid body's Chapter 3 law (sim.spacecraft.sync_vehicle_periods)."""
+
+    def coast_periods(self, n: int, dt_ctrl: float, n_sub: int) -> None:
+        """``n`` periods of a rigid body without torque."""
