@@ -169,6 +169,12 @@ class Vehicle:
 
     # ------------------------------------------------------------------------------ parameters
     @property
+    def rigid_body(self) -> bool:
+        """A torque-actuated rigid body (Chapter 3's spacecraft) flies here: a rigid-body formation is
+        loaded. It has no thrust, takeoff or landing; outside its law it drifts without torque."""
+        return self.member.attitude is not None
+
+    @property
     def body(self):
         """The rigid body flown (mass, inertia, gravity): the plant's."""
         return self.plant.body
@@ -273,6 +279,12 @@ class Vehicle:
         times in one compiled call (the target is held over the batch, at most a few ms)."""
         if n <= 0:
             return
+        if self.rigid_body:
+            self.plant.coast_periods(n, self.dt_ctrl, self.n_sub)
+            self.cmd = np.zeros(4)
+            self.applied = np.zeros(4)
+            self._after_periods(n, self.dt_ctrl)
+            return
         self._mode_logic()
         fm = self.modes
         tp, tv = target_arrays(fm.target_pos, fm.target_vel)
@@ -357,6 +369,9 @@ class Vehicle:
         where the vehicle is (an uploaded formation)."""
         if start not in ("air", "ground", "keep"):
             raise ValueError(f"start must be 'air', 'ground' or 'keep', got {start!r}")
+        if scn.rigid_body:
+            self._setup_rigid_body(scn, vehicle_id, endpoints, epoch, start)
+            return
         air = start == "air"
         if air:
             # the whole swarm lifted alike (same file, same lift), so that the document's flight stays
@@ -379,6 +394,22 @@ class Vehicle:
         elif start == "ground":
             self.plant.reset(initial_state(below))
             self.modes.home_ned_m = below
+
+    def _setup_rigid_body(self, scn, vehicle_id: int, endpoints: BusEndpoints | None, epoch: float | None,
+                          start: str) -> None:
+        """:meth:`setup_formation` for a rigid body: at the scenario's initial attitude and rates (or
+        where it is, ``start="keep"``), its law engaged at sim time 0 (there is no ground to start from)."""
+        if start == "ground":
+            raise ValueError(f"{scn.name} flies rigid bodies: they start at their initial attitude (--start air)")
+        me = self.member.load(scn, vehicle_id, endpoints)
+        self.scn = scn
+        self.plant.use_realism(None, me.body)
+        self.epoch = epoch
+        if start == "air":
+            self.plant.reset(me.x0)
+        self.modes.armed = True
+        self.modes.landed = False
+        self.engage_formation(t0=0.0, aux=me.sync_aux0)
 
     def engage_formation(self, t0: float | None = None, aux: np.ndarray | None = None) -> tuple[bool, str]:
         """Switch to the formation law from the current state (from HOLD: in the air, armed). The
@@ -413,13 +444,15 @@ class Vehicle:
         ``newest_s`` ignored: lockstep)."""
         if n <= 0:
             return
-        self._mode_logic(formation=True)
+        if not self.rigid_body:  # (a rigid body has no failsafe action: no return, no landing)
+            self._mode_logic(formation=True)
         if not self.member.active:
             return  # a failsafe took the vehicle out of formation
         step = self.member.periods(self.plant, n, self.sim_t, self.aux, self.speed, time.time(), newest_s)
         self.aux, self.cmd, self.applied, self.margin = step.aux, step.cmd, step.applied, step.margin
         self._after_periods(n, self.member.dt_ctrl)
-        if self.member.abandoned() and math.isinf(newest_s):  # (lockstep waits for its neighbours instead)
+        if self.member.abandoned() and math.isinf(newest_s) and not self.rigid_body:
+            # (lockstep waits for its neighbours instead; a rigid body flies on with the links it has)
             self._formation_abandoned()
 
     def _formation_abandoned(self) -> None:
@@ -601,7 +634,11 @@ class Vehicle:
 
     def _load_kernels(self) -> None:
         if self.member.config is not None:
-            self.member.warm_up(self.plant, self.aux, self.x, self.body.inertia_kg_m2)
+            self.member.warm_up(self.plant, self.member.config.aux0 if self.rigid_body else self.aux, self.x,
+                                self.body.inertia_kg_m2)
+        if self.rigid_body:
+            self.plant.coast_periods(0, self.dt_ctrl, self.n_sub)
+            return
         tp, tv = target_arrays(None, None)
         for flying in (False, True):
             self.plant.tracking_periods(1, self.dt_ctrl, self.n_sub, self.law_id, flying, 0.0, self.aux, self.ref, tp,

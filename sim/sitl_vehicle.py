@@ -236,7 +236,8 @@ def _parse_param(s: str) -> tuple[str, float]:
 
 def preload(state_dir: Path) -> None:
     """Import and load everything a vehicle process needs before it flies (its compiled kernels
-    from the disk cache, for tracking and for every formation law: one kernel serves them all),
+    from the disk cache, for tracking and for every formation law of both bodies: one kernel serves
+    each body's laws),
     without keeping a socket or opening a bus session: what the zygote does before it forks."""
     import zenoh  # noqa: F401 (the module only: its runtime starts with a session, in each child)
     from pymavlink import mavutil  # noqa: F401
@@ -252,6 +253,7 @@ def preload(state_dir: Path) -> None:
         warm_formation_kernels(v.plant, scn.reference, scn.law.law_id, scn.law.msg_dim, v.dt_ctrl, v.n_sub,
                                np.zeros((AUX_ROWS, 3)), scn.vehicles[0].x0, v.gain_row, v.k_axis,
                                v.body.inertia_kg_m2, np.zeros((2, 3)))
+        spacecraft.warm_kernels()  # and a rigid body's (Chapter 3)
     finally:
         v.close()
 

@@ -296,3 +296,24 @@ def coast_periods(n: int, x: np.ndarray, inertia: np.ndarray, inertia_inv: np.nd
     for c in range(13):
         out[c] = xt[c]
     return out
+
+
+def warm_kernels() -> None:
+    """Load (or compile) a rigid-body vehicle's kernels from the disk cache on dummy data: one
+    specialisation serves every Chapter 3 law (the law id is a run-time integer)."""
+    from autopilot.control.attitude_sync import initial_sync_aux
+    from autopilot.control.reference import SpinReference
+    from autopilot.control.types import Estimate
+
+    j = np.diag([20.0, 20.0, 30.0])
+    x = np.zeros(13)
+    x[9] = 1.0
+    aux = initial_sync_aux()
+    link = np.array([[0.0, 0.0, 0.0, 1.0]])
+    rows = np.zeros((1, 1, SYNC_MSG_DIM))
+    rows[:, :, 3] = 1.0
+    sync_vehicle_periods(1, 0, aux, link, x, SpinReference.rest().packed(), 0.0, np.zeros(6), j, np.linalg.inv(j),
+                         math.inf, np.zeros(1), np.zeros(1), rows, 0.001, 1, 7, -1)
+    coast_periods(1, x, j, np.linalg.inv(j), 0.001, 1)
+    bus_row_into(0, unpack_sync_aux(aux), Estimate(x[0:3], x[3:6], x[6:10], x[10:13]), link, rows[0], -1,
+                 np.zeros(7))

@@ -395,6 +395,7 @@ class FormationMember:
             plant.sync_periods(1, f.dt_ctrl, f.n_sub, f.law_id, aux, at.link_qbar, at.ref_params, 0.0, f.gain_row,
                                at.max_torque_nm, np.zeros(n_links), np.zeros(n_links),
                                np.zeros((1, n_links, sync.SYNC_MSG_DIM)), f.msg_dim, at.first_entry, dry=True)
+            self.exchange(aux, x, inertia_kg_m2)
             return
         warm_formation_kernels(plant, self.scn.reference, f.law_id, f.msg_dim, f.dt_ctrl, f.n_sub, aux, x,
                                f.gain_row, f.k_axis, inertia_kg_m2, f.nb_offset)

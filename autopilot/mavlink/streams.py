@@ -28,7 +28,7 @@ from autopilot.flight.modes import Mode
 from . import px4_modes
 from .px4_modes import px4_custom_mode
 
-VehicleView = Any  # autopilot.vehicle.Vehicle: x, modes, home, params, plant, links, sim_t, ...
+VehicleView = Any  # autopilot.vehicle.Vehicle: x, modes, home, params, plant, links, sim_t, rigid_body, ...
 Encoder = Callable[[VehicleView, m.MAVLink], "m.MAVLink_message | None"]
 
 SENSORS_BITS = (
@@ -101,7 +101,8 @@ def heartbeat(v: VehicleView, mav: m.MAVLink):
     if fm.armed:
         base |= m.MAV_MODE_FLAG_SAFETY_ARMED
     state = m.MAV_STATE_ACTIVE if fm.armed else m.MAV_STATE_STANDBY
-    return mav.heartbeat_encode(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4, base, px4_custom_mode(fm.mode), state)
+    kind = m.MAV_TYPE_SPACECRAFT_ORBITER if v.rigid_body else m.MAV_TYPE_QUADROTOR
+    return mav.heartbeat_encode(kind, m.MAV_AUTOPILOT_PX4, base, px4_custom_mode(fm.mode), state)
 
 
 @stream(m.MAVLINK_MSG_ID_SYS_STATUS, 0.5, 1.0)
