@@ -49,6 +49,10 @@ class VehicleState:
     alt_m: float | None = None
     battery_pct: int | None = None
     battery_v: float | None = None
+    mav_type: int | None = None  # HEARTBEAT type (MAV_TYPE_SPACECRAFT_ORBITER: a rigid body)
+    quat_xyzw: tuple[float, float, float, float] | None = None  # from ATTITUDE_QUATERNION (document order)
+    rate_frd_rad_s: tuple[float, float, float] | None = None
+    attitude_time_s: float | None = None  # the vehicle's time of that attitude (time_boot_ms: sim time)
     received: int = 0
     lost: int = 0
     last_seq: int | None = None
@@ -66,6 +70,7 @@ class VehicleState:
                 "armed": self.armed, "landed": self.landed, "pos_ned_m": self.pos_ned_m,
                 "vel_ned_m_s": self.vel_ned_m_s, "lat_deg": self.lat_deg, "lon_deg": self.lon_deg,
                 "alt_m": self.alt_m, "battery_pct": self.battery_pct, "battery_v": self.battery_v,
+                "mav_type": self.mav_type, "quat_xyzw": self.quat_xyzw, "rate_frd_rad_s": self.rate_frd_rad_s,
                 "received": self.received, "lost": self.lost, "link_quality": round(self.link_quality, 4),
                 "age_s": round(time.monotonic() - self.last_heard, 3)}
 
@@ -183,6 +188,12 @@ class GroundLink:
         if t == "HEARTBEAT":
             v.armed = bool(msg.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED)
             v.mode = mode_name(msg.custom_mode)
+            v.mav_type = msg.type
+        elif t == "ATTITUDE_QUATERNION":
+            # MAVLink's (w, x, y, z) -> the document's order (x, y, z, w)
+            v.quat_xyzw = (msg.q2, msg.q3, msg.q4, msg.q1)
+            v.rate_frd_rad_s = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+            v.attitude_time_s = msg.time_boot_ms / 1000.0
         elif t == "EXTENDED_SYS_STATE":
             v.landed = LANDED.get(msg.landed_state, str(msg.landed_state))
         elif t == "LOCAL_POSITION_NED":

@@ -7,13 +7,44 @@ import math
 
 import numpy as np
 
+from autopilot.control.attitude_sync import quat_step
+
 from .link import VehicleState
+
+
+def attitude_status(vehicles: dict[int, VehicleState], scn) -> dict:
+    """A rigid-body formation (Chapter 3): per link (i, j) the relative attitude angle
+    2 acos |<Q_i, Q_j>| (deg) from the latest ATTITUDE_QUATERNION of each, every attitude carried
+    with its rate to the newest one's time (the vehicles share the swarm's clock; a body turning at
+    0.2 rad/s moves 1 degree in 0.09 s, more than telemetry's spacing); per vehicle its rate."""
+    ids = [v.vid for v in scn.vehicles]
+    have = {s: v for s, v in vehicles.items() if v.quat_xyzw is not None and v.attitude_time_s is not None}
+    t_now = max((v.attitude_time_s for v in have.values()), default=0.0)
+    quats = {s: np.asarray(quat_step(v.quat_xyzw, v.rate_frd_rad_s, t_now - v.attitude_time_s))
+             for s, v in have.items()}
+    links = []
+    for lk in scn.links:
+        a, b = ids[lk.i], ids[lk.j]
+        qa, qb = quats.get(a), quats.get(b)
+        if qa is None or qb is None:
+            links.append({"link": [a, b], "relative_attitude_deg": None})
+            continue
+        dot = min(1.0, abs(float(np.dot(qa, qb))) / (np.linalg.norm(qa) * np.linalg.norm(qb)))
+        links.append({"link": [a, b], "relative_attitude_deg": math.degrees(2.0 * math.acos(dot))})
+    rates = {s: float(np.linalg.norm(vehicles[s].rate_frd_rad_s)) for s in ids
+             if s in vehicles and vehicles[s].rate_frd_rad_s is not None}
+    errs = [lk["relative_attitude_deg"] for lk in links if lk["relative_attitude_deg"] is not None]
+    return {"links": links, "max_relative_attitude_deg": max(errs) if errs else None, "rate_rad_s": rates,
+            "at_time_s": t_now, "missing": sorted(set(ids) - set(vehicles))}
 
 
 def formation_status(vehicles: dict[int, VehicleState], scn) -> dict:
     """Per link (i, j) of the formation: |p_i - p_j - delta_ij| (m) from the latest positions; per
     vehicle: the velocity error (|v_i| at rest, Chapter 6; else |v_i - mean v|, the consensus
-    error, since v_d(t)'s time origin is the vehicles' own)."""
+    error, since v_d(t)'s time origin is the vehicles' own). A rigid-body formation: see
+    :func:`attitude_status`."""
+    if scn.rigid_body:
+        return attitude_status(vehicles, scn)
     slot = {v.vid: v.slot_ned_m for v in scn.vehicles}
     ids = [v.vid for v in scn.vehicles]
     links = []
@@ -55,6 +86,21 @@ def render(vehicles: dict[int, VehicleState], scn=None, latency: dict[int, float
     if scn is None:
         return t
     st = formation_status(vehicles, scn)
+    if scn.rigid_body:
+        worst = st["max_relative_attitude_deg"]
+        f = Table(title=f"formation {scn.name} ({scn.law.name}): largest relative attitude "
+                        + ("-" if worst is None else f"{worst:.3f} deg"))
+        f.add_column("link")
+        f.add_column("relative attitude (deg)", justify="right")
+        for lk in st["links"]:
+            e = lk["relative_attitude_deg"]
+            f.add_row(f"{lk['link'][0]}-{lk['link'][1]}", "-" if e is None else f"{e:.3f}")
+        rt = Table(title="body rates |omega| (rad/s)")
+        rt.add_column("sysid")
+        rt.add_column("|omega|", justify="right")
+        for s, w in sorted(st["rate_rad_s"].items()):
+            rt.add_row(str(s), f"{w:.4f}")
+        return Group(t, f, rt)
     f = Table(title=f"formation {scn.name} ({scn.law.name}): max error "
                     + ("-" if st["max_error_m"] is None else f"{st['max_error_m']:.3f} m"))
     f.add_column("link")

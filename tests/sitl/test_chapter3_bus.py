@@ -1,0 +1,131 @@
+"""Chapter 3's rigid bodies as separate autopilot processes that meet only over real Zenoh sessions
+on 127.0.0.1: Theorems 3.2 (q^e_ji and Q^e_j exchanged per link) and 3.4 (absolute attitudes only)
+against the single-process runner, and what MAVLink clients see (HEARTBEAT type, ATTITUDE,
+ATTITUDE_QUATERNION, the parameters, ``gcs watch``'s relative attitude per link)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from autopilot.control.attitude_lyapunov import relative_angles_deg
+from autopilot.spec import load_scenario
+from sim.launcher import start_swarm, stop_pids
+from sim.sync_runner import AttitudeRunner
+from tests.sitl.harness import Client, bus_port, free_udp_port
+
+M = mavutil.mavlink
+
+
+def _attitudes(state: Path, scn) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Each vehicle's flight log: t (K,), Q (K, 4) in the document's order."""
+    out = {}
+    for v in scn.vehicles:
+        f = sorted((state / f"vehicle-{v.vid}").glob("flight-*.csv"))[-1]
+        rows = list(csv.DictReader(f.open()))
+        t = np.array([float(r["t"]) for r in rows])
+        q = np.array([[float(r["qx"]), float(r["qy"]), float(r["qz"]), float(r["qw"])] for r in rows])
+        out[v.vid] = (t, q)
+    return out
+
+
+def _relative_deg(logs, tc: float) -> float:
+    """The largest relative attitude over all pairs at sim time tc (each log's nearest row)."""
+    q = [q[int(np.argmin(np.abs(t - tc)))] for t, q in logs.values()]
+    return float(relative_angles_deg(np.array(q)[None])[0])
+
+
+# (scenario, simulated seconds, checkpoints): the bus run must match the runner at the checkpoints
+# within 10 % + 0.05 deg, as the Chapter 5 bus tests within 10 % + 5 mm. At 4x: a rigid body's
+# periods are light (a Chapter 5 VTOL needs 1x), and zero-delay links are predicted over the
+# transport's fraction of a ms.
+CASES = [("thesis-3.2", 50.0, (10, 20, 30, 40, 50)), ("thesis-3.4", 40.0, (10, 20, 30, 40))]
+SPEED = 4.0
+
+
+@pytest.mark.parametrize("name,sim_s,checks", CASES)
+def test_rigid_bodies_over_zenoh_match_the_runner(tmp_path, name, sim_s, checks):
+    scn = load_scenario(name)
+    state = tmp_path / "swarm"
+    gcs_port, api_base = free_udp_port(), free_udp_port()
+    members, procs, epoch = start_swarm(None, state, name, SPEED, swarm=f"t{bus_port(0)}", bus_port=bus_port(scn.n),
+                                        gcs_port=gcs_port, api_base=api_base)
+    seen: dict = {}
+    try:
+        if name == "thesis-3.4":
+            seen.update(_clients_see(api_base, scn))
+        end = epoch + sim_s / SPEED + 1.0
+        watched = False
+        while time.time() < end:
+            assert all(p.poll() is None for p in procs), "a vehicle process died"
+            if name == "thesis-3.4" and not watched and time.time() > end - 3.5:
+                out = subprocess.run([sys.executable, "-m", "gcs.cli", "--port", str(gcs_port), "watch", "--json",
+                                      "--wait", "2.0", "--formation", name], capture_output=True, text=True,
+                                     timeout=30)
+                seen["watch"] = json.loads(out.stdout)
+                watched = True
+            time.sleep(0.2)
+    finally:
+        stop_pids([p.pid for p in procs])
+    logs = _attitudes(state, scn)
+    ref = AttitudeRunner(scn).run(sim_s)
+    for tc in checks:
+        k = int(np.argmin(np.abs(ref.t - tc)))
+        bus = _relative_deg(logs, tc)
+        assert abs(bus - ref.relative_attitude_deg[k]) <= 0.1 * ref.relative_attitude_deg[k] + 0.05, (
+            tc, bus, ref.relative_attitude_deg[k])
+    t_end = min(t[-1] for t, _ in logs.values())
+    assert t_end > sim_s - 1.0, "a vehicle fell far behind the swarm's clock"
+    for v in scn.vehicles:
+        t, q = logs[v.vid]
+        np.testing.assert_allclose(q[0], v.x0[6:10], atol=0.02)  # from the scenario's initial attitude
+        stats = json.loads((state / f"vehicle-{v.vid}" / "loop_stats.json").read_text())
+        assert stats["bus"]["rx_bad"] == 0 and stats["bus"]["rx_invalid"] == 0
+        assert all(nb["received"] > 0 for nb in stats["bus"]["neighbours"].values())
+    if name == "thesis-3.4":
+        w = seen["watch"]
+        assert sorted(v["sysid"] for v in w["vehicles"]) == [1, 2, 3, 4]
+        assert all(v["mode"] == "FORMATION" and v["armed"] and v["mav_type"] == M.MAV_TYPE_SPACECRAFT_ORBITER
+                   for v in w["vehicles"])
+        f = w["formation"]
+        assert [lk["link"] for lk in f["links"]] == [[1, 2], [1, 4], [2, 3]] and not f["missing"]
+        # about 37 s in: the runner has the largest pair at 0.3-0.5 deg there
+        k = int(np.argmin(np.abs(ref.t - 37.0)))
+        assert 0 < f["max_relative_attitude_deg"] < 2 * ref.relative_attitude_deg[k] + 0.1, f
+        assert all(0.1 < r < 0.4 for r in f["rate_rad_s"].values()), f  # the common rate of Remark 3.5
+        hb, att, attq, params = seen["heartbeat"], seen["attitude"], seen["quaternion"], seen["params"]
+        assert hb.type == M.MAV_TYPE_SPACECRAFT_ORBITER and hb.autopilot == M.MAV_AUTOPILOT_PX4
+        assert abs(np.linalg.norm([attq.q1, attq.q2, attq.q3, attq.q4]) - 1) < 1e-5
+        assert abs(att.rollspeed - attq.rollspeed) < 0.2
+        assert len(params) > 50 and params["FORM_NB_STALE_T"] == pytest.approx(0.5)
+
+
+def _clients_see(api_base: int, scn) -> dict:
+    """A pymavlink client on vehicle 1's API link before and at the swarm's start: its heartbeat,
+    attitude messages and parameter list."""
+    c = Client(api_base)
+    try:
+        hb = c.wait_heartbeat(30.0)
+        att = c.recv("ATTITUDE", 10.0)
+        attq = c.recv("ATTITUDE_QUATERNION", 10.0)
+        c.conn.mav.param_request_list_send(c.target, 1)
+        names: dict[str, float] = {}
+        end = time.monotonic() + 10.0
+        total = None
+        while time.monotonic() < end and (total is None or len(names) < total):
+            p = c.recv("PARAM_VALUE", 2.0)
+            if p is None:
+                continue
+            total = p.param_count
+            names[p.param_id] = p.param_value
+        return {"heartbeat": hb, "attitude": att, "quaternion": attq, "params": names}
+    finally:
+        c.close()
