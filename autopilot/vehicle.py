@@ -32,6 +32,7 @@ from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
 from autopilot.spec import air_start_offset, parse_text, translated
 from autopilot.spec.plant import initial_state
+from autopilot.spec.rigid_body import check_start
 
 from . import clocks
 from .flight.commander import Commander
@@ -397,19 +398,19 @@ class Vehicle:
 
     def _setup_rigid_body(self, scn, vehicle_id: int, endpoints: BusEndpoints | None, epoch: float | None,
                           start: str) -> None:
-        """:meth:`setup_formation` for a rigid body: at the scenario's initial attitude and rates (or
-        where it is, ``start="keep"``), its law engaged at sim time 0 (there is no ground to start from)."""
-        if start == "ground":
-            raise ValueError(f"{scn.name} flies rigid bodies: they start at their initial attitude (--start air)")
+        """:meth:`setup_formation` for a rigid body: at the scenario's initial attitude and rates, its
+        law engaged at sim time 0 (there is no ground to start from), or where it is
+        (``start="keep"``, an upload: the law starts at the ground station's START)."""
+        check_start(scn, start)
         me = self.member.load(scn, vehicle_id, endpoints)
         self.scn = scn
         self.plant.use_realism(None, me.body)
         self.epoch = epoch
-        if start == "air":
-            self.plant.reset(me.x0)
         self.modes.armed = True
         self.modes.landed = False
-        self.engage_formation(t0=0.0, aux=me.sync_aux0)
+        if start == "air":  # an upload ("keep") waits for the ground station's START
+            self.plant.reset(me.x0)
+            self.engage_formation(t0=0.0, aux=me.sync_aux0)
 
     def engage_formation(self, t0: float | None = None, aux: np.ndarray | None = None) -> tuple[bool, str]:
         """Switch to the formation law from the current state (from HOLD: in the air, armed). The
@@ -487,6 +488,9 @@ class Vehicle:
         """Fly a committed formation (FORMATION_COMMAND COMMIT): same bus endpoints, the vehicle stays
         where it is; the kernels loaded now, not at the start time. ``text`` (the file as uploaded)
         is kept in the state folder, so that a restarted vehicle resumes with it."""
+        kind = "rigid-body" if self.rigid_body else "vtol"
+        if scn.vehicle_type != kind:
+            raise ValueError(f"this vehicle is a {kind}; {scn.name} flies {scn.vehicle_type} vehicles")
         self.setup_formation(scn, self.sysid, epoch=self.epoch, start="keep")
         self.member.version = version
         self._load_kernels()

@@ -24,6 +24,7 @@ from pathlib import Path
 import autopilot
 from autopilot.flight.params import write_durably
 from autopilot.spec import Scenario, load_scenario
+from autopilot.spec.rigid_body import check_start
 from autopilot.swarm import lockstep
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
@@ -133,6 +134,8 @@ def start_swarm(
     state_dir.mkdir(parents=True, exist_ok=True)
     if lockstep and scenario is None:
         raise ValueError("--lockstep needs --formation")
+    if scn is not None:
+        check_start(scn, start)
     if lockstep and start != "air":
         raise ValueError("--lockstep flies the formation from the scenario's initial states (--start air)")
     if latency is not None and scenario is None:

@@ -132,3 +132,10 @@ def check_vehicle_section(defaults: dict) -> None:
         bad = sorted(extra)[0]
         raise ScenarioError(f"vehicle.{bad}", f"a rigid-body vehicle has no {bad}; allowed: "
                             f"{', '.join(sorted(VEHICLE_KEYS))}")
+
+
+def check_start(scn, start: str) -> None:
+    """A rigid-body formation starts at its bodies' initial attitudes ("air") or where they are
+    ("keep", an upload); there is no ground to start from (ValueError)."""
+    if scn.rigid_body and start not in ("air", "keep"):
+        raise ValueError(f"{scn.name} flies rigid bodies: they start at their initial attitude (--start air)")
