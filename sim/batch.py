@@ -42,7 +42,7 @@ from . import engine
 from .engine import control_period_into
 from .runner import progress_bar
 
-GRAPHS = ("ring", "grid", "rgg")
+GRAPHS = ("ring", "grid", "rgg", "tree")
 SLOTS = ("circle", "grid")
 DELAY_KINDS = {"constant": 0, "abs_sine": 1, "periodic": 2}
 MAX_HARMONICS = 4
@@ -62,6 +62,8 @@ def _slots(n: int, layout: str, spacing_m: float) -> np.ndarray:
 
 
 def _edges(n: int, graph: str, slots: np.ndarray, spacing_m: float, radius_m: float | None) -> list[tuple[int, int]]:
+    if graph == "tree":  # the binary heap: vehicle i's parent is (i - 1) // 2 (n - 1 links, degree <= 3)
+        return [((i - 1) // 2, i) for i in range(1, n)]
     if graph == "ring":
         return [(i, (i + 1) % n) for i in range(n)] if n > 2 else [(0, 1)][: n - 1]
     if graph == "grid":  # the index lattice, row-major with ceil(sqrt n) columns
@@ -88,9 +90,12 @@ def generate(base: Scenario, n: int, graph: str = "ring", slots: str = "circle",
     moved with its slot (the same initial error about the slot), its auxiliary states likewise;
     every link copies the weight of the base's first link and, per direction, the latency of a
     base link into base vehicle (receiver mod n_base). ``graph``: "ring", "grid" (the index
-    lattice) or "rgg" (slots closer than ``radius_m``, default 1.6 x spacing); ``slots``: "circle"
-    or "grid", ``spacing_m`` apart. Ids run 1..n (the batch runner is not bound to MAVLink's
-    250). Every condition of the theorem is checked again (:func:`autopilot.spec.checks`)."""
+    lattice), "rgg" (slots closer than ``radius_m``, default 1.6 x spacing) or "tree" (the binary
+    heap: what Theorems 3.2, 3.4, 3.5 need); ``slots``: "circle" or "grid", ``spacing_m`` apart.
+    A rigid-body base (Chapter 3) has no slots: vehicle i takes base vehicle i mod n_base's initial
+    attitude, rates and auxiliary states as they are, and the links its second weight k^d_ij too.
+    Ids run 1..n (the batch runner is not bound to MAVLink's 250). Every condition of the theorem
+    is checked again (:func:`autopilot.spec.checks`)."""
     if graph not in GRAPHS or slots not in SLOTS:
         raise ValueError(f"graph: one of {GRAPHS}; slots: one of {SLOTS}")
     if n < 2 or not base.law.formation:
@@ -107,10 +112,13 @@ def generate(base: Scenario, n: int, graph: str = "ring", slots: str = "circle",
     vehicles = []
     for i in range(n):
         b = base.vehicles[i % nb]
-        vehicles.append(dataclasses.replace(moved(b, base.law, pos[i] - b.slot_ned_m), vid=i + 1,
-                                            slot_ned_m=pos[i].copy()))
-    w = base.links[0].weight
-    links = [Link(i, j, w, incoming.get(i % nb, default_emu), incoming.get(j % nb, default_emu))
+        if base.rigid_body:
+            vehicles.append(dataclasses.replace(b, vid=i + 1))
+        else:
+            vehicles.append(dataclasses.replace(moved(b, base.law, pos[i] - b.slot_ned_m), vid=i + 1,
+                                                slot_ned_m=pos[i].copy()))
+    w, w_d = base.links[0].weight, base.links[0].weight_d
+    links = [Link(i, j, w, incoming.get(i % nb, default_emu), incoming.get(j % nb, default_emu), w_d)
              for i, j in _edges(n, graph, pos, spacing_m, radius_m)]
     scn = dataclasses.replace(
         base, name=f"{base.name}-{graph}{n}", vehicles=vehicles, links=links,

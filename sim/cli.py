@@ -120,16 +120,19 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from autopilot.spec import ScenarioError
 
     from .batch import BatchRunner, generate, load_batch, plot_batch
+    from .runner import ScenarioRefused
 
     console = Console()
     try:
         base = load_batch(args.scenario, apply_generate=args.n is None)
         scn = base if args.n is None else generate(base, args.n, args.graph, args.slots, args.spacing,
                                                      args.radius, args.duration)
+        if scn.rigid_body:
+            return _batch_rigid(args, scn, console)
         sel = [int(v) - 1 for v in args.log_vehicles.split(",")] if args.log_vehicles else None
         runner = BatchRunner(scn, check=not args.unchecked, log_vehicles=sel,
                              trajectory_every_s=args.trajectory_every)
-    except (ScenarioError, ValueError) as e:
+    except (ScenarioError, ValueError, ScenarioRefused) as e:
         console.print(f"[red]refused:[/] {e}")
         return 2
     duration = args.duration if args.duration is not None else scn.duration_s
@@ -160,6 +163,63 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         ("final velocity error (m/s)", f"{s['final_velocity_error_m_s']:.3e}"),
         ("max thrust / a-priori bound (N)", f"{s['max_thrust_n']:.2f} / {s['thrust_bound_n']:.2f}"),
         ("samples lost on links", f"{s['link_samples_lost']} ({100 * s['link_loss_fraction']:.2f} %)"),
+        ("wall time (s) / real-time factor", f"{s['wall_time_s']:.2f} / {s['real_time_factor']:.2f}x"),
+        ("cost per vehicle-step (us)", f"{s['cost_per_vehicle_step_us']:.3f}"),
+    ):
+        table.add_row(name, val)
+    console.print(table)
+    console.print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
+def _batch_rigid(args: argparse.Namespace, scn, console) -> int:
+    """``sitl batch`` of a rigid-body formation (Chapter 3): the compiled pass of
+    :class:`sim.sync_runner.AttitudeRunner`, every body logged at 1 / --trajectory-every Hz."""
+    import json
+
+    import numpy as np
+    from rich.table import Table
+
+    from .plots import plot_attitude_batch
+    from .sync_runner import AttitudeRunner
+
+    # V is evaluated in Python per link: only for a formation small enough
+    runner = AttitudeRunner(scn, check=not args.unchecked, log_rate_hz=1.0 / args.trajectory_every,
+                            lyapunov_samples=400 if scn.n <= 64 else 0)
+    duration = args.duration if args.duration is not None else scn.duration_s
+    if duration <= 0:
+        console.print("[red]error:[/] --duration must be > 0")
+        return 2
+    console.print(f"[bold]{scn.name}[/]: {scn.description}; law {scn.law.name}, {duration:g} s at "
+                  f"{scn.control_rate_hz:g} Hz")
+    res = runner.run(duration, progress=not args.quiet)
+    s = dict(res.summary)
+    s["links"] = len(scn.links)
+    s["cost_per_vehicle_step_us"] = 1e6 * res.wall_s / (scn.n * duration * scn.control_rate_hz)
+    del s["final_rates_frd_rad_s"], s["torque_limited"]
+    s["final_rate_norms_rad_s"] = {"max": max(s["final_rate_norms_rad_s"]), "min": min(s["final_rate_norms_rad_s"])}
+    out = Path(args.out) if args.out else Path("runs") / scn.name
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(s, indent=2))
+    tmp.replace(out / "summary.json")
+    np.savez_compressed(out / "batch.npz", t=res.t, relative_attitude_deg=res.relative_attitude_deg,
+                        link_angles_deg=res.link_angles_deg, quat_xyzw=res.x[:, :, 6:10],
+                        rate_frd_rad_s=res.x[:, :, 10:13])
+    files = [out / "summary.json", out / "batch.npz"]
+    if not args.no_plots:
+        files += plot_attitude_batch(res, out)
+    table = Table(title=f"{scn.name}: {scn.n} rigid bodies, {len(scn.links)} links")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    t1 = s["time_to_relative_1deg_s"]
+    for name, val in (
+        ("largest relative attitude, initial -> final (deg)",
+         f"{s['initial_relative_attitude_deg']:.3g} -> {s['final_relative_attitude_deg']:.3g}"),
+        ("time to 1 deg (s)", "not reached" if t1 is None else f"{t1:.2f}"),
+        ("final |omega| min / max (rad/s)",
+         f"{s['final_rate_norms_rad_s']['min']:.3g} / {s['final_rate_norms_rad_s']['max']:.3g}"),
+        ("max |torque| (N m)", f"{s['max_torque_nm']:.1f}"),
         ("wall time (s) / real-time factor", f"{s['wall_time_s']:.2f} / {s['real_time_factor']:.2f}x"),
         ("cost per vehicle-step (us)", f"{s['cost_per_vehicle_step_us']:.3f}"),
     ):
@@ -283,7 +343,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="the scenario (a file may hold generate: {n, graph, slots, spacing_m, radius_m}), or with -n "
                          "the base whose law, gains, reference and latency are copied")
     bt.add_argument("-n", type=int, help="generate a formation of N vehicles from the scenario")
-    bt.add_argument("--graph", choices=("ring", "grid", "rgg"), default="ring", help="links (with -n)")
+    bt.add_argument("--graph", choices=("ring", "grid", "rgg", "tree"), default="ring",
+                    help="links (with -n; tree: the binary heap, for the Chapter 3 laws that need one)")
     bt.add_argument("--slots", choices=("circle", "grid"), default="circle", help="slot layout (with -n)")
     bt.add_argument("--spacing", type=float, default=3.0, help="slot spacing in m (with -n)")
     bt.add_argument("--radius", type=float, help="rgg: link slots closer than this (m; default 1.6 x spacing)")

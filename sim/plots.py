@@ -154,3 +154,32 @@ def plot_attitude_run(res: AttitudeRunResult, out_dir: Path) -> list[Path]:
     axes[0].set_title(f"{name}: relative attitudes and the Lyapunov function")
     _save(fig, out_dir / "attitude_errors.png", written)
     return written
+
+
+def plot_attitude_batch(res: AttitudeRunResult, out_dir: Path) -> list[Path]:
+    """A large rigid-body formation: the largest pair's relative attitude, the largest and the
+    median link's, and the largest body rate, over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written: list[Path] = []
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    axes[0].semilogy(res.t, np.maximum(res.relative_attitude_deg, 1e-6), label="largest pair")
+    if res.link_angles_deg.size:
+        axes[0].semilogy(res.t, np.maximum(res.link_angles_deg.max(axis=1), 1e-6), label="largest link")
+        axes[0].semilogy(res.t, np.maximum(np.median(res.link_angles_deg, axis=1), 1e-6), label="median link")
+    axes[0].axhline(1.0, color="grey", ls=":", label="1 deg")
+    axes[0].set_ylabel("relative attitude (deg)")
+    axes[0].legend(fontsize=8)
+    axes[0].grid(True, which="both", alpha=0.3)
+    axes[1].plot(res.t, np.linalg.norm(res.x[:, :, 10:13], axis=2).max(axis=1), label="largest |omega_i|")
+    axes[1].plot(res.t, np.linalg.norm(res.x[:, :, 10:13], axis=2).min(axis=1), label="smallest |omega_i|")
+    axes[1].set_ylabel("rate (rad/s)")
+    axes[1].set_xlabel("t (s)")
+    axes[1].legend(fontsize=8)
+    axes[1].grid(True, alpha=0.3)
+    axes[0].set_title(f"{res.summary.get('scenario', '')}: {res.x.shape[1]} rigid bodies")
+    _save(fig, out_dir / "relative_attitude.png", written)
+    return written

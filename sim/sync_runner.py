@@ -51,7 +51,10 @@ class AttitudeRunResult:
 class AttitudeRunner:
     """Holds the state of one rigid-body scenario run; :meth:`run` advances it to the end."""
 
-    def __init__(self, scn: Scenario, check: bool = True) -> None:
+    def __init__(self, scn: Scenario, check: bool = True, log_rate_hz: float | None = None,
+                 lyapunov_samples: int = LYAPUNOV_SAMPLES) -> None:
+        """``log_rate_hz``: the logged rate (default: the scenario's); ``lyapunov_samples``: how many
+        logged instants V is evaluated on (0: none; it costs Python time per link)."""
         if not scn.rigid_body:
             raise ValueError(f"scenario {scn.name!r} flies {scn.vehicle_type} vehicles; use sim.runner.Runner")
         bad = failed(scn.verdicts)
@@ -61,6 +64,8 @@ class AttitudeRunner:
                 + "\n".join(f"  - {v.equation}: {v.detail}" for v in bad)
             )
         self.scn = scn
+        self.log_rate_hz = scn.log_rate_hz if log_rate_hz is None else min(float(log_rate_hz), scn.control_rate_hz)
+        self.lyapunov_samples = lyapunov_samples
         self.law_id = scn.law.law_id
         self.ref = scn.attitude_reference or SpinReference.rest()
         self.n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))
@@ -133,7 +138,7 @@ class AttitudeRunner:
         scn = self.scn
         duration = scn.duration_s if duration_s is None else duration_s
         n_steps = int(round(duration / self.dt_ctrl))
-        log_every = max(1, int(round(scn.control_rate_hz / scn.log_rate_hz)))
+        log_every = max(1, int(round(scn.control_rate_hz / self.log_rate_hz)))
         n_log = n_steps // log_every + 1
         n, n_rows = scn.n, self.nb_dst.size
         x_log = np.empty((n_log, n, 13))
@@ -183,9 +188,11 @@ class AttitudeRunner:
         q_log = x_log[:, :, 6:10]
         rel = relative_angles_deg(q_log)
         trk = tracking_angles_deg(q_log, r_log[:, 0:4]) if scn.law.attitude_reference else None
-        edges = np.array([[math.degrees(2 * math.acos(min(1.0, abs(float(q[i] @ q[j]))))) for i, j in self.edges]
-                          for q in q_log]).reshape(k_log, len(self.edges))
-        v_idx = np.unique(np.linspace(0, k_log - 1, min(k_log, LYAPUNOV_SAMPLES)).astype(int))
+        ea = np.array([i for i, _ in self.edges], dtype=np.int64)
+        eb = np.array([j for _, j in self.edges], dtype=np.int64)
+        dots = np.abs(np.einsum("kla,kla->kl", q_log[:, ea], q_log[:, eb]))
+        edges = np.degrees(2.0 * np.arccos(np.clip(dots, 0.0, 1.0)))
+        v_idx = np.unique(np.linspace(0, k_log - 1, min(k_log, self.lyapunov_samples)).astype(int))
         v_val = np.array([lyapunov(scn.law.name, self._fleet(x_log[k], aux_log[k], lq_log[k], r_log[k]))
                           for k in v_idx])
         full_a = np.zeros((k_log, n, 4))

@@ -180,9 +180,10 @@ def lyapunov_rate(law: str, f: FleetState) -> float:
 def relative_angles_deg(quat_xyzw: np.ndarray) -> np.ndarray:
     """Largest relative attitude angle over all pairs, degrees: (K, N, 4) -> (K,)."""
     q = np.asarray(quat_xyzw, float)
-    # |eta_ij| = |<Q_i, Q_j>| for unit quaternions; the angle is 2 acos |eta_ij|
-    dots = np.abs(np.einsum("kia,kja->kij", q, q))
-    return np.degrees(2.0 * np.arccos(np.clip(dots.min(axis=(1, 2)), 0.0, 1.0)))
+    # |eta_ij| = |<Q_i, Q_j>| for unit quaternions; the angle is 2 acos |eta_ij| (one instant at a
+    # time: N^2 dots, not K N^2, for a thousand bodies)
+    worst = np.array([np.abs(qk @ qk.T).min() for qk in q])
+    return np.degrees(2.0 * np.arccos(np.clip(worst, 0.0, 1.0)))
 
 
 def tracking_angles_deg(quat_xyzw: np.ndarray, quat_d_xyzw: np.ndarray) -> np.ndarray:

@@ -109,3 +109,24 @@ def test_sitl_scenario_writes_the_outputs(tmp_path, capsys):
     for png in ("attitudes.png", "rates.png", "torques.png", "attitude_errors.png"):
         assert (tmp_path / png).stat().st_size > 10_000
     assert "relative attitude" in capsys.readouterr().out
+
+
+def test_generated_rigid_formations_in_the_batch_pass(tmp_path):
+    """sim.batch.generate on a rigid-body base: Theorem 3.1 on a ring of 64 bodies and Theorem 3.5 on
+    a 16-body tree (the binary heap) converge; a ring is refused for Theorem 3.4 (it needs a tree);
+    ``sitl batch`` writes its outputs."""
+    from sim.batch import generate
+
+    s = AttitudeRunner(generate(load_scenario("thesis-3.1"), 64, "ring", duration_s=20), log_rate_hz=10).run().summary
+    assert s["checkpoints"]["10s"]["relative_attitude_deg"] < 10 and s["final_relative_attitude_deg"] < 0.5
+    s = AttitudeRunner(generate(load_scenario("thesis-3.5"), 16, "tree", duration_s=50), log_rate_hz=10).run().summary
+    cps = [s["checkpoints"][k]["relative_attitude_deg"] for k in ("20s", "30s", "50s")]
+    assert cps[0] > cps[1] > cps[2] and cps[2] < 10, cps
+    ring = generate(load_scenario("thesis-3.4"), 16, "ring")
+    assert [v.name for v in ring.refused] == ["graph_tree"]
+    rc = sitl_main(["batch", "thesis-3.4", "-n", "32", "--graph", "tree", "--duration", "5", "--out", str(tmp_path),
+                    "--quiet"])
+    assert rc == 0
+    summ = json.loads((tmp_path / "summary.json").read_text())
+    assert summ["vehicles"] == 32 and summ["links"] == 31 and summ["law"] == "thm3.4"
+    assert (tmp_path / "relative_attitude.png").stat().st_size > 10_000
