@@ -7,9 +7,9 @@ a scalar-first order it is the identity. beta-dot_i is not a state of (3.38); it
 beta_i(0), or literally as d beta_i/dt at t = 0 (beta_i(0) = (beta-bar_i(0) - 0.1) / lambda_i).
 For each scenario and reading this prints the largest relative (and tracking) attitude error at
 10, 20, 30, 50 s, the time to 1 degree and the peak torque, one JSON line each; then the runner's
-real-time factor.
+real-time factor, and the batch pass with 1000 bodies (Theorem 3.1 on a ring).
 
-    python bench/chapter3.py [--json out.json]
+    python bench/chapter3.py [--quick] [--json out.json]
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from proc import emit, save  # noqa: E402
 from autopilot.control import attitude_sync as sync  # noqa: E402
 from autopilot.control.types import Estimate  # noqa: E402
 from autopilot.spec import builtin_path, parse_scenario  # noqa: E402
+from sim.batch import generate  # noqa: E402
 from sim.sync_runner import AttitudeRunner  # noqa: E402
 
 NAMES = ("thesis-3.1", "thesis-3.2", "thesis-3.3", "thesis-3.4", "thesis-3.5")
@@ -80,14 +81,15 @@ def readings(name: str) -> list[tuple[str, dict]]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--json")
+    ap.add_argument("--quick", action="store_true", help="the files as shipped only, and 200 bodies in the batch")
     args = ap.parse_args()
     results: list[dict] = []
     for name in NAMES:
-        for label, d in readings(name):
+        for k, (label, d) in enumerate(readings(name)[: 1 if args.quick else None]):
             s = AttitudeRunner(parse_scenario(d)).run().summary
             cp = s["checkpoints"]
             emit(results, {
-                "scenario": name, "reading": label,
+                "scenario": name, "reading": label, "as_shipped": k == 0,
                 "relative_deg_10_20_30_50": [round(cp[k]["relative_attitude_deg"], 4) for k in ("10s", "20s", "30s",
                                                                                                "50s")],
                 "tracking_deg_10_20_30_50": None if s["final_tracking_attitude_deg"] is None else
@@ -102,6 +104,12 @@ def main() -> None:
         best = min(walls, key=lambda s: s["wall_time_s"])
         emit(results, {"figure": "chapter3_runner_real_time_factor", "scenario": name,
                        "value": round(best["real_time_factor"], 1), "unit": "x", "duration_s": best["duration_s"]})
+    n = 200 if args.quick else 1000
+    scn = generate(parse_scenario(yaml.safe_load(builtin_path("thesis-3.1").read_text())), n, "ring", duration_s=5.0)
+    AttitudeRunner(scn, log_rate_hz=1.0, lyapunov_samples=0).run(0.01)  # the kernel loaded before the clock
+    s = AttitudeRunner(scn, log_rate_hz=1.0, lyapunov_samples=0).run().summary
+    emit(results, {"figure": "chapter3_batch", "vehicles": n, "law": "thm3.1", "real_time_factor": round(
+        s["real_time_factor"], 2), "cost_per_vehicle_step_us": round(1e6 * s["wall_time_s"] / (n * 5.0 * 1000), 3)})
     save(args.json, results)
 
 

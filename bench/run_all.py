@@ -37,6 +37,7 @@ BENCHES = {
     "gcs": ("gcs.py", ["--sizes", "4,16"], ["--sizes", "4,16", "--repeat", "2"]),
     "startup": ("startup.py", ["--sizes", "16"], ["--sizes", "16", "--repeat", "1"]),
     "peer": ("peer_rotorpy.py", [], ["--seconds", "5"]),
+    "chapter3": ("chapter3.py", [], ["--quick"]),
 }
 
 
@@ -119,6 +120,19 @@ def rows_for(name: str, data: list[dict]) -> list[tuple]:
                     ("this project, one vehicle (thesis-4.1), same rate", d["ours"]["real_time_factor"], "x", "", None),
                     ("ratio per vehicle (ours / RotorPy)", d["ratio_per_vehicle"], "", "", None),
                     ("ratio per vehicle, our per-period loop", d["ratio_per_vehicle_per_period_loop"], "", "", None)]
+    elif name == "chapter3":
+        for d in data:
+            if d.get("figure") == "chapter3_runner_real_time_factor":
+                out.append((f"runner {d['scenario']} real-time factor (4 rigid bodies, 1 kHz)", d["value"], "x", "",
+                            None))
+            elif d.get("figure") == "chapter3_batch":
+                out += [(f"batch {d['vehicles']} rigid bodies real-time factor ({d['law']}, ring, 1 kHz)",
+                         d["real_time_factor"], "x", "", None),
+                        (f"batch {d['vehicles']} rigid bodies cost per vehicle-step", d["cost_per_vehicle_step_us"],
+                         "us", "", None)]
+            elif d.get("as_shipped"):
+                out.append((f"{d['scenario']} time to 1 deg relative attitude (files as shipped)",
+                            d["time_to_1deg_s"], "s", "", None))
     return out
 
 
