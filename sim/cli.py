@@ -111,8 +111,6 @@ def _attitude_rows(s: dict) -> list[tuple[str, str]]:
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    import json
-
     import numpy as np
     from rich.console import Console
     from rich.table import Table
@@ -121,6 +119,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     from .batch import BatchRunner, generate, load_batch, plot_batch
     from .runner import ScenarioRefused
+    from .sync_runner import AttitudeRunner
 
     console = Console()
     try:
@@ -128,10 +127,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         scn = base if args.n is None else generate(base, args.n, args.graph, args.slots, args.spacing,
                                                      args.radius, args.duration)
         if scn.rigid_body:
-            return _batch_rigid(args, scn, console)
-        sel = [int(v) - 1 for v in args.log_vehicles.split(",")] if args.log_vehicles else None
-        runner = BatchRunner(scn, check=not args.unchecked, log_vehicles=sel,
-                             trajectory_every_s=args.trajectory_every)
+            # every body logged at 1 / --trajectory-every Hz; V (Python per link) for small formations only
+            runner = AttitudeRunner(scn, check=not args.unchecked, log_rate_hz=1.0 / args.trajectory_every,
+                                    lyapunov_samples=400 if scn.n <= 64 else 0)
+        else:
+            sel = [int(v) - 1 for v in args.log_vehicles.split(",")] if args.log_vehicles else None
+            runner = BatchRunner(scn, check=not args.unchecked, log_vehicles=sel,
+                                 trajectory_every_s=args.trajectory_every)
     except (ScenarioError, ValueError, ScenarioRefused) as e:
         console.print(f"[red]refused:[/] {e}")
         return 2
@@ -142,12 +144,12 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     console.print(f"[bold]{scn.name}[/]: {scn.description}; law {scn.law.name}, {duration:g} s at "
                   f"{scn.control_rate_hz:g} Hz")
     res = runner.run(duration, progress=not args.quiet)
-    s = res.summary
     out = Path(args.out) if args.out else Path("runs") / scn.name
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(s, indent=2))
-    tmp.replace(out / "summary.json")
+    if scn.rigid_body:
+        return _batch_rigid_outputs(args, scn, res, duration, out, console)
+    s = res.summary
+    _write_summary(out, s)
     np.savez_compressed(out / "batch.npz", t=res.t, formation_error_m=res.formation_error_m,
                         velocity_error_m_s=res.velocity_error_m_s, thrust_max_n=res.thrust_max_n,
                         selected_ids=res.selected + 1, x_selected=res.x_selected, traj_t=res.traj_t, traj=res.traj)
@@ -172,37 +174,29 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
-def _batch_rigid(args: argparse.Namespace, scn, console) -> int:
-    """``sitl batch`` of a rigid-body formation (Chapter 3): the compiled pass of
-    :class:`sim.sync_runner.AttitudeRunner`, every body logged at 1 / --trajectory-every Hz."""
+def _write_summary(out: Path, s: dict) -> None:
+    """summary.json, atomically (a temp file, then a rename)."""
     import json
 
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(s, indent=2))
+    tmp.replace(out / "summary.json")
+
+
+def _batch_rigid_outputs(args: argparse.Namespace, scn, res, duration: float, out: Path, console) -> int:
+    """``sitl batch`` of a rigid-body formation (Chapter 3, :class:`sim.sync_runner.AttitudeRunner`):
+    summary.json, batch.npz (every body at the log rate), relative_attitude.png, the table."""
     import numpy as np
     from rich.table import Table
 
     from .plots import plot_attitude_batch
-    from .sync_runner import AttitudeRunner
 
-    # V is evaluated in Python per link: only for a formation small enough
-    runner = AttitudeRunner(scn, check=not args.unchecked, log_rate_hz=1.0 / args.trajectory_every,
-                            lyapunov_samples=400 if scn.n <= 64 else 0)
-    duration = args.duration if args.duration is not None else scn.duration_s
-    if duration <= 0:
-        console.print("[red]error:[/] --duration must be > 0")
-        return 2
-    console.print(f"[bold]{scn.name}[/]: {scn.description}; law {scn.law.name}, {duration:g} s at "
-                  f"{scn.control_rate_hz:g} Hz")
-    res = runner.run(duration, progress=not args.quiet)
     s = dict(res.summary)
     s["links"] = len(scn.links)
     s["cost_per_vehicle_step_us"] = 1e6 * res.wall_s / (scn.n * duration * scn.control_rate_hz)
     del s["final_rates_frd_rad_s"], s["torque_limited"]
     s["final_rate_norms_rad_s"] = {"max": max(s["final_rate_norms_rad_s"]), "min": min(s["final_rate_norms_rad_s"])}
-    out = Path(args.out) if args.out else Path("runs") / scn.name
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(s, indent=2))
-    tmp.replace(out / "summary.json")
+    _write_summary(out, s)
     np.savez_compressed(out / "batch.npz", t=res.t, relative_attitude_deg=res.relative_attitude_deg,
                         link_angles_deg=res.link_angles_deg, quat_xyzw=res.x[:, :, 6:10],
                         rate_frd_rad_s=res.x[:, :, 10:13])

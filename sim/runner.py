@@ -79,6 +79,14 @@ class ScenarioRefused(RuntimeError):
     """The scenario fails a condition of its theorem; the message lists each failure."""
 
 
+def refuse_uncovered(scn: Scenario) -> None:
+    """ScenarioRefused, listing each failed condition, unless the theorem covers ``scn``."""
+    bad = failed(scn.verdicts)
+    if bad:
+        raise ScenarioRefused(f"scenario {scn.name!r} refused, it breaks its theorem's conditions:\n"
+                              + "\n".join(f"  - {v.equation}: {v.detail}" for v in bad))
+
+
 @dataclass
 class RunResult:
     """Logged trajectories and the summary of one run."""
@@ -101,12 +109,8 @@ class Runner:
         (:mod:`sim.batch`, the same law code and delay semantics) when the scenario has no wind,
         sensor noise, jitter or loss; False keeps this class's per-period loop (:meth:`step`, the
         reference the batch pass is tested against)."""
-        bad = failed(scn.verdicts)
-        if check and bad:
-            raise ScenarioRefused(
-                f"scenario {scn.name!r} refused, it breaks its theorem's conditions:\n"
-                + "\n".join(f"  - {v.equation}: {v.detail}" for v in bad)
-            )
+        if check:
+            refuse_uncovered(scn)
         self.scn = scn
         n = scn.n
         self.n_sub = int(round(scn.physics_rate_hz / scn.control_rate_hz))

@@ -20,11 +20,11 @@ import numpy as np
 from autopilot.control.attitude_lyapunov import FleetState, lyapunov, relative_angles_deg, tracking_angles_deg
 from autopilot.control.attitude_sync import SYNC_GAIN_COLUMNS, SYNC_MSG_DIM, rot_t
 from autopilot.control.reference import SpinReference
-from autopilot.spec import Scenario, failed
+from autopilot.spec import Scenario
 from autopilot.spec.checks import torque_bounds_nm
 
 from . import engine, spacecraft
-from .runner import LinkDelivery, ScenarioRefused, progress_bar
+from .runner import LinkDelivery, progress_bar, refuse_uncovered
 
 CHECKPOINTS_S = (10, 20, 30, 50, 80, 120)
 LYAPUNOV_SAMPLES = 400  # V is evaluated (in Python) on at most this many logged instants
@@ -57,12 +57,8 @@ class AttitudeRunner:
         logged instants V is evaluated on (0: none; it costs Python time per link)."""
         if not scn.rigid_body:
             raise ValueError(f"scenario {scn.name!r} flies {scn.vehicle_type} vehicles; use sim.runner.Runner")
-        bad = failed(scn.verdicts)
-        if check and bad:
-            raise ScenarioRefused(
-                f"scenario {scn.name!r} refused, it breaks its theorem's conditions:\n"
-                + "\n".join(f"  - {v.equation}: {v.detail}" for v in bad)
-            )
+        if check:
+            refuse_uncovered(scn)
         self.scn = scn
         self.log_rate_hz = scn.log_rate_hz if log_rate_hz is None else min(float(log_rate_hz), scn.control_rate_hz)
         self.lyapunov_samples = lyapunov_samples

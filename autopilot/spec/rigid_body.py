@@ -15,16 +15,17 @@ from typing import Any
 
 import numpy as np
 
-from autopilot.control.attitude_sync import SyncGains, initial_sync_aux
+from autopilot.control.attitude_sync import SYNC_GAIN_COLUMNS, SyncGains, initial_sync_aux
 from autopilot.control.reference import SpinReference
 from autopilot.control.types import make_gains
 
 from .fields import ScenarioError, known_keys, mapping, number, vec3
 from .model import VehicleSetup
 from .plant import RigidBodyParams
+from .sections import parse_gains
 
 # the document's gain symbols for Chapter 3 (Table 3.1), in the order of SyncGains after the inertia
-SYNC_GAIN_NAMES = tuple(f for f in SyncGains._fields if f != "inertia_kg_m2")
+SYNC_GAIN_NAMES = SYNC_GAIN_COLUMNS
 VEHICLE_KEYS = {"type", "inertia_kg_m2", "max_torque_nm"}
 AUX_KEYS = {"qbar_xyzw", "beta_frd_rad_s", "phi_xyzw", "link_qbar_xyzw"}
 DEFAULT_INERTIA = (20.0, 20.0, 30.0)  # Section 3.7
@@ -70,12 +71,7 @@ def parse_attitude_reference(d: Any, path: str) -> SpinReference:
 
 def parse_sync_gains(d: Any, path: str) -> dict[str, float]:
     """A mapping of Table 3.1's gain names (:data:`SYNC_GAIN_NAMES`) to numbers >= 0."""
-    g = mapping(d, path, "a mapping of gain names to numbers")
-    known_keys(g, set(SYNC_GAIN_NAMES), path)
-    for name, v in g.items():
-        if isinstance(v, bool) or not isinstance(v, int | float) or v < 0:
-            raise ScenarioError(f"{path}.{name}", f"must be a number >= 0, got {v!r}")
-    return {k: float(v) for k, v in g.items()}
+    return parse_gains(d, path, SYNC_GAIN_NAMES)
 
 
 def _inertia(raw: Any, path: str) -> RigidBodyParams:

@@ -99,10 +99,11 @@ def parse_reference(d: Any, path: str) -> HarmonicReference:
                         "thesis-ch4, constant, circle, harmonic")
 
 
-def parse_gains(d: Any, path: str) -> dict[str, float]:
-    """A mapping of the document's gain names (``GAIN_NAMES``) to numbers >= 0."""
+def parse_gains(d: Any, path: str, names: tuple[str, ...] = GAIN_NAMES) -> dict[str, float]:
+    """A mapping of the document's gain names (``names``: the VTOL laws' ``GAIN_NAMES``, or
+    Chapter 3's) to numbers >= 0."""
     g = mapping(d, path, "a mapping of gain names to numbers")
-    known_keys(g, set(GAIN_NAMES), path)
+    known_keys(g, set(names), path)
     for name, v in g.items():
         if isinstance(v, bool) or not isinstance(v, int | float) or v < 0:
             raise ScenarioError(f"{path}.{name}", f"must be a number >= 0, got {v!r}")

@@ -130,3 +130,19 @@ def test_generated_rigid_formations_in_the_batch_pass(tmp_path):
     summ = json.loads((tmp_path / "summary.json").read_text())
     assert summ["vehicles"] == 32 and summ["links"] == 31 and summ["law"] == "thm3.4"
     assert (tmp_path / "relative_attitude.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("name", ["thesis-3.2", "thesis-3.4"])
+def test_lossy_links_through_the_delay_lines(name):
+    """The latency options on a rigid-body formation: 20 % of the samples lost on every link (the
+    bus's emulation, through the runner's per-period path and its delay lines): the bodies still
+    align, close to the ideal run, and the emulated loss is what was asked."""
+    ideal = AttitudeRunner(load_scenario(name)).run(30.0).summary
+    runner = AttitudeRunner(load_scenario(name, latency="0,loss=0.2"))
+    assert runner.delivery.delayed
+    s = runner.run(30.0).summary
+    for k in ("10s", "20s", "30s"):
+        a, b = s["checkpoints"][k]["relative_attitude_deg"], ideal["checkpoints"][k]["relative_attitude_deg"]
+        assert abs(a - b) <= 0.1 * b + 0.05, (k, a, b)
+    emus = runner.delivery.emulators
+    assert sum(e.lost for e in emus) / sum(e.lost + e.passed for e in emus) == pytest.approx(0.2, abs=0.02)

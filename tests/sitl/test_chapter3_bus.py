@@ -43,26 +43,27 @@ def _relative_deg(logs, tc: float) -> float:
     return float(relative_angles_deg(np.array(q)[None])[0])
 
 
-# (scenario, simulated seconds, checkpoints): the bus run must match the runner at the checkpoints
-# within 10 % + 0.05 deg, as the Chapter 5 bus tests within 10 % + 5 mm. At 4x: a rigid body's
-# periods are light (a Chapter 5 VTOL needs 1x), and zero-delay links are predicted over the
-# transport's fraction of a ms.
-CASES = [("thesis-3.2", 50.0, (10, 20, 30, 40, 50)), ("thesis-3.4", 40.0, (10, 20, 30, 40))]
-SPEED = 4.0
+# (scenario, simulated seconds, speed, checkpoints): the bus run must match the runner at the
+# checkpoints within 10 % + 0.05 deg, as the Chapter 5 bus tests within 10 % + 5 mm. A rigid body's
+# periods are light (a Chapter 5 VTOL needs 1x). Zero-delay links are predicted over the
+# transport's latency in sim time (about 1 ms wall x speed): Theorem 3.2's auxiliary consensus is
+# fast (lambda_i k^d_ij = 120 1/s) and at 8x already converges visibly faster than the runner
+# (24 vs 47 deg at 20 s), so it flies at 4x; Theorem 3.4 exchanges attitudes only and agrees at 8x.
+CASES = [("thesis-3.2", 40.0, 4.0, (10, 20, 30, 40)), ("thesis-3.4", 40.0, 8.0, (10, 20, 30, 40))]
 
 
-@pytest.mark.parametrize("name,sim_s,checks", CASES)
-def test_rigid_bodies_over_zenoh_match_the_runner(tmp_path, name, sim_s, checks):
+@pytest.mark.parametrize("name,sim_s,speed,checks", CASES)
+def test_rigid_bodies_over_zenoh_match_the_runner(tmp_path, name, sim_s, speed, checks):
     scn = load_scenario(name)
     state = tmp_path / "swarm"
     gcs_port, api_base = free_udp_port(), free_udp_port()
-    members, procs, epoch = start_swarm(None, state, name, SPEED, swarm=f"t{bus_port(0)}", bus_port=bus_port(scn.n),
+    members, procs, epoch = start_swarm(None, state, name, speed, swarm=f"t{bus_port(0)}", bus_port=bus_port(scn.n),
                                         gcs_port=gcs_port, api_base=api_base)
     seen: dict = {}
     try:
         if name == "thesis-3.4":
             seen.update(_clients_see(api_base, scn))
-        end = epoch + sim_s / SPEED + 1.0
+        end = epoch + sim_s / speed + 1.0
         watched = False
         while time.time() < end:
             assert all(p.poll() is None for p in procs), "a vehicle process died"
@@ -76,7 +77,7 @@ def test_rigid_bodies_over_zenoh_match_the_runner(tmp_path, name, sim_s, checks)
     finally:
         stop_pids([p.pid for p in procs])
     logs = _attitudes(state, scn)
-    ref = AttitudeRunner(scn).run(sim_s)
+    ref = AttitudeRunner(scn).run(sim_s + 1.0 * speed + 2.0)  # the swarm flies 1 s (wall) past sim_s
     for tc in checks:
         k = int(np.argmin(np.abs(ref.t - tc)))
         bus = _relative_deg(logs, tc)
@@ -97,9 +98,12 @@ def test_rigid_bodies_over_zenoh_match_the_runner(tmp_path, name, sim_s, checks)
                    for v in w["vehicles"])
         f = w["formation"]
         assert [lk["link"] for lk in f["links"]] == [[1, 2], [1, 4], [2, 3]] and not f["missing"]
-        # about 37 s in: the runner has the largest pair at 0.3-0.5 deg there
-        k = int(np.argmin(np.abs(ref.t - 37.0)))
-        assert 0 < f["max_relative_attitude_deg"] < 2 * ref.relative_attitude_deg[k] + 0.1, f
+        # the links' relative attitudes at the watch's common time, as the runner has them then
+        k = int(np.argmin(np.abs(ref.t - f["at_time_s"])))
+        assert 10.0 < f["at_time_s"] < ref.t[-1]
+        for e, lk in enumerate(f["links"]):
+            runner_deg = ref.link_angles_deg[k, e]
+            assert abs(lk["relative_attitude_deg"] - runner_deg) <= 0.1 * runner_deg + 0.5, (lk, runner_deg)
         assert all(0.1 < r < 0.4 for r in f["rate_rad_s"].values()), f  # the common rate of Remark 3.5
         hb, att, attq, params = seen["heartbeat"], seen["attitude"], seen["quaternion"], seen["params"]
         assert hb.type == M.MAV_TYPE_SPACECRAFT_ORBITER and hb.autopilot == M.MAV_AUTOPILOT_PX4

@@ -350,3 +350,51 @@ def test_a_vtol_law_on_a_rigid_body_and_back_are_refused():
     d["vehicle"]["type"] = "rigid-body"
     with pytest.raises(ScenarioError, match="law thm5.1 flies a vtol vehicle"):
         parse_scenario(d)
+
+
+def test_spin_reference_is_the_kinematics_of_3_61():
+    """(3.61): dQ_d/dt = T(Q_d) omega_d and d omega_d/dt, against central differences, with
+    omega_d = 0.5 sin(0.1 pi t) (1, 1, 1) and Q_d(0) the identity."""
+    from autopilot.control.reference import SpinReference
+
+    ref = SpinReference.thesis_ch3()
+    np.testing.assert_allclose(ref.array(0.0)[0:4], [0, 0, 0, 1])
+    h = 1e-5
+    for t in (0.7, 3.0, 11.3, 27.9):
+        a, b, c = ref.array(t - h), ref.array(t), ref.array(t + h)
+        np.testing.assert_allclose(b[4:7], 0.5 * math.sin(0.1 * math.pi * t) * np.ones(3), atol=1e-12)
+        np.testing.assert_allclose((c[0:4] - a[0:4]) / (2 * h), np.array(t_matrix(b[0:4])) @ b[4:7], atol=1e-8)
+        np.testing.assert_allclose((c[4:7] - a[4:7]) / (2 * h), b[7:10], atol=1e-8)
+        assert abs(np.linalg.norm(b[0:4]) - 1) < 1e-12
+    assert ref.rate_sup_rad_s() == pytest.approx(0.5 * math.sqrt(3))
+    assert ref.rate_dot_sup_rad_s2() == pytest.approx(0.05 * math.pi * math.sqrt(3))
+
+
+@pytest.mark.parametrize("law", ["thm3.1", "thm3.2"])
+def test_torque_bounds_3_27_and_3_37_hold_at_any_state(law):
+    """|Gamma_i| under the a-priori bound at random states, whatever the rates (the velocity-free
+    torque is pure unit-quaternion feedback), and the bound is nearly reached."""
+    from autopilot.spec.checks import torque_bounds_nm
+
+    run = runner_for(law)
+    bounds = np.array(torque_bounds_nm(run.scn))
+    rng = np.random.default_rng(11)
+    worst = np.zeros(run.scn.n)
+    for _ in range(300):
+        f, t = random_state(run, rng)
+        f.rate[:] *= 50.0  # rates do not enter the torque
+        x = np.zeros((f.n, 13))
+        x[:, 6:10] = f.quat
+        x[:, 10:13] = f.rate
+        msg = np.zeros((f.dst.size, sync.SYNC_MSG_DIM))
+        exchange_rows(run.law_id, f.aux, f.link_qbar, x, f.src, run.nb_rev, x[f.dst, 6:10].copy(), msg)
+        ref = run.ref.array(t)
+        r = sync.AttitudeReference(tuple(ref[0:4]), tuple(ref[4:7]), tuple(ref[7:10]))
+        for i in range(f.n):
+            a0, a1 = run.nb_ptr[i], run.nb_ptr[i + 1]
+            nb = sync.SyncNeighbours(f.weight_p[a0:a1], f.weight_d[a0:a1], f.link_qbar[a0:a1], msg[a0:a1])
+            out = sync.evaluate_sync(run.law_id, sync.unpack_sync_aux(f.aux[i]), Estimate(
+                np.zeros(3), np.zeros(3), f.quat[i], f.rate[i]), r, nb, sync.SyncGains(f.inertia[i], *f.gains[i]))
+            worst[i] = max(worst[i], float(np.linalg.norm(out.torque_frd_nm)))
+    assert np.all(worst <= bounds), (worst, bounds)
+    assert np.all(worst > 0.4 * bounds), (worst, bounds)
