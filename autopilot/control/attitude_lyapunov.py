@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .attitude_sync import qerr, rot
+from .attitude_sync import qerr as sync_qerr
+from .attitude_sync import rot as sync_rot
 
 
 @dataclass
@@ -57,6 +58,20 @@ class FleetState:
 
 def _q(a) -> np.ndarray:
     return np.asarray(a, float)
+
+
+def _t(a) -> tuple:
+    """A vector as a tuple of floats: the compiled helpers then run the overloads the kernels use
+    (an array argument would compile another one)."""
+    return tuple(float(v) for v in a)
+
+
+def qerr(a, b) -> tuple:
+    return sync_qerr(_t(a), _t(b))
+
+
+def rot(q, v) -> tuple:
+    return sync_rot(_t(q), _t(v))
 
 
 def _rel(f: FleetState, r: int) -> np.ndarray:

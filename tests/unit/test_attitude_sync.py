@@ -14,10 +14,11 @@ import yaml
 from autopilot.control import attitude_sync as sync
 from autopilot.control.attitude_lyapunov import FleetState, lyapunov, lyapunov_rate
 from autopilot.control.laws import SYNC_LAWS
+from autopilot.control.packed import unpack_est
 from autopilot.control.quaternion import t_matrix
-from autopilot.control.types import Estimate
+from autopilot.control.vec import mat3
 from autopilot.spec import ScenarioError, builtin_path, parse_scenario
-from sim.spacecraft import exchange_rows
+from sim.spacecraft import exchange_rows, unpack_attitude_ref, unpack_sync_gains
 from sim.sync_runner import AttitudeRunner
 
 # each law with the built-in whose set-up it shares (graph, gains, reference)
@@ -62,24 +63,37 @@ def random_state(run: AttitudeRunner, rng: np.random.Generator) -> tuple[FleetSt
     return f, t
 
 
+def law_at(run: AttitudeRunner, f: FleetState, t: float, i: int, msg: np.ndarray) -> sync.SyncOutput:
+    """Body i's law output at this state, called with the types the kernels pass (so the test
+    runs the compiled code the runner runs, and compiles nothing more)."""
+    a0, a1 = run.nb_ptr[i], run.nb_ptr[i + 1]
+    x = np.zeros(13)
+    x[6:10] = f.quat[i]
+    x[10:13] = f.rate[i]
+    nb = sync.SyncNeighbours(f.weight_p[a0:a1], f.weight_d[a0:a1], f.link_qbar[a0:a1], msg[a0:a1])
+    g = unpack_sync_gains(f.gains[i], mat3(f.inertia[i]))
+    return sync.evaluate_sync(run.law_id, sync.unpack_sync_aux(f.aux[i]), unpack_est(x),
+                              unpack_attitude_ref(run.ref.array(t)), nb, g)
+
+
+def messages(run: AttitudeRunner, f: FleetState) -> np.ndarray:
+    """Every directed link's message (undelayed) at this state."""
+    x = np.zeros((f.n, 13))
+    x[:, 6:10] = f.quat
+    x[:, 10:13] = f.rate
+    msg = np.zeros((f.dst.size, sync.SYNC_MSG_DIM))
+    exchange_rows(run.law_id, f.aux, f.link_qbar, x, f.src, run.nb_rev, x[f.dst, 6:10].copy(), msg)
+    return msg
+
+
 def closed_loop_field(run: AttitudeRunner, f: FleetState, t: float) -> FleetState:
     """d/dt of every state of the fleet under the law (continuous time, undelayed messages)."""
     law = run.law_id
     n = f.n
-    x = np.zeros((n, 13))
-    x[:, 6:10] = f.quat
-    x[:, 10:13] = f.rate
-    msg = np.zeros((f.dst.size, sync.SYNC_MSG_DIM))
-    exchange_rows(law, f.aux, f.link_qbar, x, f.src, run.nb_rev, x[f.dst, 6:10].copy(), msg)
-    ref = run.ref.array(t)
-    r = sync.AttitudeReference(tuple(ref[0:4]), tuple(ref[4:7]), tuple(ref[7:10]))
+    msg = messages(run, f)
     dq, dw, daux, dlink = np.zeros((n, 4)), np.zeros((n, 3)), np.zeros_like(f.aux), np.zeros_like(f.link_qbar)
     for i in range(n):
-        a0, a1 = run.nb_ptr[i], run.nb_ptr[i + 1]
-        g = sync.SyncGains(f.inertia[i], *f.gains[i])
-        nb = sync.SyncNeighbours(f.weight_p[a0:a1], f.weight_d[a0:a1], f.link_qbar[a0:a1], msg[a0:a1])
-        est = Estimate(np.zeros(3), np.zeros(3), f.quat[i], f.rate[i])
-        out = sync.evaluate_sync(law, sync.unpack_sync_aux(f.aux[i]), est, r, nb, g)
+        out = law_at(run, f, t, i, msg)
         j = f.inertia[i]
         dq[i] = np.array(t_matrix(f.quat[i])) @ f.rate[i]
         dw[i] = np.linalg.solve(j, np.asarray(out.torque_frd_nm) - np.cross(f.rate[i], j @ f.rate[i]))
@@ -88,8 +102,9 @@ def closed_loop_field(run: AttitudeRunner, f: FleetState, t: float) -> FleetStat
             daux[i, 4:7] = out.beta_dot_frd_rad_s2
         daux[i, 7:11] = np.array(t_matrix(f.aux[i, 7:11])) @ np.asarray(out.psi_frd_rad_s)
         if sync.uses_link_aux(law):
-            for k in range(a0, a1):
-                beta = sync.link_rate(f.link_qbar[k], f.quat[i], msg[k, 0:4], g.lam_link)
+            for k in range(run.nb_ptr[i], run.nb_ptr[i + 1]):
+                beta = sync.link_rate(tuple(f.link_qbar[k]), tuple(f.quat[i]), tuple(msg[k, 0:4]),
+                                      float(f.gains[i, 4]))
                 dlink[k] = np.array(t_matrix(f.link_qbar[k])) @ np.asarray(beta)
     return FleetState(dq, dw, daux, dlink, f.dst, f.src, f.weight_p, f.weight_d, f.gains, f.inertia, f.ref)
 
@@ -131,7 +146,8 @@ def test_printed_3_6_and_3_9_double_the_relative_term(law):
     h = 1e-6
 
     def printed(state):
-        rel = sum(state.weight_p[r] * (1 - sync.qerr(state.quat[state.src[r]], state.quat[state.dst[r]])[3])
+        rel = sum(state.weight_p[r] * (1 - sync.qerr(tuple(state.quat[state.src[r]]),
+                                                     tuple(state.quat[state.dst[r]]))[3])
                   for r in range(state.dst.size))
         return lyapunov(law, state) + rel  # one more copy of the relative term: the printed factor 2
 
@@ -383,18 +399,8 @@ def test_torque_bounds_3_27_and_3_37_hold_at_any_state(law):
     for _ in range(300):
         f, t = random_state(run, rng)
         f.rate[:] *= 50.0  # rates do not enter the torque
-        x = np.zeros((f.n, 13))
-        x[:, 6:10] = f.quat
-        x[:, 10:13] = f.rate
-        msg = np.zeros((f.dst.size, sync.SYNC_MSG_DIM))
-        exchange_rows(run.law_id, f.aux, f.link_qbar, x, f.src, run.nb_rev, x[f.dst, 6:10].copy(), msg)
-        ref = run.ref.array(t)
-        r = sync.AttitudeReference(tuple(ref[0:4]), tuple(ref[4:7]), tuple(ref[7:10]))
+        msg = messages(run, f)
         for i in range(f.n):
-            a0, a1 = run.nb_ptr[i], run.nb_ptr[i + 1]
-            nb = sync.SyncNeighbours(f.weight_p[a0:a1], f.weight_d[a0:a1], f.link_qbar[a0:a1], msg[a0:a1])
-            out = sync.evaluate_sync(run.law_id, sync.unpack_sync_aux(f.aux[i]), Estimate(
-                np.zeros(3), np.zeros(3), f.quat[i], f.rate[i]), r, nb, sync.SyncGains(f.inertia[i], *f.gains[i]))
-            worst[i] = max(worst[i], float(np.linalg.norm(out.torque_frd_nm)))
+            worst[i] = max(worst[i], float(np.linalg.norm(law_at(run, f, t, i, msg).torque_frd_nm)))
     assert np.all(worst <= bounds), (worst, bounds)
     assert np.all(worst > 0.4 * bounds), (worst, bounds)
