@@ -1,9 +1,33 @@
-"""Shared fixtures: seeded RNG and small helpers for random attitudes."""
+"""Shared fixtures: seeded RNG and small helpers for random attitudes; the kernel cache warmed in
+the background while the first tests run."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+
+WARM_TIMEOUT_S = 240.0
+
+
+@pytest.fixture(scope="session", autouse=True)
+def kernel_cache_warm(tmp_path_factory):
+    """``python -m sim.warm`` in the background from the session's start (a fresh checkout compiles
+    its kernels there, on the core the single-threaded first tests leave idle); the process-level
+    tests wait for it (tests/sitl/conftest.py), so that it never competes with real-time vehicles.
+    Stopped by pid at the end, with a timeout."""
+    proc = subprocess.Popen([sys.executable, "-m", "sim.warm", str(tmp_path_factory.mktemp("warm"))],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    yield proc
+    if proc.poll() is None:
+        proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
 
 
 @pytest.fixture

@@ -2,9 +2,24 @@
 
 from __future__ import annotations
 
+import subprocess
+
 import pytest
 
+from tests.conftest import WARM_TIMEOUT_S
 from tests.sitl.harness import AutopilotProcess, Client
+
+
+@pytest.fixture(autouse=True)
+def kernels_ready(kernel_cache_warm):
+    """Real-time processes start once the background warm-up has finished (it would take their
+    CPU); it is killed if it overruns its timeout, and the kernels are then compiled where needed."""
+    if kernel_cache_warm.poll() is None:
+        try:
+            kernel_cache_warm.wait(timeout=WARM_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            kernel_cache_warm.kill()
+            kernel_cache_warm.wait(timeout=10)
 
 
 @pytest.fixture

@@ -1,0 +1,41 @@
+"""Load every compiled kernel into numba's disk cache, compiling what is not there yet.
+
+    python -m sim.warm [STATE_DIR]
+
+The kernels are cached beside their sources (``cache=True``), so the first process to need one in
+a fresh checkout compiles it (seconds each) and every later one loads it. The test suite runs this
+in the background when it starts: the compiling then happens on the core its first, single-threaded
+tests leave idle, and the vehicle processes of the later tests start from a full cache. What it
+loads: the rigid-body runner's kernels (Chapter 3) and everything a vehicle process flies (the
+zygote's :func:`sim.sitl_vehicle.preload`: tracking, the formation laws of both bodies).
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+
+def warm(state_dir: Path) -> None:
+    from autopilot.spec import load_scenario
+
+    from .sitl_vehicle import preload
+    from .sync_runner import AttitudeRunner
+
+    AttitudeRunner(load_scenario("thesis-3.2"), lyapunov_samples=0).run(0.002)
+    preload(state_dir)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if args:
+        warm(Path(args[0]))
+        return 0
+    with tempfile.TemporaryDirectory() as d:
+        warm(Path(d))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
