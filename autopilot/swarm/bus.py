@@ -95,12 +95,13 @@ class NeighbourStats:
 class Neighbour:
     """One neighbour's incoming samples: emulation, delay line, statistics."""
 
-    def __init__(self, sysid: int, msg_dim: int, emu: LinkEmulation, horizon_s: float, rng: np.random.Generator):
+    def __init__(self, sysid: int, msg_dim: int, emu: LinkEmulation, horizon_s: float, rng: np.random.Generator,
+                 extrapolate_s: float = EXTRAPOLATE_S):
         self.sysid = sysid
         self.msg_dim = msg_dim
         self.emu = emu
         # a link whose target delay is below what the transport can give is predicted a little
-        self.line = DelayLine(msg_dim, horizon_s, extrapolate_s=EXTRAPOLATE_S)
+        self.line = DelayLine(msg_dim, horizon_s, extrapolate_s=extrapolate_s)
         self.stats = NeighbourStats()
         self.emulator = LinkEmulator(emu, rng)
         self.newest_raw = -math.inf  # newest stamp the transport delivered, lost or not (lockstep)
@@ -154,10 +155,13 @@ class FormationBus:
         self, swarm: str, formation: str, sysid: int, law_id: int, msg_dim: int,
         neighbours: dict[int, LinkEmulation], listen: list[str], connect: list[str], horizon_s: float,
         seed: int = 0, mode: str = "peer", key: Secret | None = None, credentials_dir: Path | None = None,
+        extrapolate_s: float = EXTRAPOLATE_S,
     ) -> None:
         """``key``: the swarm's key; every packet then carries its MAC and packets without a valid
         one are refused (``rx_unauth``). ``credentials_dir``: the swarm's credentials directory
-        (autopilot.swarm.credentials): this vehicle authenticates to the router as vehicle-SYSID."""
+        (autopilot.swarm.credentials): this vehicle authenticates to the router as vehicle-SYSID.
+        ``extrapolate_s``: how far past a neighbour's newest sample its values are predicted
+        linearly (0: held)."""
         import zenoh
 
         self.prefix = f"sitl/{swarm}/{formation}/state"
@@ -165,7 +169,7 @@ class FormationBus:
         self.law_id = law_id
         self.msg_dim = msg_dim
         self.seq = 0
-        self.neighbours = {j: Neighbour(j, msg_dim, emu, horizon_s, link_rng(seed, sysid, j))
+        self.neighbours = {j: Neighbour(j, msg_dim, emu, horizon_s, link_rng(seed, sysid, j), extrapolate_s)
                            for j, emu in neighbours.items()}
         self.rx_bad = 0  # unparseable or wrong schema
         self.rx_foreign = 0  # from a vehicle that is not our neighbour in this formation
