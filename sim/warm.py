@@ -6,8 +6,10 @@ The kernels are cached beside their sources (``cache=True``), so the first proce
 a fresh checkout compiles it (seconds each) and every later one loads it. The test suite runs this
 in the background when it starts: the compiling then happens on the core its first, single-threaded
 tests leave idle, and the vehicle processes of the later tests start from a full cache. What it
-loads: the rigid-body runner's kernels (Chapter 3) and everything a vehicle process flies (the
-zygote's :func:`sim.sitl_vehicle.preload`: tracking, the formation laws of both bodies).
+loads, in the order the suite needs them after its unit tests: the scenario runner's kernels (the
+batch pass and the per-period loop), everything a vehicle process flies (the zygote's
+:func:`sim.sitl_vehicle.preload`: tracking, the formation laws of both bodies), the rigid-body
+runner's (Chapter 3).
 """
 
 from __future__ import annotations
@@ -20,11 +22,15 @@ from pathlib import Path
 def warm(state_dir: Path) -> None:
     from autopilot.spec import load_scenario
 
+    from .runner import Runner
     from .sitl_vehicle import preload
     from .sync_runner import AttitudeRunner
 
-    AttitudeRunner(load_scenario("thesis-3.2"), lyapunov_samples=0).run(0.002)
+    scn = load_scenario("thesis-6.1")
+    Runner(scn).run(0.002)
+    Runner(scn, compiled=False).run(0.002)
     preload(state_dir)
+    AttitudeRunner(load_scenario("thesis-3.2"), lyapunov_samples=0).run(0.002)
 
 
 def main(argv: list[str] | None = None) -> int:

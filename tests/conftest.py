@@ -10,6 +10,18 @@ import numpy as np
 import pytest
 
 WARM_TIMEOUT_S = 240.0
+# the order the suite runs its layers in: each room's fast tests first (and meanwhile the kernel
+# cache is warmed on the other core), then the scenario runner, then the real processes
+LAYER_ORDER = ("unit", "closed_loop", "sitl")
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Run the layers in LAYER_ORDER (the files of each in their usual order), the rest last."""
+    def rank(item) -> int:
+        parts = item.path.parts
+        return next((k for k, name in enumerate(LAYER_ORDER) if name in parts), len(LAYER_ORDER))
+
+    items.sort(key=rank)
 
 
 @pytest.fixture(scope="session", autouse=True)

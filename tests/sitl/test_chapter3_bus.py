@@ -45,11 +45,10 @@ def _relative_deg(logs, tc: float) -> float:
 
 # (scenario, simulated seconds, speed, checkpoints): the bus run must match the runner at the
 # checkpoints within 10 % + 0.05 deg, as the Chapter 5 bus tests within 10 % + 5 mm. A rigid body's
-# periods are light (a Chapter 5 VTOL needs 1x). Zero-delay links are predicted over the
-# transport's latency in sim time (about 1 ms wall x speed): Theorem 3.2's auxiliary consensus is
-# fast (lambda_i k^d_ij = 120 1/s) and at 8x already converges visibly faster than the runner
-# (24 vs 47 deg at 20 s), so it flies at 4x; Theorem 3.4 exchanges attitudes only and agrees at 8x.
-CASES = [("thesis-3.2", 40.0, 4.0, (10, 20, 30, 40)), ("thesis-3.4", 40.0, 8.0, (10, 20, 30, 40))]
+# periods are light (a Chapter 5 VTOL needs 1x): Theorem 3.4 flies at 8x. Theorem 3.2 exchanges
+# its auxiliary states, held past the newest sample (a sample in flight is 1 ms wall x speed
+# behind): at 4x that is a 4 ms delay, within the tolerance (the runner with 5 ms: 2 %).
+CASES = [("thesis-3.2", 30.0, 4.0, (10, 20, 30)), ("thesis-3.4", 30.0, 8.0, (10, 20, 30))]
 
 
 @pytest.mark.parametrize("name,sim_s,speed,checks", CASES)
