@@ -29,6 +29,7 @@ from autopilot.control.attitude_sync import (
     bus_row_into,
     evaluate_sync,
     exchange_link,
+    initial_sync_aux,
     integrate_sync_aux,
     link_rate,
     quat_step,
@@ -37,7 +38,8 @@ from autopilot.control.attitude_sync import (
 )
 from autopilot.control.jit import njit
 from autopilot.control.packed import unpack_est
-from autopilot.control.reference import spin_reference_at
+from autopilot.control.reference import SpinReference, spin_reference_at
+from autopilot.control.types import Estimate
 from autopilot.control.vec import ZERO3, mat3, scale
 
 from .vehicle import rk4_tuple
@@ -301,10 +303,6 @@ def coast_periods(n: int, x: np.ndarray, inertia: np.ndarray, inertia_inv: np.nd
 def warm_kernels() -> None:
     """Load (or compile) a rigid-body vehicle's kernels from the disk cache on dummy data: one
     specialisation serves every Chapter 3 law (the law id is a run-time integer)."""
-    from autopilot.control.attitude_sync import initial_sync_aux
-    from autopilot.control.reference import SpinReference
-    from autopilot.control.types import Estimate
-
     j = np.diag([20.0, 20.0, 30.0])
     x = np.zeros(13)
     x[9] = 1.0
