@@ -147,7 +147,10 @@ def test_bad_bus_input_dropped_and_silent_neighbour_detected(tmp_path):
             pub2.put(encode(6, 7, k, time.time(), np.array([1.0]), np.zeros((1, 6))))  # foreign sender
             pub2.put(encode(6, 2, k, time.time(), np.array([1.0]), np.full((1, 6), 1e9)))  # impossible
             time.sleep(0.01)
-        # vehicle 4 goes silent: its neighbour 2 must say so
+        # vehicle 4 goes silent: its neighbour 2 must say so. The watcher has not read the four
+        # vehicles' telemetry since the start: drain it, or a full socket buffer drops the text
+        while watcher.conn.recv_match(blocking=False) is not None:
+            pass
         t_kill = time.monotonic()
         stop_pids([procs[3].pid])
         st = watcher.recv("STATUSTEXT", 10, cond=lambda s: "neighbour 4 silent" in s.text)
