@@ -113,7 +113,6 @@ def _attitude_rows(s: dict) -> list[tuple[str, str]]:
 def _cmd_batch(args: argparse.Namespace) -> int:
     import numpy as np
     from rich.console import Console
-    from rich.table import Table
 
     from autopilot.spec import ScenarioError
 
@@ -156,10 +155,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     files = [out / "summary.json", out / "batch.npz"]
     if not args.no_plots:
         files += plot_batch(res, scn, out)
-    table = Table(title=f"{scn.name}: {s['vehicles']} vehicles, {s['links']} links")
-    table.add_column("figure")
-    table.add_column("value", justify="right")
-    for name, val in (
+    _print_figures(console, f"{scn.name}: {s['vehicles']} vehicles, {s['links']} links", files, (
         ("formation error over links, initial -> final (m)",
          f"{s['initial_formation_error_m']:.3e} -> {s['final_formation_error_m']:.3e}"),
         ("final velocity error (m/s)", f"{s['final_velocity_error_m_s']:.3e}"),
@@ -167,11 +163,21 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         ("samples lost on links", f"{s['link_samples_lost']} ({100 * s['link_loss_fraction']:.2f} %)"),
         ("wall time (s) / real-time factor", f"{s['wall_time_s']:.2f} / {s['real_time_factor']:.2f}x"),
         ("cost per vehicle-step (us)", f"{s['cost_per_vehicle_step_us']:.3f}"),
-    ):
+    ))
+    return 0
+
+
+def _print_figures(console, title: str, files: list[Path], rows) -> None:
+    """The run's figures as a two-column table, then the files written."""
+    from rich.table import Table
+
+    table = Table(title=title)
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    for name, val in rows:
         table.add_row(name, val)
     console.print(table)
     console.print(f"wrote {', '.join(str(f) for f in files)}")
-    return 0
 
 
 def _write_summary(out: Path, s: dict) -> None:
@@ -187,7 +193,6 @@ def _batch_rigid_outputs(args: argparse.Namespace, scn, res, duration: float, ou
     """``sitl batch`` of a rigid-body formation (Chapter 3, :class:`sim.sync_runner.AttitudeRunner`):
     summary.json, batch.npz (every body at the log rate), relative_attitude.png, the table."""
     import numpy as np
-    from rich.table import Table
 
     from .plots import plot_attitude_batch
 
@@ -203,11 +208,8 @@ def _batch_rigid_outputs(args: argparse.Namespace, scn, res, duration: float, ou
     files = [out / "summary.json", out / "batch.npz"]
     if not args.no_plots:
         files += plot_attitude_batch(res, out)
-    table = Table(title=f"{scn.name}: {scn.n} rigid bodies, {len(scn.links)} links")
-    table.add_column("figure")
-    table.add_column("value", justify="right")
     t1 = s["time_to_relative_1deg_s"]
-    for name, val in (
+    _print_figures(console, f"{scn.name}: {scn.n} rigid bodies, {len(scn.links)} links", files, (
         ("largest relative attitude, initial -> final (deg)",
          f"{s['initial_relative_attitude_deg']:.3g} -> {s['final_relative_attitude_deg']:.3g}"),
         ("time to 1 deg (s)", "not reached" if t1 is None else f"{t1:.2f}"),
@@ -216,10 +218,7 @@ def _batch_rigid_outputs(args: argparse.Namespace, scn, res, duration: float, ou
         ("max |torque| (N m)", f"{s['max_torque_nm']:.1f}"),
         ("wall time (s) / real-time factor", f"{s['wall_time_s']:.2f} / {s['real_time_factor']:.2f}x"),
         ("cost per vehicle-step (us)", f"{s['cost_per_vehicle_step_us']:.3f}"),
-    ):
-        table.add_row(name, val)
-    console.print(table)
-    console.print(f"wrote {', '.join(str(f) for f in files)}")
+    ))
     return 0
 
 
