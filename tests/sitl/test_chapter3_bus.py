@@ -45,10 +45,11 @@ def _relative_deg(logs, tc: float) -> float:
 
 # (scenario, simulated seconds, speed, checkpoints): the bus run must match the runner at the
 # checkpoints within 10 % + 0.05 deg, as the Chapter 5 bus tests within 10 % + 5 mm. A rigid body's
-# periods are light (a Chapter 5 VTOL needs 1x): Theorem 3.4 flies at 8x. Theorem 3.2 exchanges
-# its auxiliary states, held past the newest sample (a sample in flight is 1 ms wall x speed
-# behind): at 4x that is a 4 ms delay, within the tolerance (the runner with 5 ms: 2 %).
-CASES = [("thesis-3.2", 30.0, 4.0, (10, 20, 30)), ("thesis-3.4", 30.0, 8.0, (10, 20, 30))]
+# periods are light (a Chapter 5 VTOL needs 1x): both fly at 4x. A sample in flight is about 1 ms
+# wall x speed behind; Theorem 3.2's auxiliary states are held past the newest sample (at 4x a
+# 4 ms delay: the runner with 5 ms is 2 % off), Theorem 3.4's attitudes predicted. At 8x a loaded
+# CI machine left Theorem 3.4 20 % off at 30 s (1.08 vs 1.35 deg; 2 % on a quiet one).
+CASES = [("thesis-3.2", 30.0, 4.0, (10, 20, 30)), ("thesis-3.4", 30.0, 4.0, (10, 20, 30))]
 
 
 @pytest.mark.parametrize("name,sim_s,speed,checks", CASES)
