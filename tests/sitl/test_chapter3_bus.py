@@ -49,7 +49,34 @@ def _relative_deg(logs, tc: float) -> float:
 # wall x speed behind; Theorem 3.2's auxiliary states are held past the newest sample (at 4x a
 # 4 ms delay: the runner with 5 ms is 2 % off), Theorem 3.4's attitudes predicted. At 8x a loaded
 # CI machine left Theorem 3.4 20 % off at 30 s (1.08 vs 1.35 deg; 2 % on a quiet one).
-CASES = [("thesis-3.2", 30.0, 4.0, (10, 20, 30)), ("thesis-3.4", 30.0, 4.0, (10, 20, 30))]
+CASES = [("thesis-3.4", 30.0, 4.0, (10, 20, 30))]
+
+
+def test_theorem_3_2_in_lockstep_matches_the_runner(tmp_path):
+    """Theorem 3.2 (q^e_ji and Q^e_j exchanged per link) on the swarm's shared clock: deterministic
+    whatever the machine's load (in real time a loaded CI machine left it 14 % off at 20 s: its
+    fast auxiliary consensus feels every late sample)."""
+    from sim.launcher import run_clock
+
+    name, sim_s = "thesis-3.2", 30.0
+    scn = load_scenario(name)
+    state = tmp_path / "ls"
+    port = bus_port(scn.n)
+    members, procs, _ = start_swarm(None, state, name, 1.0, swarm=f"ls{port}", bus_port=port,
+                                    gcs_port=free_udp_port(), api_base=free_udp_port(), lockstep=True)
+    try:
+        sim_done, _wall = run_clock([m.sysid for m in members], f"ls{port}", [m.bus_endpoint for m in members], 0.02,
+                                    sim_s)
+    finally:
+        stop_pids([p.pid for p in procs])
+    assert sim_done == pytest.approx(sim_s)
+    logs = _attitudes(state, scn)
+    ref = AttitudeRunner(scn).run(sim_s)
+    for tc in (10, 20, 29.9):
+        k = int(np.argmin(np.abs(ref.t - tc)))
+        bus = _relative_deg(logs, tc)
+        assert abs(bus - ref.relative_attitude_deg[k]) <= 0.1 * ref.relative_attitude_deg[k] + 0.05, (
+            tc, bus, ref.relative_attitude_deg[k])
 
 
 @pytest.mark.parametrize("name,sim_s,speed,checks", CASES)
