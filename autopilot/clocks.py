@@ -101,7 +101,7 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
     """The real-time clock at the vehicle's ``speed``: batches of control periods paced by the wall
     clock (a swarm's sim time runs from its common epoch and is never dropped), MAVLink served
     between them in ``select``; returns after ``duration_s`` of wall time or on ``stop()``."""
-    v.running = True
+    v.running = not v.stop_requested
     v.warm_up()
     bus = v.member.bus
     if bus is not None:
@@ -195,7 +195,7 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
     """Advance only when the swarm's clock says so (``sitl up --lockstep``): on GO(k, T_k) wait
     for every neighbour's samples up to T_(k-1), fly to T_k using only those (deterministic
     whatever the transport did), publish, answer DONE(k). MAVLink is served between steps."""
-    v.running = True
+    v.running = not v.stop_requested
     v.warm_up()
     yield_to_bus_threads()
     go: deque = deque()

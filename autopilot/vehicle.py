@@ -134,6 +134,7 @@ class Vehicle:
         self.loop_faults = 0  # faults caught in the mode logic (each reported)
         self.battery_used_mah = 0.0
         self.running = False
+        self.stop_requested = False  # a stop that came before the clock started still stops it
         self.signing_key: SigningKey | None = None
         self.signed_links: tuple[str, ...] = ("gcs", "api")
         self.scn = None  # the formation's scenario (None: not a formation member)
@@ -650,6 +651,7 @@ class Vehicle:
 
     def stop(self, *_: object) -> None:
         self.running = False
+        self.stop_requested = True
 
     def loop_report(self) -> dict:
         """Wall-clock behaviour of the loop so far (for the benchmark and the log directory)."""

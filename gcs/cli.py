@@ -103,10 +103,15 @@ def _link(args: argparse.Namespace, recorder=None):
         raise SystemExit(f"gcs: cannot listen on 127.0.0.1:{args.port}: {e} (another ground station?)") from None
 
 
+# --all: every vehicle heartbeats once a second, so this long after the first one was heard every
+# live one has been too
+ALL_SETTLE_S = 1.5
+
+
 def _targets(link, args: argparse.Namespace) -> list[int]:
     """Discover, then the vehicles the command is for (--sysid list or --all); exits if one is missing."""
     want = None if getattr(args, "all", False) or not getattr(args, "sysid", None) else set(args.sysid)
-    link.discover(args.wait, want=want)
+    link.discover(args.wait, want=want, settle_s=ALL_SETTLE_S)
     if want is None:
         if not getattr(args, "all", False):
             raise SystemExit("gcs: say which vehicles: --sysid N [N ...] or --all")
@@ -525,7 +530,9 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p: argparse.ArgumentParser, targets: bool = True) -> None:
-        p.add_argument("--wait", type=float, default=3.0, help="seconds to listen for the vehicles first")
+        p.add_argument("--wait", type=float, default=3.0,
+                       help="at most this many seconds to listen for the vehicles first (--all: until "
+                            f"{ALL_SETTLE_S:g} s after the first one was heard, a heartbeat period and a margin)")
         p.add_argument("--retries", type=int, default=3)
         p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for each answer")
         if targets:

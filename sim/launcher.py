@@ -155,7 +155,7 @@ def start_swarm(
         # (the kernels serve every law: any formation warms them)
         precompile(scn if scn is not None else "thesis-6.1", state_dir)
     if not lockstep and epoch is None:  # one clock for the swarm, formation or not (one may be uploaded)
-        epoch = time.time() + (start_delay_s if start_delay_s is not None else 3.0 + 0.3 * len(vids))
+        epoch = time.time() + (start_delay_s if start_delay_s is not None else default_start_delay_s(len(vids), zygote))
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
@@ -217,6 +217,13 @@ def zygote_socket_path(first_instance: int = 0) -> Path:
     if d.stat().st_uid != os.getuid() or d.stat().st_mode & 0o077:
         raise OSError(f"{d} is not this user's alone: remove it")
     return d / f"{os.getpid()}-{first_instance}-{time.monotonic_ns() % 10**9}.sock"
+
+
+def default_start_delay_s(n: int, zygote: bool) -> float:
+    """Wall seconds from the launch to a swarm's epoch, enough for ``n`` vehicles to be up: forked
+    from a ready zygote each is flying its loop 0.1-0.55 s after the launch (4 vehicles, this
+    2-core machine); an interpreter of its own imports for about 2 s first."""
+    return 1.5 + 0.1 * n if zygote else 3.0 + 0.3 * n
 
 
 def start_zygote(state_dir: Path, sock: Path, prefix: list[str], env: dict[str, str],

@@ -312,6 +312,11 @@ def main(argv: list[str] | None = None) -> int:
                 if val is not None]
         if idle:
             ap.error(f"{', '.join(idle)} need --scenario")
+    # a SIGTERM or SIGINT while the vehicle is being set up (sitl down right after sitl up) stops it
+    # cleanly once it is built, not half-way with the default action
+    early: list[int] = []
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda signum, _frame: early.append(signum))
     try:
         v = build_vehicle(args.instance, args.sysid, args.gcs_url, args.api_url, args.home, args.speed,
                           args.state_dir, dict(args.param), log=not args.no_log)
@@ -382,6 +387,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     signal.signal(signal.SIGTERM, v.stop)
     signal.signal(signal.SIGINT, v.stop)
+    if early:
+        v.stop()
     gcs, api = v.links
     print(f"autopilot instance {v.instance} sysid {v.sysid}: gcs link 127.0.0.1:{gcs.local_port} -> "
           f"{gcs.remote[0]}:{gcs.remote[1]}, api link 127.0.0.1:{api.local_port} -> {api.remote[0]}:{api.remote[1]}, "

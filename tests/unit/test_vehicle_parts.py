@@ -384,3 +384,42 @@ def test_ground_link_builds_its_vehicle_table_from_datagrams():
     assert g.ingest(b"\xfd\x09garbage", addr, 0.0) == [] and g.bad_packets >= 1
     g.send(3, g.mav.command_long_encode(3, 1, m.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0, 0, 0))
     assert g.sent and g.sent[0][0] == addr
+
+
+def test_ground_link_all_settles_a_heartbeat_period_after_the_first_vehicle():
+    """``--all`` listens until every live vehicle has heartbeaten once (1.5 s after the first one
+    heard), not for its whole --wait: two senders over real UDP, the second 0.9 s behind."""
+    import socket
+    import threading
+    import time
+
+    g = GroundLink(port=0)
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+    stop = threading.Event()
+
+    def vehicle(k: int, delay_s: float) -> None:
+        mav = m.MAVLink(None, k + 1, 1)
+        if stop.wait(delay_s):
+            return
+        while not stop.is_set():  # as a vehicle: a heartbeat a second, its position in the same datagram
+            frames = mav.heartbeat_encode(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4, 0, 0, 3).pack(mav)
+            frames += mav.local_position_ned_encode(0, 0.0, 3.0 * k, 0.0, 0, 0, 0).pack(mav)
+            socks[k].sendto(frames, ("127.0.0.1", g.port))
+            stop.wait(1.0)
+
+    threads = [threading.Thread(target=vehicle, args=(k, d), daemon=True) for k, d in ((0, 0.0), (1, 0.9))]
+    try:
+        t0 = time.monotonic()
+        for t in threads:
+            t.start()
+        heard = g.discover(20.0, settle_s=1.5)
+        took = time.monotonic() - t0
+    finally:
+        stop.set()
+        for t in threads:
+            t.join(timeout=5)
+        for s in socks:
+            s.close()
+        g.close()
+    assert sorted(heard) == [1, 2] and heard[2].pos_ned_m == (0.0, 3.0, 0.0)
+    assert 1.5 <= took < 10.0  # settled, far from the 20 s it was allowed
