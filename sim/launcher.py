@@ -477,6 +477,21 @@ def run_clock(
         session.close()
 
 
+def _running(pid: int) -> bool:
+    """``pid`` exists and is not a zombie."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        try:  # no /proc: existence only
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+    return state not in ("Z", "X")
+
+
 def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
     """SIGTERM each pid, wait, then SIGKILL what is left."""
     for pid in pids:
@@ -495,9 +510,8 @@ def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
                     continue
             except ChildProcessError:
                 pass
-            try:
-                os.kill(pid, 0)
-            except ProcessLookupError:
+            # a zombie (exited, another process's child not yet reaped) has stopped
+            if not _running(pid):
                 alive.discard(pid)
         time.sleep(0.05)
     for pid in alive:

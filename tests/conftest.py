@@ -3,6 +3,7 @@ the background while the first tests run."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -13,6 +14,17 @@ WARM_TIMEOUT_S = 240.0
 # the order the suite runs its layers in: each room's fast tests first (and meanwhile the kernel
 # cache is warmed on the other core), then the scenario runner, then the real processes
 LAYER_ORDER = ("unit", "closed_loop", "sitl")
+
+
+def pytest_configure(config) -> None:
+    """The interpreters the tests start (ground station, launcher, MAVProxy) keep their bytecode
+    where the vehicles keep theirs, as a default Python does: an environment that says
+    PYTHONDONTWRITEBYTECODE (many containers do) would have each recompile what it imports (the
+    MAVLink dialect alone is 1.8 MB of source, 0.5 s)."""
+    from sim.launcher import bytecode_cache_dir
+
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    os.environ.setdefault("PYTHONPYCACHEPREFIX", str(bytecode_cache_dir()))
 
 
 def pytest_collection_modifyitems(config, items) -> None:

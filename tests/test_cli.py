@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from sim.runner import TRAJ_COLUMNS
@@ -62,12 +63,20 @@ def test_refused_scenario_exits_2_with_the_reason(tmp_path: Path):
     assert r.returncode == 0 and "thesis-6.4" in r.stdout
 
 
-def _gcs(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+def _gcs_process(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "gcs.cli", *args], capture_output=True, text=True, timeout=timeout)
 
 
-def test_gcs_formation_check(tmp_path: Path):
-    r = _gcs("formation", "check", "examples/thesis-6.1.yaml", "--json")
+def test_gcs_formation_check(tmp_path: Path, capsys):
+    from gcs.cli import main as gcs_main
+
+    def _gcs(*args: str) -> subprocess.CompletedProcess:  # the same command line, in this process
+        capsys.readouterr()
+        code = gcs_main(list(args))
+        out = capsys.readouterr()
+        return subprocess.CompletedProcess(args, code, out.out, out.err)
+
+    r = _gcs_process("formation", "check", "examples/thesis-6.1.yaml", "--json")  # as a user runs it
     assert r.returncode == 0, r.stdout + r.stderr
     verdicts = json.loads(r.stdout)["conditions"]
     assert {v["name"] for v in verdicts} >= {"graph_connected", "delay_condition", "loop_rate", "extraction_6_13"}
@@ -103,11 +112,18 @@ def _autopilot(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
                           timeout=timeout)
 
 
-def test_autopilot_refuses_idle_options_and_unflyable_overrides_and_keeps_a_corrupt_params_file(tmp_path: Path):
+def test_autopilot_refuses_idle_options_and_unflyable_overrides_and_keeps_a_corrupt_params_file(tmp_path: Path,
+                                                                                               capsys):
+    from sim.sitl_vehicle import main as autopilot_main
+
     state = tmp_path / "state"
-    for opt in (["--latency", "0.1"], ["--vehicle-id", "2"], ["--lockstep"], ["--start", "ground"]):
-        r = _autopilot("--state-dir", str(state), *opt)
-        assert r.returncode == 2 and "need --scenario" in r.stderr, (opt, r.stderr)
+    r = _autopilot("--state-dir", str(state), "--latency", "0.1")  # as a user runs it
+    assert r.returncode == 2 and "need --scenario" in r.stderr, r.stderr
+    for opt in (["--vehicle-id", "2"], ["--lockstep"], ["--start", "ground"]):  # the same parser, in this process
+        with pytest.raises(SystemExit) as ex:
+            autopilot_main(["--gcs-url", "udp://127.0.0.1:9", "--api-url", "udp://127.0.0.1:9", "--state-dir",
+                            str(state), *opt])
+        assert ex.value.code == 2 and "need --scenario" in capsys.readouterr().err, opt
     # an override that passes its range but not the pre-arm check (Assumption 4.1) is refused, not saved
     folder = state / "vehicle-1"
     folder.mkdir(parents=True)

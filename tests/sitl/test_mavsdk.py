@@ -149,7 +149,8 @@ async def _second_flights(api_port: int) -> dict:
 
 
 def test_mavsdk_mission_progress_to_the_end_second_offboard_flight_speed_and_int_params(tmp_path):
-    with AutopilotProcess(tmp_path / "state", extra=["--speed", "2"]) as ap:
+    # the mission's RTL returns at the altitude it has (the climb to RTL_RETURN_ALT: the unit tests)
+    with AutopilotProcess(tmp_path / "state", extra=["--speed", "2", "--param", "RTL_RETURN_ALT=3"]) as ap:
         out = asyncio.run(asyncio.wait_for(_second_flights(ap.api_port), 240))
         assert ap.proc.poll() is None
     assert out["ctl_law"] == 1 and out["sim_seed"] == 3 and out["takeoff_alt_float"] == pytest.approx(2.5)

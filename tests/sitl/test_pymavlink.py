@@ -247,6 +247,10 @@ def test_offboard_velocity_and_rtl(fast_vehicle):
     assert lp.vx > 0.7 and 0.3 < lp.vy < 0.7
     # stop streaming: the vehicle falls back to hold
     c.wait_for(lambda h: (h.custom_mode >> 24) == LOITER, 5, "HEARTBEAT")
+    # a return altitude below the 2.5 m it flies at, set in flight: RTL returns at 2.5 m (the climb
+    # to RTL_RETURN_ALT is tested in tests/unit/test_failsafes.py)
+    c.conn.mav.param_set_send(ap.sysid, 1, b"RTL_RETURN_ALT", 2.0, M.MAV_PARAM_TYPE_REAL32)
+    assert c.recv("PARAM_VALUE", 5, cond=lambda p: p.param_id == "RTL_RETURN_ALT").param_value == pytest.approx(2.0)
     assert c.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
     c.wait_for(lambda h: not (h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED), 60, "HEARTBEAT")
     lp = c.latest("LOCAL_POSITION_NED")

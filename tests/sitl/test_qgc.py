@@ -32,7 +32,9 @@ def _qgc_hash(values: dict[str, tuple[float, int]]) -> int:
 
 @pytest.fixture
 def qgc_vehicle(tmp_path):
-    with AutopilotProcess(tmp_path / "state", extra=["--speed", "2"]) as ap:
+    # RTL_RETURN_ALT below where the flights are: their RTLs return at the altitude they have
+    # (the climb to it is tested in tests/unit/test_failsafes.py)
+    with AutopilotProcess(tmp_path / "state", extra=["--speed", "2", "--param", "RTL_RETURN_ALT=3"]) as ap:
         q = Qgc(ap.gcs_port)
         try:
             assert q.heartbeat() is not None

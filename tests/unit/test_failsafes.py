@@ -291,3 +291,34 @@ def test_rtl_goes_to_the_closest_safe_point_as_rtl_type_says(make_vehicle):
     where, _ = _rtl_from(v, 10.0, 0.0)
     assert np.linalg.norm(where) < 1.0
     assert BY_NAME["RTL_TYPE"].check(2) is not None  # mission-landing returns: refused, not ignored
+
+
+def test_rtl_climbs_to_its_return_altitude_first_or_returns_at_the_altitude_it_has(make_vehicle):
+    """As PX4's RTL: below RTL_RETURN_ALT it climbs to it before it flies home; above it, it flies
+    home at the altitude it has; then it descends and lands at home (the process-level RTL tests
+    fly with a low RTL_RETURN_ALT to save the climb)."""
+    home = Home()
+    for return_alt, peak in ((10.0, 10.0), (3.0, 5.0)):
+        v = make_vehicle(RTL_RETURN_ALT=return_alt)
+        assert send_command(v, m.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m.MAV_RESULT_ACCEPTED
+        assert send_command(v, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, home.alt_m + 5) == m.MAV_RESULT_ACCEPTED
+        fly(v, 6)
+        lat, lon, _ = home.to_geodetic(20.0, 0.0, -5.0)
+        reposition = (m.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, home.alt_m + 5)
+        assert send_command(v, *reposition) == m.MAV_RESULT_ACCEPTED
+        fly(v, 12)
+        assert send_command(v, m.MAV_CMD_NAV_RETURN_TO_LAUNCH) == m.MAV_RESULT_ACCEPTED
+        track = []
+        for _ in range(600):
+            fly(v, 0.1)
+            track.append(v.x[0:3].copy())
+            if v.modes.landed:
+                break
+        track = np.array(track)
+        assert v.modes.landed and np.hypot(*track[-1, :2]) < 0.5
+        assert -track[:, 2].min() == pytest.approx(peak, abs=0.3), return_alt
+        # no homeward leg before the climb is done: still out at 20 m north when it reaches the top
+        top = int(np.argmax(-track[:, 2] > peak - 0.3))
+        assert track[top, 0] > 19.0, (return_alt, track[top])
+        halfway = int(np.argmax(track[:, 0] < 10.0))  # halfway home it flies at its return altitude
+        assert -track[halfway, 2] == pytest.approx(peak, abs=0.3), return_alt
