@@ -132,7 +132,7 @@ def _cmd_vehicles(args: argparse.Namespace) -> int:
 
     link = _link(args)
     try:
-        link.discover(args.wait)
+        link.discover(args.wait, settle_s=ALL_SETTLE_S)
         vs = [link.vehicles[k] for k in sorted(link.vehicles)]
         if args.json:
             print(json.dumps([v.as_dict() for v in vs], indent=1))
@@ -540,7 +540,8 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--all", action="store_true", help="every vehicle heard")
 
     vh = sub.add_parser("vehicles", help="list every vehicle heard")
-    vh.add_argument("--wait", type=float, default=3.0)
+    vh.add_argument("--wait", type=float, default=3.0,
+                    help=f"at most this many seconds to listen ({ALL_SETTLE_S:g} s after the first vehicle heard)")
     vh.add_argument("--json", action="store_true")
     for name in ("arm", "disarm", "land", "rtl"):
         common(sub.add_parser(name, help=f"{name} one vehicle or all"))

@@ -110,12 +110,11 @@ def sync_period_into(
     x_out: np.ndarray,
     cmd: np.ndarray,
     applied: np.ndarray,
-    sync_err: np.ndarray,
 ) -> None:
     """Advance every body one control period. Shapes: aux (N, 11), link_qbar (L, 4) by receiver
     row, x/est (N, 13), ref (10,), gain_rows (N, 6) (:data:`SYNC_GAIN_COLUMNS`), max_torque (N,).
-    ``aux`` and ``link_qbar`` are integrated in place; cmd/applied (N, 3) torques, sync_err (N,)
-    the largest relative angle to a neighbour (rad). ``x_out`` may be ``x``."""
+    ``aux`` and ``link_qbar`` are integrated in place; cmd/applied (N, 3) torques. ``x_out`` may
+    be ``x``."""
     n = x.shape[0]
     r = unpack_attitude_ref(ref)
     dt_phys = dt_ctrl / n_sub
@@ -135,7 +134,6 @@ def sync_period_into(
                 qn = quat_step(qb, link_rate(qb, e.quat_xyzw, q_j, g.lam_link), dt_ctrl)
                 for c in range(4):
                     link_qbar[k, c] = qn[c]
-        sync_err[i] = out.sync_error_rad
         for c in range(3):
             cmd[i, c] = out.torque_frd_nm[c]
         xi, tq = spacecraft_period(x[i], out.torque_frd_nm, mat3(inertia[i]), mat3(inertia_inv[i]), dt_phys, n_sub,
@@ -189,7 +187,6 @@ def sync_periods(
     msg = np.zeros((n_rows, SYNC_MSG_DIM))
     view = np.zeros((n_rows, 4))
     cmd = np.zeros((n, 3))
-    err = np.zeros(n)
     m = 0
     for p in range(n_periods):
         k = k0 + p
@@ -205,7 +202,7 @@ def sync_periods(
                 view[r, c] = x[nb_dst[r], 6 + c]
         exchange_rows(law_id, aux, link_qbar, x, nb_src, nb_rev, view, msg)
         sync_period_into(law_id, aux, link_qbar, x, x, ref, gain_rows, inertia, inertia_inv, max_torque_nm, nb_ptr,
-                         nb_weight_p, nb_weight_d, msg, dt_ctrl, n_sub, x, cmd, applied, err)
+                         nb_weight_p, nb_weight_d, msg, dt_ctrl, n_sub, x, cmd, applied)
         for i in range(n):
             c2 = cmd[i, 0] ** 2 + cmd[i, 1] ** 2 + cmd[i, 2] ** 2
             a2 = applied[i, 0] ** 2 + applied[i, 1] ** 2 + applied[i, 2] ** 2

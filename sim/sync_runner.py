@@ -90,7 +90,6 @@ class AttitudeRunner:
         self.t = 0.0
         self.cmd = np.zeros((scn.n, 3))
         self.applied = np.zeros((scn.n, 3))
-        self.sync_err = np.zeros(scn.n)  # the largest relative angle to a neighbour (rad), per body
         self.peak_torque = 0.0
         self.peak_applied = 0.0
         self.torque_limited = np.zeros(scn.n, dtype=bool)
@@ -118,7 +117,7 @@ class AttitudeRunner:
         spacecraft.sync_period_into(
             self.law_id, self.aux, self.link_qbar, self.x, self.x, ref, self.gain_rows, self.inertia,
             self.inertia_inv, self.max_torque, self.nb_ptr, self.nb_wp, self.nb_wd, self.nb_msg, self.dt_ctrl,
-            self.n_sub, self.x, self.cmd, self.applied, self.sync_err,
+            self.n_sub, self.x, self.cmd, self.applied,
         )
         norms = np.linalg.norm(self.cmd, axis=1)
         self.peak_torque = max(self.peak_torque, float(norms.max()))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 from autopilot.mavlink.geodesy import Home
 from autopilot.mavlink.px4_modes import mode_name
@@ -21,6 +22,7 @@ class Gcs(Client):
         super().__init__(port)
         self.alive = threading.Event()
         self.alive.set()
+        self._halt = threading.Event()
         self.last_beat = time.monotonic()
         self._thread = threading.Thread(target=self._beat, daemon=True)
         self._thread.start()
@@ -29,10 +31,11 @@ class Gcs(Client):
         while self.alive.is_set():
             self.conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             self.last_beat = time.monotonic()
-            time.sleep(1.0)
+            self._halt.wait(1.0)
 
     def kill(self) -> None:
         self.alive.clear()
+        self._halt.set()  # at once: no heartbeat after this
         self._thread.join(2.0)
 
     def mode(self) -> str:
@@ -42,31 +45,40 @@ class Gcs(Client):
 def _takeoff(c: Client, alt: float) -> None:
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
     assert c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, HOME.alt_m + alt) == M.MAV_RESULT_ACCEPTED
-    c.wait_for(lambda p: abs(p.z + alt) < 0.3, 30)
 
 
 def test_ground_station_killed_battery_drained_and_fence(tmp_path):
-    procs = [
-        # at 3x real time (COM_DL_LOSS_T counts wall seconds: a link is lost in the ground station's time)
-        AutopilotProcess(tmp_path / "a", 0, ["--speed", "3", "--param", "NAV_DLL_ACT=2",
-                                             "--param", "COM_DL_LOSS_T=5"]),
-        AutopilotProcess(tmp_path / "b", 1, ["--speed", "3", "--param", "NAV_DLL_ACT=3",
-                                             "--param", "COM_DL_LOSS_T=5"]),
+    options = {
+        # at 3x real time (COM_DL_LOSS_T counts wall seconds: a link is lost in the ground station's time);
+        # a returns at the 4 m it flies at (the climb to RTL_RETURN_ALT: tests/unit/test_failsafes.py)
+        "a": ["--param", "NAV_DLL_ACT=2", "--param", "COM_DL_LOSS_T=5", "--param", "RTL_RETURN_ALT=3"],
+        "b": ["--param", "NAV_DLL_ACT=3", "--param", "COM_DL_LOSS_T=5"],
         # 100 mAh, low at 50 %, critical at 45 %: some 10 s of hover, then 8 s of charge for the landing
-        AutopilotProcess(tmp_path / "c", 2, ["--speed", "3", "--param", "BAT_CAPACITY=100",
-                                             "--param", "COM_LOW_BAT_ACT=2",
-                                             "--param", "BAT_LOW_THR=0.5", "--param", "BAT_CRIT_THR=0.45"]),
-        AutopilotProcess(tmp_path / "d", 3, ["--speed", "3", "--param", "GF_MAX_HOR_DIST=20",
-                                             "--param", "GF_ACTION=3"]),
-    ]
+        "c": ["--param", "BAT_CAPACITY=100", "--param", "COM_LOW_BAT_ACT=2", "--param", "BAT_LOW_THR=0.5",
+              "--param", "BAT_CRIT_THR=0.45"],
+        "d": ["--param", "GF_MAX_HOR_DIST=20", "--param", "GF_ACTION=3"],
+    }
+    with ThreadPoolExecutor(4) as pool:  # four interpreters start side by side
+        starts = [pool.submit(AutopilotProcess, tmp_path / name, k, ["--speed", "3", *opts])
+                  for k, (name, opts) in enumerate(options.items())]
+        procs = []
+        for f in starts:
+            try:
+                procs.append(f.result())
+            except Exception:
+                for p in procs:
+                    p.stop()
+                raise
     gcss = []
     try:
         gcss = [Gcs(p.gcs_port) for p in procs]
         for g in gcss:
             g.wait_heartbeat()
         a, b, c, d = gcss
-        for g in gcss:
+        for g in gcss:  # all four climb together
             _takeoff(g, 4.0)
+        for g in gcss:
+            g.wait_for(lambda p: abs(p.z + 4.0) < 0.3, 30)
         # the ground station of a and b dies: COM_DL_LOSS_T (5 s) after its last heartbeat a returns, b lands
         a.kill()
         b.kill()

@@ -78,15 +78,17 @@ def _stop(p: subprocess.Popen) -> None:
 def test_two_hosts_through_a_router_detect_a_partition_and_recover(two_hosts, tmp_path):
     name = "thesis-6.1"
     scn = load_scenario(name)
-    epoch = time.time() + 10.0  # both hosts load the compiled kernels first
     # the link's own delay and loss: netem's 5 ms / 1 % where the kernel has it, else the bus's emulation
     lossy = [] if two_hosts else ["--latency", "0.1,loss=0.01"]
     creds = tmp_path / "creds"
     make_credentials(creds, scn.n, hosts=["10.99.0.1"])
-    common = ["up", "--formation", name, "--router", ROUTER, "--speed", str(SPEED), "--epoch", repr(epoch),
-              "--swarm", "ns", "--bus-credentials", str(creds), *lossy]
     procs = [_start(A, ["router", "--listen", ROUTER, "--credentials", str(creds)], tmp_path / "router.out")]
     time.sleep(1.0)
+    # each host's launcher starts, its zygote loads the compiled kernels and forks its two vehicles
+    # (a.out and b.out say how much of this lead was left: "formation starts in ... s")
+    epoch = time.time() + 6.0
+    common = ["up", "--formation", name, "--router", ROUTER, "--speed", str(SPEED), "--epoch", repr(epoch),
+              "--swarm", "ns", "--bus-credentials", str(creds), *lossy]
     procs.append(_start(A, [*common, "--ids", "1,2", "--state-dir", str(tmp_path / "A")], tmp_path / "a.out"))
     procs.append(_start(B, [*common, "--ids", "3,4", "--first-instance", "2", "--state-dir", str(tmp_path / "B")],
                         tmp_path / "b.out"))
