@@ -30,7 +30,7 @@ from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 
 from .sitl_vehicle import build_vehicle
-from .zygote import ForkedProcess, is_zygote, wait_ready
+from .zygote import ForkedProcess, is_zygote, start_time, wait_ready
 from .zygote import spawn as zygote_spawn
 
 BUS_PORT = 7447
@@ -477,21 +477,6 @@ def run_clock(
         session.close()
 
 
-def _running(pid: int) -> bool:
-    """``pid`` exists and is not a zombie."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        try:  # no /proc: existence only
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-        return True
-    return state not in ("Z", "X")
-
-
 def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
     """SIGTERM each pid, wait, then SIGKILL what is left."""
     for pid in pids:
@@ -510,8 +495,8 @@ def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
                     continue
             except ChildProcessError:
                 pass
-            # a zombie (exited, another process's child not yet reaped) has stopped
-            if not _running(pid):
+            # gone, or a zombie (exited, another process's child not yet reaped): stopped
+            if start_time(pid) is None:
                 alive.discard(pid)
         time.sleep(0.05)
     for pid in alive:

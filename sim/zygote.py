@@ -51,7 +51,7 @@ def is_zygote(pid: int) -> bool:
         return False
 
 
-def _start_time(pid: int) -> int | None:
+def start_time(pid: int) -> int | None:
     """The kernel's start time of ``pid`` (clock ticks since boot), None if it is gone or a zombie."""
     try:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -69,13 +69,13 @@ class ForkedProcess:
     def __init__(self, pid: int, state_dir: Path) -> None:
         self.pid = pid
         self.state_dir = Path(state_dir)
-        self._start = _start_time(pid)
+        self._start = start_time(pid)
         self.returncode: int | None = None
 
     def poll(self) -> int | None:
         if self.returncode is not None:
             return self.returncode
-        if self._start is not None and _start_time(self.pid) == self._start:
+        if self._start is not None and start_time(self.pid) == self._start:
             return None
         code = None
         f = self.state_dir / EXITS_FILE

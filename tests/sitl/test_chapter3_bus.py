@@ -104,7 +104,8 @@ def test_rigid_bodies_over_zenoh_match_the_runner(tmp_path, name, sim_s, speed, 
     finally:
         stop_pids([p.pid for p in procs])
     logs = _attitudes(state, scn)
-    ref = AttitudeRunner(scn).run(sim_s + 1.0 * speed + 2.0)  # the swarm flies 1 s (wall) past sim_s
+    # the runner as far as the swarm flew (1 s wall past sim_s, and on while a late watch finishes)
+    ref = AttitudeRunner(scn).run(max(t[-1] for t, _ in logs.values()) + 1.0)
     for tc in checks:
         k = int(np.argmin(np.abs(ref.t - tc)))
         bus = _relative_deg(logs, tc)
