@@ -97,6 +97,11 @@ def yield_to_bus_threads() -> None:
             _set_slice(int(t), os.getpriority(os.PRIO_PROCESS, int(t)), BUS_SLICE_US * 1000)
 
 
+# a vehicle whose clock starts this long after the swarm's epoch says so (a formation flown from the
+# scenario's initial states then starts from them later than its neighbours)
+LATE_JOIN_NOTICE_S = 0.05
+
+
 def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
     """The real-time clock at the vehicle's ``speed``: batches of control periods paced by the wall
     clock (a swarm's sim time runs from its common epoch and is never dropped), MAVLink served
@@ -116,7 +121,10 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
         # the swarm's sim time is 0 at the epoch: a vehicle started after it (respawned) joins the
         # swarm's time now instead of flying the past to catch up
         sim0 = 0.0
-        v.sim_t = max(v.sim_t, (time.time() - v.epoch) * v.speed)
+        late_s = time.time() - v.epoch
+        v.sim_t = max(v.sim_t, late_s * v.speed)
+        if late_s > LATE_JOIN_NOTICE_S:  # respawned, or started too slowly for the swarm's start
+            v.say(m.MAV_SEVERITY_NOTICE, f"joined the swarm {late_s:.2f} s after its start (sim time {v.sim_t:.2f} s)")
     next_hello = 0.0
     t_boot = time.monotonic()
     restart_streams = False

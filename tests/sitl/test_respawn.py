@@ -51,6 +51,8 @@ def test_a_killed_vehicle_is_reported_lost_and_rejoins_when_respawned(tmp_path):
         supervisor.stop()
     slots = {v.vid: v.slot_ned_m for v in scn.vehicles}
     tracks = {v.vid: track(state, v.vid) for v in scn.vehicles}
+    # the respawned 4 said when it joined the swarm's clock
+    assert any(t > t_kill and "joined the swarm" in x for t, x in events(state, 4)), events(state, 4)
     # vehicle 2 (4's only neighbour) said it: stale first, then lost, then fresh again
     ev2 = events(state, 2)
     stale = next(t for t, x in ev2 if t > t_kill and "neighbour 4 silent" in x)
