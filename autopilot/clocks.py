@@ -134,7 +134,7 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
     next_wake = wall0
     slip_reported = -math.inf
     readable: list = []
-    while v.running:
+    while v.running and not v.stop_requested:
         now = time.monotonic()
         v.stats.add_lateness(max(0.0, (now - next_wake) * 1000.0))
         v.stats.wakes += 1
@@ -234,7 +234,7 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
     next_ready = 0.0
     started = False
     try:
-        while v.running:
+        while v.running and not v.stop_requested:
             now = time.monotonic()
             readable = select.select([*v.links, rfd], [], [], 0.05 if started else 0.01)[0]
             if rfd in readable:

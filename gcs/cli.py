@@ -103,8 +103,8 @@ def _link(args: argparse.Namespace, recorder=None):
         raise SystemExit(f"gcs: cannot listen on 127.0.0.1:{args.port}: {e} (another ground station?)") from None
 
 
-# --all: every vehicle heartbeats once a second, so this long after the first one was heard every
-# live one has been too
+# --all: a vehicle in real time heartbeats once a second, so this long after the last new one was
+# heard every live one has been too
 ALL_SETTLE_S = 1.5
 
 
@@ -532,7 +532,7 @@ def main(argv: list[str] | None = None) -> int:
     def common(p: argparse.ArgumentParser, targets: bool = True) -> None:
         p.add_argument("--wait", type=float, default=3.0,
                        help="at most this many seconds to listen for the vehicles first (--all: until "
-                            f"{ALL_SETTLE_S:g} s after the first one was heard, a heartbeat period and a margin)")
+                            f"{ALL_SETTLE_S:g} s after the last new one was heard, a heartbeat period and a margin)")
         p.add_argument("--retries", type=int, default=3)
         p.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for each answer")
         if targets:
@@ -541,7 +541,7 @@ def main(argv: list[str] | None = None) -> int:
 
     vh = sub.add_parser("vehicles", help="list every vehicle heard")
     vh.add_argument("--wait", type=float, default=3.0,
-                    help=f"at most this many seconds to listen ({ALL_SETTLE_S:g} s after the first vehicle heard)")
+                    help=f"at most this many seconds to listen ({ALL_SETTLE_S:g} s after the last new vehicle heard)")
     vh.add_argument("--json", action="store_true")
     for name in ("arm", "disarm", "land", "rtl"):
         common(sub.add_parser(name, help=f"{name} one vehicle or all"))

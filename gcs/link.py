@@ -219,9 +219,10 @@ class GroundLink:
     def discover(self, wait_s: float = 3.0, want: set[int] | None = None,
                  settle_s: float | None = None) -> dict[int, VehicleState]:
         """Listen for at most ``wait_s``: until every vehicle of ``want`` has been heard with a
-        position or, with ``settle_s`` (and no ``want``), until ``settle_s`` has passed since the
-        first vehicle was heard and each one heard has a position (every vehicle heartbeats once a
-        second of wall time, so after a little more than that every live one has been heard)."""
+        position or, with ``settle_s`` (and no ``want``), until ``settle_s`` has passed since a new
+        vehicle was last heard and each one heard has a position (a vehicle in real time
+        heartbeats once a second of wall time, so after a little more than that every live one has
+        been heard; one still starting up extends the wait when it is)."""
         end = time.monotonic() + wait_s
         while time.monotonic() < end:
             self.poll(min(0.05, max(0.0, end - time.monotonic())))
@@ -229,8 +230,8 @@ class GroundLink:
                 if all(s in self.vehicles and self.vehicles[s].pos_ned_m is not None for s in want):
                     break
             elif settle_s is not None and self.vehicles:
-                first = min(v.first_heard for v in self.vehicles.values())
-                if (time.monotonic() >= first + settle_s
+                newest = max(v.first_heard for v in self.vehicles.values())
+                if (time.monotonic() >= newest + settle_s
                         and all(v.pos_ned_m is not None for v in self.vehicles.values())):
                     break
         return self.vehicles

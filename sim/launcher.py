@@ -478,7 +478,10 @@ def run_clock(
 
 
 def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
-    """SIGTERM each pid, wait, then SIGKILL what is left."""
+    """SIGTERM each pid, wait, then SIGKILL what is left. A pid counts as stopped once it is gone,
+    a zombie (exited, another process's child not yet reaped) or another process (reused): its
+    kernel start time, read before the SIGTERM, is no longer there."""
+    started = {pid: start_time(pid) for pid in pids}
     for pid in pids:
         try:
             os.kill(pid, signal.SIGTERM)
@@ -488,22 +491,23 @@ def stop_pids(pids: list[int], timeout_s: float = 10.0) -> None:
     alive = set(pids)
     while alive and time.monotonic() < end:
         for pid in list(alive):
-            try:
+            try:  # our own child: reaped here
                 done, _ = os.waitpid(pid, os.WNOHANG)
                 if done:
                     alive.discard(pid)
                     continue
             except ChildProcessError:
                 pass
-            # gone, or a zombie (exited, another process's child not yet reaped): stopped
-            if start_time(pid) is None:
+            if started[pid] is None or start_time(pid) != started[pid]:
                 alive.discard(pid)
-        time.sleep(0.05)
+        if alive:
+            time.sleep(0.05)
     for pid in alive:
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        if start_time(pid) == started[pid]:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
 
 
 def stop_swarm(state_dir: Path) -> list[int]:

@@ -317,6 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     early: list[int] = []
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda signum, _frame: early.append(signum))
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM, signal.SIGINT})  # held since the zygote's fork
     try:
         v = build_vehicle(args.instance, args.sysid, args.gcs_url, args.api_url, args.home, args.speed,
                           args.state_dir, dict(args.param), log=not args.no_log)

@@ -259,9 +259,14 @@ def serve(sock_path: Path, state_dir: Path) -> int:
                     with contextlib.suppress(OSError):
                         conn.sendall(json.dumps({"error": str(e)}).encode() + b"\n")
                     continue
+                # a SIGTERM for the new vehicle before it has its own handlers waits (blocked, then
+                # pending) instead of reaching the zygote's handler or the default action; the
+                # vehicle unblocks it once its set-up handlers are in place (sim.sitl_vehicle.main)
+                held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
                 pid = os.fork()
                 if pid == 0:
                     _child(conn, srv, req)
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)
                 children.add(pid)
                 conn.sendall(json.dumps({"pid": pid}).encode() + b"\n")
     finally:

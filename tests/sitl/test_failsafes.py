@@ -61,14 +61,12 @@ def test_ground_station_killed_battery_drained_and_fence(tmp_path):
     with ThreadPoolExecutor(4) as pool:  # four interpreters start side by side
         starts = [pool.submit(AutopilotProcess, tmp_path / name, k, ["--speed", "3", *opts])
                   for k, (name, opts) in enumerate(options.items())]
-        procs = []
-        for f in starts:
-            try:
-                procs.append(f.result())
-            except Exception:
-                for p in procs:
-                    p.stop()
-                raise
+        failed = [f.exception() for f in starts if f.exception() is not None]
+        procs = [f.result() for f in starts if f.exception() is None]
+    if failed:  # stop every one that did start
+        for p in procs:
+            p.stop()
+        raise failed[0]
     gcss = []
     try:
         gcss = [Gcs(p.gcs_port) for p in procs]

@@ -95,6 +95,27 @@ def test_a_forked_vehicle_reports_how_it_ended(tmp_path):
         stop_pids([p.pid for p in procs])
 
 
+def test_a_vehicle_stopped_while_it_is_being_set_up_exits_cleanly(tmp_path):
+    """SIGTERM at once after the fork (sitl down right after sitl up): held until the vehicle has
+    its own handlers, then a clean stop (exit 0, its loop statistics written), never the default
+    action or the zygote's handler."""
+    from sim.launcher import start_swarm, stop_pids
+    from sim.sitl import free_udp_port
+
+    members, procs, _ = start_swarm(3, tmp_path / "s", gcs_port=free_udp_port(), api_base=free_udp_port(),
+                                    log=False)
+    try:
+        vehicles = procs[:3]
+        for v in vehicles:
+            v.terminate()
+        assert [v.wait(20) for v in vehicles] == [0, 0, 0]
+        for mb in members:
+            assert (tmp_path / "s" / f"vehicle-{mb.sysid}" / "loop_stats.json").is_file()
+        assert procs[3].poll() is None  # the zygote lives on
+    finally:
+        stop_pids([p.pid for p in procs])
+
+
 def test_vehicles_heartbeat_before_the_swarms_start(tmp_path):
     """A swarm's sim time starts at its epoch; its vehicles serve MAVLink, the heartbeat first, from
     the moment they run (as PX4 does from boot), not from the epoch."""

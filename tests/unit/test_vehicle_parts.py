@@ -386,9 +386,9 @@ def test_ground_link_builds_its_vehicle_table_from_datagrams():
     assert g.sent and g.sent[0][0] == addr
 
 
-def test_ground_link_all_settles_a_heartbeat_period_after_the_first_vehicle():
-    """``--all`` listens until every live vehicle has heartbeaten once (1.5 s after the first one
-    heard), not for its whole --wait: two senders over real UDP, the second 0.9 s behind."""
+def test_ground_link_all_settles_a_heartbeat_period_after_the_last_new_vehicle():
+    """``--all`` listens until every live vehicle has heartbeaten once (1.5 s after the last new
+    one heard), not for its whole --wait: two senders over real UDP, the second 0.9 s behind."""
     import socket
     import threading
     import time
@@ -422,4 +422,4 @@ def test_ground_link_all_settles_a_heartbeat_period_after_the_first_vehicle():
             s.close()
         g.close()
     assert sorted(heard) == [1, 2] and heard[2].pos_ned_m == (0.0, 3.0, 0.0)
-    assert 1.5 <= took < 10.0  # settled, far from the 20 s it was allowed
+    assert 0.9 + 1.5 <= took < 10.0  # settled after the second sender, far from the 20 s it was allowed
