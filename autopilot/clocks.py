@@ -106,7 +106,6 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
     """The real-time clock at the vehicle's ``speed``: batches of control periods paced by the wall
     clock (a swarm's sim time runs from its common epoch and is never dropped), MAVLink served
     between them in ``select``; returns after ``duration_s`` of wall time or on ``stop()``."""
-    v.running = not v.stop_requested
     v.warm_up()
     bus = v.member.bus
     if bus is not None:
@@ -134,7 +133,7 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
     next_wake = wall0
     slip_reported = -math.inf
     readable: list = []
-    while v.running and not v.stop_requested:
+    while not v.stop_requested:
         now = time.monotonic()
         v.stats.add_lateness(max(0.0, (now - next_wake) * 1000.0))
         v.stats.wakes += 1
@@ -203,7 +202,6 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
     """Advance only when the swarm's clock says so (``sitl up --lockstep``): on GO(k, T_k) wait
     for every neighbour's samples up to T_(k-1), fly to T_k using only those (deterministic
     whatever the transport did), publish, answer DONE(k). MAVLink is served between steps."""
-    v.running = not v.stop_requested
     v.warm_up()
     yield_to_bus_threads()
     go: deque = deque()
@@ -234,7 +232,7 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
     next_ready = 0.0
     started = False
     try:
-        while v.running and not v.stop_requested:
+        while not v.stop_requested:
             now = time.monotonic()
             readable = select.select([*v.links, rfd], [], [], 0.05 if started else 0.01)[0]
             if rfd in readable:

@@ -133,8 +133,7 @@ class Vehicle:
         self.rejected_setpoints = 0
         self.loop_faults = 0  # faults caught in the mode logic (each reported)
         self.battery_used_mah = 0.0
-        self.running = False
-        self.stop_requested = False  # a stop that came before the clock started still stops it
+        self.stop_requested = False  # stop(): the clock's loop ends (one that came before it started, too)
         self.signing_key: SigningKey | None = None
         self.signed_links: tuple[str, ...] = ("gcs", "api")
         self.scn = None  # the formation's scenario (None: not a formation member)
@@ -650,7 +649,6 @@ class Vehicle:
                                         tv, self.limits_arr, self.gain_row, self.k_axis, dry=True)
 
     def stop(self, *_: object) -> None:
-        self.running = False
         self.stop_requested = True
 
     def loop_report(self) -> dict:
