@@ -26,6 +26,25 @@ def bus_port(n: int) -> int:
     return _BUS_PORT[0]
 
 
+def fly_lockstep(state: Path, name: str, sim_s: float, step_s: float):
+    """The scenario's swarm on the lockstep clock for ``sim_s`` simulated seconds in steps of
+    ``step_s``, its state (logs) in ``state``; every process stopped by pid at the end.
+    Returns (scenario, simulated seconds done, wall seconds)."""
+    from autopilot.spec import load_scenario
+    from sim.launcher import run_clock, start_swarm, stop_pids
+
+    scn = load_scenario(name)
+    port = bus_port(scn.n)
+    members, procs, _ = start_swarm(None, state, name, 1.0, swarm=f"ls{port}", bus_port=port,
+                                    gcs_port=free_udp_port(), api_base=free_udp_port(), lockstep=True)
+    try:
+        sim_done, wall = run_clock([m.sysid for m in members], f"ls{port}", [m.bus_endpoint for m in members],
+                                   step_s, sim_s)
+    finally:
+        stop_pids([p.pid for p in procs])
+    return scn, sim_done, wall
+
+
 class AutopilotProcess(VehicleProcess):
     """One ``autopilot`` subprocess with its own ground-station and API ports (the package's public
     :class:`sim.sitl.VehicleProcess`, which the plugin's fixtures use too)."""

@@ -16,7 +16,7 @@ from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.packet import encode
 from sim.launcher import start_swarm, stop_pids
 from sim.runner import Runner
-from tests.sitl.harness import Client, bus_port, free_udp_port
+from tests.sitl.harness import Client, bus_port, fly_lockstep, free_udp_port
 from tests.sitl.logs import events
 
 
@@ -169,36 +169,21 @@ def test_bad_bus_input_dropped_and_silent_neighbour_detected(tmp_path):
     assert np.all(np.isfinite(logs[1][1]))
 
 
-def _lockstep(tmp_path: Path, name: str, sim_s: float, step: float, tag: str):
-    from sim.launcher import run_clock
-
-    scn = load_scenario(name)
-    state = tmp_path / tag
-    port = bus_port(scn.n)
-    members, procs, _ = start_swarm(None, state, name, 1.0, swarm=f"ls{port}", bus_port=port,
-                                    gcs_port=free_udp_port(), api_base=free_udp_port(), lockstep=True)
-    try:
-        sim_done, wall = run_clock([m.sysid for m in members], f"ls{port}", [m.bus_endpoint for m in members],
-                                   step, sim_s)
-    finally:
-        stop_pids([p.pid for p in procs])
-    return scn, state, sim_done, wall
-
-
 def test_lockstep_is_deterministic_and_matches_the_runner(tmp_path):
-    runs = [_lockstep(tmp_path, "thesis-5.1", 12.0, 0.02, tag) for tag in ("a", "b")]
+    states = [tmp_path / tag for tag in ("a", "b")]
+    runs = [fly_lockstep(st, "thesis-5.1", 12.0, 0.02) for st in states]
     scn = runs[0][0]
     for v in scn.vehicles:
         rows = [sorted((st / f"vehicle-{v.vid}").glob("flight-*.csv"))[-1].read_text().splitlines()
-                for _, st, _, _ in runs]
+                for st in states]
         assert len(rows[0]) > 500
         assert rows[0][1:] == rows[1][1:], f"vehicle {v.vid}: the two lockstep runs differ"
     ref = Runner(load_scenario("thesis-5.1")).run(12.0)
-    logs = _logs(runs[0][1], scn)
+    logs = _logs(states[0], scn)
     for tc in (5.0, 10.0):
         k = int(np.argmin(np.abs(ref.t - tc)))
         assert abs(_formation_error(logs, scn, tc) - ref.formation_error_m[k]) < 0.02 * ref.formation_error_m[k] + 1e-3
-    assert all(r[2] == pytest.approx(12.0) for r in runs)
+    assert all(r[1] == pytest.approx(12.0) for r in runs)
 
 
 def test_two_hosts_meeting_only_through_a_router(tmp_path):

@@ -20,7 +20,7 @@ from autopilot.control.attitude_lyapunov import relative_angles_deg
 from autopilot.spec import load_scenario
 from sim.launcher import start_swarm, stop_pids
 from sim.sync_runner import AttitudeRunner
-from tests.sitl.harness import Client, bus_port, free_udp_port
+from tests.sitl.harness import Client, bus_port, fly_lockstep, free_udp_port
 
 M = mavutil.mavlink
 
@@ -56,19 +56,9 @@ def test_theorem_3_2_in_lockstep_matches_the_runner(tmp_path):
     """Theorem 3.2 (q^e_ji and Q^e_j exchanged per link) on the swarm's shared clock: deterministic
     whatever the machine's load (in real time a loaded CI machine left it 14 % off at 20 s: its
     fast auxiliary consensus feels every late sample)."""
-    from sim.launcher import run_clock
-
-    name, sim_s = "thesis-3.2", 30.0
-    scn = load_scenario(name)
+    sim_s = 30.0
     state = tmp_path / "ls"
-    port = bus_port(scn.n)
-    members, procs, _ = start_swarm(None, state, name, 1.0, swarm=f"ls{port}", bus_port=port,
-                                    gcs_port=free_udp_port(), api_base=free_udp_port(), lockstep=True)
-    try:
-        sim_done, _wall = run_clock([m.sysid for m in members], f"ls{port}", [m.bus_endpoint for m in members], 0.02,
-                                    sim_s)
-    finally:
-        stop_pids([p.pid for p in procs])
+    scn, sim_done, _wall = fly_lockstep(state, "thesis-3.2", sim_s, 0.02)
     assert sim_done == pytest.approx(sim_s)
     logs = _attitudes(state, scn)
     ref = AttitudeRunner(scn).run(sim_s)
