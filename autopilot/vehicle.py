@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control import conditions as cond
+from autopilot.control.jit import cache_counts
 from autopilot.control.packed import AUX_ROWS, pack_gains
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
@@ -655,6 +656,7 @@ class Vehicle:
         """Wall-clock behaviour of the loop so far (for the benchmark and the log directory)."""
         lat = np.array(self.stats.lateness_ms or [0.0])
         wall = max(1e-9, time.monotonic() - self._t_start)
+        kernels = cache_counts()
         return {
             "sysid": self.sysid, "control_rate_hz": self.ctrl_rate, "speed": self.speed, "sim_time_s": self.sim_t,
             "wall_time_s": wall, "wakes": self.stats.wakes, "periods": self.stats.periods, "slips": self.stats.slips,
@@ -667,6 +669,9 @@ class Vehicle:
             "signing": {ln.name: ln.signing.stats.__dict__ for ln in self.links if ln.signing is not None},
             "rejected_setpoints": self.rejected_setpoints, "loop_faults": self.loop_faults,
             "bus": self.member.report(),
+            # compiled-kernel specialisations this process (and, forked, its zygote) took from the
+            # disk cache and compiled itself (autopilot.control.jit)
+            "kernels_loaded": kernels[0], "kernels_compiled": kernels[1],
         }
 
     def close(self) -> None:

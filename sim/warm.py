@@ -2,8 +2,9 @@
 
     python -m sim.warm [STATE_DIR]
 
-The kernels are cached beside their sources (``cache=True``), so the first process to need one in
-a fresh checkout compiles it (seconds each) and every later one loads it. The test suite runs this
+The kernels are cached under ``$XDG_CACHE_HOME/vtol-sitl/kernels`` by the hash of the sources they
+reach (:mod:`autopilot.control.jit`), so the first process to need one compiles it (seconds each)
+and every later one loads it. The test suite runs this
 in the background when it starts: the compiling then happens on the core its first, single-threaded
 tests leave idle, and the vehicle processes of the later tests start from a full cache. What it
 loads, in the order the suite needs them after its unit tests: the scenario runner's kernels (the

@@ -1,15 +1,36 @@
-"""Optional ahead-of-loop compilation of the pure law kernels.
+"""Ahead-of-loop compilation of the pure law kernels, with a cache that never outlives an edit.
 
 The laws are written in a restricted, array-of-floats style so that numba can compile them; the
 same source runs as plain Python when numba is missing or ``SITL_NO_JIT=1`` (slower, identical
-results up to floating-point reassociation). Compiled kernels are cached on disk beside the source
-so a second process pays no compile time.
+results up to floating-point reassociation).
+
+Compiled kernels are kept on disk under ``$XDG_CACHE_HOME/vtol-sitl/kernels/`` (never beside the
+sources), one folder per Python and numba version. Numba's own cache checks only the file of the
+function it compiled, while a compiled caller carries the code of every kernel it calls: an edit to
+``saturation.chi`` left the scenario engine running the old law. Here each kernel's entry is
+addressed by a *stamp*, a hash of every source file the kernel reaches (its own, the files of the
+kernels it calls, transitively, and of the types and constants it reads) and of the values of the
+constants it reads. An edit changes the stamps of exactly the kernels that reach it: those
+recompile, the others load. Identical sources share entries, so a second checkout of the same
+commit loads what the first compiled.
+
+:func:`kernel_sources` tells which files a kernel reaches, :func:`cache_counts` how many kernels a
+process loaded and how many it compiled.
 """
 
 from __future__ import annotations
 
+import ast
+import functools
+import hashlib
+import importlib.util
+import inspect
 import os
+import sys
+import sysconfig
+import types
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 _DISABLED = os.environ.get("SITL_NO_JIT", "") not in ("", "0")
@@ -18,16 +39,303 @@ try:  # numba is a declared dependency; the fallback keeps the laws importable w
     if _DISABLED:
         raise ImportError
     import numba as _numba
+    from numba.core import caching as _caching
+    from numba.core.dispatcher import Dispatcher as _Dispatcher
 
     JIT_ENABLED = True
 except ImportError:  # pragma: no cover - exercised only without numba
     _numba = None
+    _caching = None
+    _Dispatcher = ()
     JIT_ENABLED = False
+
+# older versions of a kernel kept per function (another checkout, a branch switched back to)
+KEEP_VERSIONS = 3
+# every kernel made by njit, in definition order
+KERNELS: list[Any] = []
+
+
+def cache_root() -> Path:
+    """``$XDG_CACHE_HOME/vtol-sitl`` (``~/.cache/vtol-sitl`` when unset)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "vtol-sitl"
+
+
+def kernel_cache_dir() -> Path:
+    """The compiled kernels of this Python and numba: ``cache_root()/kernels/py311-numba0.68.1``."""
+    numba_version = _numba.__version__ if _numba is not None else "none"
+    return cache_root() / "kernels" / f"py{sys.version_info[0]}{sys.version_info[1]}-numba{numba_version}"
 
 
 def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Compile ``fn`` in nopython mode with an on-disk cache, or return it unchanged."""
+    """Compile ``fn`` in nopython mode, cached by its stamp (module docstring), or return it unchanged."""
     if not JIT_ENABLED:
         return fn
     # nogil: zenoh callbacks (other threads) run while a kernel computes
-    return _numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(fn)
+    disp = _numba.njit(cache=False, fastmath=False, error_model="numpy", nogil=True)(fn)
+    # numba's per-dispatcher cache hook (what cache=True fills with its file-stamped FunctionCache)
+    disp._cache = _KernelCache(disp.py_func)
+    KERNELS.append(disp)
+    return disp
+
+
+def cache_counts() -> tuple[int, int]:
+    """(loaded, compiled): how many kernel specialisations this process took from the disk cache
+    and how many it compiled."""
+    loaded = sum(sum(d._cache_hits.values()) for d in KERNELS)
+    compiled = sum(sum(d._cache_misses.values()) for d in KERNELS)
+    return loaded, compiled
+
+
+# ---------------------------------------------------------------------------------------------
+# what a kernel reaches
+
+
+@functools.cache
+def _foreign_roots() -> tuple[tuple[str, ...], str, tuple[str, ...]]:
+    """(folders of numba, numpy and llvmlite), the standard library's folder, the site-packages
+    folders (inside the standard library's, and they count)."""
+    roots = []
+    for name in ("numba", "numpy", "llvmlite"):
+        mod = sys.modules.get(name)
+        if mod is not None and getattr(mod, "__file__", None):
+            roots.append(os.path.dirname(os.path.realpath(mod.__file__)))
+    paths = sysconfig.get_paths()
+    site = tuple(os.path.realpath(paths[k]) for k in ("purelib", "platlib"))
+    return tuple(roots), os.path.realpath(paths["stdlib"]), site
+
+
+def _counts(path: str | None) -> bool:
+    """Whether a source file belongs in a stamp (the project's or a user's, not a library's)."""
+    if not path or not path.endswith(".py"):
+        return False
+    real = os.path.realpath(path)
+    libs, stdlib, site = _foreign_roots()
+    if any(real.startswith(r + os.sep) for r in libs):
+        return False
+    return not (real.startswith(stdlib + os.sep) and not any(real.startswith(s + os.sep) for s in site))
+
+
+_IMPORT_MAPS: dict[str, dict[str, tuple[str, str]]] = {}
+
+
+def _import_map(module: types.ModuleType) -> dict[str, tuple[str, str]]:
+    """Names a module took with ``from X import a as b``: ``{b: (absolute X, a)}`` (from its AST)."""
+    name = module.__name__
+    if name in _IMPORT_MAPS:
+        return _IMPORT_MAPS[name]
+    out: dict[str, tuple[str, str]] = {}
+    path = getattr(module, "__file__", None)
+    if path and path.endswith(".py") and os.path.exists(path):
+        tree = ast.parse(Path(path).read_bytes(), path)
+        package = module.__package__ or name.rpartition(".")[0]
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                try:
+                    source = importlib.util.resolve_name("." * node.level + (node.module or ""), package)
+                except (ImportError, ValueError):
+                    continue
+                for alias in node.names:
+                    out[alias.asname or alias.name] = (source, alias.name)
+    _IMPORT_MAPS[name] = out
+    return out
+
+
+def _origin_file(module: types.ModuleType, name: str, depth: int = 0) -> str | None:
+    """The file that defines global ``name`` of ``module`` (following ``from X import name``)."""
+    hit = _import_map(module).get(name)
+    if hit is None or depth > 8:
+        return getattr(module, "__file__", None)
+    source = sys.modules.get(hit[0])
+    if source is None:
+        return None
+    return _origin_file(source, hit[1], depth + 1)
+
+
+def _code_names(code: types.CodeType) -> set[str]:
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _code_names(const)
+    return names
+
+
+def _value_digest(value: Any) -> str | None:
+    """A stable text of a constant numba freezes into the code (None: not a plain constant)."""
+    if isinstance(value, bool | int | float | complex | str | bytes) or value is None:
+        return repr(value)
+    if isinstance(value, tuple):
+        parts = [_value_digest(v) for v in value]
+        return None if any(p is None for p in parts) else "(" + ",".join(parts) + ")"
+    if type(value).__module__ == "numpy" and hasattr(value, "tobytes"):
+        return f"{value.dtype}{getattr(value, 'shape', ())}{value.tobytes().hex()}"
+    return None
+
+
+def _direct(py_func: Callable[..., Any]) -> tuple[set[str], set[Any], list[str]]:
+    """(source files, callee python functions, constant texts) that ``py_func`` reads directly."""
+    files = {inspect.getfile(py_func)}
+    callees: set[Any] = set()
+    consts: list[str] = []
+    g = py_func.__globals__
+    module = sys.modules.get(py_func.__module__)
+    names = _code_names(py_func.__code__)
+
+    def visit(value: Any, name: str, owner: types.ModuleType | None, depth: int = 0) -> None:
+        if isinstance(value, _Dispatcher):
+            callees.add(value.py_func)
+        elif isinstance(value, types.ModuleType):
+            files.add(getattr(value, "__file__", None) or "")
+            if depth < 2 and _counts(getattr(value, "__file__", None)):
+                for attr in names:  # module.attr reads: their names are in co_names too
+                    if attr != name and hasattr(value, attr):
+                        visit(getattr(value, attr), attr, value, depth + 1)
+        elif isinstance(value, type) or callable(value):
+            mod = sys.modules.get(getattr(value, "__module__", "") or "")
+            files.add(getattr(mod, "__file__", None) or "")
+        else:
+            text = _value_digest(value)
+            if text is not None:
+                consts.append(f"{name}={text}")
+            if owner is not None:
+                files.add(_origin_file(owner, name) or "")
+
+    for name in sorted(names):
+        if name in g:
+            visit(g[name], name, module)
+    return {f for f in files if _counts(f)}, callees, consts
+
+
+def kernel_sources(fn: Any) -> tuple[list[str], list[str]]:
+    """(sorted source files, constant texts) that kernel ``fn`` (a dispatcher or its python
+    function) reaches, through every kernel it calls."""
+    py_func = getattr(fn, "py_func", fn)
+    files: set[str] = set()
+    consts: list[str] = []
+    seen: set[Any] = set()
+    todo = [py_func]
+    while todo:
+        f = todo.pop()
+        if f in seen:
+            continue
+        seen.add(f)
+        f_files, callees, f_consts = _direct(f)
+        files |= f_files
+        consts += [f"{f.__module__}.{f.__qualname__}:{c}" for c in f_consts]
+        todo.extend(callees)
+    return sorted(files), sorted(set(consts))
+
+
+_FILE_DIGESTS: dict[str, str] = {}
+
+
+def _file_digest(path: str) -> str:
+    if path not in _FILE_DIGESTS:
+        _FILE_DIGESTS[path] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return _FILE_DIGESTS[path]
+
+
+def kernel_stamp(fn: Any) -> str:
+    """The hash that addresses kernel ``fn``'s cache entry: the contents of every file it reaches
+    (not their paths: a copy of the same sources shares it), the constants it reads, the Python and
+    numba versions."""
+    files, consts = kernel_sources(fn)
+    h = hashlib.sha256()
+    h.update(f"{sys.version}\n{_numba.__version__ if _numba else ''}\n".encode())
+    for digest in sorted(_file_digest(p) for p in files):
+        h.update(digest.encode())
+    for c in consts:
+        h.update(c.encode())
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------------------------------------
+# numba's cache, addressed by the stamp
+
+if JIT_ENABLED:
+
+    class _KernelLocator(_caching._CacheLocator):
+        """One folder per module under :func:`kernel_cache_dir`; the stamp is in the file names."""
+
+        def __init__(self, py_func: Callable[..., Any], py_file: str) -> None:
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = str(kernel_cache_dir() / py_func.__module__)
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+        def get_source_stamp(self) -> str:
+            return ""  # unused: the stamp addresses the files (_StampedIndexFile)
+
+        def get_disambiguator(self) -> str:
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func: Callable[..., Any], py_file: str) -> _KernelLocator | None:
+            if not os.path.exists(py_file):
+                return None
+            return cls(py_func, py_file)
+
+    class _KernelCacheImpl(_caching.CompileResultCacheImpl):
+        _locator_classes = [_KernelLocator]
+
+    class _StampedIndexFile:
+        """Numba's index and data files for one kernel, named by its stamp; the stamp is computed at
+        the first load or save, when every kernel the function calls exists."""
+
+        def __init__(self, cache_path: str, filename_base: str, py_func: Callable[..., Any]) -> None:
+            self._cache_path = cache_path
+            self._base = filename_base
+            self._py_func = py_func
+            self._file: Any = None
+
+        def _real(self) -> Any:
+            if self._file is None:
+                stamp = kernel_stamp(self._py_func)
+                os.makedirs(self._cache_path, exist_ok=True)
+                self._file = _caching.IndexDataCacheFile(
+                    cache_path=self._cache_path, filename_base=f"{self._base}.{stamp[:20]}",
+                    source_stamp=stamp)
+            return self._file
+
+        def load(self, key: Any) -> Any:
+            return self._real().load(key)
+
+        def save(self, key: Any, data: Any) -> None:
+            self._real().save(key, data)
+            self._prune()
+
+        def flush(self) -> None:
+            self._real().flush()
+
+        def _prune(self) -> None:
+            """Keep the KEEP_VERSIONS newest versions of this kernel, drop older ones."""
+            folder = Path(self._cache_path)
+            mine = self._real()._index_name
+            versions = sorted(folder.glob(f"{self._base}.*.nbi"), key=_mtime, reverse=True)
+            for index in [v for v in versions if v.name != mine][KEEP_VERSIONS - 1:]:
+                stem = index.name[: -len(".nbi")]
+                for f in [index, *folder.glob(f"{stem}.*.nbc")]:
+                    try:
+                        f.unlink()
+                    except OSError:
+                        pass  # another process took it first
+
+    class _KernelCache(_caching.FunctionCache):
+        _impl_class = _KernelCacheImpl
+
+        def __init__(self, py_func: Callable[..., Any]) -> None:
+            # numba's Cache.__init__ less its eager stamp (the callees may not exist yet)
+            self._name = repr(py_func)
+            self._py_func = py_func
+            self._impl = self._impl_class(py_func)
+            self._cache_path = self._impl.locator.get_cache_path()
+            self._cache_file = _StampedIndexFile(self._cache_path, self._impl.filename_base, py_func)
+            self.enable()
+
+
+def _mtime(p: Path) -> float:
+    try:
+        return p.stat().st_mtime
+    except OSError:
+        return 0.0
