@@ -73,7 +73,11 @@ def _write(root: Path) -> None:
 
 
 def _run(pkg: Path, xdg: Path) -> dict:
-    env = dict(os.environ, XDG_CACHE_HOME=str(xdg), PYTHONPATH=os.pathsep.join([str(pkg), str(ROOT)]))
+    # no bytecode: the edits below keep a file's size within one second, which Python's own .pyc
+    # check (mtime in seconds and size) cannot tell from the old file
+    env = dict(os.environ, XDG_CACHE_HOME=str(xdg), PYTHONPATH=os.pathsep.join([str(pkg), str(ROOT)]),
+               PYTHONDONTWRITEBYTECODE="1")
+    env.pop("PYTHONPYCACHEPREFIX", None)
     env.pop("SITL_NO_JIT", None)
     out = subprocess.run([sys.executable, "-c", RUN], env=env, capture_output=True, text=True, timeout=120,
                          check=True)
