@@ -1,0 +1,231 @@
+"""The law registry: one declaration per law, and the compiled dispatch generated from it.
+
+A law is declared once, beside its code, as a :class:`LawDecl`: its name (the id that travels in
+bus packets is derived from it), the variables it exchanges, its auxiliary and position states,
+the delays it tolerates, its body type, and its two compiled functions (the law and its exchanged
+row). The dispatch that compiled callers use -- ``evaluate(law_id, ...)`` and
+``exchange_row(law_id, ...)`` -- is generated from the registered declarations as Python source,
+written under the kernel cache (:func:`autopilot.control.jit.kernel_cache_dir`, named by the hash
+of its text) and compiled like any other kernel, so that its cache entry follows the laws it
+dispatches to. An id no declaration has is an error, never another law.
+
+Pure: no I/O but the generated file, no clock.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from .jit import JIT_ENABLED, kernel_cache_dir
+from .types import AUX_NAMES, MSG_DIM_MAX
+
+BODIES = ("vtol", "rigid-body")
+DELAYS = ("none", "constant", "time-varying", "arbitrary-constant")
+ID_BITS = 31
+
+
+def stable_law_id(name: str) -> int:
+    """The law's id: the first 31 bits of the SHA-256 of its name (the same in every process, every
+    version and on every machine; never 0)."""
+    v = int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "little") & ((1 << ID_BITS) - 1)
+    return v or 1
+
+
+@dataclass(frozen=True)
+class Var:
+    """One exchanged variable: ``width`` consecutive columns of the law's message row."""
+
+    name: str
+    width: int = 3
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class LawDecl:
+    """Everything the product needs to know about one law.
+
+    ``evaluate(aux, est, ref, nb, gains) -> LawOutput`` and ``exchange(aux, est, ref, gains) ->
+    row`` are the law's compiled functions (VTOL laws; see :mod:`.types`); ``exchanged`` names the
+    columns of the row (at most MSG_DIM_MAX in all). ``aux_states``: the AuxState fields the law
+    integrates; ``position_states``: those that are positions (NED m), moved with a translation of
+    the formation (the law is invariant under it) and with an air start. ``delays``: what the
+    theorem tolerates (one of DELAYS). ``dispatch_id``: for a rigid-body law, its number in
+    :mod:`.attitude_sync`'s own dispatch.
+    """
+
+    name: str
+    equations: str
+    exchanged: tuple[Var, ...] = ()
+    evaluate: Callable[..., Any] | None = None
+    exchange: Callable[..., Any] | None = None
+    body: str = "vtol"
+    aux_states: tuple[str, ...] = ()
+    position_states: tuple[str, ...] = ()
+    delays: str = "none"
+    uses_velocity: bool = True
+    formation: bool = True
+    beta: str = "compensating"  # (5.14)-family or "plain" (5.51) with erratum 3; "none": Chapter 3
+    attitude_reference: bool = False  # Chapter 3: tracks Q_d(t) (3.61)
+    dispatch_id: int | None = None
+    law_id: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "law_id", stable_law_id(self.name))
+        where = f"law {self.name!r}"
+        if self.body not in BODIES:
+            raise ValueError(f"{where}: body {self.body!r} is not one of {BODIES}")
+        if self.delays not in DELAYS:
+            raise ValueError(f"{where}: delays {self.delays!r} is not one of {DELAYS}")
+        if self.msg_dim > MSG_DIM_MAX:
+            raise ValueError(f"{where}: exchanges {self.msg_dim} floats, more than a packet row holds "
+                             f"({MSG_DIM_MAX})")
+        if self.body == "vtol":
+            bad = [s for s in (*self.aux_states, *self.position_states) if s not in AUX_NAMES]
+            if bad:
+                raise ValueError(f"{where}: {bad} are not auxiliary states (known: {', '.join(AUX_NAMES)})")
+            if not set(self.position_states) <= set(self.aux_states):
+                raise ValueError(f"{where}: position states {self.position_states} must be among its "
+                                 f"auxiliary states {self.aux_states}")
+            if self.evaluate is None or self.exchange is None:
+                raise ValueError(f"{where}: a VTOL law needs its evaluate and exchange functions")
+
+    @property
+    def msg_dim(self) -> int:
+        """Columns of its message row (Neighbours.msg)."""
+        return sum(v.width for v in self.exchanged)
+
+    @property
+    def msg_fields(self) -> tuple[str, ...]:
+        return tuple(v.name for v in self.exchanged)
+
+
+class Registry:
+    """The registered laws by name and by id, and the dispatch generated for them."""
+
+    def __init__(self) -> None:
+        self.by_name: dict[str, LawDecl] = {}
+        self.by_id: dict[int, LawDecl] = {}
+        self._dispatch: ModuleType | None = None
+
+    def register(self, decl: LawDecl) -> LawDecl:
+        """Add ``decl``; a second declaration of a name, or an id taken by another name, is refused."""
+        if decl.name in self.by_name:
+            if self.by_name[decl.name] is decl:
+                return decl
+            raise ValueError(f"law {decl.name!r} is declared twice")
+        other = self.by_id.get(decl.law_id)
+        if other is not None:
+            raise ValueError(f"laws {other.name!r} and {decl.name!r} derive the same id {decl.law_id}: rename one")
+        self.by_name[decl.name] = decl
+        self.by_id[decl.law_id] = decl
+        self._dispatch = None
+        return decl
+
+    def get(self, name: str) -> LawDecl:
+        try:
+            return self.by_name[name]
+        except KeyError:
+            raise ValueError(f"unknown law {name!r}; known laws: {', '.join(self.by_name)}") from None
+
+    def by_law_id(self, law_id: int) -> LawDecl:
+        try:
+            return self.by_id[int(law_id)]
+        except KeyError:
+            raise ValueError(f"unknown law id {law_id}") from None
+
+    def vtol(self) -> list[LawDecl]:
+        return [d for d in self.by_name.values() if d.body == "vtol"]
+
+    def dispatch(self) -> ModuleType:
+        """The generated dispatch module of the registered VTOL laws (``evaluate``, ``exchange_row``,
+        ``msg_dim``), made once per set of laws."""
+        if self._dispatch is None:
+            self._dispatch = _load_dispatch(dispatch_source(self.vtol()))
+        return self._dispatch
+
+
+def dispatch_source(decls: list[LawDecl]) -> str:
+    """The Python source of the dispatch over ``decls`` (each law's functions imported from the
+    module that defines them)."""
+    lines = [
+        '"""Generated by autopilot.control.registry from the registered laws: do not edit."""',
+        "import sys",
+        "",
+        "from autopilot.control.jit import njit",
+        "",
+    ]
+    names: dict[int, tuple[str, str]] = {}
+    for k, d in enumerate(decls):
+        for role, fn in (("law", d.evaluate), ("exchange", d.exchange)):
+            py = getattr(fn, "py_func", fn)
+            lines.append(f"_{role}{k} = getattr(sys.modules[{py.__module__!r}], {py.__name__!r})  # {d.name}")
+        names[d.law_id] = (f"_law{k}", f"_exchange{k}")
+    lines += ["", "", "@njit", "def evaluate(law_id, aux, est, ref, nb, gains):",
+              '    """Run the law with id ``law_id`` (registry.stable_law_id of its name)."""']
+    for law_id, (law, _) in names.items():
+        lines.append(f"    if law_id == {law_id}:\n        return {law}(aux, est, ref, nb, gains)")
+    lines.append('    raise ValueError("unknown law id")')
+    lines += ["", "", "@njit", "def exchange_row(law_id, aux, est, ref, gains):",
+              f'    """The law\'s exchanged row, padded to {MSG_DIM_MAX} floats."""']
+    for law_id, (_, exch) in names.items():
+        lines.append(f"    if law_id == {law_id}:\n        return {exch}(aux, est, ref, gains)")
+    lines.append('    raise ValueError("unknown law id")')
+    lines += ["", "", "@njit", "def msg_dim(law_id):", '    """Columns of the law\'s message row."""']
+    dims = {d.law_id: d.msg_dim for d in decls}
+    for law_id, dim in dims.items():
+        lines.append(f"    if law_id == {law_id}:\n        return {dim}")
+    lines.append('    raise ValueError("unknown law id")')
+    return "\n".join(lines) + "\n"
+
+
+def _load_dispatch(source: str) -> ModuleType:
+    """Import generated ``source`` as a module, from a file named by its hash under the kernel
+    cache (numba caches kernels of real files only); written atomically, once."""
+    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
+    name = f"autopilot.control._dispatch_{digest}"
+    if name in sys.modules:
+        return sys.modules[name]
+    folder = kernel_cache_dir() / "generated"
+    path = folder / f"dispatch_{digest}.py"
+    try:
+        if not path.is_file() or path.read_text() != source:
+            folder.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+            with os.fdopen(fd, "w") as f:
+                f.write(source)
+            os.replace(tmp, path)
+    except OSError:
+        if JIT_ENABLED:
+            raise
+        # without numba nothing is cached: the module may live in memory only
+        module = ModuleType(name)
+        exec(compile(source, f"<{name}>", "exec"), module.__dict__)  # noqa: S102 - our own generated text
+        sys.modules[name] = module
+        return module
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+REGISTRY = Registry()
+
+
+def register(decl: LawDecl) -> LawDecl:
+    """Add a law to the process's registry (see :meth:`Registry.register`)."""
+    return REGISTRY.register(decl)
+
+
+def generated_path(module: ModuleType) -> Path | None:
+    f = getattr(module, "__file__", None)
+    return None if f is None else Path(f)
