@@ -27,6 +27,7 @@ import numpy as np
 
 from autopilot.control import conditions as cond
 from autopilot.control.jit import cache_counts
+from autopilot.control.laws import LAWS
 from autopilot.control.packed import AUX_ROWS, pack_gains
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
@@ -196,7 +197,7 @@ class Vehicle:
         self.ctrl_rate = p["CTL_RATE_HZ"]
         self.dt_ctrl = 1.0 / self.ctrl_rate
         self.n_sub = max(1, int(round(PHYSICS_RATE_HZ / self.ctrl_rate)))
-        self.law_id = 0 if int(p["CTL_LAW"]) == 1 else 1
+        self.law_id = LAWS["thm4.1" if int(p["CTL_LAW"]) == 1 else "thm4.2"].law_id
         j = np.diag(self.body.inertia_kg_m2)
         axis = (cond.matched_rate_gain(p["CTL_KOMEGA"], j, self.dt_ctrl) if p["CTL_DAMP_MATCH"] else
                 np.full(3, p["CTL_KOMEGA"]))

@@ -37,6 +37,7 @@ import numpy as np
 
 from .jit import njit
 from .quaternion import quat_inv, quat_mul, quat_normalize, rot_ned_to_body
+from .registry import LawDecl, Var, register, stable_law_id
 from .types import Estimate
 from .vec import ZERO3, add, axpy, cross, matTvec, matvec, scale, sub, v3
 
@@ -48,15 +49,15 @@ SYNC_MSG_DIM = 11
 # packed SyncAux: qbar (4), beta (3), phi (4)
 SYNC_AUX_DIM = 11
 IDENTITY_XYZW = (0.0, 0.0, 0.0, 1.0)
-# law ids of the compiled dispatch (evaluate_sync; names in laws.SYNC_LAWS)
-LAW_FULL3_3 = 0
-LAW_FULL3_8 = 1
-LAW_THM3_1 = 2
-LAW_COR3_1 = 3
-LAW_THM3_2 = 4
-LAW_THM3_3 = 5
-LAW_THM3_4 = 6
-LAW_THM3_5 = 7
+# law ids of the compiled dispatch (evaluate_sync): each law's registry id (declarations at the end)
+LAW_FULL3_3 = stable_law_id("full3.3")
+LAW_FULL3_8 = stable_law_id("full3.8")
+LAW_THM3_1 = stable_law_id("thm3.1")
+LAW_COR3_1 = stable_law_id("cor3.1")
+LAW_THM3_2 = stable_law_id("thm3.2")
+LAW_THM3_3 = stable_law_id("thm3.3")
+LAW_THM3_4 = stable_law_id("thm3.4")
+LAW_THM3_5 = stable_law_id("thm3.5")
 
 
 class SyncAux(NamedTuple):
@@ -430,7 +431,6 @@ def initial_sync_aux(qbar_xyzw=IDENTITY_XYZW, beta_frd_rad_s=ZERO3, phi_xyzw=IDE
 # omega_j (the baselines). A receiver takes its own q^e_jk by its place among the sender's
 # neighbours. What each law puts there is what its theorem says must be exchanged: Q_j only for
 # Theorems 3.3-3.5.
-BUS_LAW_ID_BASE = 100  # the bus's law id of a rigid-body law: BUS_LAW_ID_BASE + law_id (VTOL laws: < 100)
 
 
 def bus_layout(law_id: int, max_degree: int) -> tuple[int, int]:
@@ -483,3 +483,20 @@ def link_rows_from_bus(law_id: int, bus_rows: np.ndarray, slots: np.ndarray, fir
             c = first_entry + 3 * int(s)
             out[..., r, MSG_LINK:MSG_LINK + 3] = bus_rows[..., r, c:c + 3]
     return out
+
+
+# ------------------------------------------------------------------------------------ declarations
+# dispatched by evaluate_sync on their registry ids (LAW_*); the bus row is bus_layout's
+_Q = Var("Q", 4, "Q_j, body-to-NED (x, y, z, w)")
+_QE_JI = Var("qe_ji", 3, "vector part of q^e_ji, one per neighbour on the bus")
+_RIGID = {"body": "rigid-body", "beta": "none", "uses_velocity": False}
+FULL3_3 = register(LawDecl("full3.3", "(3.3)-(3.5)", (_Q, Var("omega", 3, "omega_j, FRD rad/s")),
+                           **{**_RIGID, "uses_velocity": True}, attitude_reference=True))
+FULL3_8 = register(LawDecl("full3.8", "(3.8), (3.5)", (_Q, Var("omega", 3, "omega_j, FRD rad/s")),
+                           **{**_RIGID, "uses_velocity": True}))
+THM3_1 = register(LawDecl("thm3.1", "(3.11)-(3.21)", (_Q, _QE_JI), **_RIGID, attitude_reference=True))
+COR3_1 = register(LawDecl("cor3.1", "(3.11)-(3.21) with k_p = 0", (_Q, _QE_JI), **_RIGID, attitude_reference=True))
+THM3_2 = register(LawDecl("thm3.2", "(3.28)-(3.33)", (_Q, _QE_JI, Var("Qe", 4, "Q^e_j (x, y, z, w)")), **_RIGID))
+THM3_3 = register(LawDecl("thm3.3", "(3.38)-(3.44)", (_Q,), **_RIGID, attitude_reference=True))
+THM3_4 = register(LawDecl("thm3.4", "(3.38), (3.48)-(3.49)", (_Q,), **_RIGID))
+THM3_5 = register(LawDecl("thm3.5", "(3.53)-(3.57)", (_Q,), **_RIGID))

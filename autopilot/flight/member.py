@@ -192,7 +192,6 @@ class FormationMember:
                 dt_ctrl=dt_ctrl, n_sub=n_sub, aux0=np.asarray(me.sync_aux0, float).copy(), aux_pos_rows=(),
                 nb_sysids=[r[0] for r in arows], nb_weight=np.array([r[1] for r in arows], float),
                 nb_offset=np.zeros((len(arows), 3)))
-            bus_law_id = sync.BUS_LAW_ID_BASE + scn.law.law_id
         else:
             config = FormationConfig(
                 law_id=scn.law.law_id, msg_dim=scn.law.msg_dim, gain_row=pack_gains(me.gains),

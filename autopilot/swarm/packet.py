@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SCHEMA_VERSION = 1
-# version, law id, sender sysid, seq, wall send time (s), samples k, values per sample d;
-# then k x (sim time, d values), little-endian float64
-_HEADER = struct.Struct("<BBHIdBB")
+SCHEMA_VERSION = 2
+# version, law id (autopilot.control.registry.stable_law_id, 31 bits), sender sysid, seq, wall send
+# time (s), samples k, values per sample d; then k x (sim time, d values), little-endian float64
+_HEADER = struct.Struct("<BIHIdBB")
 MAX_ABS_VALUE = 1.0e5  # metres or m/s: anything larger is not a vehicle state
 
 

@@ -134,7 +134,8 @@ def test_older_versions_are_pruned(tmp_path):
 def test_the_law_dispatch_reaches_the_laws_and_their_helpers():
     files, consts = jit.kernel_sources(laws.evaluate)
     names = {Path(f).name for f in files}
-    assert {"laws.py", "formation.py", "delayed.py", "tracking.py", "saturation.py", "types.py"} <= names
+    assert {"formation.py", "delayed.py", "tracking.py", "saturation.py", "types.py"} <= names
+    assert Path(laws.evaluate.py_func.__code__.co_filename).name in names  # the generated dispatch
     assert "attitude_sync.py" not in names  # Chapter 3 is dispatched elsewhere
     assert not any("site-packages/numba" in f or "site-packages/numpy" in f for f in files)
     assert jit.kernel_sources(saturation.chi)[0] == [str(Path(saturation.__file__))]

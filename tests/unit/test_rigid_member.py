@@ -71,7 +71,7 @@ def test_flies_with_its_neighbours_rows_from_the_bus(body2):
     non-zero, the bus row published every period) and the links turn fresh."""
     v = body2
     bus = v.member.bus
-    law = sync.BUS_LAW_ID_BASE + sync.LAW_THM3_2
+    law = sync.LAW_THM3_2
     for sender, q in ((1, [0, 0, 1, 0]), (3, [0, 1, 0, 0])):
         r = np.zeros((1, 14))
         r[0, 0:4] = q

@@ -1,0 +1,96 @@
+"""The law registry: one declaration per law, ids derived from names, the dispatch generated from
+the declarations (each id runs its own law; an unknown id runs none)."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.control import attitude_sync as sync
+from autopilot.control import laws
+from autopilot.control.registry import REGISTRY, LawDecl, Registry, Var, dispatch_source, stable_law_id
+from autopilot.control.tracking import exchange_none, thm4_1
+from autopilot.control.types import AuxState, Estimate, Neighbours, Reference, make_gains
+
+
+def test_the_documents_fourteen_laws_plus_the_baselines_are_declared_once_with_ids_from_their_names():
+    assert set(laws.LAWS) == {"thm4.1", "thm4.2", "thm5.1", "thm5.2", "thm5.3", "classic", "thm6.1", "thm6.2",
+                              "thm6.3", "thm6.4"}
+    assert set(laws.SYNC_LAWS) == {"full3.3", "full3.8", "thm3.1", "cor3.1", "thm3.2", "thm3.3", "thm3.4", "thm3.5"}
+    ids = [d.law_id for d in laws.ALL_LAWS.values()]
+    assert len(set(ids)) == len(ids)
+    for name, d in laws.ALL_LAWS.items():
+        want = int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "little") & 0x7FFFFFFF
+        assert d.law_id == want == stable_law_id(name) and 0 < d.law_id < 2**31
+        assert REGISTRY.by_law_id(d.law_id) is d and laws.law_spec(name) is d
+    assert sync.LAW_THM3_2 == laws.SYNC_LAWS["thm3.2"].law_id  # Chapter 3's dispatch runs on the same ids
+    with pytest.raises(ValueError, match="unknown law id 5"):
+        REGISTRY.by_law_id(5)
+    with pytest.raises(ValueError, match="unknown law 'thm9.9'; known laws: .*thm5.1"):
+        laws.law_spec("thm9.9")
+
+
+def _inputs(rng):
+    aux = AuxState(*(rng.standard_normal(3) for _ in AuxState._fields))
+    q = rng.standard_normal(4)
+    est = Estimate(rng.standard_normal(3), rng.standard_normal(3), q / np.linalg.norm(q), rng.standard_normal(3))
+    ref = Reference(*(rng.standard_normal(3) for _ in range(5)))
+    nb = Neighbours(np.array([1.0, 0.5]), rng.standard_normal((2, 3)), rng.standard_normal((2, 9)))
+    gains = make_gains(**{g: 1.0 + rng.random() for g in ("k_p", "k_d", "k_v", "k_q", "k_omega", "k_beta", "k_psi",
+                                                          "k_r", "l_p", "l_d", "l_v", "l_psi", "lam")})
+    return aux, est, ref, nb, gains
+
+
+def _flat(x) -> np.ndarray:
+    if isinstance(x, tuple):
+        return np.concatenate([_flat(v) for v in x]) if x else np.zeros(0)
+    return np.atleast_1d(np.asarray(x, float)).ravel()
+
+
+def test_each_id_dispatches_to_its_own_declared_functions(rng):
+    aux, est, ref, nb, gains = _inputs(rng)
+    for d in laws.LAWS.values():
+        direct = _flat(d.evaluate(aux, est, ref, nb, gains))
+        via = _flat(laws.evaluate(d.law_id, aux, est, ref, nb, gains))
+        np.testing.assert_array_equal(via, direct, err_msg=d.name)
+        np.testing.assert_array_equal(_flat(laws.exchange_row(d.law_id, aux, est, ref, gains)),
+                                      _flat(d.exchange(aux, est, ref, gains)), err_msg=d.name)
+        assert laws.msg_dim(d.law_id) == d.msg_dim == len(laws.exchange(d.law_id, aux, est, ref, gains))
+
+
+def test_an_unknown_id_runs_no_law(rng):
+    aux, est, ref, nb, gains = _inputs(rng)
+    out = laws.evaluate(12345, aux, est, ref, nb, gains)
+    assert math.isnan(out.thrust_n) and all(math.isnan(v) for v in out.torque_frd_nm)
+    assert all(math.isnan(v) for v in laws.exchange_row(12345, aux, est, ref, gains))
+
+
+def test_the_generated_dispatch_is_the_same_text_whatever_the_order_of_registration():
+    decls = list(laws.LAWS.values())
+    a, b = Registry(), Registry()
+    for d in decls:
+        a.register(d)
+    for d in reversed(decls):
+        b.register(d)
+    assert dispatch_source(a.vtol()) == dispatch_source(b.vtol())
+
+
+def test_a_bad_declaration_is_refused_with_the_reason():
+    ok = {"evaluate": thm4_1, "exchange": exchange_none}
+    with pytest.raises(ValueError, match="exchanges 12 floats, more than a packet row holds"):
+        LawDecl("wide", "(1)", (Var("a", 6), Var("b", 6)), **ok)
+    with pytest.raises(ValueError, match=r"\['speed'\] are not auxiliary states"):
+        LawDecl("bad-aux", "(1)", aux_states=("speed",), **ok)
+    with pytest.raises(ValueError, match="position states .* must be among its auxiliary states"):
+        LawDecl("bad-pos", "(1)", aux_states=("theta",), position_states=("psi",), **ok)
+    with pytest.raises(ValueError, match="delays 'sometimes'"):
+        LawDecl("bad-delay", "(1)", delays="sometimes", **ok)
+    with pytest.raises(ValueError, match="needs its evaluate and exchange"):
+        LawDecl("no-code", "(1)")
+    reg = Registry()
+    reg.register(LawDecl("mine", "(1)", **ok))
+    with pytest.raises(ValueError, match="declared twice"):
+        reg.register(LawDecl("mine", "(1)", **ok))
