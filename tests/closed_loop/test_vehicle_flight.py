@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from autopilot.control.laws import LAWS
 from autopilot.flight.modes import Mode
 from autopilot.vehicle import Vehicle
 from sim.sitl_vehicle import build_vehicle
@@ -46,7 +47,7 @@ def test_theorem_4_2_flight_without_velocity(tmp_path):
     # stiffer attitude gains make it hold (600 > 563)
     v = _vehicle(tmp_path, CTL_LAW=2, MPC_ACC_MAX=1.0, CTL_KP=0.8, CTL_KD=1.2, CTL_KQ=20, CTL_KBETA=30, CTL_KOMEGA=3,
                  CTL_KR=1.0, CTL_KV=1.5)
-    assert v.law_id == 1
+    assert v.law_id == LAWS["thm4.2"].law_id
     _mission(v, 0.5)
     v2 = _vehicle(tmp_path / "b", CTL_LAW=2)  # the default attitude gains break (4.42): arming refused
     ok, why = v2.pre_arm_ok()
