@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control import laws as _laws  # _laws.exchange_row: the dispatch of every registered law
 from autopilot.control.jit import njit
-from autopilot.control.laws import exchange_row
 from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref
 from autopilot.spec import Scenario
 from autopilot.spec.checks import check_scenario, failed, thrust_bound_n
@@ -326,7 +326,7 @@ def batch_periods(
         slot = k % h
         for j in range(n):
             g = unpack_gains(gain_rows[j], inertia[j], k_omega_axis[j])
-            m = exchange_row(law_id, unpack_aux(aux[j]), unpack_est(x[j]), r, g)
+            m = _laws.exchange_row(law_id, unpack_aux(aux[j]), unpack_est(x[j]), r, g)
             for c in range(msg_dim):
                 hist[slot, j, c] = m[c]
         # every link delivers
@@ -582,7 +582,7 @@ class BatchRunner:
             "final_velocity_error_m_s": float(ve[-1]) if ve.size else None,
             "max_thrust_n": float(self.peaks[0]),
             "thrust_bound_n": float(bound),
-            "thrust_within_bound": bool(self.peaks[0] <= bound + 1e-9),
+            "thrust_within_bound": bool(self.peaks[0] <= bound + 1e-9) if np.isfinite(bound) else None,
             "min_extraction_margin_m_s2": float(self.peaks[1]),
             "rotor_saturation": bool(self.peaks[2] > 0),
             "link_samples_lost": int(counts[1]),

@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
+from autopilot.control import laws as _laws  # _laws.evaluate: the dispatch of every registered law
 from autopilot.control.jit import njit
-from autopilot.control.laws import evaluate, exchange_row
 from autopilot.control.packed import (
     integrate_aux,
     unpack_aux,
@@ -178,7 +178,7 @@ def control_period_into(
         a0 = nb_ptr[i]
         a1 = nb_ptr[i + 1]
         nb = Neighbours(nb_weight[a0:a1], nb_offset[a0:a1], nb_msg[a0:a1])
-        out = evaluate(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, nb, g)
+        out = _laws.evaluate(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, nb, g)
         integrate_aux(aux[i], out.aux_rate, dt_ctrl)
         margin[i] = out.extraction_margin
         cmd[i, 0] = out.thrust_n
@@ -256,7 +256,7 @@ def vehicle_periods(
         if flying:
             ref = generator_step(ref, dt_ctrl, limits[0], limits[1], limits[2], limits[3], limits[4],
                                  target_pos, target_vel)
-            out = evaluate(law_id, unpack_aux(aux), Estimate((est[0], est[1], est[2]), (est[3], est[4], est[5]),
+            out = _laws.evaluate(law_id, unpack_aux(aux), Estimate((est[0], est[1], est[2]), (est[3], est[4], est[5]),
                                                              (est[6], est[7], est[8], est[9]),
                                                              (est[10], est[11], est[12])),
                            unpack_ref(ref), nb, g)
@@ -345,11 +345,11 @@ def formation_periods(
         a = unpack_aux(aux)
         e = Estimate((est[0], est[1], est[2]), (est[3], est[4], est[5]), (est[6], est[7], est[8], est[9]),
                      (est[10], est[11], est[12]))
-        row = exchange_row(law_id, a, e, r, g)
+        row = _laws.exchange_row(law_id, a, e, r, g)
         for c in range(msg_dim):
             out_msgs[k, c] = row[c]
         nb = Neighbours(nb_weight, nb_offset, nb_msgs[k])
-        out = evaluate(law_id, a, e, r, nb, g)
+        out = _laws.evaluate(law_id, a, e, r, nb, g)
         integrate_aux(aux, out.aux_rate, dt_ctrl)
         cmd[0] = out.thrust_n
         cmd[1] = out.torque_frd_nm[0]

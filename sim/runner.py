@@ -314,7 +314,7 @@ class Runner:
             "final_velocity_error_m_s": float(ve[-1]),
             "max_thrust_n": float(self.max_thrust_cmd),
             "thrust_bound_n": float(bound),
-            "thrust_within_bound": bool(self.max_thrust_cmd <= bound + 1e-9),
+            "thrust_within_bound": bool(self.max_thrust_cmd <= bound + 1e-9) if np.isfinite(bound) else None,
             "min_extraction_margin_m_s2": float(self.min_margin),
             "time_to_formation_1cm_s": time_below(fe, 0.01),
             "time_to_formation_1mm_s": time_below(fe, 0.001),

@@ -37,7 +37,7 @@ import numpy as np
 
 from .jit import njit
 from .quaternion import quat_inv, quat_mul, quat_normalize, rot_ned_to_body
-from .registry import LawDecl, Var, register, stable_law_id
+from .registry import LawDecl, Var, document_law, stable_law_id
 from .types import Estimate
 from .vec import ZERO3, add, axpy, cross, matTvec, matvec, scale, sub, v3
 
@@ -490,13 +490,13 @@ def link_rows_from_bus(law_id: int, bus_rows: np.ndarray, slots: np.ndarray, fir
 _Q = Var("Q", 4, "Q_j, body-to-NED (x, y, z, w)")
 _QE_JI = Var("qe_ji", 3, "vector part of q^e_ji, one per neighbour on the bus")
 _RIGID = {"body": "rigid-body", "beta": "none", "uses_velocity": False}
-FULL3_3 = register(LawDecl("full3.3", "(3.3)-(3.5)", (_Q, Var("omega", 3, "omega_j, FRD rad/s")),
+FULL3_3 = document_law(LawDecl("full3.3", "(3.3)-(3.5)", (_Q, Var("omega", 3, "omega_j, FRD rad/s")),
                            **{**_RIGID, "uses_velocity": True}, attitude_reference=True))
-FULL3_8 = register(LawDecl("full3.8", "(3.8), (3.5)", (_Q, Var("omega", 3, "omega_j, FRD rad/s")),
+FULL3_8 = document_law(LawDecl("full3.8", "(3.8), (3.5)", (_Q, Var("omega", 3, "omega_j, FRD rad/s")),
                            **{**_RIGID, "uses_velocity": True}))
-THM3_1 = register(LawDecl("thm3.1", "(3.11)-(3.21)", (_Q, _QE_JI), **_RIGID, attitude_reference=True))
-COR3_1 = register(LawDecl("cor3.1", "(3.11)-(3.21) with k_p = 0", (_Q, _QE_JI), **_RIGID, attitude_reference=True))
-THM3_2 = register(LawDecl("thm3.2", "(3.28)-(3.33)", (_Q, _QE_JI, Var("Qe", 4, "Q^e_j (x, y, z, w)")), **_RIGID))
-THM3_3 = register(LawDecl("thm3.3", "(3.38)-(3.44)", (_Q,), **_RIGID, attitude_reference=True))
-THM3_4 = register(LawDecl("thm3.4", "(3.38), (3.48)-(3.49)", (_Q,), **_RIGID))
-THM3_5 = register(LawDecl("thm3.5", "(3.53)-(3.57)", (_Q,), **_RIGID))
+THM3_1 = document_law(LawDecl("thm3.1", "(3.11)-(3.21)", (_Q, _QE_JI), **_RIGID, attitude_reference=True))
+COR3_1 = document_law(LawDecl("cor3.1", "(3.11)-(3.21) with k_p = 0", (_Q, _QE_JI), **_RIGID, attitude_reference=True))
+THM3_2 = document_law(LawDecl("thm3.2", "(3.28)-(3.33)", (_Q, _QE_JI, Var("Qe", 4, "Q^e_j (x, y, z, w)")), **_RIGID))
+THM3_3 = document_law(LawDecl("thm3.3", "(3.38)-(3.44)", (_Q,), **_RIGID, attitude_reference=True))
+THM3_4 = document_law(LawDecl("thm3.4", "(3.38), (3.48)-(3.49)", (_Q,), **_RIGID))
+THM3_5 = document_law(LawDecl("thm3.5", "(3.53)-(3.57)", (_Q,), **_RIGID))

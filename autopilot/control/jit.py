@@ -87,6 +87,39 @@ def cache_counts() -> tuple[int, int]:
     return loaded, compiled
 
 
+def reaching(py_funcs: set[Any]) -> list[Any]:
+    """The kernels compiled in this process that call any of ``py_funcs`` (python functions of
+    kernels), directly or through other kernels, as their globals are bound now."""
+    out = []
+    for d in KERNELS:
+        if not d.overloads:
+            continue
+        seen: set[Any] = set()
+        todo = [d.py_func]
+        while todo:
+            f = todo.pop()
+            if f in seen:
+                continue
+            seen.add(f)
+            todo.extend(_direct(f)[1])
+        if seen & py_funcs:
+            out.append(d)
+    return out
+
+
+def invalidate(kernels: list[Any]) -> None:
+    """Drop the compiled code of ``kernels`` (from :func:`reaching`, taken before a global they call
+    was rebound): each compiles again, or loads from the disk cache, at its next call, against the
+    globals bound then, under a stamp computed afresh."""
+    for d in kernels:
+        # numba's own steps of Dispatcher.recompile, less its flush of the disk cache and its compile
+        d._make_finalizer()()
+        d._reset_overloads()
+        cache_file = getattr(d._cache, "_cache_file", None)
+        if isinstance(cache_file, _StampedIndexFile):
+            cache_file._file = None
+
+
 # ---------------------------------------------------------------------------------------------
 # what a kernel reaches
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import attitude_sync, delayed, formation, tracking  # noqa: F401 (their declarations register the laws)
+from . import attitude_sync, delayed, formation, jit, tracking  # noqa: F401 (the declarations register the laws)
 from .jit import njit
 from .registry import REGISTRY, LawDecl
 from .types import AuxState, Estimate, Gains, Reference
@@ -33,6 +33,24 @@ _dispatch = REGISTRY.dispatch()
 evaluate = _dispatch.evaluate  # (law_id, aux, est, ref, nb, gains) -> LawOutput
 exchange_row = _dispatch.exchange_row  # (law_id, aux, est, ref, gains) -> row of MSG_DIM_MAX floats
 msg_dim = _dispatch.msg_dim  # (law_id) -> columns of the law's row
+
+
+def refresh() -> None:
+    """Take the dispatch of the laws registered now (after a user's law was registered): the
+    tables above gain it, ``evaluate``/``exchange_row``/``msg_dim`` are rebound, and every kernel
+    this process compiled against the old dispatch compiles (or loads) again at its next call."""
+    global _dispatch, evaluate, exchange_row, msg_dim
+    new = REGISTRY.dispatch()
+    if new is _dispatch:
+        return
+    old = {getattr(f, "py_func", f) for f in (evaluate, exchange_row, msg_dim)}
+    stale = jit.reaching(old) if jit.JIT_ENABLED else []
+    for d in sorted(REGISTRY.by_name.values(), key=lambda d: d.name):
+        (LAWS if d.body == "vtol" else SYNC_LAWS).setdefault(d.name, d)
+        ALL_LAWS.setdefault(d.name, d)
+    _dispatch = new
+    evaluate, exchange_row, msg_dim = new.evaluate, new.exchange_row, new.msg_dim
+    jit.invalidate(stale)
 
 
 def law_spec(name: str) -> LawDecl:

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import laws as _laws  # _laws.exchange_row: the dispatch of every registered law
 from .jit import njit
-from .laws import exchange_row
 from .types import GAIN_NAMES, AuxState, Estimate, Gains, Reference
 
 # Column order of a packed gains row (see pack_gains).
@@ -104,7 +104,7 @@ def exchange_all(
     r = unpack_ref(ref)
     for i in range(n):
         g = unpack_gains(gain_rows[i], inertia[i], k_omega_axis[i])
-        m = exchange_row(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, g)
+        m = _laws.exchange_row(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, g)
         for k in range(msg_dim):
             out[i, k] = m[k]
     return out

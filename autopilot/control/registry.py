@@ -14,6 +14,7 @@ Pure: no I/O but the generated file, no clock.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.util
 import os
@@ -26,7 +27,7 @@ from types import ModuleType
 from typing import Any
 
 from .jit import JIT_ENABLED, kernel_cache_dir
-from .types import AUX_NAMES, MSG_DIM_MAX
+from .types import AUX_NAMES, GAIN_NAMES, MSG_DIM_MAX
 
 BODIES = ("vtol", "rigid-body")
 DELAYS = ("none", "constant", "time-varying", "arbitrary-constant")
@@ -50,6 +51,25 @@ class Var:
 
 
 @dataclass(frozen=True)
+class GainDecl:
+    """One gain a law reads: a field of :class:`.types.Gains` (the document's symbols), its default
+    and range (inclusive), unit and meaning."""
+
+    name: str
+    default: float
+    min: float
+    max: float
+    unit: str = ""
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if self.name not in GAIN_NAMES:
+            raise ValueError(f"gain {self.name!r} is not a field of Gains (known: {', '.join(GAIN_NAMES)})")
+        if not self.min <= self.default <= self.max:
+            raise ValueError(f"gain {self.name}: default {self.default} outside [{self.min}, {self.max}]")
+
+
+@dataclass(frozen=True)
 class LawDecl:
     """Everything the product needs to know about one law.
 
@@ -58,8 +78,14 @@ class LawDecl:
     columns of the row (at most MSG_DIM_MAX in all). ``aux_states``: the AuxState fields the law
     integrates; ``position_states``: those that are positions (NED m), moved with a translation of
     the formation (the law is invariant under it) and with an air start. ``delays``: what the
-    theorem tolerates (one of DELAYS). ``dispatch_id``: for a rigid-body law, its number in
-    :mod:`.attitude_sync`'s own dispatch.
+    theorem tolerates (one of DELAYS). A rigid-body law has no functions here: Chapter 3's
+    ``attitude_sync.evaluate_sync`` dispatches on the same ids. ``gains``: the gains it reads, with defaults and ranges
+    (a scenario's missing gains take the defaults; one outside its range is refused).
+    ``conditions``: callables ``(scenario) -> list[Verdict]`` (:mod:`.conditions`), what
+    ``gcs formation check``, the runners and a vehicle's COMMIT run besides the graph and delay
+    checks every law gets; a law from outside the package that declares none flies only unchecked.
+    ``source``: "document" for the laws of the source document (their conditions are
+    :mod:`autopilot.spec.checks`'), else where the declaration was loaded from.
     """
 
     name: str
@@ -75,7 +101,9 @@ class LawDecl:
     formation: bool = True
     beta: str = "compensating"  # (5.14)-family or "plain" (5.51) with erratum 3; "none": Chapter 3
     attitude_reference: bool = False  # Chapter 3: tracks Q_d(t) (3.61)
-    dispatch_id: int | None = None
+    gains: tuple[GainDecl, ...] = ()
+    conditions: tuple[Callable[..., Any], ...] = ()
+    source: str = ""
     law_id: int = field(init=False)
 
     def __post_init__(self) -> None:
@@ -85,6 +113,9 @@ class LawDecl:
             raise ValueError(f"{where}: body {self.body!r} is not one of {BODIES}")
         if self.delays not in DELAYS:
             raise ValueError(f"{where}: delays {self.delays!r} is not one of {DELAYS}")
+        names = [g.name for g in self.gains]
+        if len(set(names)) != len(names):
+            raise ValueError(f"{where}: a gain is declared twice in {names}")
         if self.body == "vtol" and self.msg_dim > MSG_DIM_MAX:
             raise ValueError(f"{where}: exchanges {self.msg_dim} floats, more than a packet row holds "
                              f"({MSG_DIM_MAX})")
@@ -236,6 +267,11 @@ REGISTRY = Registry()
 def register(decl: LawDecl) -> LawDecl:
     """Add a law to the process's registry (see :meth:`Registry.register`)."""
     return REGISTRY.register(decl)
+
+
+def document_law(decl: LawDecl) -> LawDecl:
+    """Register one of the source document's laws (``source`` "document")."""
+    return REGISTRY.register(dataclasses.replace(decl, source="document"))
 
 
 def generated_path(module: ModuleType) -> Path | None:

@@ -17,7 +17,7 @@ from .auxiliary import theta_force, theta_force_accel, theta_force_rate
 from .extraction import extract, extraction_margin, thrust_rate_over_mass, xi_matrix, xi_matrix_dot
 from .jit import njit
 from .quaternion import rot_ned_to_body
-from .registry import LawDecl, register
+from .registry import LawDecl, document_law
 from .saturation import chi, h_diag, h_dot_diag
 from .types import MSG_ZERO, AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 from .vec import (
@@ -135,8 +135,8 @@ def thm4_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
 
 
 # ------------------------------------------------------------------------------------ declarations
-THM4_1 = register(LawDecl(
+THM4_1 = document_law(LawDecl(
     "thm4.1", "(4.12), (4.19)-(4.21), (4.26)", evaluate=thm4_1, exchange=exchange_none, formation=False))
-THM4_2 = register(LawDecl(
+THM4_2 = document_law(LawDecl(
     "thm4.2", "(4.27)-(4.41), (4.45)", evaluate=thm4_2, exchange=exchange_none, formation=False,
     uses_velocity=False, aux_states=("theta", "theta_dot", "psi", "xi_hat", "nu")))

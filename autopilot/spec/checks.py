@@ -28,7 +28,13 @@ def link_weight_sums(scn: Scenario) -> np.ndarray:
 
 
 def thrust_bound_n(scn: Scenario) -> float:
-    """The largest a-priori thrust bound (4.14)/(5.26)/(6.7) over the scenario's vehicles (N)."""
+    """The largest a-priori thrust bound (4.14)/(5.26)/(6.7) over the scenario's vehicles (N); for a
+    law from outside the package, the largest ``thrust_bound_n`` its declared conditions gave (NaN
+    if they give none)."""
+    if scn.law.source != "document":
+        declared = [float(v.values["thrust_bound_n"]) for v in scn.verdicts
+                    if isinstance(v.values.get("thrust_bound_n"), int | float)]
+        return max(declared) if declared else float("nan")
     acc = scn.reference.acc_sup_norm()
     weight_sum = link_weight_sums(scn)
     return max(cond.thrust_bound_n(v.gains.mass_kg, v.gains.gravity_m_s2, acc,
@@ -113,8 +119,51 @@ def torque_bounds_nm(scn: Scenario) -> list[float | None]:
             for vd in scn.verdicts if vd.name == "torque_bound"]
 
 
+def delay_verdicts(scn: Scenario) -> list[cond.Verdict]:
+    """The links' delays against what the law tolerates (its declaration's ``delays``)."""
+    law = scn.law
+    out = []
+    emus = [e for lk in scn.links for e in (lk.emu_ij, lk.emu_ji)]
+    # jitter makes a delay time-varying; loss is outside every theorem and is allowed everywhere
+    delay_kinds = {e.delay.kind for e in emus} | ({"jitter"} if any(e.jitter_s > 0 for e in emus) else set())
+    delayed = any(e.delay.bound_s() > 0 or e.jitter_s > 0 for e in emus)
+    if law.delays == "none" and delayed:
+        out.append(cond.Verdict("delay_free", law.equations, False,
+                                f"{law.name} assumes undelayed communication; use a Chapter 6 law for delays"))
+    if law.delays in ("constant", "arbitrary-constant") and delay_kinds - {"constant"}:
+        out.append(cond.Verdict("constant_delays", law.equations, False,
+                                f"{law.name} assumes constant delays; got {sorted(delay_kinds)} (use thm6.2)"))
+    return out
+
+
+def check_declared(scn: Scenario) -> list[cond.Verdict]:
+    """A law from outside the package: the graph, the delays, its declared gain ranges, then the
+    conditions it declares. One that declares none fails here (it flies only unchecked)."""
+    law = scn.law
+    out: list[cond.Verdict] = []
+    if law.formation and scn.n > 1:
+        out.append(cond.check_connected(scn.n, [(lk.i, lk.j) for lk in scn.links]))
+    out += delay_verdicts(scn)
+    for v in scn.vehicles:
+        for gd in law.gains:
+            value = float(getattr(v.gains, gd.name))
+            if not gd.min <= value <= gd.max:
+                out.append(cond.Verdict("gain_range", law.equations, False,
+                                        f"vehicle {v.vid}: {gd.name} = {value:g} outside the declared "
+                                        f"[{gd.min:g}, {gd.max:g}] {gd.unit}".rstrip()))
+    if not law.conditions:
+        out.append(cond.Verdict("conditions_declared", law.equations, False,
+                                f"law {law.name} ({law.source}) declares no conditions: nothing says it "
+                                "converges; fly it with --unchecked"))
+    for c in law.conditions:
+        out += list(c(scn))
+    return out
+
+
 def check_scenario(scn: Scenario) -> list[cond.Verdict]:
     """Every condition the chosen theorem needs, evaluated on the scenario's numbers."""
+    if scn.law.source != "document":
+        return check_declared(scn)
     if scn.rigid_body:
         return check_rigid_body(scn)
     out: list[cond.Verdict] = []
@@ -130,16 +179,7 @@ def check_scenario(scn: Scenario) -> list[cond.Verdict]:
         out.append(cond.Verdict("reference_rest", "(6.1)", rest,
                                 "Chapter 6 stabilises the formation at rest (v_d = 0)" if rest
                                 else "Chapter 6 laws stabilise at rest: formation.reference must be type 'rest'"))
-    emus = [e for lk in scn.links for e in (lk.emu_ij, lk.emu_ji)]
-    # jitter makes a delay time-varying; loss is outside every theorem and is allowed everywhere
-    delay_kinds = {e.delay.kind for e in emus} | ({"jitter"} if any(e.jitter_s > 0 for e in emus) else set())
-    delayed = any(e.delay.bound_s() > 0 or e.jitter_s > 0 for e in emus)
-    if law.delays == "none" and delayed:
-        out.append(cond.Verdict("delay_free", law.equations, False,
-                                f"{law.name} assumes undelayed communication; use a Chapter 6 law for delays"))
-    if law.delays in ("constant", "arbitrary-constant") and delay_kinds - {"constant"}:
-        out.append(cond.Verdict("constant_delays", law.equations, False,
-                                f"{law.name} assumes constant delays; got {sorted(delay_kinds)} (use thm6.2)"))
+    out += delay_verdicts(scn)
     for k, v in enumerate(scn.vehicles):
         g = v.gains
         tag = f"vehicle {v.vid}"

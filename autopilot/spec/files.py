@@ -35,6 +35,7 @@ from .sections import (
     parse_sim,
     parse_vehicle,
 )
+from .user_laws import load_law
 
 BUILTIN_PACKAGE = "autopilot.spec.builtin"
 VEHICLE_TYPES = ("vtol", "rigid-body")
@@ -111,9 +112,11 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         raise ScenarioError("formation", "is required (a mapping with law, gains, vehicles, links)")
     known_keys(fm, FORMATION_KEYS, "formation")
     law_name = fm.get("law")
-    if not isinstance(law_name, str) or law_name not in ALL_LAWS:
+    if not isinstance(law_name, str):
         raise ScenarioError("formation.law", f"unknown law {law_name!r}; known laws: {', '.join(ALL_LAWS)}")
-    law = ALL_LAWS[law_name]
+    # a user's law: ./file.py:Name relative to the scenario file, or an entry point
+    base_dir = Path(source).parent if source and Path(source).is_file() else None
+    law = load_law(law_name, base_dir)
     sim = parse_sim(data.get("sim"))
     duration = number(data, "duration_s", "", 40.0, lo=0, strict_lo=True)
     defaults = dict(mapping(data.get("vehicle"), "vehicle"))
@@ -140,6 +143,8 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         known_keys(defaults, {"mass_kg", "inertia_kg_m2", "gravity_m_s2", "max_thrust_n"}, "vehicle")
         reference = parse_reference(fm.get("reference"), "formation.reference")
         base_gains = parse_gains(fm.get("gains"), "formation.gains")
+        for gd in law.gains:  # a declared gain the file leaves out takes the declaration's default
+            base_gains.setdefault(gd.name, gd.default)
         vehicles = [parse_vehicle(k, v, defaults, base_gains, init_def, init_by_id.get(v["id"], {}), sim)
                     for k, v in enumerate(fm["vehicles"])]
     links, bound = parse_links(fm.get("links"), fm.get("latency"), ids)

@@ -33,7 +33,7 @@ def test_the_documents_fourteen_laws_plus_the_baselines_are_declared_once_with_i
         laws.law_spec("thm9.9")
 
 
-def _inputs(rng):
+def law_inputs(rng):
     aux = AuxState(*(rng.standard_normal(3) for _ in AuxState._fields))
     q = rng.standard_normal(4)
     est = Estimate(rng.standard_normal(3), rng.standard_normal(3), q / np.linalg.norm(q), rng.standard_normal(3))
@@ -51,7 +51,7 @@ def _flat(x) -> np.ndarray:
 
 
 def test_each_id_dispatches_to_its_own_declared_functions(rng):
-    aux, est, ref, nb, gains = _inputs(rng)
+    aux, est, ref, nb, gains = law_inputs(rng)
     for d in laws.LAWS.values():
         direct = _flat(d.evaluate(aux, est, ref, nb, gains))
         via = _flat(laws.evaluate(d.law_id, aux, est, ref, nb, gains))
@@ -62,7 +62,7 @@ def test_each_id_dispatches_to_its_own_declared_functions(rng):
 
 
 def test_an_unknown_id_runs_no_law(rng):
-    aux, est, ref, nb, gains = _inputs(rng)
+    aux, est, ref, nb, gains = law_inputs(rng)
     out = laws.evaluate(12345, aux, est, ref, nb, gains)
     assert math.isnan(out.thrust_n) and all(math.isnan(v) for v in out.torque_frd_nm)
     assert all(math.isnan(v) for v in laws.exchange_row(12345, aux, est, ref, gains))

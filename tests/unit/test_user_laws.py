@@ -1,0 +1,103 @@
+"""Laws from outside the package: a file named in the scenario (relative to it) is loaded,
+registered and checked by what it declares; a bad file is refused with the file, the line and
+the reason before anything flies."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from autopilot.control import laws
+from autopilot.spec import load_scenario
+from autopilot.spec.fields import ScenarioError
+from autopilot.spec.user_laws import is_file_reference, load_law
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "laws" / "pd_consensus.yaml"
+
+
+def _scenario_with(tmp_path: Path, law_ref: str, law_text: str | None = None, name: str = "mylaw.py") -> Path:
+    if law_text is not None:
+        (tmp_path / name).write_text(textwrap.dedent(law_text))
+    scn = EXAMPLE.read_text().replace("law: ./pd_consensus.py:PDConsensus", f"law: {law_ref}")
+    path = tmp_path / "formation.yaml"
+    path.write_text(scn)
+    return path
+
+
+def test_the_example_law_loads_from_its_file_registers_and_is_checked_by_its_declared_condition():
+    scn = load_scenario(str(EXAMPLE))
+    law = scn.law
+    assert law.name == "pd-consensus" and law.source == str(EXAMPLE.with_suffix(".py"))
+    assert laws.LAWS["pd-consensus"] is law and laws.law_spec("pd-consensus") is law
+    assert law.msg_dim == 9 and law.msg_fields == ("pos", "vel", "acc")
+    names = [v.name for v in scn.verdicts]
+    assert names.count("pd_consensus_force_bound") == 4 and "graph_connected" in names
+    assert all(v.passed for v in scn.verdicts), [v.detail for v in scn.verdicts if not v.passed]
+    # the declared defaults fill the gains the file leaves out
+    assert scn.vehicles[0].gains.k_q == 20.0 and scn.vehicles[0].gains.k_p == 0.2
+    # loading it again is the same law
+    assert load_scenario(str(EXAMPLE)).law is law
+
+
+def test_a_law_that_declares_no_conditions_is_refused_unless_unchecked(tmp_path):
+    text = (ROOT / "examples/laws/pd_consensus.py").read_text().replace(
+        "conditions=(force_bound_condition,),", "").replace('"pd-consensus"', '"pd-consensus-unchecked"')
+    path = _scenario_with(tmp_path, "./bare.py:PDConsensus", text, "bare.py")
+    scn = load_scenario(str(path))
+    bad = [v for v in scn.verdicts if not v.passed]
+    assert [v.name for v in bad] == ["conditions_declared"]
+    assert "declares no conditions" in bad[0].detail and "--unchecked" in bad[0].detail
+
+
+def test_a_gain_outside_its_declared_range_is_refused(tmp_path):
+    path = _scenario_with(tmp_path, str(ROOT / "examples/laws/pd_consensus.py") + ":PDConsensus")
+    path.write_text(path.read_text().replace("gains: {k_p: 0.2, k_v: 1.0}", "gains: {k_p: 0.2, k_v: 50.0}"))
+    bad = [v for v in load_scenario(str(path)).verdicts if not v.passed and v.name == "gain_range"]
+    assert len(bad) == 4 and "k_v = 50 outside the declared [0.01, 20]" in bad[0].detail
+
+
+@pytest.mark.parametrize("ref,text,match", [
+    ("./missing.py:Law", None, r"law file .*missing.py does not exist"),
+    ("./mylaw.py:Law", "x = 1\ndef f(:\n", r"mylaw.py:2: SyntaxError"),
+    ("./mylaw.py:Law", "import math\n\nraise RuntimeError('no ' + 'law')\n", r"mylaw.py:3: RuntimeError: no law"),
+    ("./mylaw.py:Law", "import not_a_module_here\n", r"mylaw.py:1: ModuleNotFoundError"),
+    ("./mylaw.py:Law", "Other = 1\n", r"mylaw.py has no 'Law'"),
+    ("./mylaw.py:Law", "Law = {'name': 'x'}\n", r"mylaw.py:Law is a dict, not a LawDecl"),
+    ("thm9.9", None, r"unknown law 'thm9.9'; known laws: .*thm5.1.*entry point of vtol_sitl.laws"),
+])
+def test_a_bad_law_reference_is_refused_with_file_line_and_reason(tmp_path, ref, text, match):
+    path = _scenario_with(tmp_path, ref, text)
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario(str(path))
+
+
+def test_a_law_named_like_a_document_law_is_refused(tmp_path):
+    text = (ROOT / "examples/laws/pd_consensus.py").read_text().replace('"pd-consensus"', '"thm5.1"')
+    path = _scenario_with(tmp_path, "./clash.py:PDConsensus", text, "clash.py")
+    with pytest.raises(ScenarioError, match="declares law 'thm5.1', which document already declares"):
+        load_scenario(str(path))
+
+
+def test_references():
+    assert is_file_reference("./my_law.py:MyLaw") and is_file_reference("/abs/x.py:L")
+    assert not is_file_reference("thm5.1") and not is_file_reference("x.py") and not is_file_reference("x.txt:L")
+    assert load_law("thm5.1") is laws.LAWS["thm5.1"]
+
+
+def test_a_law_registered_after_the_kernels_compiled_reaches_them(tmp_path, rng):
+    """A process that compiled the dispatch's callers (here laws.exchange) before a user's law was
+    registered runs the new law through them, not NaN (jit.invalidate after laws.refresh)."""
+    from tests.unit.test_registry import law_inputs
+
+    aux, est, ref, nb, gains = law_inputs(rng)
+    laws.exchange(laws.LAWS["thm5.1"].law_id, aux, est, ref, gains)  # compiled against today's dispatch
+    text = (ROOT / "examples/laws/pd_consensus.py").read_text().replace('"pd-consensus"', '"pd-late"')
+    law = load_scenario(str(_scenario_with(tmp_path, "./late.py:PDConsensus", text, "late.py"))).law
+    row = laws.exchange(law.law_id, aux, est, ref, gains)
+    assert list(row) == [*est.pos_ned_m, *est.vel_ned_m_s, *aux.memo]
+    out = laws.evaluate(law.law_id, aux, est, ref, nb, gains)
+    assert np.isfinite(out.thrust_n) and out.thrust_n > 0
