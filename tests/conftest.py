@@ -62,3 +62,17 @@ def rng() -> np.random.Generator:
 def random_quat(rng: np.random.Generator) -> np.ndarray:
     q = rng.standard_normal(4)
     return q / np.linalg.norm(q)
+
+
+@pytest.fixture
+def law_registry_restored():
+    """The laws a test registers (from files) are taken out again after it, and the dispatch is the
+    document's again: later tests then run against the same compiled dispatch whatever ran before."""
+    from autopilot.control import laws
+    from autopilot.control.registry import REGISTRY
+
+    before = set(REGISTRY.by_name)
+    yield
+    for name in set(REGISTRY.by_name) - before:
+        REGISTRY.unregister(name)
+    laws.refresh()

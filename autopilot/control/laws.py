@@ -45,9 +45,10 @@ def refresh() -> None:
         return
     old = {getattr(f, "py_func", f) for f in (evaluate, exchange_row, msg_dim)}
     stale = jit.reaching(old) if jit.JIT_ENABLED else []
-    for d in sorted(REGISTRY.by_name.values(), key=lambda d: d.name):
-        (LAWS if d.body == "vtol" else SYNC_LAWS).setdefault(d.name, d)
-        ALL_LAWS.setdefault(d.name, d)
+    for table, body in ((LAWS, "vtol"), (SYNC_LAWS, "rigid-body"), (ALL_LAWS, None)):
+        table.clear()  # in place: every module that imported a table sees the registry's laws
+        table.update({d.name: d for d in sorted(REGISTRY.by_name.values(), key=lambda d: d.name)
+                      if body is None or d.body == body})
     _dispatch = new
     evaluate, exchange_row, msg_dim = new.evaluate, new.exchange_row, new.msg_dim
     jit.invalidate(stale)

@@ -161,6 +161,18 @@ class Registry:
         self._dispatch = None
         return decl
 
+    def unregister(self, name: str) -> None:
+        """Take a law out (a test's, or one replaced by a new version of its file); the document's
+        laws stay. Call ``laws.refresh()`` after."""
+        decl = self.by_name.get(name)
+        if decl is None:
+            return
+        if decl.source == "document":
+            raise ValueError(f"law {name!r} is one of the document's: it stays registered")
+        del self.by_name[name]
+        del self.by_id[decl.law_id]
+        self._dispatch = None
+
     def get(self, name: str) -> LawDecl:
         try:
             return self.by_name[name]

@@ -6,11 +6,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from autopilot.spec import load_scenario
 from sim.batch import BatchRunner, generate
 from sim.runner import Runner
 
+pytestmark = pytest.mark.usefixtures("law_registry_restored")
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "laws" / "pd_consensus.yaml"
 
 

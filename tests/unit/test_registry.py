@@ -94,3 +94,15 @@ def test_a_bad_declaration_is_refused_with_the_reason():
     reg.register(LawDecl("mine", "(1)", **ok))
     with pytest.raises(ValueError, match="declared twice"):
         reg.register(LawDecl("mine", "(1)", **ok))
+
+
+def test_a_law_taken_out_again_leaves_the_documents_dispatch_as_it_was():
+    original = laws.evaluate
+    REGISTRY.register(LawDecl("tmp-law", "(1)", evaluate=thm4_1, exchange=exchange_none, formation=False))
+    laws.refresh()
+    assert laws.evaluate is not original and "tmp-law" in laws.LAWS
+    REGISTRY.unregister("tmp-law")
+    laws.refresh()
+    assert laws.evaluate is original and "tmp-law" not in laws.LAWS  # the same compiled dispatcher
+    with pytest.raises(ValueError, match="one of the document's"):
+        REGISTRY.unregister("thm5.1")

@@ -15,6 +15,7 @@ from autopilot.spec import load_scenario
 from autopilot.spec.fields import ScenarioError
 from autopilot.spec.user_laws import is_file_reference, load_law
 
+pytestmark = pytest.mark.usefixtures("law_registry_restored")
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "laws" / "pd_consensus.yaml"
 
