@@ -114,6 +114,8 @@ def start_swarm(
     vids = list(range(1, (n or 0) + 1))
     scn = None
     if scenario is not None:
+        if Path(scenario).is_file():  # the vehicles load it, and a law file beside it, from any directory
+            scenario = str(Path(scenario).resolve())
         scn = load_scenario(scenario, latency=latency)
         bad = [v for v in scn.verdicts if not v.passed]
         if bad:
@@ -148,6 +150,11 @@ def start_swarm(
     prefix, env = vehicle_command()
     zproc = sock = None
     if zygote:  # it loads (or compiles) every kernel before it forks the first vehicle
+        if scn is not None and scn.law.source != "document":
+            # a law from a file: the zygote preloads the document's dispatch, each vehicle takes the
+            # one with this law once it has loaded the file: compiled (or loaded) here first, so that
+            # the vehicles load it from the disk cache before the epoch
+            precompile(scn, state_dir)
         sock = zygote_socket_path(first_instance)
         zproc = start_zygote(state_dir, sock, prefix, env)
     else:

@@ -28,6 +28,7 @@ import inspect
 import os
 import sys
 import sysconfig
+import time
 import types
 from collections.abc import Callable
 from pathlib import Path
@@ -49,8 +50,10 @@ except ImportError:  # pragma: no cover - exercised only without numba
     _Dispatcher = ()
     JIT_ENABLED = False
 
-# older versions of a kernel kept per function (another checkout, a branch switched back to)
-KEEP_VERSIONS = 3
+# versions of a kernel kept per function (other checkouts, branches, the dispatch of other sets of
+# laws): those loaded or written in the last KEEP_DAYS days, at most KEEP_VERSIONS of them
+KEEP_VERSIONS = 12
+KEEP_DAYS = 14.0
 # every kernel made by njit, in definition order
 KERNELS: list[Any] = []
 
@@ -332,7 +335,13 @@ if JIT_ENABLED:
             return self._file
 
         def load(self, key: Any) -> Any:
-            return self._real().load(key)
+            data = self._real().load(key)
+            if data is not None:  # in use: the pruning keeps it
+                try:
+                    os.utime(self._real()._index_path)
+                except OSError:
+                    pass
+            return data
 
         def save(self, key: Any, data: Any) -> None:
             self._real().save(key, data)
@@ -342,11 +351,14 @@ if JIT_ENABLED:
             self._real().flush()
 
         def _prune(self) -> None:
-            """Keep the KEEP_VERSIONS newest versions of this kernel, drop older ones."""
+            """Drop this kernel's versions unused for KEEP_DAYS days, and all but the KEEP_VERSIONS
+            most recently used."""
             folder = Path(self._cache_path)
             mine = self._real()._index_name
             versions = sorted(folder.glob(f"{self._base}.*.nbi"), key=_mtime, reverse=True)
-            for index in [v for v in versions if v.name != mine][KEEP_VERSIONS - 1:]:
+            others = [v for v in versions if v.name != mine]
+            old = time.time() - KEEP_DAYS * 86400.0
+            for index in [v for k, v in enumerate(others) if k >= KEEP_VERSIONS - 1 or _mtime(v) < old]:
                 stem = index.name[: -len(".nbi")]
                 for f in [index, *folder.glob(f"{stem}.*.nbc")]:
                     try:

@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -129,6 +130,13 @@ def test_older_versions_are_pruned(tmp_path):
         assert _run(pkg, xdg)["value"][0] == 2.0 * (k + 2)
     indexes = list((xdg / "vtol-sitl" / "kernels").rglob("caller.outer-*.nbi"))
     assert 1 <= len(indexes) <= jit.KEEP_VERSIONS, [p.name for p in indexes]
+    # one unused for longer than KEEP_DAYS goes at the next save, the ones in use stay
+    stale = sorted(indexes, key=lambda p: p.stat().st_mtime)[0]
+    month_ago = time.time() - 30 * 86400
+    os.utime(stale, (month_ago, month_ago))
+    (pkg / "kpkg/consts.py").write_text("GAIN = 100.0\n")
+    assert _run(pkg, xdg)["value"][0] == 200.0
+    assert not stale.exists() and not list(stale.parent.glob(stale.name[:-4] + ".*.nbc"))
 
 
 def test_the_law_dispatch_reaches_the_laws_and_their_helpers():
