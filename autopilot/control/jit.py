@@ -28,7 +28,6 @@ import inspect
 import os
 import sys
 import sysconfig
-import time
 import types
 from collections.abc import Callable
 from pathlib import Path
@@ -357,7 +356,8 @@ if JIT_ENABLED:
             mine = self._real()._index_name
             versions = sorted(folder.glob(f"{self._base}.*.nbi"), key=_mtime, reverse=True)
             others = [v for v in versions if v.name != mine]
-            old = time.time() - KEEP_DAYS * 86400.0
+            # "now" is the version just written (no clock read here)
+            old = _mtime(folder / mine) - KEEP_DAYS * 86400.0
             for index in [v for k, v in enumerate(others) if k >= KEEP_VERSIONS - 1 or _mtime(v) < old]:
                 stem = index.name[: -len(".nbi")]
                 for f in [index, *folder.glob(f"{stem}.*.nbc")]:
