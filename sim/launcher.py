@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import autopilot
+from autopilot.control.jit import cache_root
 from autopilot.flight.params import write_durably
 from autopilot.spec import Scenario, load_scenario
 from autopilot.spec.rigid_body import check_start
@@ -392,8 +393,7 @@ def spawn_positions(n: int, layout: str = "line", spacing_m: float = SPAWN_SPACI
 
 def bytecode_cache_dir() -> Path:
     """Where vehicle processes keep their compiled bytecode: $XDG_CACHE_HOME/vtol-sitl/pycache."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "vtol-sitl" / "pycache"
+    return cache_root() / "pycache"
 
 
 def vehicle_command() -> tuple[list[str], dict[str, str]]:

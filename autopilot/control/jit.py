@@ -92,21 +92,7 @@ def cache_counts() -> tuple[int, int]:
 def reaching(py_funcs: set[Any]) -> list[Any]:
     """The kernels compiled in this process that call any of ``py_funcs`` (python functions of
     kernels), directly or through other kernels, as their globals are bound now."""
-    out = []
-    for d in KERNELS:
-        if not d.overloads:
-            continue
-        seen: set[Any] = set()
-        todo = [d.py_func]
-        while todo:
-            f = todo.pop()
-            if f in seen:
-                continue
-            seen.add(f)
-            todo.extend(_direct(f)[1])
-        if seen & py_funcs:
-            out.append(d)
-    return out
+    return [d for d in KERNELS if d.overloads and any(f in py_funcs for f, _ in _walk(d.py_func))]
 
 
 def invalidate(kernels: list[Any]) -> None:
@@ -244,9 +230,17 @@ def _direct(py_func: Callable[..., Any]) -> tuple[set[str], set[Any], list[str]]
 def kernel_sources(fn: Any) -> tuple[list[str], list[str]]:
     """(sorted source files, constant texts) that kernel ``fn`` (a dispatcher or its python
     function) reaches, through every kernel it calls."""
-    py_func = getattr(fn, "py_func", fn)
     files: set[str] = set()
     consts: list[str] = []
+    for f, (f_files, _, f_consts) in _walk(getattr(fn, "py_func", fn)):
+        files |= f_files
+        consts += [f"{f.__module__}.{f.__qualname__}:{c}" for c in f_consts]
+    return sorted(files), sorted(set(consts))
+
+
+def _walk(py_func: Callable[..., Any]):
+    """Every python function of a kernel that ``py_func`` reaches (itself first) with what it
+    reads directly (:func:`_direct`), each once."""
     seen: set[Any] = set()
     todo = [py_func]
     while todo:
@@ -254,11 +248,9 @@ def kernel_sources(fn: Any) -> tuple[list[str], list[str]]:
         if f in seen:
             continue
         seen.add(f)
-        f_files, callees, f_consts = _direct(f)
-        files |= f_files
-        consts += [f"{f.__module__}.{f.__qualname__}:{c}" for c in f_consts]
-        todo.extend(callees)
-    return sorted(files), sorted(set(consts))
+        direct = _direct(f)
+        yield f, direct
+        todo.extend(direct[1])
 
 
 _FILE_DIGESTS: dict[str, str] = {}

@@ -21,13 +21,21 @@ from .types import AuxState, Estimate, Gains, Reference
 # what a caller needs to know about one law (the declaration itself)
 LawSpec = LawDecl
 
-# by name (the order of every listing: the same whatever module was imported first)
-LAWS: dict[str, LawDecl] = {d.name: d for d in sorted(REGISTRY.by_name.values(), key=lambda d: d.name)
-                            if d.body == "vtol"}
-SYNC_LAWS: dict[str, LawDecl] = {d.name: d for d in sorted(REGISTRY.by_name.values(), key=lambda d: d.name)
-                                 if d.body == "rigid-body"}
-# every law by name, both bodies
-ALL_LAWS: dict[str, LawDecl] = {**LAWS, **SYNC_LAWS}
+# by name (the order of every listing: the same whatever module was imported first); VTOL laws,
+# Chapter 3's, and every law of both bodies. Filled by _fill_tables, kept in place by refresh().
+LAWS: dict[str, LawDecl] = {}
+SYNC_LAWS: dict[str, LawDecl] = {}
+ALL_LAWS: dict[str, LawDecl] = {}
+
+
+def _fill_tables() -> None:
+    for table, body in ((LAWS, "vtol"), (SYNC_LAWS, "rigid-body"), (ALL_LAWS, None)):
+        table.clear()  # in place: every module that imported a table sees the registry's laws
+        table.update({d.name: d for d in sorted(REGISTRY.by_name.values(), key=lambda d: d.name)
+                      if body is None or d.body == body})
+
+
+_fill_tables()
 
 _dispatch = REGISTRY.dispatch()
 evaluate = _dispatch.evaluate  # (law_id, aux, est, ref, nb, gains) -> LawOutput
@@ -45,10 +53,7 @@ def refresh() -> None:
         return
     old = {getattr(f, "py_func", f) for f in (evaluate, exchange_row, msg_dim)}
     stale = jit.reaching(old) if jit.JIT_ENABLED else []
-    for table, body in ((LAWS, "vtol"), (SYNC_LAWS, "rigid-body"), (ALL_LAWS, None)):
-        table.clear()  # in place: every module that imported a table sees the registry's laws
-        table.update({d.name: d for d in sorted(REGISTRY.by_name.values(), key=lambda d: d.name)
-                      if body is None or d.body == body})
+    _fill_tables()
     _dispatch = new
     evaluate, exchange_row, msg_dim = new.evaluate, new.exchange_row, new.msg_dim
     jit.invalidate(stale)

@@ -22,7 +22,6 @@ import sys
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -284,8 +283,3 @@ def register(decl: LawDecl) -> LawDecl:
 def document_law(decl: LawDecl) -> LawDecl:
     """Register one of the source document's laws (``source`` "document")."""
     return REGISTRY.register(dataclasses.replace(decl, source="document"))
-
-
-def generated_path(module: ModuleType) -> Path | None:
-    f = getattr(module, "__file__", None)
-    return None if f is None else Path(f)

@@ -66,7 +66,7 @@ def _adopt(obj: object, what: str, source: str) -> LawDecl:
         raise ScenarioError(FIELD, f"{what}: a rigid-body law from outside the package is not supported yet "
                             "(Chapter 3's dispatch is the package's own)")
     if obj.source != source:
-        obj = _with_source(obj, source)
+        obj = dataclasses.replace(obj, source=source)
     known = REGISTRY.by_name.get(obj.name)
     if known is not None:
         if known.source == source and known.evaluate is obj.evaluate and known.exchange is obj.exchange:
@@ -79,10 +79,6 @@ def _adopt(obj: object, what: str, source: str) -> LawDecl:
         raise ScenarioError(FIELD, f"{what}: {e}") from None
     laws.refresh()
     return obj
-
-
-def _with_source(decl: LawDecl, source: str) -> LawDecl:
-    return dataclasses.replace(decl, source=source)
 
 
 def load_law(ref: str, base_dir: Path | None = None) -> LawDecl:
