@@ -64,8 +64,9 @@ CASES = [
     # 50 ms behind the swarm's clock is held, not predicted, by its neighbours)
     ("thesis-5.1", 22, 1.0, (10, 15, 20)),
     ("thesis-5.3", 32, 1.0, (20, 26, 30)),
-    # the delayed formations at 4x: their links are 0.1 s or more behind, which the transport never is
-    ("thesis-6.1", 40, 4.0, (10, 20, 30, 40)),
+    # the delayed formations faster than real time: their links are 0.1 s or more behind, which the
+    # transport never is; 6.1, the most delay-sensitive, at 2x (at 4x its vehicles use 1.7 of 2 cores)
+    ("thesis-6.1", 40, 2.0, (10, 20, 30, 40)),
     ("thesis-6.2", 40, 4.0, (10, 20, 30, 40)),
     ("thesis-6.3", 40, 4.0, (10, 20, 30, 40)),
     ("thesis-6.4", 30, 4.0, (10, 20, 30)),

@@ -26,7 +26,9 @@ from sim.runner import Runner
 from tests.sitl.harness import bus_port, free_udp_port
 from tests.sitl.logs import formation_error, track
 
-SPEED = 4.0
+# 2x, not 4x: four vehicles at 4x keep each at a busy fraction of 0.43 (1.7 of the 2 cores) and on a
+# loaded CI machine the late bus samples lengthen 6.1's delays (40.6 mm against the runner's 29.2)
+SPEED = 2.0
 
 
 def _router(endpoint: str, creds: Path, log: Path) -> subprocess.Popen:
