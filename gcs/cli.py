@@ -78,8 +78,9 @@ def _suggest(file: str) -> dict[str, tuple[float, float]]:
 
     from .suggest import suggest_gains
 
-    data = yaml.safe_load((builtin_path(file) or Path(file)).read_text())
-    g = suggest_gains(data)
+    path = builtin_path(file) or Path(file)
+    data = yaml.safe_load(path.read_text())
+    g = suggest_gains(data, source=str(path))
     if not g:
         return {}
     g0 = data["formation"]["gains"]
@@ -375,7 +376,8 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_formation_upload(args: argparse.Namespace) -> int:
-    from autopilot.spec import ScenarioError, builtin_path, load_scenario
+    from autopilot.spec import ScenarioError, load_scenario
+    from autopilot.spec.files import upload_text
 
     from .formation import upload
 
@@ -392,8 +394,8 @@ def _cmd_formation_upload(args: argparse.Namespace) -> int:
         if sug:
             print("nearest gains that pass: " + ", ".join(f"{k} = {v:.4g} (was {g0:g})" for k, (v, g0) in sug.items()))
         return 2
-    path = builtin_path(args.file) or Path(args.file)
-    text = path.read_text()
+    # the file's law by name, with the version of its code here (the vehicles refuse another version)
+    text = upload_text(args.file)
     ids = [v.vid for v in scn.vehicles]
     link = _link(args)
     try:

@@ -19,13 +19,13 @@ GROUPS = (("k_p", "k_d"), ("k_q", "k_omega", "k_beta"), ("k_q", "k_beta"), ("l_p
 FACTORS = (0.5, 0.8, 1.25, 2.0)
 
 
-def _failures(data: dict, gains: dict[str, float]) -> int | None:
+def _failures(data: dict, gains: dict[str, float], source: str = "") -> int | None:
     from autopilot.spec import ScenarioError, parse_scenario
 
     d = copy.deepcopy(data)
     d["formation"]["gains"] = dict(gains)
     try:
-        scn = parse_scenario(d)
+        scn = parse_scenario(d, source=source)  # a law file is relative to the scenario's
     except (ScenarioError, ValueError):
         return None
     return sum(1 for v in scn.verdicts if not v.passed)
@@ -35,12 +35,13 @@ def _distance(g: dict[str, float], g0: dict[str, float]) -> float:
     return math.sqrt(sum(math.log(g[k] / g0[k]) ** 2 for k in g if g0.get(k, 0) > 0 and g[k] > 0))
 
 
-def suggest_gains(data: dict, max_steps: int = 40) -> dict[str, float] | None:
+def suggest_gains(data: dict, max_steps: int = 40, source: str = "") -> dict[str, float] | None:
     """Gains near ``data['formation']['gains']`` that pass every condition, or None if the failures
-    are not about gains (graph, offsets, law) or none was found."""
+    are not about gains (graph, offsets, law) or none was found. ``source``: the file ``data`` was
+    read from (a law file it names is relative to it)."""
     g0 = {k: float(v) for k, v in (data.get("formation", {}).get("gains") or {}).items()}
     free = [k for k in GAINS if g0.get(k, 0) > 0]
-    n0 = _failures(data, g0)
+    n0 = _failures(data, g0, source)
     if n0 is None or n0 == 0 or not free:
         return None
     g = dict(g0)
@@ -57,7 +58,7 @@ def suggest_gains(data: dict, max_steps: int = 40) -> dict[str, float] | None:
                 key_seen = tuple(round(math.log(cand[q]), 6) for q in free)
                 if key_seen in seen:  # never back to where the search has been
                     continue
-                nf = _failures(data, cand)
+                nf = _failures(data, cand, source)
                 if nf is None:
                     continue
                 key = (nf, _distance(cand, g0))
@@ -78,9 +79,9 @@ def suggest_gains(data: dict, max_steps: int = 40) -> dict[str, float] | None:
             mid = math.sqrt(lo * hi)
             cand = dict(g)
             cand[k] = mid
-            if _failures(data, cand) == 0:
+            if _failures(data, cand, source) == 0:
                 g, hi = cand, mid
             else:
                 lo = mid
     return {k: float(f"{v:.4g}") for k, v in g.items()} if _failures(data, {k: float(f"{v:.4g}") for k, v in
-                                                                          g.items()}) == 0 else g
+                                                                          g.items()}, source) == 0 else g

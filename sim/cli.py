@@ -240,7 +240,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
                                             ids=ids, epoch=args.epoch, first_instance=args.first_instance,
                                             latency=args.latency, start=args.start, spawn=args.spawn,
                                             spacing_m=args.spacing, bus_key=bus_key,
-                                            bus_credentials=creds, zygote=not args.no_zygote)
+                                            bus_credentials=creds, zygote=not args.no_zygote, laws=args.law)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
@@ -363,6 +363,9 @@ def main(argv: list[str] | None = None) -> int:
                                               "--router: each vehicle authenticates as vehicle-ID")
     up.add_argument("--respawn", action="store_true",
                     help="restart a vehicle that dies (it rejoins on the swarm's clock); sitl down stops them all")
+    up.add_argument("--law", action="append", default=[], metavar="FILE.py:NAME",
+                    help="a law from outside the package that every vehicle loads, so that a formation of it can "
+                         "be uploaded (gcs formation upload); a file or an entry point of vtol_sitl.laws; repeatable")
     up.add_argument("--no-log", action="store_true")
     up.add_argument("--no-zygote", action="store_true",
                     help="start each vehicle as an interpreter of its own (default: forked from one warmed-up "

@@ -26,6 +26,7 @@ from autopilot.control.jit import cache_root
 from autopilot.flight.params import write_durably
 from autopilot.spec import Scenario, load_scenario
 from autopilot.spec.rigid_body import check_start
+from autopilot.spec.user_laws import is_file_reference, load_law
 from autopilot.swarm import lockstep
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
@@ -94,6 +95,7 @@ def start_swarm(
     ids: list[int] | None = None, epoch: float | None = None, first_instance: int = 0,
     latency: str | None = None, start: str = "air", spawn: str = "line", spacing_m: float = SPAWN_SPACING_M,
     bus_key: Path | None = None, bus_credentials: Path | None = None, zygote: bool = True,
+    laws: list[str] | None = None,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
     """Start the processes; returns the members, their process objects (then the zygote's, if
     any: stop them all) and the formation epoch.
@@ -111,7 +113,11 @@ def start_swarm(
     scenario's initial states, formation at the epoch) or "ground" (on the ground, FORMATION
     entered from HOLD by command). Without a formation the vehicles spawn on a ``spawn`` layout
     ("line", "grid" or "point") ``spacing_m`` apart, each with its home there (a formation's
-    vehicles spawn below their initial positions)."""
+    vehicles spawn below their initial positions). ``laws``: laws from outside the package
+    (``FILE.py:NAME``, relative to the current directory, or entry points) that every vehicle
+    loads at start, so that formations of them can be uploaded; each is loaded here first, and a
+    bad one refused before any vehicle starts."""
+    laws = [law_reference(ref) for ref in laws or []]
     vids = list(range(1, (n or 0) + 1))
     scn = None
     if scenario is not None:
@@ -151,11 +157,11 @@ def start_swarm(
     prefix, env = vehicle_command()
     zproc = sock = None
     if zygote:  # it loads (or compiles) every kernel before it forks the first vehicle
-        if scn is not None and scn.law.source != "document":
+        if laws or (scn is not None and scn.law.source != "document"):
             # a law from a file: the zygote preloads the document's dispatch, each vehicle takes the
             # one with this law once it has loaded the file: compiled (or loaded) here first, so that
             # the vehicles load it from the disk cache before the epoch
-            precompile(scn, state_dir)
+            precompile(scn if scn is not None else "thesis-6.1", state_dir)
         sock = zygote_socket_path(first_instance)
         zproc = start_zygote(state_dir, sock, prefix, env)
     else:
@@ -180,6 +186,8 @@ def start_swarm(
             cmd += ["--bus-key", str(bus_key)]
         if bus_credentials is not None:
             cmd += ["--bus-credentials", str(bus_credentials)]
+        for ref in laws:
+            cmd += ["--law", ref]
         if scenario is not None:
             if router is not None:  # clients of the router: they meet only through it
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--bus-connect", router,
@@ -212,6 +220,16 @@ def start_swarm(
     if zproc is not None:
         procs.append(zproc)
     return members, procs, epoch
+
+
+def law_reference(ref: str) -> str:
+    """Load law ``ref`` here (a ScenarioError names the file, the line and what is wrong) and
+    return it as every vehicle can load it from any directory: a file's path made absolute."""
+    load_law(ref, Path.cwd())
+    if is_file_reference(ref):
+        file_part, _, attr = ref.rpartition(":")
+        return f"{Path(file_part).expanduser().resolve()}:{attr}"
+    return ref
 
 
 def zygote_socket_path(first_instance: int = 0) -> Path:

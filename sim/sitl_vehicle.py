@@ -31,6 +31,7 @@ from autopilot.mavlink.link import MavLink
 from autopilot.mavlink.signing import SigningKey
 from autopilot.spec import Realism, ScenarioError, load_scenario
 from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
+from autopilot.spec.user_laws import load_law
 from autopilot.swarm.auth import Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 from autopilot.vehicle import SIGNING_KEY_FILE, Vehicle, vehicle_state_dir
@@ -297,6 +298,9 @@ def main(argv: list[str] | None = None) -> int:
                          "open for MAVSDK, which cannot sign)")
     ap.add_argument("--latency", help="replace every link's latency: DELAY[,jitter=S][,loss=P][,burst=S] "
                                       "(DELAY: seconds or abs_sine:TAU[:OMEGA])")
+    ap.add_argument("--law", action="append", default=[], metavar="FILE.py:NAME",
+                    help="load this law (a file, or an entry point of vtol_sitl.laws) at start, so that a formation "
+                         "of it can be uploaded; repeatable")
     ap.add_argument("--zygote", type=Path, help=argparse.SUPPRESS)  # sim.zygote: fork vehicles from here
     args = ap.parse_args(argv)
     if args.zygote is not None:
@@ -312,6 +316,12 @@ def main(argv: list[str] | None = None) -> int:
                 if val is not None]
         if idle:
             ap.error(f"{', '.join(idle)} need --scenario")
+    for ref in args.law:  # before the vehicle: a formation uploaded before a restart may fly one of them
+        try:
+            load_law(ref, Path.cwd())
+        except ScenarioError as e:
+            print(f"autopilot: --law {ref}: {e}", file=sys.stderr)
+            return 2
     # a SIGTERM or SIGINT while the vehicle is being set up (sitl down right after sitl up) stops it
     # cleanly once it is built, not half-way with the default action
     early: list[int] = []

@@ -205,6 +205,11 @@ def _direct(py_func: Callable[..., Any]) -> tuple[set[str], set[Any], list[str]]
     def visit(value: Any, name: str, owner: types.ModuleType | None, depth: int = 0) -> None:
         if isinstance(value, _Dispatcher):
             callees.add(value.py_func)
+        elif not JIT_ENABLED and inspect.isfunction(value) and _counts(getattr(value, "__code__", None)
+                                                                      and value.__code__.co_filename):
+            # without numba the kernels are plain functions: follow them as the compiled ones are
+            # (the same files and constants, so the same law version, compiled or not)
+            callees.add(value)
         elif isinstance(value, types.ModuleType):
             files.add(getattr(value, "__file__", None) or "")
             if depth < 2 and _counts(getattr(value, "__file__", None)):
@@ -262,17 +267,32 @@ def _file_digest(path: str) -> str:
     return _FILE_DIGESTS[path]
 
 
-def kernel_stamp(fn: Any) -> str:
-    """The hash that addresses kernel ``fn``'s cache entry: the contents of every file it reaches
-    (not their paths: a copy of the same sources shares it), the constants it reads, the Python and
-    numba versions."""
+def _update(h: Any, fn: Any) -> None:
     files, consts = kernel_sources(fn)
-    h = hashlib.sha256()
-    h.update(f"{sys.version}\n{_numba.__version__ if _numba else ''}\n".encode())
     for digest in sorted(_file_digest(p) for p in files):
         h.update(digest.encode())
     for c in consts:
         h.update(c.encode())
+
+
+def kernel_stamp(fn: Any) -> str:
+    """The hash that addresses kernel ``fn``'s cache entry: the contents of every file it reaches
+    (not their paths: a copy of the same sources shares it), the constants it reads, the Python and
+    numba versions."""
+    h = hashlib.sha256()
+    h.update(f"{sys.version}\n{_numba.__version__ if _numba else ''}\n".encode())
+    _update(h, fn)
+    return h.hexdigest()
+
+
+def source_digest(*fns: Any) -> str:
+    """A hash of what kernels ``fns`` compute: the contents of every file they reach and the
+    constants they read, in order; unlike :func:`kernel_stamp` not the Python or numba version, nor
+    whether they are compiled (two hosts of other versions that run the same source agree)."""
+    h = hashlib.sha256()
+    for fn in fns:
+        _update(h, fn)
+        h.update(b"\n")
     return h.hexdigest()
 
 

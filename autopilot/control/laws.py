@@ -64,6 +64,24 @@ def law_spec(name: str) -> LawDecl:
     return REGISTRY.get(name)
 
 
+_VERSIONS: dict[tuple, int] = {}
+
+
+def law_version(decl: LawDecl) -> int:
+    """The version of a law's code: the first 32 bits of :func:`.jit.source_digest` of its two
+    functions (a VTOL law's ``evaluate`` and ``exchange``; Chapter 3's dispatch for a rigid-body
+    law), never 0. It travels with the law id in every bus packet and in a formation upload, so
+    that vehicles holding other sources of one law refuse each other (the same on every host and
+    numba version that has the same sources)."""
+    fns = ((decl.evaluate, decl.exchange) if decl.body == "vtol" else
+           (attitude_sync.evaluate_sync, attitude_sync.bus_row_into, attitude_sync.integrate_sync_aux))
+    key = (decl.name, *fns)
+    v = _VERSIONS.get(key)
+    if v is None:
+        v = _VERSIONS[key] = int(jit.source_digest(*fns)[:8], 16) or 1
+    return v
+
+
 @njit
 def exchange(law_id: int, aux: AuxState, est: Estimate, ref: Reference, gains: Gains) -> np.ndarray:
     """The exchanged variables as an array (msg_dim,) (see ``exchange_row``)."""

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from autopilot.control import attitude_sync as sync
+from autopilot.control.laws import law_version
 from autopilot.control.packed import exchange_all, pack_gains
 from autopilot.control.reference import SpinReference
 from autopilot.control.types import Estimate
@@ -35,7 +36,8 @@ LINKS_PERIOD_S = 0.05  # the links' states are updated this often (wall s): thre
 
 Warn = Callable[[str], None]  # reports a warning to the ground station (STATUSTEXT)
 # open_bus(swarm, scenario, vehicle_id, law_id, msg_dim, emulations {sysid: LinkEmulation}, listen,
-# connect, horizon_s, seed, mode) -> a bus session (autopilot.swarm.bus.FormationBus)
+# connect, horizon_s, seed, mode, key, credentials_dir, law_version) -> a bus session
+# (autopilot.swarm.bus.FormationBus)
 OpenBus = Callable[..., Any]
 
 
@@ -145,6 +147,7 @@ class FormationMember:
         self._next_links = 0.0
         self._late_seen: dict[int, int] = {}
         self._late_said: dict[int, float] = {}
+        self._version_said: dict[int, int] = {}  # neighbour -> the other law version last reported
         self.scn = None
         self.config: FormationConfig | None = None
         self.bus = None
@@ -213,7 +216,7 @@ class FormationMember:
             extra["extrapolate_s"] = 0.0
         self.bus = self.open_bus(e.swarm, scn.name, vehicle_id, bus_law_id, config.msg_dim, emus, e.listen,
                                  e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode, key=e.key,
-                                 credentials_dir=e.credentials_dir, **extra)
+                                 credentials_dir=e.credentials_dir, law_version=law_version(scn.law), **extra)
         self.scn = scn
         self.config = config
         self.links = dict.fromkeys(config.nb_sysids, WAITING)
@@ -349,6 +352,13 @@ class FormationMember:
             return
         self._next_links = wall_now + LINKS_PERIOD_S
         stale_s, lost_s = self.params["FORM_NB_STALE_T"], self.params["FORM_NB_LOST_T"]
+        for j, theirs in self.bus.other_versions.items():
+            if self._version_said.get(j) != theirs:  # said once per version heard
+                self._version_said[j] = theirs
+                text = (f"neighbour {j} flies law {self.scn.law.name} version {theirs:08x}, this vehicle "
+                        f"{self.bus.law_version:08x}: its samples are refused")
+                self.announced.append(text)
+                self.warn(text)
         for j, before in self.links.items():
             nbr = self.bus.neighbours[j]
             heard = nbr.stats.last_rx_wall
@@ -413,7 +423,7 @@ class FormationMember:
         b = self.bus
         return {
             "rx_bad": b.rx_bad, "rx_foreign": b.rx_foreign, "rx_invalid": b.rx_invalid, "rx_unauth": b.rx_unauth,
-            "rx_replay": b.rx_replay, "rx_future": b.rx_future,
+            "rx_replay": b.rx_replay, "rx_future": b.rx_future, "rx_other_version": b.rx_other_version,
             "latency": b.latency_percentiles(),
             "neighbours": {str(j): {"received": nb.stats.received, "late": nb.stats.late,
                                     "lost_emulated": nb.stats.lost_emulated, "starved": nb.line.starved}

@@ -34,6 +34,8 @@ class FormationServer:
             out = rx.on_upload(msg, now)
         elif t == "FORMATION_CHUNK":
             out = rx.on_chunk(msg, now)
+            while rx.refusals:
+                self.v.say(m.MAV_SEVERITY_WARNING, f"formation upload refused: {rx.refusals.pop(0)}")
         elif t == "FORMATION_COMMAND":
             out = [self.command(msg)]
         for o in out:

@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from autopilot.control.laws import ALL_LAWS
+from autopilot.control.laws import ALL_LAWS, law_version
 
 from . import rigid_body as rb
 from .checks import check_scenario
@@ -35,7 +35,7 @@ from .sections import (
     parse_sim,
     parse_vehicle,
 )
-from .user_laws import load_law
+from .user_laws import is_file_reference, load_law
 
 BUILTIN_PACKAGE = "autopilot.spec.builtin"
 VEHICLE_TYPES = ("vtol", "rigid-body")
@@ -91,6 +91,20 @@ def load_scenario(name_or_file: str, latency: str | None = None) -> Scenario:
     return parse_scenario(data, source=str(path))
 
 
+def upload_text(name_or_file: str) -> str:
+    """The text the ground station uploads for a built-in or a file: the file's own, with its law
+    named (a file's law by its declared name: the vehicles hold it, loaded with ``--law``) and the
+    version of the law's code here (``formation.law_version``, 8 hex digits), so that a vehicle
+    holding other sources of it refuses the formation with the reason."""
+    path = resolve(name_or_file)
+    data = parse_yaml(read_text(str(path)), str(path))
+    scn = parse_scenario(data, source=str(path))
+    fm = data["formation"]
+    fm["law"] = scn.law.name if is_file_reference(str(fm["law"])) else fm["law"]
+    fm["law_version"] = f"{law_version(scn.law):08x}"
+    return yaml.safe_dump(data, sort_keys=False)
+
+
 def parse_text(text: str | bytes, source: str = "upload") -> Scenario:
     """Scenario text (an uploaded formation) -> validated Scenario."""
     if isinstance(text, bytes):
@@ -98,11 +112,12 @@ def parse_text(text: str | bytes, source: str = "upload") -> Scenario:
             text = text.decode()
         except UnicodeDecodeError as e:
             raise ScenarioError("scenario", f"{source} is not UTF-8 text: {e}") from None
-    return parse_scenario(parse_yaml(text, source), source=source)
+    return parse_scenario(parse_yaml(text, source), source=source, sent=True)
 
 
-def parse_scenario(data: Any, source: str = "") -> Scenario:
-    """Validate a scenario mapping (already parsed YAML), section by section, and run the checks."""
+def parse_scenario(data: Any, source: str = "", sent: bool = False) -> Scenario:
+    """Validate a scenario mapping (already parsed YAML), section by section, and run the checks.
+    ``sent``: the text came from elsewhere (an upload): its law must be one this process holds."""
     if not isinstance(data, dict):
         raise ScenarioError("scenario", "the file must hold a mapping")
     check_finite(data, "")
@@ -115,8 +130,20 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
     if not isinstance(law_name, str):
         raise ScenarioError("formation.law", f"unknown law {law_name!r}; known laws: {', '.join(ALL_LAWS)}")
     # a user's law: ./file.py:Name relative to the scenario file, or an entry point
-    base_dir = Path(source).parent if source and Path(source).is_file() else None
-    law = load_law(law_name, base_dir)
+    base_dir = Path(source).parent if source and not sent and Path(source).is_file() else None
+    if sent and is_file_reference(law_name):
+        # an uploaded text never makes a vehicle import a file: it names a law the vehicle holds
+        raise ScenarioError("formation.law", f"a formation sent as text names its law, not a file ({law_name}): "
+                            "gcs formation upload sends the file's law by name and version, and each vehicle "
+                            "loads the file at start (--law)")
+    law = load_law(law_name, base_dir, here=not sent)
+    if "law_version" in fm:
+        theirs, ours = fm["law_version"], f"{law_version(law):08x}"
+        if not isinstance(theirs, str) or len(theirs) != 8 or any(c not in "0123456789abcdef" for c in theirs):
+            raise ScenarioError("formation.law_version", f"must be 8 lower-case hex digits, got {theirs!r}")
+        if theirs != ours:
+            raise ScenarioError("formation.law_version", f"law version {ours} here, {theirs} uploaded ({law.name}: "
+                                "other sources of the law; load the same file everywhere)")
     sim = parse_sim(data.get("sim"))
     duration = number(data, "duration_s", "", 40.0, lo=0, strict_lo=True)
     defaults = dict(mapping(data.get("vehicle"), "vehicle"))

@@ -40,7 +40,7 @@ def parse_names(data: dict, source_stem: str) -> tuple[str, str]:
     if not isinstance(desc, str):
         raise ScenarioError("description", f"must be text, got {desc!r}")
     return name, desc
-FORMATION_KEYS = {"law", "gains", "reference", "vehicles", "links", "offsets", "latency"}
+FORMATION_KEYS = {"law", "law_version", "gains", "reference", "vehicles", "links", "offsets", "latency"}
 
 
 @dataclass(frozen=True)

@@ -81,9 +81,10 @@ def _adopt(obj: object, what: str, source: str) -> LawDecl:
     return obj
 
 
-def load_law(ref: str, base_dir: Path | None = None) -> LawDecl:
+def load_law(ref: str, base_dir: Path | None = None, here: bool = True) -> LawDecl:
     """The law ``ref`` names: a registered law, ``path.py:Name`` (relative to ``base_dir``), or an
-    entry point of ``vtol_sitl.laws``; registered on first use. ScenarioError if none."""
+    entry point of ``vtol_sitl.laws``; registered on first use. ScenarioError if none (``here``
+    False: the name came from elsewhere, an upload, and the error says how to load the law)."""
     if ref in REGISTRY.by_name:
         return REGISTRY.by_name[ref]
     if is_file_reference(ref):
@@ -106,5 +107,8 @@ def load_law(ref: str, base_dir: Path | None = None) -> LawDecl:
                 raise ScenarioError(FIELD, f"entry point {ep.value} ({ENTRY_POINT_GROUP}): {type(e).__name__}: {e}"
                                     ) from None
             return _adopt(obj, f"entry point {ep.value}", f"entry point {ep.value}")
+    if not here:
+        raise ScenarioError(FIELD, f"no law {ref!r} on this vehicle: start it with --law FILE.py:NAME or install "
+                            f"the law (entry point {ENTRY_POINT_GROUP})")
     raise ScenarioError(FIELD, f"unknown law {ref!r}; known laws: {', '.join(REGISTRY.by_name)}, a file "
                         f"(./my_law.py:MyLaw) or an entry point of {ENTRY_POINT_GROUP}")

@@ -155,9 +155,11 @@ class FormationBus:
         self, swarm: str, formation: str, sysid: int, law_id: int, msg_dim: int,
         neighbours: dict[int, LinkEmulation], listen: list[str], connect: list[str], horizon_s: float,
         seed: int = 0, mode: str = "peer", key: Secret | None = None, credentials_dir: Path | None = None,
-        extrapolate_s: float = EXTRAPOLATE_S,
+        extrapolate_s: float = EXTRAPOLATE_S, law_version: int = 0,
     ) -> None:
-        """``key``: the swarm's key; every packet then carries its MAC and packets without a valid
+        """``law_version``: this vehicle's version of the law's code
+        (autopilot.control.laws.law_version); packets of the law at another version are refused
+        (``rx_other_version``). ``key``: the swarm's key; every packet then carries its MAC and packets without a valid
         one are refused (``rx_unauth``). ``credentials_dir``: the swarm's credentials directory
         (autopilot.swarm.credentials): this vehicle authenticates to the router as vehicle-SYSID.
         ``extrapolate_s``: how far past a neighbour's newest sample its values are predicted
@@ -167,6 +169,7 @@ class FormationBus:
         self.prefix = f"sitl/{swarm}/{formation}/state"
         self.sysid = sysid
         self.law_id = law_id
+        self.law_version = law_version
         self.msg_dim = msg_dim
         self.seq = 0
         self.neighbours = {j: Neighbour(j, msg_dim, emu, horizon_s, link_rng(seed, sysid, j), extrapolate_s)
@@ -174,6 +177,8 @@ class FormationBus:
         self.rx_bad = 0  # unparseable or wrong schema
         self.rx_foreign = 0  # from a vehicle that is not our neighbour in this formation
         self.rx_invalid = 0  # non-finite or impossible values, or the wrong law
+        self.rx_other_version = 0  # this law, at another version of its code (another source)
+        self.other_versions: dict[int, int] = {}  # sender -> the version it flies, when not ours
         self.rx_unauth = 0  # no valid MAC under the swarm's key
         self.rx_replay = 0  # not newer (sender's wall clock) than the sender's last packet
         self.rx_future = 0  # stamped more than FUTURE_BOUND_S of sim time ahead of this vehicle
@@ -219,13 +224,13 @@ class FormationBus:
     def publish(self, sim_t: np.ndarray, values: np.ndarray) -> None:
         """Send k samples (stamps (k,), values (k, d)) in one packet."""
         self.seq += 1
-        buf = encode(self.law_id, self.sysid, self.seq, time.time(), sim_t, values)
+        buf = encode(self.law_id, self.law_version, self.sysid, self.seq, time.time(), sim_t, values)
         self.publisher.put(buf if self.key is None else self.key.seal(buf))
 
     def drain(self, speed: float, now_sim: float = math.inf) -> int:
         """Validate queued samples and push them into the delay lines; returns how many were kept.
         In order: the swarm's MAC (with a key), the schema, the sender (a neighbour, under its own
-        key expression), newer than its last packet, the law and the values (finite, physically
+        key expression), newer than its last packet, the law and its version, the values (finite, physically
         possible), stamps no more than FUTURE_BOUND_S ahead of ``now_sim`` (this vehicle's sim time)
         and a send time no more than FUTURE_WALL_S ahead of its reception: one far-future packet
         would otherwise make every genuine one after it look stale or replayed."""
@@ -241,13 +246,18 @@ class FormationBus:
                     self.rx_unauth += 1
                     continue
             try:
-                law_id, sysid, _seq, wall_t, k, d, f = parse(payload)
+                law_id, law_version, sysid, _seq, wall_t, k, d, f = parse(payload)
             except BusFormatError:
                 self.rx_bad += 1
                 continue
             nb = self.neighbours.get(sysid)
             if nb is None or sysid != key_sysid:  # not a neighbour, or published under another's key
                 self.rx_foreign += 1
+                continue
+            if law_id == self.law_id and law_version != self.law_version:
+                self.rx_other_version += 1
+                self.other_versions[sysid] = law_version
+                nb.stats.dropped_bad += 1
                 continue
             w = d + 1
             stamps = f[0::w]

@@ -2,7 +2,7 @@
 
 A vehicle publishes, per batch of control periods, the variables its theorem exchanges: k samples
 of d float64 values, each stamped with the swarm's sim time (s), after a header (schema version,
-law id, sender sysid, sequence number, wall send time). Little-endian. :func:`parse` refuses what
+law id, law version, sender sysid, sequence number, wall send time). Little-endian. :func:`parse` refuses what
 is not such a packet (BusFormatError); :func:`plausible` refuses non-finite or absurd values.
 """
 
@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SCHEMA_VERSION = 2
-# version, law id (autopilot.control.registry.stable_law_id, 31 bits), sender sysid, seq, wall send
-# time (s), samples k, values per sample d; then k x (sim time, d values), little-endian float64
-_HEADER = struct.Struct("<BIHIdBB")
+SCHEMA_VERSION = 3
+# version, law id (autopilot.control.registry.stable_law_id, 31 bits), law version (32 bits of its
+# sources' hash: autopilot.control.laws.law_version), sender sysid, seq, wall send time (s), samples
+# k, values per sample d; then k x (sim time, d values), little-endian float64
+_HEADER = struct.Struct("<BIIHIdBB")
 MAX_ABS_VALUE = 1.0e5  # metres or m/s: anything larger is not a vehicle state
 
 
@@ -32,6 +33,7 @@ class Packet:
 
     sysid: int
     law_id: int
+    law_version: int
     seq: int
     wall_t: float
     sim_t: np.ndarray  # (k,)
@@ -49,32 +51,35 @@ def _floats(n: int) -> struct.Struct:
     return st
 
 
-def encode(law_id: int, sysid: int, seq: int, wall_t: float, sim_t: np.ndarray, values: np.ndarray) -> bytes:
-    """One packet of k time-stamped samples of d values (the batch a vehicle computed)."""
+def encode(law_id: int, law_version: int, sysid: int, seq: int, wall_t: float, sim_t: np.ndarray,
+           values: np.ndarray) -> bytes:
+    """One packet of k time-stamped samples of d values (the batch a vehicle computed) of law
+    ``law_id`` at ``law_version``."""
     rows = np.asarray(values, dtype=float).reshape(len(sim_t), -1).tolist()
     k, d = len(rows), len(rows[0]) if rows else 0
     # plain floats through struct: a handful of values per packet, where numpy's per-call cost dominates
     flat = [x for t, r in zip(np.asarray(sim_t, dtype=float).tolist(), rows, strict=True) for x in (t, *r)]
-    return _HEADER.pack(SCHEMA_VERSION, law_id, sysid, seq & 0xFFFFFFFF, wall_t, k, d) + _floats(len(flat)).pack(*flat)
+    return (_HEADER.pack(SCHEMA_VERSION, law_id, law_version, sysid, seq & 0xFFFFFFFF, wall_t, k, d)
+            + _floats(len(flat)).pack(*flat))
 
 
-def parse(buf: bytes) -> tuple[int, int, int, float, int, int, tuple[float, ...]]:
-    """(law_id, sysid, seq, wall_t, k, d, the k*(d+1) floats: stamp then d values per sample);
-    BusFormatError if the packet is malformed."""
+def parse(buf: bytes) -> tuple[int, int, int, int, float, int, int, tuple[float, ...]]:
+    """(law_id, law_version, sysid, seq, wall_t, k, d, the k*(d+1) floats: stamp then d values per
+    sample); BusFormatError if the packet is malformed."""
     if len(buf) < _HEADER.size:
         raise BusFormatError(f"short packet ({len(buf)} bytes)")
-    version, law_id, sysid, seq, wall_t, k, d = _HEADER.unpack_from(buf)
+    version, law_id, law_version, sysid, seq, wall_t, k, d = _HEADER.unpack_from(buf)
     if version != SCHEMA_VERSION:
         raise BusFormatError(f"schema version {version}, expected {SCHEMA_VERSION}")
     if k == 0 or len(buf) != _HEADER.size + 8 * k * (d + 1):
         raise BusFormatError(f"length {len(buf)} does not match {k} samples of {d} values")
-    return law_id, sysid, seq, wall_t, k, d, _floats(k * (d + 1)).unpack_from(buf, _HEADER.size)
+    return law_id, law_version, sysid, seq, wall_t, k, d, _floats(k * (d + 1)).unpack_from(buf, _HEADER.size)
 
 
 def decode(buf: bytes) -> Packet:
-    law_id, sysid, seq, wall_t, k, d, f = parse(buf)
+    law_id, law_version, sysid, seq, wall_t, k, d, f = parse(buf)
     body = np.array(f, dtype=float).reshape(k, d + 1)
-    return Packet(sysid, law_id, seq, wall_t, body[:, 0].copy(), body[:, 1:].copy())
+    return Packet(sysid, law_id, law_version, seq, wall_t, body[:, 0].copy(), body[:, 1:].copy())
 
 
 def plausible(stamps: Sequence[float], rows: Sequence[Sequence[float]]) -> bool:

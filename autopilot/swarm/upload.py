@@ -17,7 +17,7 @@ import zlib
 from dataclasses import dataclass, field
 
 from autopilot.dialect import vtol_formation as m
-from autopilot.spec import parse_text
+from autopilot.spec import ScenarioError, parse_text
 
 REQUEST_RETRY_S = 0.25
 MAX_RETRIES = 12
@@ -63,6 +63,7 @@ class FormationReceiver:
         self.transfer: Transfer | None = None
         self.staged: tuple[int, object, str] | None = None  # (version, scenario, text)
         self.active: tuple[int, object, str] | None = None
+        self.refusals: list[str] = []  # the reasons of refused uploads, in full, not yet reported
 
     def on_upload(self, msg, now: float) -> list:
         """FORMATION_UPLOAD: start (or restart) a transfer; returns the messages to send."""
@@ -90,11 +91,16 @@ class FormationReceiver:
         result, why, scn = self.validate(text)
         if result == m.FORMATION_RESULT_ACCEPTED:
             self.staged = (t.version, scn, text.decode())
+        else:
+            self.refusals.append(why)  # in full (the ACK carries 50 characters): the vehicle says it
         return [self._ack(t.version, m.FORMATION_STAGE_UPLOAD, result, why)]
 
     def validate(self, text: bytes) -> tuple[int, str, object]:
         try:
             scn = parse_text(text, source="upload")
+        except ScenarioError as e:
+            # the field is the ACK's 50 characters' worth least: the reason first when it is long
+            return m.FORMATION_RESULT_INVALID, str(e) if len(str(e)) <= 50 else f"{e.message} ({e.field})", None
         except ValueError as e:
             return m.FORMATION_RESULT_INVALID, str(e), None
         bad = [v for v in scn.verdicts if not v.passed]

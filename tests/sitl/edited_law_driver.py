@@ -20,12 +20,13 @@ import numpy as np
 def main(state: Path, bus_port: int, gcs_port: int, api_base: int) -> dict:
     import autopilot
     from autopilot.control.jit import cache_counts
+    from autopilot.control.laws import LAWS, law_version
     from autopilot.spec import load_scenario
     from sim.batch import BatchRunner, generate
     from sim.launcher import precompile, run_clock, start_swarm, stop_pids
     from sim.runner import Runner
 
-    out: dict = {"package": str(Path(autopilot.__file__).parent)}
+    out: dict = {"package": str(Path(autopilot.__file__).parent), "law_version": law_version(LAWS["thm5.1"])}
     t0 = time.perf_counter()
     out["runner_error_m"] = float(Runner(load_scenario("thesis-5.1")).run(5.0).summary["final_formation_error_m"])
     out["runner_s"] = time.perf_counter() - t0

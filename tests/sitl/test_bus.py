@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.control.laws import law_version
 from autopilot.spec import AIR_START_MIN_ALT_M, air_start_offset, load_scenario
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.packet import encode
@@ -128,6 +129,7 @@ def test_bad_bus_input_dropped_and_silent_neighbour_detected(tmp_path):
 
     name = "thesis-6.1"
     scn = load_scenario(name)
+    law, ver = scn.law.law_id, law_version(scn.law)  # what the vehicles' packets carry
     state = tmp_path / "swarm"
     gcs = free_udp_port()
     watcher = Client(gcs)
@@ -144,9 +146,9 @@ def test_bad_bus_input_dropped_and_silent_neighbour_detected(tmp_path):
         pub2 = intruder.declare_publisher(f"{key}/2")  # vehicle 1 listens to 2
         for k in range(50):
             pub2.put(b"\x01garbage")  # does not parse
-            pub2.put(encode(scn.law.law_id, 2, 10**6 + k, time.time(), np.array([1.0]), np.full((1, 6), np.nan)))  # NaN
-            pub2.put(encode(scn.law.law_id, 7, k, time.time(), np.array([1.0]), np.zeros((1, 6))))  # foreign sender
-            pub2.put(encode(scn.law.law_id, 2, k, time.time(), np.array([1.0]), np.full((1, 6), 1e9)))  # impossible
+            pub2.put(encode(law, ver, 2, 10**6 + k, time.time(), np.array([1.0]), np.full((1, 6), np.nan)))  # NaN
+            pub2.put(encode(law, ver, 7, k, time.time(), np.array([1.0]), np.zeros((1, 6))))  # foreign sender
+            pub2.put(encode(law, ver, 2, k, time.time(), np.array([1.0]), np.full((1, 6), 1e9)))  # impossible
             time.sleep(0.01)
         # vehicle 4 goes silent: its neighbour 2 must say so. The watcher has not read the four
         # vehicles' telemetry since the start: drain it, or a full socket buffer drops the text
@@ -305,6 +307,7 @@ def test_an_authenticated_bus_refuses_impersonation_and_a_future_stamp_freezes_n
 
     name, speed = "thesis-6.1", 4.0
     scn = load_scenario(name)
+    law, ver = scn.law.law_id, law_version(scn.law)  # what the vehicles' packets carry
     key_file = tmp_path / "swarm.key"
     write_key_file(key_file, "the swarm's passphrase")
     key = Secret.from_file(key_file)
@@ -322,13 +325,13 @@ def test_an_authenticated_bus_refuses_impersonation_and_a_future_stamp_freezes_n
         # without the key: plausible samples that would pull vehicle 1 off its slot, all refused
         for k in range(100):
             t_sim = (time.time() - epoch) * speed
-            pub2.put(encode(scn.law.law_id, 2, 10**6 + k, time.time(), np.array([t_sim]), np.full((1, 6), 5.0)))
+            pub2.put(encode(law, ver, 2, 10**6 + k, time.time(), np.array([t_sim]), np.full((1, 6), 5.0)))
             time.sleep(0.005)
         # with the key (a member turned hostile, or a bug): one sample stamped far ahead, and one
         # sent far ahead; both refused, and 2's genuine samples keep coming through
         t_sim = (time.time() - epoch) * speed
-        pub2.put(key.seal(encode(scn.law.law_id, 2, 1, time.time(), np.array([t_sim + 1e6]), np.zeros((1, 6)))))
-        pub2.put(key.seal(encode(scn.law.law_id, 2, 2, time.time() + 1e6, np.array([t_sim]), np.zeros((1, 6)))))
+        pub2.put(key.seal(encode(law, ver, 2, 1, time.time(), np.array([t_sim + 1e6]), np.zeros((1, 6)))))
+        pub2.put(key.seal(encode(law, ver, 2, 2, time.time() + 1e6, np.array([t_sim]), np.zeros((1, 6)))))
         t_attack = (time.time() - epoch) * speed
         while time.time() < epoch + 40.0 / speed + 0.5:
             assert all(p.poll() is None for p in procs)

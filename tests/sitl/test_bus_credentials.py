@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.control.laws import law_version
 from autopilot.spec import load_scenario
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials
@@ -59,6 +60,7 @@ def test_formation_through_an_authenticating_router_and_no_impersonation(tmp_pat
 
     name = "thesis-6.1"
     scn = load_scenario(name)
+    law, ver = scn.law.law_id, law_version(scn.law)  # what the vehicles' packets carry
     creds = tmp_path / "creds"
     made = make_credentials(creds, scn.n)
     assert {"ca", "router", "clock", "vehicle-1", "vehicle-4"} <= set(made)
@@ -98,7 +100,7 @@ def test_formation_through_an_authenticating_router_and_no_impersonation(tmp_pat
         def on_state(smp) -> None:
             k = str(smp.key_expr)
             if k.endswith("/state/2"):
-                heard["2"].append(parse(smp.payload.to_bytes())[2])
+                heard["2"].append(parse(smp.payload.to_bytes())[3])  # the sequence number
             else:
                 heard["probe"].append(1)
 
@@ -111,7 +113,7 @@ def test_formation_through_an_authenticating_router_and_no_impersonation(tmp_pat
         probe = thief.declare_publisher(f"sitl/{swarm}/probe/state/1")
         shifted = np.full((1, scn.law.msg_dim), 5.0)  # vehicle 2's state, 5 m off
         for k in range(200):
-            forged.put(encode(scn.law.law_id, 2, 10**8 + k, time.time(), np.array([(time.time() - epoch) * SPEED]),
+            forged.put(encode(law, ver, 2, 10**8 + k, time.time(), np.array([(time.time() - epoch) * SPEED]),
                               shifted))
             probe.put(b"probe")
             time.sleep(0.01)

@@ -60,11 +60,14 @@ def test_an_edited_law_flies_as_edited_in_the_runner_the_batch_and_the_vehicles(
     # chi scaled by 0.2: the same figure as SITL_NO_JIT=1 gives for that edit (14.4 m)
     assert edited["runner_error_m"] == pytest.approx(14.43, abs=0.05), edited
     assert edited["counts"][1] > 0
+    # a new version of the law (what its bus packets and uploads carry): vehicles of the old refuse it
+    assert edited["law_version"] != same["law_version"]
     assert edited["batch_error_m"] > 5 * same["batch_error_m"], (same, edited)
     assert edited["bus_error_m"] > 5 * same["bus_error_m"], (same, edited)
 
     again, wall_again = _fly(pkg, xdg, tmp_path / "again")
     assert again["counts"][1] == 0 and again["vehicle_counts"] == [0, 0, 0, 0], again
+    assert again["law_version"] == edited["law_version"]
     assert again["runner_error_m"] == edited["runner_error_m"] and again["bus_error_m"] == edited["bus_error_m"]
     print(f"unchanged {wall_same:.1f} s, after the one-line edit {wall_edited:.1f} s "
           f"(recompiled {edited['counts'][1]}), again {wall_again:.1f} s")

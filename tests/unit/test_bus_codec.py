@@ -15,19 +15,19 @@ from autopilot.swarm.packet import MAX_ABS_VALUE, BusFormatError, decode, encode
 def test_packet_round_trip_and_malformed():
     ts = np.array([1.0, 1.001, 1.002])
     vals = np.arange(18.0).reshape(3, 6)
-    p = decode(encode(6, 3, 42, 123.5, ts, vals))
-    assert (p.sysid, p.law_id, p.seq, p.wall_t) == (3, 6, 42, 123.5)
+    p = decode(encode(6, 0xDEADBEEF, 3, 42, 123.5, ts, vals))
+    assert (p.sysid, p.law_id, p.law_version, p.seq, p.wall_t) == (3, 6, 0xDEADBEEF, 42, 123.5)
     np.testing.assert_array_equal(p.sim_t, ts)
     np.testing.assert_array_equal(p.values, vals)
-    buf = encode(6, 3, 42, 123.5, ts, vals)
+    buf = encode(6, 1, 3, 42, 123.5, ts, vals)
     for bad in (b"", buf[:-1], b"\x09" + buf[1:]):
         with pytest.raises(BusFormatError):
             decode(bad)
 
 
 def test_plausibility_of_parsed_samples():
-    law, sysid, seq, wall, k, d, f = parse(encode(6, 3, 7, 1.5, np.array([0.0, 0.01]), np.ones((2, 3))))
-    assert (law, sysid, seq, wall, k, d) == (6, 3, 7, 1.5, 2, 3) and f == (0.0, 1, 1, 1, 0.01, 1, 1, 1)
+    law, version, sysid, seq, wall, k, d, f = parse(encode(6, 9, 3, 7, 1.5, np.array([0.0, 0.01]), np.ones((2, 3))))
+    assert (law, version, sysid, seq, wall, k, d) == (6, 9, 3, 7, 1.5, 2, 3) and f == (0.0, 1, 1, 1, 0.01, 1, 1, 1)
     assert plausible(f[0::4], (f[1:4], f[5:8]))
     for bad in (float("nan"), float("inf"), -float("inf"), 2 * MAX_ABS_VALUE, -2 * MAX_ABS_VALUE):
         assert not plausible((0.0,), ((1.0, bad, 2.0),)), bad
@@ -39,7 +39,7 @@ def _feed(emu: LinkEmulation, n: int = 20000) -> Neighbour:
     nb = Neighbour(2, 1, emu, horizon_s=1000.0, rng=np.random.default_rng(5))
     for k in range(n):
         t = 0.01 * k
-        nb.accept(decode(encode(1, 2, k, 0.0, np.array([t]), np.array([[t]]))), now_wall=0.0, speed=1.0)
+        nb.accept(decode(encode(1, 1, 2, k, 0.0, np.array([t]), np.array([[t]]))), now_wall=0.0, speed=1.0)
     return nb
 
 
@@ -95,7 +95,7 @@ def test_jitter_delays_the_stamps_and_late_samples_are_counted():
     assert stamps.mean() - original.mean() == pytest.approx(0.01, abs=0.002)
     assert stamps.min() >= 0.0 and stamps.max() <= original.max() + 0.02
     late = Neighbour(2, 1, LinkEmulation(delay=DelaySpec("constant", 0.001)), 1.0, np.random.default_rng(0))
-    late.accept(decode(encode(1, 2, 1, 0.0, np.array([2.0]), np.array([[0.0]]))), now_wall=0.01, speed=1.0)
+    late.accept(decode(encode(1, 1, 2, 1, 0.0, np.array([2.0]), np.array([[0.0]]))), now_wall=0.01, speed=1.0)
     assert late.stats.late == 1  # 10 ms of transport for a 1 ms target delay
 
 

@@ -9,6 +9,8 @@ import time
 import numpy as np
 import pytest
 
+from autopilot.control import laws
+from autopilot.control.registry import REGISTRY
 from autopilot.dialect import vtol_formation as m
 from autopilot.flight.member import FRESH, LINKS_PERIOD_S, LOST, STALE, WAITING
 from autopilot.flight.modes import Mode
@@ -26,8 +28,11 @@ def vehicle(make_vehicle):
     return v
 
 
-def _packet(law_id: int, sender: int, stamps: np.ndarray, values: np.ndarray) -> bytes:
-    return encode(law_id, sender, 1, time.time(), stamps, values)
+def _packet(law_id: int, sender: int, stamps: np.ndarray, values: np.ndarray, law_version: int | None = None) -> bytes:
+    """A neighbour's packet of ``law_id``, by default at the version of that law's code here."""
+    if law_version is None:
+        law_version = laws.law_version(REGISTRY.by_law_id(law_id))
+    return encode(law_id, law_version, sender, 1, time.time(), stamps, values)
 
 
 def test_member_takes_its_place_engages_and_leaves(vehicle):
@@ -70,10 +75,12 @@ def test_a_link_is_used_only_while_it_is_fresh(vehicle):
     values = np.repeat(stamps[:, None], f.msg_dim, axis=1)
     bus.inject(_packet(f.law_id, 1, stamps, values), f"{bus.prefix}/1")
     bus.inject(_packet(f.law_id, 1, stamps, values), f"{bus.prefix}/3")  # vehicle 1 speaking under 3's key
-    bus.inject(_packet(f.law_id + 1, 4, stamps, values), f"{bus.prefix}/4")  # another law's values
+    bus.inject(_packet(f.law_id + 1, 4, stamps, values, law_version=1), f"{bus.prefix}/4")  # another law's values
+    bus.inject(_packet(f.law_id, 1, stamps, values, law_version=bus.law_version ^ 1), f"{bus.prefix}/1")  # other code
     bus.inject(b"\x00junk", f"{bus.prefix}/4")
     bus.drain(1.0)
-    assert (bus.rx_foreign, bus.rx_bad, bus.rx_invalid) == (1, 1, 1)
+    assert (bus.rx_foreign, bus.rx_bad, bus.rx_invalid, bus.rx_other_version) == (1, 1, 1, 1)
+    assert bus.other_versions == {1: bus.law_version ^ 1}
     weight, nb = member.neighbour_inputs(np.array([0.05, 0.055]))
     r1 = f.nb_sysids.index(1)
     assert weight[r1] == 2.0 and np.count_nonzero(weight) == 1

@@ -76,7 +76,7 @@ def test_flies_with_its_neighbours_rows_from_the_bus(body2):
         r = np.zeros((1, 14))
         r[0, 0:4] = q
         r[0, 7] = 1.0  # Q^e_j = identity
-        bus.inject(encode(law, sender, 1, time.time(), np.array([0.0]), r), f"{bus.prefix}/{sender}")
+        bus.inject(encode(law, bus.law_version, sender, 1, time.time(), np.array([0.0]), r), f"{bus.prefix}/{sender}")
     v.formation_batch(20)
     assert np.linalg.norm(v.cmd[1:4]) > 1.0 and v.cmd[0] == 0.0
     assert bus.rx_invalid == 0 and all(nb.stats.received == 1 for nb in bus.neighbours.values())

@@ -102,3 +102,51 @@ def test_a_law_registered_after_the_kernels_compiled_reaches_them(tmp_path, rng)
     assert list(row) == [*est.pos_ned_m, *est.vel_ned_m_s, *aux.memo]
     out = laws.evaluate(law.law_id, aux, est, ref, nb, gains)
     assert np.isfinite(out.thrust_n) and out.thrust_n > 0
+
+
+def test_the_upload_names_a_file_law_and_its_version_and_a_vehicle_checks_both(tmp_path):
+    import yaml
+
+    from autopilot.spec.files import parse_text, upload_text
+
+    text = upload_text(str(EXAMPLE))
+    fm = yaml.safe_load(text)["formation"]
+    law = load_scenario(str(EXAMPLE)).law
+    assert fm["law"] == "pd-consensus" and fm["law_version"] == f"{laws.law_version(law):08x}"
+    assert parse_text(text).law is law  # a vehicle holding the law (loaded with --law) accepts it
+    # another version of the law: refused, both versions named
+    with pytest.raises(ScenarioError, match=r"law version [0-9a-f]{8} here, 0badc0de uploaded \(pd-consensus"):
+        parse_text(text.replace(fm["law_version"], "0badc0de"))
+    with pytest.raises(ScenarioError, match="8 lower-case hex digits"):
+        parse_text(text.replace(fm["law_version"], "xyz"))
+    # a text never makes the vehicle import a file, and a law it does not hold says how to load it
+    with pytest.raises(ScenarioError, match="names its law, not a file"):
+        parse_text(EXAMPLE.read_text())
+    with pytest.raises(ScenarioError, match="no law 'pd-other' on this vehicle: start it with --law"):
+        parse_text(text.replace("law: pd-consensus", "law: pd-other"))
+    # the document's laws carry their version too, and the same sources give the same on every host
+    doc = yaml.safe_load(upload_text("thesis-6.1"))["formation"]
+    assert doc["law"] == "thm6.1" and doc["law_version"] == f"{laws.law_version(laws.LAWS['thm6.1']):08x}"
+
+
+def test_the_law_version_follows_the_source_and_not_the_compiler(tmp_path):
+    """The version is a hash of the sources a law's code reaches (its callees' files included), the
+    same compiled or not; an edit of a file it reaches changes it."""
+    import subprocess
+    import sys
+
+    code = ("from autopilot.control import laws; d = laws.LAWS['thm5.1']; "
+            "print(f'{laws.law_version(d):08x}', f'{laws.law_version(laws.SYNC_LAWS[\"thm3.2\"]):08x}')")
+    env = {**__import__("os").environ, "PYTHONPATH": str(ROOT)}
+    jit = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    nojit = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                           env={**env, "SITL_NO_JIT": "1"})
+    assert jit.returncode == 0 and nojit.returncode == 0, jit.stderr + nojit.stderr
+    assert jit.stdout == nojit.stdout
+    here = f"{laws.law_version(laws.LAWS['thm5.1']):08x}"
+    assert jit.stdout.split()[0] == here
+    # saturation.py (chi of (2.33)) is reached through the law's callees: an edit there is a new version
+    from autopilot.control import jit as jit_mod
+
+    files, _ = jit_mod.kernel_sources(laws.LAWS["thm5.1"].evaluate)
+    assert any(f.endswith("saturation.py") for f in files)
