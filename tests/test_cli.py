@@ -145,3 +145,23 @@ def test_a_swarm_larger_than_the_machine_is_refused_with_the_reason(tmp_path: Pa
     r = _sitl("up", "-n", "250", "--state-dir", str(tmp_path / "s"), timeout=60)
     assert r.returncode == 2 and "need about" in r.stdout and "start fewer" in r.stdout, r.stdout
     assert not (tmp_path / "s" / "swarm.json").exists()
+
+
+def test_a_bad_law_file_is_refused_before_any_vehicle_starts(tmp_path: Path):
+    """sitl up --law and sitl up --formation with a law that numba cannot compile: the file, the line
+    and the reason, exit 2, and no process started (no vehicle output, no swarm.json)."""
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "examples/laws/pd_consensus.py").read_text()
+    bad = text.replace("    tom = thrust / gains.mass_kg\n", "    tom = thrust / gains.mass_kg + 'x'\n")
+    assert bad != text
+    (tmp_path / "pd_consensus.py").write_text(bad)
+    line = bad.splitlines().index("    tom = thrust / gains.mass_kg + 'x'") + 1
+    (tmp_path / "f.yaml").write_text((root / "examples/laws/pd_consensus.yaml").read_text())
+    for args in (["-n", "4", "--law", f"{tmp_path / 'pd_consensus.py'}:PDConsensus"],
+                 ["--formation", str(tmp_path / "f.yaml")]):
+        state = tmp_path / ("state" + args[0])
+        r = _sitl("up", *args, "--state-dir", str(state), "--duration", "5", timeout=120)
+        assert r.returncode == 2, r.stdout
+        flat = " ".join(r.stdout.split())
+        assert f"pd_consensus.py:{line}: pd_consensus, the law's evaluate: numba cannot compile it" in flat, r.stdout
+        assert not (state / "swarm.json").exists() and not list(state.glob("vehicle-*")), list(state.iterdir())

@@ -18,6 +18,7 @@ from importlib import metadata
 from pathlib import Path
 
 from autopilot.control import laws
+from autopilot.control.probe import LawProbeError, probe
 from autopilot.control.registry import REGISTRY, LawDecl
 
 from .fields import ScenarioError
@@ -73,6 +74,10 @@ def _adopt(obj: object, what: str, source: str) -> LawDecl:
             return known  # the same law, loaded again
         raise ScenarioError(FIELD, f"{what} declares law {obj.name!r}, which {known.source} already declares: "
                             "rename it")
+    try:
+        probe(obj)  # evaluated once, compiled as the callers will: the file and line of what is wrong
+    except LawProbeError as e:
+        raise ScenarioError(FIELD, f"{e} (law {obj.name!r}, {what})") from None
     try:
         REGISTRY.register(obj)
     except ValueError as e:

@@ -106,3 +106,18 @@ def test_a_law_taken_out_again_leaves_the_documents_dispatch_as_it_was():
     assert laws.evaluate is original and "tmp-law" not in laws.LAWS  # the same compiled dispatcher
     with pytest.raises(ValueError, match="one of the document's"):
         REGISTRY.unregister("thm5.1")
+
+
+def test_every_document_law_passes_the_probe_a_users_law_is_loaded_with():
+    from autopilot.control.probe import probe
+    from autopilot.spec import builtin_names, load_scenario
+
+    gains = {}  # the gains of a built-in formation of each law (the document's laws declare none yet)
+    for name in builtin_names():
+        scn = load_scenario(name)
+        if not scn.rigid_body:
+            gains.setdefault(scn.law.name, scn.vehicles[0].gains)
+    gains["classic"] = gains["thm5.1"]  # (5.23), compared with Theorem 5.1 on its square
+    assert set(gains) == set(laws.LAWS)
+    for d in laws.LAWS.values():
+        probe(d, gains[d.name])  # raises LawProbeError naming the file and line

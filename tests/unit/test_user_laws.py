@@ -150,3 +150,45 @@ def test_the_law_version_follows_the_source_and_not_the_compiler(tmp_path):
 
     files, _ = jit_mod.kernel_sources(laws.LAWS["thm5.1"].evaluate)
     assert any(f.endswith("saturation.py") for f in files)
+
+
+_EXAMPLE_LAW = (ROOT / "examples/laws/pd_consensus.py").read_text()
+
+
+@pytest.mark.parametrize("old,new,match", [
+    # numba cannot compile it: the line of the law's file that numba stopped at
+    ("    thrust, quat_d = extract(force, gains.mass_kg, g)\n",
+     "    thrust, quat_d = extract(force, gains.mass_kg, g)\n    force = sub(force, 'a string')\n",
+     r"mylaw.py:LINE: pd_consensus, the law's evaluate: numba cannot compile it: TypingError: No implementation "
+     r"of function .*sub.* >>> sub\(float64, unicode_type\)"),
+    ("def pd_consensus(aux, est, ref, nb, gains):", "def pd_consensus(aux, est, ref, gains):",
+     r"mylaw.py:LINE: pd_consensus\(aux, est, ref, gains\): the law's evaluate takes \(aux, est, ref, nb, gains\)"),
+    ("    tom = thrust / gains.mass_kg\n", "    thrust = thrust * math.nan\n    tom = thrust / gains.mass_kg\n",
+     r"mylaw.py:\d+: pd_consensus returns a non-finite thrust_n on the probe \(a vehicle hovering at rest"),
+    ('Var("acc", 3, "dv_j/dt, NED m/s^2")),', 'Var("acc", 3, "dv_j/dt, NED m/s^2"), Var("extra", 3)),',
+     r"mylaw.py:\d+: ValueError: law 'pd-consensus': exchanges 12 floats, more than a packet row holds \(9\)"),
+    ("    return msg9(est.pos_ned_m, est.vel_ned_m_s, aux.memo)\n",
+     "    return (est.pos_ned_m[0], est.pos_ned_m[1], est.pos_ned_m[2])\n",
+     r"mylaw.py:\d+: exchange returns 3 values: a law's exchange returns a row of 9, its declared 9 \(pos, vel, acc\)"),
+])
+def test_a_law_that_cannot_fly_is_refused_at_load_with_file_line_and_reason(tmp_path, old, new, match):
+    """Compiled and evaluated once when it is loaded, before anything flies it."""
+    assert old in _EXAMPLE_LAW
+    text = _EXAMPLE_LAW.replace(old, new)
+    # LINE: the line the change put there (the last of the new text)
+    if "LINE" in match:
+        match = match.replace("LINE", str(text.splitlines().index(new.rstrip("\n").splitlines()[-1]) + 1))
+    if not laws.jit.JIT_ENABLED and "numba cannot" in match:  # plain Python: the same line, numpy's error
+        match = match.split("numba cannot compile it")[0] + "it raises"
+    path = _scenario_with(tmp_path, "./mylaw.py:PDConsensus", text)
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario(str(path))
+    assert "pd-consensus" not in laws.LAWS  # nothing registered, nothing half-done
+
+
+@pytest.mark.skipif(not laws.jit.JIT_ENABLED, reason="without numba nothing is compiled")
+def test_a_law_function_that_is_not_compiled_is_refused(tmp_path):
+    text = _EXAMPLE_LAW.replace("@njit\ndef exchange(", "def exchange(")
+    path = _scenario_with(tmp_path, "./mylaw.py:PDConsensus", text)
+    with pytest.raises(ScenarioError, match=r"mylaw.py:\d+: exchange, the law's exchange, is not compiled: decorate"):
+        load_scenario(str(path))
