@@ -152,10 +152,11 @@ def test_a_bad_law_file_is_refused_before_any_vehicle_starts(tmp_path: Path):
     and the reason, exit 2, and no process started (no vehicle output, no swarm.json)."""
     root = Path(__file__).resolve().parents[1]
     text = (root / "examples/laws/pd_consensus.py").read_text()
-    bad = text.replace("    tom = thrust / gains.mass_kg\n", "    tom = thrust / gains.mass_kg + 'x'\n")
+    bad = text.replace("    acc, _ = acceleration_under(est, force, gains)\n",
+                       "    acc, _ = acceleration_under(est, force, gains)\n    k_p = k_p + 'x'\n")
     assert bad != text
     (tmp_path / "pd_consensus.py").write_text(bad)
-    line = bad.splitlines().index("    tom = thrust / gains.mass_kg + 'x'") + 1
+    line = bad.splitlines().index("    k_p = k_p + 'x'") + 1
     (tmp_path / "f.yaml").write_text((root / "examples/laws/pd_consensus.yaml").read_text())
     for args in (["-n", "4", "--law", f"{tmp_path / 'pd_consensus.py'}:PDConsensus"],
                  ["--formation", str(tmp_path / "f.yaml")]):

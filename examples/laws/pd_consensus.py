@@ -17,61 +17,53 @@ import math
 
 import numpy as np
 
-from autopilot.control.attitude import attitude_error, beta_and_rate, tracking_torque
-from autopilot.control.conditions import Verdict
-from autopilot.control.extraction import extract, extraction_margin, thrust_rate_over_mass, xi_matrix, xi_matrix_dot
-from autopilot.control.formation import msg9
-from autopilot.control.jit import njit
-from autopilot.control.quaternion import rot_ned_to_body
-from autopilot.control.registry import GainDecl, LawDecl, Var
-from autopilot.control.saturation import chi, h_diag, h_dot_diag
-from autopilot.control.types import AuxState, LawOutput
-from autopilot.control.vec import E3, ZERO3, add, axpy, cross, mat3, matTvec, matvec, mul, row3, scale, sub, v3
+from autopilot.control.api import (
+    ZERO3,
+    AuxState,
+    GainDecl,
+    LawDecl,
+    Var,
+    Verdict,
+    acceleration_under,
+    add,
+    chi,
+    coupling,
+    h_diag,
+    h_dot_diag,
+    jerk_under,
+    msg9,
+    mul,
+    njit,
+    rel_coupling,
+    scale,
+    sub,
+    vtol_output,
+)
 
 
 @njit
 def exchange(aux, est, ref, gains):
-    """(p_i, v_i, dv_i/dt of the last command)."""
+    """(p_i, v_i, dv_i/dt under the last command)."""
     return msg9(est.pos_ned_m, est.vel_ned_m_s, aux.memo)
 
 
 @njit
 def pd_consensus(aux, est, ref, nb, gains):
-    g = gains.gravity_m_s2
-    pos, vel = v3(est.pos_ned_m), v3(est.vel_ned_m_s)
-    r_body = rot_ned_to_body(est.quat_xyzw)
-    # this vehicle's acceleration under its last thrust (2.12), and the relative sums over neighbours
-    v_err = sub(vel, ref.vel_ned_m_s)
-    e, e_dot, e_ddot = ZERO3, ZERO3, ZERO3
-    for k in range(nb.weight.shape[0]):
-        w = nb.weight[k]
-        e = axpy(w, sub(sub(pos, row3(nb.msg, k, 0)), row3(nb.offset_ned_m, k, 0)), e)
-        e_dot = axpy(w, sub(vel, row3(nb.msg, k, 3)), e_dot)
-        e_ddot = axpy(-w, row3(nb.msg, k, 6), e_ddot)
-    force = sub(sub(ref.acc_ned_m_s2, scale(gains.k_p, e)), scale(gains.k_v, chi(v_err)))
-    thrust, quat_d = extract(force, gains.mass_kg, g)
-    tom = thrust / gains.mass_kg
-    b3 = matTvec(r_body, E3)
-    acc = axpy(-tom, b3, scale(g, E3))
-    e_ddot = axpy(nb.weight.sum(), acc, e_ddot)
+    k_p, k_v = gains.k_p, gains.k_v
+    v_err = sub(est.vel_ned_m_s, ref.vel_ned_m_s)
+    e = coupling(est.pos_ned_m, nb, 0)  # sum_j k_ij (p_i - p_j - delta_ij)
+    force = sub(sub(ref.acc_ned_m_s2, scale(k_p, e)), scale(k_v, chi(v_err)))
+    # F's rates: this vehicle's acceleration under the thrust F asks for, the neighbours' from the bus
+    acc, _ = acceleration_under(est, force, gains)
     v_err_dot = sub(acc, ref.acc_ned_m_s2)
-    force_dot = sub(sub(ref.jerk_ned_m_s3, scale(gains.k_p, e_dot)), scale(gains.k_v, mul(h_diag(v_err), v_err_dot)))
-    tom_dot = thrust_rate_over_mass(force, force_dot, g)
-    acc_dot = sub(scale(-tom_dot, b3), scale(tom, matTvec(r_body, cross(est.rate_frd_rad_s, E3))))
-    v_err_ddot = sub(acc_dot, ref.jerk_ned_m_s3)
+    e_dot = rel_coupling(est.vel_ned_m_s, nb, 3)
+    force_dot = sub(sub(ref.jerk_ned_m_s3, scale(k_p, e_dot)), scale(k_v, mul(h_diag(v_err), v_err_dot)))
+    v_err_ddot = sub(jerk_under(est, force, force_dot, gains), ref.jerk_ned_m_s3)
     chi_ddot = add(mul(h_dot_diag(v_err, v_err_dot), v_err_dot), mul(h_diag(v_err), v_err_ddot))
-    force_ddot = sub(sub(ref.snap_ned_m_s4, scale(gains.k_p, e_ddot)), scale(gains.k_v, chi_ddot))
-    xi_m = xi_matrix(force, g)
-    rate_d = matvec(xi_m, force_dot)
-    rate_d_dot = add(matvec(xi_matrix_dot(force, force_dot, g), force_dot), matvec(xi_m, force_ddot))
-    err, r_err, rate_err = attitude_error(est.quat_xyzw, est.rate_frd_rad_s, quat_d, rate_d)
-    beta, beta_dot = beta_and_rate(gains.k_beta, gains.k_q, tom, tom_dot, err, rate_err, r_body,
-                                   est.rate_frd_rad_s, v_err, v_err_dot)
-    torque = tracking_torque(mat3(gains.inertia_kg_m2), gains.k_q, gains.k_omega_axis, est.rate_frd_rad_s,
-                             err, r_err, rate_err, rate_d, rate_d_dot, beta, beta_dot)
+    force_ddot = sub(sub(ref.snap_ned_m_s4, scale(k_p, rel_coupling(acc, nb, 6))), scale(k_v, chi_ddot))
+    # Lemma 4.1 and the attitude loop, beta compensating the velocity error (5.24); memo: acc, sent
     rate = AuxState(ZERO3, ZERO3, ZERO3, ZERO3, ZERO3, ZERO3, ZERO3, acc)
-    return LawOutput(thrust, torque, force, quat_d, rate_d, sub(rate_err, beta), rate,
-                     extraction_margin(force, g))
+    return vtol_output(est, gains, force, force_dot, force_ddot, v_err, v_err_dot, rate)
 
 
 def force_bound_condition(scn) -> list[Verdict]:

@@ -38,9 +38,9 @@ def _law_dir(tmp_path: Path, name: str, edit: bool) -> Path:
     d.mkdir()
     src = (EXAMPLE / "pd_consensus.py").read_text()
     if edit:  # one line: the consensus twice as stiff
-        old = "scale(gains.k_p, e)), scale(gains.k_v, chi(v_err)))"
+        old = "scale(k_p, e)), scale(k_v, chi(v_err)))"
         assert old in src
-        src = src.replace(old, "scale(2.0 * gains.k_p, e)), scale(gains.k_v, chi(v_err)))")
+        src = src.replace(old, "scale(2.0 * k_p, e)), scale(k_v, chi(v_err)))")
     (d / "pd_consensus.py").write_text(src)
     data = yaml.safe_load((EXAMPLE / "pd_consensus.yaml").read_text())
     data["formation"]["reference"] = {"type": "rest"}
