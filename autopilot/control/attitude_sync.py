@@ -36,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .jit import njit
+from .law_conditions import RigidBody
 from .quaternion import quat_inv, quat_mul, quat_normalize, rot_ned_to_body
 from .registry import LawDecl, Var, document_law, stable_law_id
 from .types import Estimate
@@ -489,14 +490,32 @@ def link_rows_from_bus(law_id: int, bus_rows: np.ndarray, slots: np.ndarray, fir
 # dispatched by evaluate_sync on their registry ids (LAW_*); the bus row is bus_layout's
 _Q = Var("Q", 4, "Q_j, body-to-NED (x, y, z, w)")
 _QE_JI = Var("qe_ji", 3, "vector part of q^e_ji, one per neighbour on the bus")
+# Theorems 3.1-3.2 exchange their auxiliary states, whose consensus runs at lambda_i k^d_ij (120 1/s
+# in Section 3.7): a linear prediction of them past the newest sample drives it unstable (lockstep
+# steps of 20 ms, the bus at 8x); a held value is a delay, which that consensus (undelayed self
+# term) tolerates
+_HELD = {"predict_neighbours": False}
 _RIGID = {"body": "rigid-body", "beta": "none", "uses_velocity": False}
-FULL3_3 = document_law(LawDecl("full3.3", "(3.3)-(3.5)", (_Q, Var("omega", 3, "omega_j, FRD rad/s")),
-                           **{**_RIGID, "uses_velocity": True}, attitude_reference=True))
-FULL3_8 = document_law(LawDecl("full3.8", "(3.8), (3.5)", (_Q, Var("omega", 3, "omega_j, FRD rad/s")),
-                           **{**_RIGID, "uses_velocity": True}))
-THM3_1 = document_law(LawDecl("thm3.1", "(3.11)-(3.21)", (_Q, _QE_JI), **_RIGID, attitude_reference=True))
-COR3_1 = document_law(LawDecl("cor3.1", "(3.11)-(3.21) with k_p = 0", (_Q, _QE_JI), **_RIGID, attitude_reference=True))
-THM3_2 = document_law(LawDecl("thm3.2", "(3.28)-(3.33)", (_Q, _QE_JI, Var("Qe", 4, "Q^e_j (x, y, z, w)")), **_RIGID))
-THM3_3 = document_law(LawDecl("thm3.3", "(3.38)-(3.44)", (_Q,), **_RIGID, attitude_reference=True))
-THM3_4 = document_law(LawDecl("thm3.4", "(3.38), (3.48)-(3.49)", (_Q,), **_RIGID))
-THM3_5 = document_law(LawDecl("thm3.5", "(3.53)-(3.57)", (_Q,), **_RIGID))
+_OMEGA = Var("omega", 3, "omega_j, FRD rad/s")
+FULL3_3 = document_law(LawDecl("full3.3", "(3.3)-(3.5)", (_Q, _OMEGA), **{**_RIGID, "uses_velocity": True},
+                               attitude_reference=True, conditions=(
+                                   RigidBody(weight_d=True, positive=("k_p", "k_d"), gain_2_31=True),)))
+FULL3_8 = document_law(LawDecl("full3.8", "(3.8), (3.5)", (_Q, _OMEGA), **{**_RIGID, "uses_velocity": True},
+                               conditions=(RigidBody(tree=True, weight_d=True),)))
+THM3_1 = document_law(LawDecl("thm3.1", "(3.11)-(3.21)", (_Q, _QE_JI), **_RIGID, **_HELD, attitude_reference=True,
+                              conditions=(RigidBody(weight_d=True, positive=("k_p", "k_d", "lam", "lam_link"),
+                                                    gain_2_31=True, torque="(3.27)"),)))
+COR3_1 = document_law(LawDecl("cor3.1", "(3.11)-(3.21) with k_p = 0", (_Q, _QE_JI), **_RIGID, **_HELD,
+                              attitude_reference=True,
+                              conditions=(RigidBody(tree=True, weight_d=True, positive=("k_d", "lam", "lam_link"),
+                                                    k_p_zero=True, torque="(3.27)"),)))
+THM3_2 = document_law(LawDecl("thm3.2", "(3.28)-(3.33)", (_Q, _QE_JI, Var("Qe", 4, "Q^e_j (x, y, z, w)")), **_RIGID,
+                              **_HELD,
+                              conditions=(RigidBody(tree=True, weight_d=True, positive=("lam", "lam_link"),
+                                                    torque="(3.37)"),)))
+THM3_3 = document_law(LawDecl("thm3.3", "(3.38)-(3.44)", (_Q,), **_RIGID, attitude_reference=True,
+                              conditions=(RigidBody(positive=("k_p", "lam"), gain_2_31=True),)))
+THM3_4 = document_law(LawDecl("thm3.4", "(3.38), (3.48)-(3.49)", (_Q,), **_RIGID,
+                              conditions=(RigidBody(tree=True, positive=("lam",)),)))
+THM3_5 = document_law(LawDecl("thm3.5", "(3.53)-(3.57)", (_Q,), **_RIGID,
+                              conditions=(RigidBody(tree=True, positive=("lam",), set_i=True),)))

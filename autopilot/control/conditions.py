@@ -44,14 +44,6 @@ class Verdict:
         }
 
 
-def saturated_gain_sum(law: str, k_p: float, k_d: float, k_v: float = 0.0, weight_sum: float = 0.0) -> float:
-    """The coefficient S with |F - a_d| <= sqrt(3) sigma_b S: k_p + k_d, or for the classical law
-    (5.25) k_v + sum_j k_ij (it grows with the neighbours)."""
-    if law == "classic":
-        return k_v + weight_sum
-    return k_p + k_d
-
-
 def check_assumption_4_1(
     ref: HarmonicReference, sat_sum: float, gravity: float, sigma_b: float = SIGMA_BOUND
 ) -> Verdict:
@@ -319,21 +311,9 @@ def check_gain_2_31(k_p: float, weight_sum: float) -> Verdict:
                    {"k_p": k_p, "twice_weight_sum": 2.0 * weight_sum})
 
 
-def torque_bound_nm(law: str, inertia_norm: float, rate_sup: float, rate_dot_sup: float, k_p: float, k_d: float,
-                    weight_p_sum: float, weight_d_sum: float) -> float | None:
-    """The a-priori bound on |Gamma_i| (N m): (3.27) for Theorem 3.1 / Corollary 3.1,
-    ``|J|(varrho + rho^2) + k_p + k_d + sum_j (k^p_ij + 2 k^d_ij)``; (3.37) for Theorem 3.2,
-    ``sum_j (k^p_ij + 3 k^d_ij)``; None for the laws the chapter bounds only through the run."""
-    if law in ("thm3.1", "cor3.1"):
-        return inertia_norm * (rate_dot_sup + rate_sup**2) + k_p + k_d + weight_p_sum + 2.0 * weight_d_sum
-    if law == "thm3.2":
-        return weight_p_sum + 3.0 * weight_d_sum
-    return None
-
-
-def check_torque_bound(law: str, bound_nm: float | None, max_torque_nm: float | None) -> Verdict:
-    """The a-priori torque bound against the actuators' limit (None: no limit declared)."""
-    eq = {"thm3.2": "(3.37)"}.get(law, "(3.27)")
+def check_torque_bound(law: str, eq: str, bound_nm: float | None, max_torque_nm: float | None) -> Verdict:
+    """Law ``law``'s a-priori torque bound (equation ``eq``; None: it has none) against the
+    actuators' limit (None: no limit declared)."""
     values = {"torque_bound_nm": bound_nm if bound_nm is not None else "none",
               "max_torque_nm": max_torque_nm if max_torque_nm is not None else "none"}
     if bound_nm is None:

@@ -29,6 +29,7 @@ from .extraction import (
     xi_matrix_dot,
 )
 from .jit import njit
+from .law_conditions import Translational
 from .quaternion import rot_ned_to_body
 from .registry import LawDecl, Var, document_law
 from .saturation import chi, h_diag, h_dot_diag
@@ -348,18 +349,20 @@ def classical(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gain
 # ------------------------------------------------------------------------------------ declarations
 THM5_1 = document_law(LawDecl(
     "thm5.1", "(5.4)-(5.16), (5.22)", (Var("xi", 3, "p~ - theta (5.6), NED m"), Var("z", 3, "v~ - theta_dot, NED m/s")),
-    thm5_1, exchange_thm5_1, aux_states=("theta", "theta_dot")))
+    thm5_1, exchange_thm5_1, aux_states=("theta", "theta_dot"), conditions=(Translational(),)))
 THM5_2 = document_law(LawDecl(
     "thm5.2", "(5.27)-(5.37)",
     (Var("xi", 3, "p~ - theta, NED m"), Var("upsilon_omega", 3, "Upsilon^T Omega of the last step"),
      Var("zeta", 3, "z_hat + L_v xi~ of (5.35), NED m/s")),
     thm5_2, exchange_thm5_2, uses_velocity=False, aux_states=("theta", "theta_dot", "psi", "xi_hat", "nu"),
     # psi of (5.28) integrates v_d + k_psi (xi - psi); xi_hat estimates xi: both are positions
-    position_states=("psi", "xi_hat")))
+    position_states=("psi", "xi_hat"), conditions=(Translational(observer="(5.38)"),)))
 THM5_3 = document_law(LawDecl(
     "thm5.3", "(5.42)-(5.51)", (Var("xi", 3, "(5.45), NED m"),), thm5_3, exchange_thm5_3, uses_velocity=False,
-    beta="plain", aux_states=("theta", "theta_dot", "alpha", "alpha_dot", "psi"), position_states=("psi",)))
+    beta="plain", aux_states=("theta", "theta_dot", "alpha", "alpha_dot", "psi"), position_states=("psi",),
+    conditions=(Translational(),)))
 CLASSIC = document_law(LawDecl(
     "classic", "(5.23)-(5.24)",
     (Var("pos", 3, "p_j, NED m"), Var("vel", 3, "v_j, NED m/s"), Var("acc", 3, "dv_j/dt, NED m/s^2")),
-    classical, exchange_classical))
+    classical, exchange_classical,
+    conditions=(Translational(gain_sum="k_v+weights"),)))  # (5.25): S grows with the neighbours

@@ -83,8 +83,10 @@ class LawDecl:
     ``conditions``: callables ``(scenario) -> list[Verdict]`` (:mod:`.conditions`), what
     ``gcs formation check``, the runners and a vehicle's COMMIT run besides the graph and delay
     checks every law gets; a law from outside the package that declares none flies only unchecked.
+    ``predict_neighbours``: a neighbour's values are predicted linearly past its newest sample
+    (False: held, for a law whose exchanged states' consensus a prediction destabilises).
     ``source``: "document" for the laws of the source document (their conditions are
-    :mod:`autopilot.spec.checks`'), else where the declaration was loaded from.
+    :mod:`.law_conditions`'), else where the declaration was loaded from.
     """
 
     name: str
@@ -100,6 +102,7 @@ class LawDecl:
     formation: bool = True
     beta: str = "compensating"  # (5.14)-family or "plain" (5.51) with erratum 3; "none": Chapter 3
     attitude_reference: bool = False  # Chapter 3: tracks Q_d(t) (3.61)
+    predict_neighbours: bool = True
     gains: tuple[GainDecl, ...] = ()
     conditions: tuple[Callable[..., Any], ...] = ()
     source: str = ""

@@ -16,6 +16,7 @@ from .attitude import attitude_error, beta_and_rate, thrust_perturbation, tracki
 from .auxiliary import theta_force, theta_force_accel, theta_force_rate
 from .extraction import extract, extraction_margin, thrust_rate_over_mass, xi_matrix, xi_matrix_dot
 from .jit import njit
+from .law_conditions import Translational
 from .quaternion import rot_ned_to_body
 from .registry import LawDecl, document_law
 from .saturation import chi, h_diag, h_dot_diag
@@ -136,7 +137,9 @@ def thm4_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
 
 # ------------------------------------------------------------------------------------ declarations
 THM4_1 = document_law(LawDecl(
-    "thm4.1", "(4.12), (4.19)-(4.21), (4.26)", evaluate=thm4_1, exchange=exchange_none, formation=False))
+    "thm4.1", "(4.12), (4.19)-(4.21), (4.26)", evaluate=thm4_1, exchange=exchange_none, formation=False,
+    conditions=(Translational(),)))
 THM4_2 = document_law(LawDecl(
     "thm4.2", "(4.27)-(4.41), (4.45)", evaluate=thm4_2, exchange=exchange_none, formation=False,
-    uses_velocity=False, aux_states=("theta", "theta_dot", "psi", "xi_hat", "nu")))
+    uses_velocity=False, aux_states=("theta", "theta_dot", "psi", "xi_hat", "nu"),
+    conditions=(Translational(observer="(4.42)"),)))

@@ -208,11 +208,7 @@ class FormationMember:
         self.close()
         e = self.endpoints
         extra = {}
-        if "qe_ji" in scn.law.msg_fields:
-            # Theorems 3.1-3.2 exchange their auxiliary states, whose consensus runs at lambda_i k^d_ij
-            # (120 1/s in Section 3.7): a linear prediction of them past the newest sample drives it
-            # unstable (lockstep steps of 20 ms, the bus at 8x), a held value is a delay, which that
-            # consensus (undelayed self term) tolerates
+        if not scn.law.predict_neighbours:  # held, not predicted (Theorems 3.1-3.2: the declaration says why)
             extra["extrapolate_s"] = 0.0
         self.bus = self.open_bus(e.swarm, scn.name, vehicle_id, bus_law_id, config.msg_dim, emus, e.listen,
                                  e.connect, scn.delay_bound_s + 1.0, seed=scn.realism.seed, mode=e.mode, key=e.key,
