@@ -42,7 +42,7 @@ from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe, ma
 from .flight.geofence import Fence
 from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
-from .flight.params import ParamStore, write_durably
+from .flight.params import ParamStore, gain_param, write_durably
 from .flight.plant import Plant
 from .mavlink import commands, streams
 from .mavlink.formation import FormationServer
@@ -197,15 +197,15 @@ class Vehicle:
         self.ctrl_rate = p["CTL_RATE_HZ"]
         self.dt_ctrl = 1.0 / self.ctrl_rate
         self.n_sub = max(1, int(round(PHYSICS_RATE_HZ / self.ctrl_rate)))
-        self.law_id = LAWS["thm4.1" if int(p["CTL_LAW"]) == 1 else "thm4.2"].law_id
+        law = LAWS["thm4.1" if int(p["CTL_LAW"]) == 1 else "thm4.2"]
+        self.law_id = law.law_id
         j = np.diag(self.body.inertia_kg_m2)
         axis = (cond.matched_rate_gain(p["CTL_KOMEGA"], j, self.dt_ctrl) if p["CTL_DAMP_MATCH"] else
                 np.full(3, p["CTL_KOMEGA"]))
-        self.gains = make_gains(
-            self.body.mass_kg, self.body.inertia_kg_m2, self.body.gravity_m_s2, axis, k_p=p["CTL_KP"], k_d=p["CTL_KD"],
-            k_q=p["CTL_KQ"], k_omega=p["CTL_KOMEGA"], k_beta=p["CTL_KBETA"], k_r=p["CTL_KR"], k_v=p["CTL_KV"],
-            k_psi=p["CTL_KPSI"], l_p=p["CTL_LP"], l_v=p["CTL_LV"],
-        )
+        # every declared gain of either tracking law from its CTL_* parameter (the unused ones too:
+        # the packed gain row is the same whichever law flies)
+        self.gains = make_gains(self.body.mass_kg, self.body.inertia_kg_m2, self.body.gravity_m_s2, axis,
+                                **{g.name: p[gain_param(g.name)] for g in LAWS["thm4.2"].gains})
         self.gain_row = pack_gains(self.gains)
         self.k_axis = np.asarray(self.gains.k_omega_axis, float)
         self.limits = Limits(p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_ACC_MAX"],

@@ -18,7 +18,7 @@ from .extraction import extract, extraction_margin, thrust_rate_over_mass, xi_ma
 from .jit import njit
 from .law_conditions import Translational
 from .quaternion import rot_ned_to_body
-from .registry import LawDecl, document_law
+from .registry import GainDecl, LawDecl, document_law
 from .saturation import chi, h_diag, h_dot_diag
 from .types import MSG_ZERO, AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 from .vec import (
@@ -136,10 +136,25 @@ def thm4_2(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
 
 
 # ------------------------------------------------------------------------------------ declarations
+# the gains (their defaults fly the vehicle's own tracking loop: the CTL_* parameters are these rows)
+THM4_1_GAINS = (
+    GainDecl("k_p", 1.2, 0.01, 20, "1/s^2", "k_p of (4.12)/(4.28)"),
+    GainDecl("k_d", 1.8, 0.01, 20, "1/s", "k_d of (4.12)/(4.28)"),
+    GainDecl("k_q", 6.0, 0.01, 500, "N m", "k_q of (4.19)"),
+    GainDecl("k_omega", 1.5, 0.01, 500, "N m s", "k_Omega of (4.19)"),
+    GainDecl("k_beta", 6.0, 0.01, 500, "1/s", "k_beta of (4.21)/(4.41)"),
+)
+THM4_2_GAINS = THM4_1_GAINS + (
+    GainDecl("k_r", 0.3, 0.01, 20, "1/s^2", "k_r of (4.31) (Theorem 4.2)"),
+    GainDecl("k_v", 0.5, 0.01, 20, "1/s^2", "k_v of (4.31) (Theorem 4.2)"),
+    GainDecl("k_psi", 1.0, 0.01, 20, "1/s", "k_psi of (4.32) (Theorem 4.2)"),
+    GainDecl("l_p", 4.0, 0.01, 50, "1/s", "observer L_p of (4.39) (Theorem 4.2)"),
+    GainDecl("l_v", 2.0, 0.01, 50, "1/s", "observer L_v of (4.39) (Theorem 4.2)"),
+)
 THM4_1 = document_law(LawDecl(
     "thm4.1", "(4.12), (4.19)-(4.21), (4.26)", evaluate=thm4_1, exchange=exchange_none, formation=False,
-    conditions=(Translational(),)))
+    gains=THM4_1_GAINS, conditions=(Translational(),)))
 THM4_2 = document_law(LawDecl(
     "thm4.2", "(4.27)-(4.41), (4.45)", evaluate=thm4_2, exchange=exchange_none, formation=False,
     uses_velocity=False, aux_states=("theta", "theta_dot", "psi", "xi_hat", "nu"),
-    conditions=(Translational(observer="(4.42)"),)))
+    gains=THM4_2_GAINS, conditions=(Translational(observer="(4.42)"),)))

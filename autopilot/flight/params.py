@@ -20,6 +20,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from autopilot.control.tracking import THM4_2_GAINS
+
 
 @dataclass(frozen=True)
 class ParamDef:
@@ -54,6 +56,11 @@ def E(name: str, default: int, choices: tuple[tuple[int, str], ...], description
 
 
 P = ParamDef
+def gain_param(gain: str) -> str:
+    """The parameter of a tracking-law gain: k_p -> CTL_KP, k_omega -> CTL_KOMEGA, l_v -> CTL_LV."""
+    return "CTL_" + gain.replace("_", "").upper()
+
+
 TABLE: tuple[ParamDef, ...] = (
     # flight behaviour
     P("MIS_TAKEOFF_ALT", 2.5, 0.5, 100, "m", "takeoff altitude above home"),
@@ -73,16 +80,8 @@ TABLE: tuple[ParamDef, ...] = (
     P("CTL_LAW", 1, 1, 2, "", "1: Theorem 4.1 (full state), 2: Theorem 4.2 (no linear velocity)", True),
     P("CTL_RATE_HZ", 500, 50, 2000, "Hz", "control (law) rate; checked against the gains"),
     P("CTL_DAMP_MATCH", 1, 0, 1, "", "1: matched discretisation of k_Omega, 0: plain zero-order hold", True),
-    P("CTL_KP", 1.2, 0.01, 20, "1/s^2", "k_p of (4.12)/(4.28)"),
-    P("CTL_KD", 1.8, 0.01, 20, "1/s", "k_d of (4.12)/(4.28)"),
-    P("CTL_KQ", 6.0, 0.01, 500, "N m", "k_q of (4.19)"),
-    P("CTL_KOMEGA", 1.5, 0.01, 500, "N m s", "k_Omega of (4.19)"),
-    P("CTL_KBETA", 6.0, 0.01, 500, "1/s", "k_beta of (4.21)/(4.41)"),
-    P("CTL_KR", 0.3, 0.01, 20, "1/s^2", "k_r of (4.31) (Theorem 4.2)"),
-    P("CTL_KV", 0.5, 0.01, 20, "1/s^2", "k_v of (4.31) (Theorem 4.2)"),
-    P("CTL_KPSI", 1.0, 0.01, 20, "1/s", "k_psi of (4.32) (Theorem 4.2)"),
-    P("CTL_LP", 4.0, 0.01, 50, "1/s", "observer L_p of (4.39) (Theorem 4.2)"),
-    P("CTL_LV", 2.0, 0.01, 50, "1/s", "observer L_v of (4.39) (Theorem 4.2)"),
+    # the tracking laws' declared gains (Theorem 4.2's are Theorem 4.1's and its own): CTL_KP ... CTL_LV
+    *(P(gain_param(g.name), g.default, g.min, g.max, g.unit, g.description) for g in THM4_2_GAINS),
     # vehicle model (the document's aircraft, Section 4.6)
     P("VEH_MASS", 3.0, 0.1, 50, "kg", "mass m (takes effect at restart)"),
     P("VEH_JXX", 0.13, 0.001, 10, "kg m^2", "inertia J_f[0,0] (restart)"),
