@@ -28,6 +28,7 @@ import inspect
 import os
 import sys
 import sysconfig
+import tempfile
 import types
 from collections.abc import Callable
 from pathlib import Path
@@ -106,6 +107,42 @@ def invalidate(kernels: list[Any]) -> None:
         cache_file = getattr(d._cache, "_cache_file", None)
         if isinstance(cache_file, _StampedIndexFile):
             cache_file._file = None
+
+
+# ---------------------------------------------------------------------------------------------
+# generated kernels
+
+
+def load_generated(source: str, kind: str) -> types.ModuleType:
+    """Import generated ``source`` (the registry's dispatch, :mod:`.packed`'s packers: ``kind``) as
+    the module ``autopilot.control._<kind>_<hash>``, from ``kernel_cache_dir()/generated/<kind>_<hash>.py``
+    (numba caches kernels of real files only), written atomically, once."""
+    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
+    name = f"autopilot.control._{kind}_{digest}"
+    if name in sys.modules:
+        return sys.modules[name]
+    folder = kernel_cache_dir() / "generated"
+    path = folder / f"{kind}_{digest}.py"
+    try:
+        if not path.is_file() or path.read_text() != source:
+            folder.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+            with os.fdopen(fd, "w") as f:
+                f.write(source)
+            os.replace(tmp, path)
+    except OSError:
+        if JIT_ENABLED:
+            raise
+        # without numba nothing is cached: the module may live in memory only
+        module = types.ModuleType(name)
+        exec(compile(source, f"<{name}>", "exec"), module.__dict__)  # noqa: S102 - our own generated text
+        sys.modules[name] = module
+        return module
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 # ---------------------------------------------------------------------------------------------

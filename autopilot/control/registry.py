@@ -16,16 +16,12 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import importlib.util
-import os
-import sys
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
 
-from .jit import JIT_ENABLED, kernel_cache_dir
+from .jit import load_generated
 from .types import AUX_NAMES, GAIN_NAMES, MSG_DIM_MAX
 
 BODIES = ("vtol", "rigid-body")
@@ -195,7 +191,7 @@ class Registry:
         """The generated dispatch module of the registered VTOL laws (``evaluate``, ``exchange_row``,
         ``msg_dim``), made once per set of laws."""
         if self._dispatch is None:
-            self._dispatch = _load_dispatch(dispatch_source(self.vtol()))
+            self._dispatch = load_generated(dispatch_source(self.vtol()), "dispatch")
         return self._dispatch
 
 
@@ -242,37 +238,6 @@ def dispatch_source(decls: list[LawDecl]) -> str:
         lines.append(f"    if law_id == {d.law_id}:\n        return {d.msg_dim}")
     lines.append('    raise ValueError("unknown law id")')
     return "\n".join(lines) + "\n"
-
-
-def _load_dispatch(source: str) -> ModuleType:
-    """Import generated ``source`` as a module, from a file named by its hash under the kernel
-    cache (numba caches kernels of real files only); written atomically, once."""
-    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
-    name = f"autopilot.control._dispatch_{digest}"
-    if name in sys.modules:
-        return sys.modules[name]
-    folder = kernel_cache_dir() / "generated"
-    path = folder / f"dispatch_{digest}.py"
-    try:
-        if not path.is_file() or path.read_text() != source:
-            folder.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-            with os.fdopen(fd, "w") as f:
-                f.write(source)
-            os.replace(tmp, path)
-    except OSError:
-        if JIT_ENABLED:
-            raise
-        # without numba nothing is cached: the module may live in memory only
-        module = ModuleType(name)
-        exec(compile(source, f"<{name}>", "exec"), module.__dict__)  # noqa: S102 - our own generated text
-        sys.modules[name] = module
-        return module
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 REGISTRY = Registry()

@@ -121,3 +121,24 @@ def test_every_document_law_passes_the_probe_a_users_law_is_loaded_with():
     assert set(gains) == set(laws.LAWS)
     for d in laws.LAWS.values():
         probe(d, gains[d.name])  # raises LawProbeError naming the file and line
+
+
+def test_the_generated_packers_follow_the_types_fields(rng):
+    """unpack_gains(pack_gains(g)) is g field by field; integrate_aux steps every AuxState field but
+    memo by Euler and sets memo; unpack_aux reads row k as field k."""
+    from autopilot.control.packed import AUX_ROWS, integrate_aux, pack_aux, pack_gains, unpack_aux, unpack_gains
+    from autopilot.control.types import AuxState
+
+    _, _, _, _, gains = law_inputs(rng)
+    back = unpack_gains(pack_gains(gains), np.asarray(gains.inertia_kg_m2), np.asarray(gains.k_omega_axis))
+    for f in type(gains)._fields:
+        np.testing.assert_array_equal(np.asarray(getattr(back, f)), np.asarray(getattr(gains, f)), err_msg=f)
+    aux = rng.standard_normal((AUX_ROWS, 3))
+    assert [tuple(r) for r in aux] == [tuple(v) for v in unpack_aux(aux)]
+    rate = AuxState(*(tuple(rng.standard_normal(3)) for _ in AuxState._fields))
+    stepped = aux.copy()
+    integrate_aux(stepped, rate, 0.01)
+    for k, f in enumerate(AuxState._fields):
+        want = np.asarray(getattr(rate, f)) if f == "memo" else aux[k] + 0.01 * np.asarray(getattr(rate, f))
+        np.testing.assert_array_equal(stepped[k], want, err_msg=f)
+    np.testing.assert_array_equal(pack_aux(unpack_aux(aux)), aux)
