@@ -152,8 +152,8 @@ def test_a_bad_law_file_is_refused_before_any_vehicle_starts(tmp_path: Path):
     and the reason, exit 2, and no process started (no vehicle output, no swarm.json)."""
     root = Path(__file__).resolve().parents[1]
     text = (root / "examples/laws/pd_consensus.py").read_text()
-    bad = text.replace("    acc, _ = acceleration_under(est, force, gains)\n",
-                       "    acc, _ = acceleration_under(est, force, gains)\n    k_p = k_p + 'x'\n")
+    bad = text.replace("    cmd = under_force(est, force, gains)\n",
+                       "    cmd = under_force(est, force, gains)\n    k_p = k_p + 'x'\n")
     assert bad != text
     (tmp_path / "pd_consensus.py").write_text(bad)
     line = bad.splitlines().index("    k_p = k_p + 'x'") + 1

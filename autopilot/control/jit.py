@@ -392,6 +392,10 @@ if JIT_ENABLED:
             return data
 
         def save(self, key: Any, data: Any) -> None:
+            if sys.modules.get(self._py_func.__module__) is None:
+                # a module imported outside sys.modules (importlib by hand): numba pickles the
+                # kernel's globals under a name no later process can import, so keep it in memory
+                return
             self._real().save(key, data)
             self._prune()
 

@@ -24,7 +24,6 @@ from autopilot.control.api import (
     LawDecl,
     Var,
     Verdict,
-    acceleration_under,
     add,
     chi,
     coupling,
@@ -37,6 +36,7 @@ from autopilot.control.api import (
     rel_coupling,
     scale,
     sub,
+    under_force,
     vtol_output,
 )
 
@@ -53,17 +53,18 @@ def pd_consensus(aux, est, ref, nb, gains):
     v_err = sub(est.vel_ned_m_s, ref.vel_ned_m_s)
     e = coupling(est.pos_ned_m, nb, 0)  # sum_j k_ij (p_i - p_j - delta_ij)
     force = sub(sub(ref.acc_ned_m_s2, scale(k_p, e)), scale(k_v, chi(v_err)))
-    # F's rates: this vehicle's acceleration under the thrust F asks for, the neighbours' from the bus
-    acc, _ = acceleration_under(est, force, gains)
+    # F's rates: this vehicle's acceleration under the thrust F asks for (2.12), the neighbours' from the bus
+    cmd = under_force(est, force, gains)
+    acc = cmd.acc_ned_m_s2
     v_err_dot = sub(acc, ref.acc_ned_m_s2)
     e_dot = rel_coupling(est.vel_ned_m_s, nb, 3)
     force_dot = sub(sub(ref.jerk_ned_m_s3, scale(k_p, e_dot)), scale(k_v, mul(h_diag(v_err), v_err_dot)))
-    v_err_ddot = sub(jerk_under(est, force, force_dot, gains), ref.jerk_ned_m_s3)
+    v_err_ddot = sub(jerk_under(cmd, est, force_dot, gains), ref.jerk_ned_m_s3)
     chi_ddot = add(mul(h_dot_diag(v_err, v_err_dot), v_err_dot), mul(h_diag(v_err), v_err_ddot))
     force_ddot = sub(sub(ref.snap_ned_m_s4, scale(k_p, rel_coupling(acc, nb, 6))), scale(k_v, chi_ddot))
     # Lemma 4.1 and the attitude loop, beta compensating the velocity error (5.24); memo: acc, sent
     rate = AuxState(ZERO3, ZERO3, ZERO3, ZERO3, ZERO3, ZERO3, ZERO3, acc)
-    return vtol_output(est, gains, force, force_dot, force_ddot, v_err, v_err_dot, rate)
+    return vtol_output(cmd, est, gains, force_dot, force_ddot, v_err, v_err_dot, rate)
 
 
 def force_bound_condition(scn) -> list[Verdict]:

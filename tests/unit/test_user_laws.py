@@ -157,14 +157,14 @@ _EXAMPLE_LAW = (ROOT / "examples/laws/pd_consensus.py").read_text()
 
 @pytest.mark.parametrize("old,new,match", [
     # numba cannot compile it: the line of the law's file that numba stopped at
-    ("    acc, _ = acceleration_under(est, force, gains)\n",
-     "    acc, _ = acceleration_under(est, force, gains)\n    force = sub(force, 'a string')\n",
+    ("    cmd = under_force(est, force, gains)\n",
+     "    cmd = under_force(est, force, gains)\n    force = sub(force, 'a string')\n",
      r"mylaw.py:LINE: pd_consensus, the law's evaluate: numba cannot compile it: TypingError: No implementation "
      r"of function .*sub.* >>> sub\(float64, unicode_type\)"),
     ("def pd_consensus(aux, est, ref, nb, gains):", "def pd_consensus(aux, est, ref, gains):",
      r"mylaw.py:LINE: pd_consensus\(aux, est, ref, gains\): the law's evaluate takes \(aux, est, ref, nb, gains\)"),
-    ("    acc, _ = acceleration_under(est, force, gains)\n",
-     "    acc, _ = acceleration_under(est, force, gains)\n    force = scale(math.nan, force)\n",
+    ("    cmd = under_force(est, force, gains)\n",
+     "    force = scale(math.nan, force)\n    cmd = under_force(est, force, gains)\n",
      r"mylaw.py:\d+: pd_consensus returns a non-finite thrust_n on the probe \(a vehicle hovering at rest"),
     ('Var("acc", 3, "dv_j/dt, NED m/s^2")),', 'Var("acc", 3, "dv_j/dt, NED m/s^2"), Var("extra", 3)),',
      r"mylaw.py:\d+: ValueError: law 'pd-consensus': exchanges 12 floats, more than a packet row holds \(9\)"),
