@@ -18,7 +18,7 @@ from __future__ import annotations
 from .formation import coupling, exchange_thm5_1, msg3, msg6, rel_coupling, second_aux_law, thm5_1
 from .jit import njit
 from .law_conditions import Translational
-from .registry import LawDecl, Var, document_law
+from .registry import LawDecl, Var, document_gains, document_law
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 from .vec import ZERO3, neg, scale, sub
 
@@ -86,17 +86,21 @@ def thm6_4(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gains: 
 _XI_Z = (Var("xi", 3, "p~ - theta, NED m"), Var("z", 3, "v~ - theta_dot, NED m/s"))
 THM6_1 = document_law(LawDecl(
     "thm6.1", "(6.2)-(6.12)", _XI_Z, thm6_1, exchange_thm6_1, delays="constant", beta="compensating",
-    aux_states=("theta", "theta_dot"), conditions=(Translational(chapter6=True, delay="(6.14)"),)))
+    aux_states=("theta", "theta_dot"), conditions=(Translational(chapter6=True, delay="(6.14)"),),
+    gains=document_gains(k_p=1, k_d=1, k_v=3, k_q=40, k_omega=40, k_beta=40)))
 THM6_2 = document_law(LawDecl(
     "thm6.2", "(6.23)-(6.28)", (Var("xi", 3, "(6.25), NED m"),), thm6_2, exchange_thm6_2, delays="time-varying",
     beta="plain", aux_states=("theta", "theta_dot", "alpha", "alpha_dot"),
-    conditions=(Translational(chapter6=True, delay="(6.29)"),)))
+    conditions=(Translational(chapter6=True, delay="(6.29)"),),
+    gains=document_gains(k_p=1.5, k_d=1.5, k_v=3, k_q=80, k_omega=80, k_beta=50, l_p=1, l_d=1)))
 THM6_3 = document_law(LawDecl(
     "thm6.3", "(6.33)", _XI_Z, thm6_3, exchange_thm6_3, delays="arbitrary-constant", beta="plain",
-    aux_states=("theta", "theta_dot", "alpha", "alpha_dot"), conditions=(Translational(chapter6=True),)))
+    aux_states=("theta", "theta_dot", "alpha", "alpha_dot"), conditions=(Translational(chapter6=True),),
+    gains=document_gains(k_p=1.5, k_d=1.5, k_v=5, k_q=80, k_omega=80, k_beta=50, l_p=1, l_d=1, lam=0.25)))
 THM6_4 = document_law(LawDecl(
     "thm6.4", "(6.38)-(6.46)", (Var("alpha", 3, "virtual vehicle, NED m"), Var("alpha_dot", 3, "NED m/s")),
     thm6_4, exchange_thm6_4, uses_velocity=False, delays="constant", beta="plain",
     # alpha of (6.38) is a position
     aux_states=("theta", "theta_dot", "alpha", "alpha_dot", "psi"), position_states=("alpha",),
-    conditions=(Translational(chapter6=True, delay="(6.14)"),)))
+    conditions=(Translational(chapter6=True, delay="(6.14)"),),
+    gains=document_gains(k_p=1.5, k_d=1.5, k_v=2, k_q=80, k_omega=80, k_beta=40, l_p=0.5, l_d=5, l_psi=5)))

@@ -31,7 +31,7 @@ from .extraction import (
 from .jit import njit
 from .law_conditions import Translational
 from .quaternion import rot_ned_to_body
-from .registry import LawDecl, Var, document_law
+from .registry import LawDecl, Var, document_gains, document_law
 from .saturation import chi, h_diag, h_dot_diag
 from .types import AuxState, Estimate, Gains, LawOutput, Neighbours, Reference
 from .vec import (
@@ -349,20 +349,24 @@ def classical(aux: AuxState, est: Estimate, ref: Reference, nb: Neighbours, gain
 # ------------------------------------------------------------------------------------ declarations
 THM5_1 = document_law(LawDecl(
     "thm5.1", "(5.4)-(5.16), (5.22)", (Var("xi", 3, "p~ - theta (5.6), NED m"), Var("z", 3, "v~ - theta_dot, NED m/s")),
-    thm5_1, exchange_thm5_1, aux_states=("theta", "theta_dot"), conditions=(Translational(),)))
+    thm5_1, exchange_thm5_1, aux_states=("theta", "theta_dot"), conditions=(Translational(),),
+    gains=document_gains(k_p=1.5, k_d=1.5, k_v=5, k_q=20, k_omega=20, k_beta=20)))
 THM5_2 = document_law(LawDecl(
     "thm5.2", "(5.27)-(5.37)",
     (Var("xi", 3, "p~ - theta, NED m"), Var("upsilon_omega", 3, "Upsilon^T Omega of the last step"),
      Var("zeta", 3, "z_hat + L_v xi~ of (5.35), NED m/s")),
     thm5_2, exchange_thm5_2, uses_velocity=False, aux_states=("theta", "theta_dot", "psi", "xi_hat", "nu"),
     # psi of (5.28) integrates v_d + k_psi (xi - psi); xi_hat estimates xi: both are positions
-    position_states=("psi", "xi_hat"), conditions=(Translational(observer="(5.38)"),)))
+    position_states=("psi", "xi_hat"), conditions=(Translational(observer="(5.38)"),),
+    gains=document_gains(k_p=0.8, k_d=0.8, k_v=1.5, k_q=100, k_omega=50, k_beta=30, k_psi=1, l_p=4, l_v=2)))
 THM5_3 = document_law(LawDecl(
     "thm5.3", "(5.42)-(5.51)", (Var("xi", 3, "(5.45), NED m"),), thm5_3, exchange_thm5_3, uses_velocity=False,
     beta="plain", aux_states=("theta", "theta_dot", "alpha", "alpha_dot", "psi"), position_states=("psi",),
-    conditions=(Translational(),)))
+    conditions=(Translational(),),
+    gains=document_gains(k_p=0.8, k_d=0.8, k_v=1.5, k_q=100, k_omega=50, k_beta=30, k_psi=1, l_p=0.8, l_d=0.8)))
 CLASSIC = document_law(LawDecl(
     "classic", "(5.23)-(5.24)",
     (Var("pos", 3, "p_j, NED m"), Var("vel", 3, "v_j, NED m/s"), Var("acc", 3, "dv_j/dt, NED m/s^2")),
     classical, exchange_classical,
-    conditions=(Translational(gain_sum="k_v+weights"),)))  # (5.25): S grows with the neighbours
+    conditions=(Translational(gain_sum="k_v+weights"),),  # (5.25): S grows with the neighbours
+    gains=document_gains(k_v=5, k_q=20, k_omega=20, k_beta=20)))

@@ -64,6 +64,32 @@ class GainDecl:
             raise ValueError(f"gain {self.name}: default {self.default} outside [{self.min}, {self.max}]")
 
 
+# The document's gain symbols: unit and role. A document law declares the gains it reads with
+# document_gains(); their defaults are those of its built-in scenario, their range [0, GAIN_MAX]
+# (what each theorem needs beyond that is its conditions').
+GAIN_SYMBOLS: dict[str, tuple[str, str]] = {
+    "k_p": ("1/s^2", "stiffness of the auxiliary theta dynamics (5.5)/(6.3)"),
+    "k_d": ("1/s", "damping of the auxiliary theta dynamics (5.5)/(6.3)"),
+    "k_v": ("1/s", "gain of the vehicle's own velocity term u (5.7)/(6.4)"),
+    "k_q": ("N m", "attitude gain of the torque (4.19)"),
+    "k_omega": ("N m s", "rate damping of the torque (4.19)"),
+    "k_beta": ("1/s", "gain of beta (4.18)/(5.14)"),
+    "k_psi": ("1/s", "gain of the filter psi (4.32)/(5.28)"),
+    "k_r": ("1/s^2", "gain of (4.31)"),
+    "l_p": ("1/s", "L_p: observer (4.39)/(5.35), second auxiliary input (5.46)/(6.23), or (6.43)"),
+    "l_d": ("1/s", "L_d: second auxiliary input (5.46)/(6.23), or (6.43)"),
+    "l_v": ("1/s", "L_v: observer (4.39)/(5.35)"),
+    "l_psi": ("1/s", "L_psi of (6.44)"),
+    "lam": ("", "lambda of (6.33)"),
+}
+GAIN_MAX = 1000.0
+
+
+def document_gains(**defaults: float) -> tuple[GainDecl, ...]:
+    """GainDecls of the document's symbols with these defaults (see GAIN_SYMBOLS)."""
+    return tuple(GainDecl(name, float(v), 0.0, GAIN_MAX, *GAIN_SYMBOLS[name]) for name, v in defaults.items())
+
+
 @dataclass(frozen=True)
 class LawDecl:
     """Everything the product needs to know about one law.

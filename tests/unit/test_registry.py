@@ -142,3 +142,23 @@ def test_the_generated_packers_follow_the_types_fields(rng):
         want = np.asarray(getattr(rate, f)) if f == "memo" else aux[k] + 0.01 * np.asarray(getattr(rate, f))
         np.testing.assert_array_equal(stepped[k], want, err_msg=f)
     np.testing.assert_array_equal(pack_aux(unpack_aux(aux)), aux)
+
+
+def test_every_document_law_declares_every_gain_its_code_reads():
+    """The gains read by a VTOL law's two functions and every kernel they call (``gains.k_*`` in
+    their sources; k_omega through k_omega_axis) are exactly its declared ones."""
+    import inspect
+    import re
+
+    from autopilot.control import jit
+    from autopilot.control.types import GAIN_NAMES
+
+    for name, d in laws.LAWS.items():
+        read = set()
+        for fn in (d.evaluate, d.exchange):
+            for f, _ in jit._walk(getattr(fn, "py_func", fn)):
+                read |= set(re.findall(r"\bgains\.(\w+)", inspect.getsource(f)))
+        read = {"k_omega" if g == "k_omega_axis" else g for g in read} & set(GAIN_NAMES)
+        declared = {g.name for g in d.gains}
+        assert read == declared, (name, "read, not declared:", sorted(read - declared),
+                                  "declared, not read:", sorted(declared - read))
