@@ -66,7 +66,8 @@ def _cmd_formation_check(args: argparse.Namespace) -> int:
             console.print("nearest gains that pass: " + ", ".join(f"{k} = {v:.6g} (was {g0:g})" for k, (v, g0)
                                                                  in sug.items()))
         else:
-            console.print("no gain change makes every condition pass (the failures are not about gains)")
+            console.print("no gain change found near these that makes every condition pass (a search by "
+                          "factors of the file's gains: the failures may not be about gains)")
     return 1 if bad else 0
 
 

@@ -13,7 +13,9 @@ from __future__ import annotations
 import copy
 import math
 
-GAINS = ("k_p", "k_d", "k_v", "k_q", "k_omega", "k_beta", "k_psi", "l_p", "l_v", "l_d")
+from autopilot.control.types import GAIN_NAMES
+
+GAINS = GAIN_NAMES  # every gain symbol a law may declare
 # gains that conditions couple (Assumption 4.1 / (6.13): k_p + k_d; the attitude loop; the observer)
 GROUPS = (("k_p", "k_d"), ("k_q", "k_omega", "k_beta"), ("k_q", "k_beta"), ("l_p", "l_v"))
 FACTORS = (0.5, 0.8, 1.25, 2.0)

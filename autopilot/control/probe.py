@@ -172,10 +172,15 @@ def probe(decl: LawDecl, gains: Gains | None = None) -> None:
     if "thrust_n" not in fields:
         raise LawProbeError(_def_line(decl.evaluate), f"{_py(decl.evaluate).__name__} returns a "
                             f"{type(out).__name__}, not a LawOutput (autopilot.control.types)")
+    # the attitude loop (command.vtol_output, the document's (4.19)) divides by these
+    unset = [g for g in ("k_q", "k_omega", "k_beta") if getattr(gains, g) == 0.0]
     for name in ("thrust_n", "torque_frd_nm", "force_ned_m_s2", "quat_d_xyzw", "rate_d_frd_rad_s",
                  "omega_aux_frd_rad_s", "aux_rate"):
         values = _flat(getattr(out, name))
         if not all(math.isfinite(v) for v in values):
+            hint = (f"; {', '.join(unset)} are 0 there (not declared): the attitude loop needs them, declare "
+                    "them with GainDecl" if unset else "")
             raise LawProbeError(_def_line(decl.evaluate), f"{_py(decl.evaluate).__name__} returns a non-finite "
-                                f"{name} on the probe (a vehicle hovering at rest on its slot, its two "
-                                f"neighbours on theirs, the declared default gains): {values}")
+                                f"{name} ({', '.join(f'{v:g}' for v in values)}) on the probe (a vehicle hovering "
+                                f"at rest on its slot, its two neighbours on theirs, the declared default "
+                                f"gains){hint}")

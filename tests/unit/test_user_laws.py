@@ -165,7 +165,7 @@ _EXAMPLE_LAW = (ROOT / "examples/laws/pd_consensus.py").read_text()
      r"mylaw.py:LINE: pd_consensus\(aux, est, ref, gains\): the law's evaluate takes \(aux, est, ref, nb, gains\)"),
     ("    cmd = under_force(est, force, gains)\n",
      "    force = scale(math.nan, force)\n    cmd = under_force(est, force, gains)\n",
-     r"mylaw.py:\d+: pd_consensus returns a non-finite thrust_n on the probe \(a vehicle hovering at rest"),
+     r"mylaw.py:\d+: pd_consensus returns a non-finite thrust_n \(nan\) on the probe \(a vehicle hovering at rest"),
     ('Var("acc", 3, "dv_j/dt, NED m/s^2")),', 'Var("acc", 3, "dv_j/dt, NED m/s^2"), Var("extra", 3)),',
      r"mylaw.py:\d+: ValueError: law 'pd-consensus': exchanges 12 floats, more than a packet row holds \(9\)"),
     ("    return msg9(est.pos_ned_m, est.vel_ned_m_s, aux.memo)\n",
@@ -192,4 +192,15 @@ def test_a_law_function_that_is_not_compiled_is_refused(tmp_path):
     text = _EXAMPLE_LAW.replace("@njit\ndef exchange(", "def exchange(")
     path = _scenario_with(tmp_path, "./mylaw.py:PDConsensus", text)
     with pytest.raises(ScenarioError, match=r"mylaw.py:\d+: exchange, the law's exchange, is not compiled: decorate"):
+        load_scenario(str(path))
+
+
+def test_a_law_without_the_attitude_gains_is_told_which(tmp_path):
+    text = _EXAMPLE_LAW
+    for g in ("k_q", "k_omega", "k_beta"):
+        start = text.index(f'        GainDecl("{g}"')
+        text = text[:start] + text[text.index("\n", start) + 1:]
+    path = _scenario_with(tmp_path, "./mylaw.py:PDConsensus", text)
+    with pytest.raises(ScenarioError, match=r"returns a non-finite \w+ \(.*nan.*\) on the probe .*; k_q, k_omega, "
+                                            r"k_beta are 0 there \(not declared\)"):
         load_scenario(str(path))
