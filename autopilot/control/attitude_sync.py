@@ -38,7 +38,7 @@ import numpy as np
 from .jit import njit
 from .law_conditions import RigidBody
 from .quaternion import quat_inv, quat_mul, quat_normalize, rot_ned_to_body
-from .registry import LawDecl, Var, document_law, stable_law_id
+from .registry import REGISTRY, LawDecl, Var, document_law, stable_law_id
 from .types import Estimate
 from .vec import ZERO3, add, axpy, cross, matTvec, matvec, scale, sub, v3
 
@@ -357,46 +357,15 @@ def exchange_link(law_id: int, aux: SyncAux, est: Estimate, link_qbar_xyzw, q_re
     Q_j, then q^e_ji from j's Q-bar_ji (``link_qbar_xyzw``) and its copy of Q_i (first approach) or
     omega_j (baselines), then Q^e_j = Q-bar_j^-1 (.) Q_j (3.13) (Theorem 3.2)."""
     q = quat_normalize(est.quat_xyzw)
-    if law_id == LAW_FULL3_3 or law_id == LAW_FULL3_8:
+    if sends_rate(law_id):
         mid = v3(est.rate_frd_rad_s)
-    elif law_id == LAW_THM3_1 or law_id == LAW_COR3_1 or law_id == LAW_THM3_2:
+    elif link_aux(law_id):
         mid = link_mismatch(link_qbar_xyzw, q, q_receiver_view_xyzw)
     else:
         mid = ZERO3
-    qe = qerr(quat_normalize(aux.qbar_xyzw), q) if law_id == LAW_THM3_2 else IDENTITY_XYZW
+    qe = qerr(quat_normalize(aux.qbar_xyzw), q) if sends_qe(law_id) else IDENTITY_XYZW
     return (q[0], q[1], q[2], q[3], mid[0], mid[1], mid[2], qe[0], qe[1], qe[2], qe[3])
 
-
-
-@njit
-def evaluate_sync(law_id: int, aux: SyncAux, est: Estimate, ref: AttitudeReference, nb: SyncNeighbours,
-                  g: SyncGains) -> SyncOutput:
-    """Run Chapter 3 law ``law_id`` (see :data:`autopilot.control.laws.SYNC_LAWS`)."""
-    if law_id == LAW_FULL3_3:
-        return full3_3(aux, est, ref, nb, g)
-    if law_id == LAW_FULL3_8:
-        return full3_8(aux, est, ref, nb, g)
-    if law_id == LAW_THM3_1 or law_id == LAW_COR3_1:
-        return thm3_1(aux, est, ref, nb, g)
-    if law_id == LAW_THM3_2:
-        return thm3_2(aux, est, ref, nb, g)
-    if law_id == LAW_THM3_3:
-        return thm3_3(aux, est, ref, nb, g)
-    if law_id == LAW_THM3_4:
-        return thm3_4(aux, est, ref, nb, g)
-    return thm3_5(aux, est, ref, nb, g)
-
-
-@njit
-def uses_link_aux(law_id: int) -> bool:
-    """The law integrates one Q-bar_ij per received link (the first approach)."""
-    return law_id == LAW_THM3_1 or law_id == LAW_COR3_1 or law_id == LAW_THM3_2
-
-
-@njit
-def second_approach(law_id: int) -> bool:
-    """The law's Q-bar_i is driven by the state beta_i of (3.38) (Theorems 3.3-3.5)."""
-    return law_id == LAW_THM3_3 or law_id == LAW_THM3_4 or law_id == LAW_THM3_5
 
 
 @njit
@@ -406,10 +375,10 @@ def integrate_sync_aux(aux: np.ndarray, out: SyncOutput, dt: float, law_id: int)
     qb = quat_step((aux[0], aux[1], aux[2], aux[3]), out.qbar_rate_frd_rad_s, dt)
     for k in range(4):
         aux[k] = qb[k]
-    if second_approach(law_id):
+    if beta_state(law_id):
         for k in range(3):
             aux[4 + k] += dt * out.beta_dot_frd_rad_s2[k]
-    if law_id == LAW_THM3_5:
+    if phi_state(law_id):
         ph = quat_step((aux[7], aux[8], aux[9], aux[10]), out.psi_frd_rad_s, dt)
         for k in range(4):
             aux[7 + k] = ph[k]
@@ -435,14 +404,15 @@ def initial_sync_aux(qbar_xyzw=IDENTITY_XYZW, beta_frd_rad_s=ZERO3, phi_xyzw=IDE
 
 
 def bus_layout(law_id: int, max_degree: int) -> tuple[int, int]:
-    """(columns of the sender's bus row, column of its first q^e_jk entry or -1)."""
-    if law_id in (LAW_FULL3_3, LAW_FULL3_8):
+    """(columns of the sender's bus row, column of its first q^e_jk entry or -1), from the law's
+    declared ``sync_traits``."""
+    traits = REGISTRY.by_law_id(law_id).sync_traits
+    if "sends_rate" in traits:
         return 7, -1
-    if law_id in (LAW_THM3_1, LAW_COR3_1):
-        return 4 + 3 * max_degree, 4
-    if law_id == LAW_THM3_2:
-        return 8 + 3 * max_degree, 8
-    return 4, -1
+    first = 4 + (4 if "sends_qe" in traits else 0)
+    if "link_aux" in traits:
+        return first + 3 * max_degree, first
+    return first, -1
 
 
 @njit
@@ -453,11 +423,11 @@ def bus_row_into(law_id: int, aux: SyncAux, est: Estimate, link_qbar: np.ndarray
     q = quat_normalize(est.quat_xyzw)
     for c in range(4):
         out[c] = q[c]
-    if law_id == LAW_FULL3_3 or law_id == LAW_FULL3_8:
+    if sends_rate(law_id):
         for c in range(3):
             out[4 + c] = est.rate_frd_rad_s[c]
         return
-    if law_id == LAW_THM3_2:
+    if sends_qe(law_id):
         qe = qerr(quat_normalize(aux.qbar_xyzw), q)
         for c in range(4):
             out[4 + c] = qe[c]
@@ -474,10 +444,11 @@ def link_rows_from_bus(law_id: int, bus_rows: np.ndarray, slots: np.ndarray, fir
     out = np.zeros(bus_rows.shape[:-1] + (SYNC_MSG_DIM,))
     out[..., MSG_AUX + 3] = 1.0
     out[..., 0:4] = bus_rows[..., 0:4]
-    if law_id in (LAW_FULL3_3, LAW_FULL3_8):
+    traits = REGISTRY.by_law_id(law_id).sync_traits
+    if "sends_rate" in traits:
         out[..., MSG_LINK:MSG_LINK + 3] = bus_rows[..., 4:7]
         return out
-    if law_id == LAW_THM3_2:
+    if "sends_qe" in traits:
         out[..., MSG_AUX:MSG_AUX + 4] = bus_rows[..., 4:8]
     if first_entry >= 0:
         for r, s in enumerate(slots):
@@ -487,7 +458,8 @@ def link_rows_from_bus(law_id: int, bus_rows: np.ndarray, slots: np.ndarray, fir
 
 
 # ------------------------------------------------------------------------------------ declarations
-# dispatched by evaluate_sync on their registry ids (LAW_*); the bus row is bus_layout's
+# dispatched by the generated evaluate_sync on their registry ids; what each exchanges and
+# integrates is in its sync_traits (the bus row: bus_layout)
 _Q = Var("Q", 4, "Q_j, body-to-NED (x, y, z, w)")
 _QE_JI = Var("qe_ji", 3, "vector part of q^e_ji, one per neighbour on the bus")
 # Theorems 3.1-3.2 exchange their auxiliary states, whose consensus runs at lambda_i k^d_ij (120 1/s
@@ -497,25 +469,40 @@ _QE_JI = Var("qe_ji", 3, "vector part of q^e_ji, one per neighbour on the bus")
 _HELD = {"predict_neighbours": False}
 _RIGID = {"body": "rigid-body", "beta": "none", "uses_velocity": False}
 _OMEGA = Var("omega", 3, "omega_j, FRD rad/s")
-FULL3_3 = document_law(LawDecl("full3.3", "(3.3)-(3.5)", (_Q, _OMEGA), **{**_RIGID, "uses_velocity": True},
-                               attitude_reference=True, conditions=(
+FULL3_3 = document_law(LawDecl("full3.3", "(3.3)-(3.5)", (_Q, _OMEGA), full3_3, **{**_RIGID, "uses_velocity": True},
+                               sync_traits=("sends_rate",), attitude_reference=True, conditions=(
                                    RigidBody(weight_d=True, positive=("k_p", "k_d"), gain_2_31=True),)))
-FULL3_8 = document_law(LawDecl("full3.8", "(3.8), (3.5)", (_Q, _OMEGA), **{**_RIGID, "uses_velocity": True},
-                               conditions=(RigidBody(tree=True, weight_d=True),)))
-THM3_1 = document_law(LawDecl("thm3.1", "(3.11)-(3.21)", (_Q, _QE_JI), **_RIGID, **_HELD, attitude_reference=True,
+FULL3_8 = document_law(LawDecl("full3.8", "(3.8), (3.5)", (_Q, _OMEGA), full3_8, **{**_RIGID, "uses_velocity": True},
+                               sync_traits=("sends_rate",), conditions=(RigidBody(tree=True, weight_d=True),)))
+THM3_1 = document_law(LawDecl("thm3.1", "(3.11)-(3.21)", (_Q, _QE_JI), thm3_1, **_RIGID, **_HELD,
+                              sync_traits=("link_aux",), attitude_reference=True,
                               conditions=(RigidBody(weight_d=True, positive=("k_p", "k_d", "lam", "lam_link"),
                                                     gain_2_31=True, torque="(3.27)"),)))
-COR3_1 = document_law(LawDecl("cor3.1", "(3.11)-(3.21) with k_p = 0", (_Q, _QE_JI), **_RIGID, **_HELD,
-                              attitude_reference=True,
+COR3_1 = document_law(LawDecl("cor3.1", "(3.11)-(3.21) with k_p = 0", (_Q, _QE_JI), thm3_1, **_RIGID, **_HELD,
+                              sync_traits=("link_aux",), attitude_reference=True,
                               conditions=(RigidBody(tree=True, weight_d=True, positive=("k_d", "lam", "lam_link"),
                                                     k_p_zero=True, torque="(3.27)"),)))
-THM3_2 = document_law(LawDecl("thm3.2", "(3.28)-(3.33)", (_Q, _QE_JI, Var("Qe", 4, "Q^e_j (x, y, z, w)")), **_RIGID,
-                              **_HELD,
+THM3_2 = document_law(LawDecl("thm3.2", "(3.28)-(3.33)", (_Q, _QE_JI, Var("Qe", 4, "Q^e_j (x, y, z, w)")), thm3_2,
+                              **_RIGID, **_HELD, sync_traits=("link_aux", "sends_qe"),
                               conditions=(RigidBody(tree=True, weight_d=True, positive=("lam", "lam_link"),
                                                     torque="(3.37)"),)))
-THM3_3 = document_law(LawDecl("thm3.3", "(3.38)-(3.44)", (_Q,), **_RIGID, attitude_reference=True,
+THM3_3 = document_law(LawDecl("thm3.3", "(3.38)-(3.44)", (_Q,), thm3_3, **_RIGID, attitude_reference=True,
+                              sync_traits=("beta_state",),
                               conditions=(RigidBody(positive=("k_p", "lam"), gain_2_31=True),)))
-THM3_4 = document_law(LawDecl("thm3.4", "(3.38), (3.48)-(3.49)", (_Q,), **_RIGID,
+THM3_4 = document_law(LawDecl("thm3.4", "(3.38), (3.48)-(3.49)", (_Q,), thm3_4, **_RIGID, sync_traits=("beta_state",),
                               conditions=(RigidBody(tree=True, positive=("lam",)),)))
-THM3_5 = document_law(LawDecl("thm3.5", "(3.53)-(3.57)", (_Q,), **_RIGID,
+THM3_5 = document_law(LawDecl("thm3.5", "(3.53)-(3.57)", (_Q,), thm3_5, **_RIGID,
+                              sync_traits=("beta_state", "phi_state"),
                               conditions=(RigidBody(tree=True, positive=("lam",), set_i=True),)))
+
+# Chapter 3's dispatch and the predicates of the laws' traits, generated from the declarations above
+# (the compiled functions of this module call them by these names)
+_sync = REGISTRY.sync_dispatch()
+evaluate_sync = _sync.evaluate_sync  # (law_id, aux, est, ref, nb, g) -> SyncOutput (NaN for an unknown id)
+sends_rate = _sync.sends_rate
+link_aux = _sync.link_aux
+sends_qe = _sync.sends_qe
+beta_state = _sync.beta_state
+phi_state = _sync.phi_state
+uses_link_aux = link_aux  # the law integrates one Q-bar_ij per received link (the first approach)
+second_approach = beta_state  # Q-bar_i driven by the state beta_i of (3.38) (Theorems 3.3-3.5)

@@ -25,6 +25,7 @@ from .jit import load_generated
 from .types import AUX_NAMES, GAIN_NAMES, MSG_DIM_MAX
 
 BODIES = ("vtol", "rigid-body")
+SYNC_TRAITS = ("sends_rate", "link_aux", "sends_qe", "beta_state", "phi_state")
 DELAYS = ("none", "constant", "time-varying", "arbitrary-constant")
 ID_BITS = 31
 
@@ -99,12 +100,17 @@ class LawDecl:
     columns of the row (at most MSG_DIM_MAX in all). ``aux_states``: the AuxState fields the law
     integrates; ``position_states``: those that are positions (NED m), moved with a translation of
     the formation (the law is invariant under it) and with an air start. ``delays``: what the
-    theorem tolerates (one of DELAYS). A rigid-body law has no functions here: Chapter 3's
-    ``attitude_sync.evaluate_sync`` dispatches on the same ids. ``gains``: the gains it reads, with defaults and ranges
+    theorem tolerates (one of DELAYS). A rigid-body law's ``evaluate(aux, est, ref, nb, g) ->
+    SyncOutput`` is dispatched by Chapter 3's generated ``evaluate_sync`` (:meth:`Registry.sync_dispatch`),
+    its exchange by its ``sync_traits``. ``gains``: the gains it reads, with defaults and ranges
     (a scenario's missing gains take the defaults; one outside its range is refused).
     ``conditions``: callables ``(scenario) -> list[Verdict]`` (:mod:`.conditions`), what
     ``gcs formation check``, the runners and a vehicle's COMMIT run besides the graph and delay
     checks every law gets; a law from outside the package that declares none flies only unchecked.
+    ``sync_traits`` (rigid-body laws; Chapter 3's generated dispatch reads them): "sends_rate"
+    (omega_j in the bus row: the baselines (3.3)-(3.8)), "link_aux" (one Q-bar_ij per link and
+    q^e_jk entries: the first approach, Theorems 3.1-3.2), "sends_qe" (Q^e_j: Theorem 3.2),
+    "beta_state" (beta_i is a state, (3.38): the second approach), "phi_state" (Phi_i of (3.57)).
     ``predict_neighbours``: a neighbour's values are predicted linearly past its newest sample
     (False: held, for a law whose exchanged states' consensus a prediction destabilises).
     ``source``: "document" for the laws of the source document (their conditions are
@@ -125,6 +131,7 @@ class LawDecl:
     beta: str = "compensating"  # (5.14)-family or "plain" (5.51) with erratum 3; "none": Chapter 3
     attitude_reference: bool = False  # Chapter 3: tracks Q_d(t) (3.61)
     predict_neighbours: bool = True
+    sync_traits: tuple[str, ...] = ()  # a rigid-body law's structure (SYNC_TRAITS)
     gains: tuple[GainDecl, ...] = ()
     conditions: tuple[Callable[..., Any], ...] = ()
     source: str = ""
@@ -140,6 +147,9 @@ class LawDecl:
         names = [g.name for g in self.gains]
         if len(set(names)) != len(names):
             raise ValueError(f"{where}: a gain is declared twice in {names}")
+        bad_traits = [t for t in self.sync_traits if t not in SYNC_TRAITS]
+        if bad_traits:
+            raise ValueError(f"{where}: sync traits {bad_traits} are not among {SYNC_TRAITS}")
         if self.body == "vtol" and self.msg_dim > MSG_DIM_MAX:
             raise ValueError(f"{where}: exchanges {self.msg_dim} floats, more than a packet row holds "
                              f"({MSG_DIM_MAX})")
@@ -170,6 +180,7 @@ class Registry:
         self.by_name: dict[str, LawDecl] = {}
         self.by_id: dict[int, LawDecl] = {}
         self._dispatch: ModuleType | None = None
+        self._sync_dispatch: ModuleType | None = None
 
     def register(self, decl: LawDecl) -> LawDecl:
         """Add ``decl``; a second declaration of a name, or an id taken by another name, is refused."""
@@ -183,6 +194,7 @@ class Registry:
         self.by_name[decl.name] = decl
         self.by_id[decl.law_id] = decl
         self._dispatch = None
+        self._sync_dispatch = None
         return decl
 
     def unregister(self, name: str) -> None:
@@ -196,6 +208,7 @@ class Registry:
         del self.by_name[name]
         del self.by_id[decl.law_id]
         self._dispatch = None
+        self._sync_dispatch = None
 
     def get(self, name: str) -> LawDecl:
         try:
@@ -213,12 +226,54 @@ class Registry:
         """The VTOL laws, by name (the generated dispatch's order: the same text in every process)."""
         return sorted((d for d in self.by_name.values() if d.body == "vtol"), key=lambda d: d.name)
 
+    def rigid(self) -> list[LawDecl]:
+        """The rigid-body laws, by name."""
+        return sorted((d for d in self.by_name.values() if d.body == "rigid-body"), key=lambda d: d.name)
+
+    def sync_dispatch(self) -> ModuleType:
+        """The generated dispatch of the registered rigid-body laws (``evaluate_sync`` and the
+        predicates of their ``sync_traits``), made once per set of laws."""
+        if self._sync_dispatch is None:
+            self._sync_dispatch = load_generated(sync_dispatch_source(self.rigid()), "sync")
+        return self._sync_dispatch
+
     def dispatch(self) -> ModuleType:
         """The generated dispatch module of the registered VTOL laws (``evaluate``, ``exchange_row``,
         ``msg_dim``), made once per set of laws."""
         if self._dispatch is None:
             self._dispatch = load_generated(dispatch_source(self.vtol()), "dispatch")
         return self._dispatch
+
+
+def sync_dispatch_source(decls: list[LawDecl]) -> str:
+    """The Python source of Chapter 3's dispatch over rigid-body ``decls``: ``evaluate_sync(law_id,
+    aux, est, ref, nb, g)`` (an id no law has gets NaN) and one predicate ``<trait>(law_id)`` per
+    entry of SYNC_TRAITS, true for the laws that declare it."""
+    lines = [
+        '"""Generated by autopilot.control.registry from the registered rigid-body laws: do not edit."""',
+        "import math",
+        "import sys",
+        "",
+        "from autopilot.control.jit import njit",
+        "",
+    ]
+    names: dict[int, str] = {}
+    for k, d in enumerate(decls):
+        py = getattr(d.evaluate, "py_func", d.evaluate)
+        lines.append(f"_law{k} = getattr(sys.modules[{py.__module__!r}], {py.__name__!r})  # {d.name}")
+        names[d.law_id] = f"_law{k}"
+    mod = getattr(decls[0].evaluate, "__module__", "") if decls else ""
+    lines += ["", f"SyncOutput = sys.modules[{mod!r}].SyncOutput" if decls else "", "", "",
+              "@njit", "def evaluate_sync(law_id, aux, est, ref, nb, g):",
+              '    """Run the rigid-body law with id ``law_id`` (registry.stable_law_id of its name)."""']
+    for law_id, fn in names.items():
+        lines.append(f"    if law_id == {law_id}:\n        return {fn}(aux, est, ref, nb, g)")
+    lines += ["    n = math.nan", "    v = (n, n, n)", "    return SyncOutput(v, v, v, v, n)"]
+    for trait in SYNC_TRAITS:
+        ids = [d.law_id for d in decls if trait in d.sync_traits]
+        cond = " or ".join(f"law_id == {i}" for i in ids) or "False"
+        lines += ["", "", "@njit", f"def {trait}(law_id):", f"    return {cond}"]
+    return "\n".join(lines) + "\n"
 
 
 def dispatch_source(decls: list[LawDecl]) -> str:

@@ -162,3 +162,26 @@ def test_every_document_law_declares_every_gain_its_code_reads():
         declared = {g.name for g in d.gains}
         assert read == declared, (name, "read, not declared:", sorted(read - declared),
                                   "declared, not read:", sorted(declared - read))
+
+
+def test_chapter3_dispatch_is_generated_from_the_declarations_and_refuses_an_unknown_id():
+    """evaluate_sync runs each rigid-body law's declared function; an id no law has gives NaN, never
+    another law; the trait predicates follow the declared sync_traits."""
+    from autopilot.control import attitude_sync as sync
+    from autopilot.control.registry import SYNC_TRAITS
+
+    for d in laws.SYNC_LAWS.values():
+        for trait in SYNC_TRAITS:
+            assert getattr(sync, trait)(d.law_id) == (trait in d.sync_traits), (d.name, trait)
+    aux = sync.unpack_sync_aux(sync.initial_sync_aux())
+    est = Estimate(np.zeros(3), np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.1, 0.0, 0.0]))
+    ref = sync.AttitudeReference((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    nb = sync.SyncNeighbours(np.ones(1), np.ones(1), np.array([[0.0, 0.0, 0.0, 1.0]]),
+                             np.zeros((1, sync.SYNC_MSG_DIM)))
+    g = sync.SyncGains(np.diag([1.0, 1.0, 1.0]), 1.0, 1.0, 0.0, 1.0, 1.0, 1.0)
+    for d in laws.SYNC_LAWS.values():
+        via = sync.evaluate_sync(d.law_id, aux, est, ref, nb, g)
+        direct = d.evaluate(aux, est, ref, nb, g)
+        assert np.allclose(np.array(via.torque_frd_nm), np.array(direct.torque_frd_nm), equal_nan=True), d.name
+    out = sync.evaluate_sync(12345, aux, est, ref, nb, g)
+    assert all(math.isnan(v) for v in out.torque_frd_nm) and math.isnan(out.sync_error_rad)
