@@ -64,8 +64,8 @@ def _adopt(obj: object, what: str, source: str) -> LawDecl:
         raise ScenarioError(FIELD, f"{what} is a {type(obj).__name__}, not a LawDecl "
                             "(autopilot.control.registry.LawDecl)")
     if obj.body != "vtol":
-        raise ScenarioError(FIELD, f"{what}: a rigid-body law from outside the package is not supported yet "
-                            "(Chapter 3's dispatch is the package's own)")
+        raise ScenarioError(FIELD, f"{what}: a rigid-body (Chapter 3) law from outside the package is not "
+                            "supported yet; laws from files fly VTOL vehicles")
     if obj.source != source:
         obj = dataclasses.replace(obj, source=source)
     known = REGISTRY.by_name.get(obj.name)
