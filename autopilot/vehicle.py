@@ -197,8 +197,7 @@ class Vehicle:
         self.ctrl_rate = p["CTL_RATE_HZ"]
         self.dt_ctrl = 1.0 / self.ctrl_rate
         self.n_sub = max(1, int(round(PHYSICS_RATE_HZ / self.ctrl_rate)))
-        law = LAWS["thm4.1" if int(p["CTL_LAW"]) == 1 else "thm4.2"]
-        self.law_id = law.law_id
+        self.law_id = LAWS["thm4.1" if int(p["CTL_LAW"]) == 1 else "thm4.2"].law_id
         j = np.diag(self.body.inertia_kg_m2)
         axis = (cond.matched_rate_gain(p["CTL_KOMEGA"], j, self.dt_ctrl) if p["CTL_DAMP_MATCH"] else
                 np.full(3, p["CTL_KOMEGA"]))

@@ -396,7 +396,7 @@ def _cmd_formation_upload(args: argparse.Namespace) -> int:
             print("nearest gains that pass: " + ", ".join(f"{k} = {v:.4g} (was {g0:g})" for k, (v, g0) in sug.items()))
         return 2
     # the file's law by name, with the version of its code here (the vehicles refuse another version)
-    text = upload_text(args.file)
+    text = upload_text(scn)
     ids = [v.vid for v in scn.vehicles]
     link = _link(args)
     try:

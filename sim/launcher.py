@@ -26,7 +26,7 @@ from autopilot.control.jit import cache_root
 from autopilot.flight.params import write_durably
 from autopilot.spec import Scenario, load_scenario
 from autopilot.spec.rigid_body import check_start
-from autopilot.spec.user_laws import is_file_reference, load_law
+from autopilot.spec.user_laws import absolute_reference, load_law
 from autopilot.swarm import lockstep
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
@@ -225,10 +225,8 @@ def start_swarm(
 def law_reference(ref: str) -> str:
     """Load law ``ref`` here (a ScenarioError names the file, the line and what is wrong) and
     return it as every vehicle can load it from any directory: a file's path made absolute."""
-    load_law(ref, Path.cwd())
-    if is_file_reference(ref):
-        file_part, _, attr = ref.rpartition(":")
-        return f"{Path(file_part).expanduser().resolve()}:{attr}"
+    ref = absolute_reference(ref)
+    load_law(ref)
     return ref
 
 

@@ -31,10 +31,10 @@ from autopilot.control.attitude_sync import (
     exchange_link,
     initial_sync_aux,
     integrate_sync_aux,
+    link_aux,
     link_rate,
     quat_step,
     unpack_sync_aux,
-    uses_link_aux,
 )
 from autopilot.control.jit import njit
 from autopilot.control.packed import unpack_est
@@ -118,7 +118,7 @@ def sync_period_into(
     n = x.shape[0]
     r = unpack_attitude_ref(ref)
     dt_phys = dt_ctrl / n_sub
-    links = uses_link_aux(law_id)
+    links = link_aux(law_id)
     for i in range(n):
         g = unpack_sync_gains(gain_rows[i], mat3(inertia[i]))
         a0 = nb_ptr[i]
@@ -251,7 +251,7 @@ def sync_vehicle_periods(
     cmd = np.zeros(3)
     applied = np.zeros(3)
     worst = 0.0
-    links = uses_link_aux(law_id)
+    links = link_aux(law_id)
     dt_phys = dt_ctrl / n_sub
     xt = (x[0], x[1], x[2], 0.0, 0.0, 0.0, x[6], x[7], x[8], x[9], x[10], x[11], x[12])
     for k in range(n):

@@ -499,10 +499,8 @@ THM3_5 = document_law(LawDecl("thm3.5", "(3.53)-(3.57)", (_Q,), thm3_5, **_RIGID
 # (the compiled functions of this module call them by these names)
 _sync = REGISTRY.sync_dispatch()
 evaluate_sync = _sync.evaluate_sync  # (law_id, aux, est, ref, nb, g) -> SyncOutput (NaN for an unknown id)
-sends_rate = _sync.sends_rate
-link_aux = _sync.link_aux
-sends_qe = _sync.sends_qe
-beta_state = _sync.beta_state
-phi_state = _sync.phi_state
-uses_link_aux = link_aux  # the law integrates one Q-bar_ij per received link (the first approach)
-second_approach = beta_state  # Q-bar_i driven by the state beta_i of (3.38) (Theorems 3.3-3.5)
+sends_rate = _sync.sends_rate  # omega_j in the bus row (the baselines)
+link_aux = _sync.link_aux  # one Q-bar_ij per received link (the first approach)
+sends_qe = _sync.sends_qe  # Q^e_j in the bus row (Theorem 3.2)
+beta_state = _sync.beta_state  # Q-bar_i driven by the state beta_i of (3.38) (the second approach)
+phi_state = _sync.phi_state  # Phi_i of (3.57) (Theorem 3.5)

@@ -242,8 +242,7 @@ def _direct(py_func: Callable[..., Any]) -> tuple[set[str], set[Any], list[str]]
     def visit(value: Any, name: str, owner: types.ModuleType | None, depth: int = 0) -> None:
         if isinstance(value, _Dispatcher):
             callees.add(value.py_func)
-        elif not JIT_ENABLED and inspect.isfunction(value) and _counts(getattr(value, "__code__", None)
-                                                                      and value.__code__.co_filename):
+        elif not JIT_ENABLED and inspect.isfunction(value) and _counts(value.__code__.co_filename):
             # without numba the kernels are plain functions: follow them as the compiled ones are
             # (the same files and constants, so the same law version, compiled or not)
             callees.add(value)

@@ -33,8 +33,8 @@ def _weight_sums(scn) -> tuple[np.ndarray, np.ndarray]:
     for lk in scn.links:
         wp[lk.i] += lk.weight
         wp[lk.j] += lk.weight
-        wd[lk.i] += getattr(lk, "weight_d", 0.0)
-        wd[lk.j] += getattr(lk, "weight_d", 0.0)
+        wd[lk.i] += lk.weight_d
+        wd[lk.j] += lk.weight_d
     return wp, wd
 
 

@@ -245,6 +245,13 @@ class Registry:
         return self._dispatch
 
 
+def _binding(alias: str, fn: Callable[..., Any], note: str) -> str:
+    """A generated module's line binding ``alias`` to ``fn`` (its python function, or the kernel of
+    it) as the module that defines it holds it."""
+    py = getattr(fn, "py_func", fn)
+    return f"{alias} = getattr(sys.modules[{py.__module__!r}], {py.__name__!r})  # {note}"
+
+
 def sync_dispatch_source(decls: list[LawDecl]) -> str:
     """The Python source of Chapter 3's dispatch over rigid-body ``decls``: ``evaluate_sync(law_id,
     aux, est, ref, nb, g)`` (an id no law has gets NaN) and one predicate ``<trait>(law_id)`` per
@@ -259,8 +266,7 @@ def sync_dispatch_source(decls: list[LawDecl]) -> str:
     ]
     names: dict[int, str] = {}
     for k, d in enumerate(decls):
-        py = getattr(d.evaluate, "py_func", d.evaluate)
-        lines.append(f"_law{k} = getattr(sys.modules[{py.__module__!r}], {py.__name__!r})  # {d.name}")
+        lines.append(_binding(f"_law{k}", d.evaluate, d.name))
         names[d.law_id] = f"_law{k}"
     mod = getattr(decls[0].evaluate, "__module__", "") if decls else ""
     lines += ["", f"SyncOutput = sys.modules[{mod!r}].SyncOutput" if decls else "", "", "",
@@ -293,8 +299,7 @@ def dispatch_source(decls: list[LawDecl]) -> str:
     names: dict[int, tuple[str, str]] = {}
     for k, d in enumerate(decls):
         for role, fn in (("law", d.evaluate), ("exchange", d.exchange)):
-            py = getattr(fn, "py_func", fn)
-            lines.append(f"_{role}{k} = getattr(sys.modules[{py.__module__!r}], {py.__name__!r})  # {d.name}")
+            lines.append(_binding(f"_{role}{k}", fn, d.name))
         names[d.law_id] = (f"_law{k}", f"_exchange{k}")
     nan_row = ", ".join(["n"] * MSG_DIM_MAX)
     lines += ["", "", "@njit", "def _unknown_law():",

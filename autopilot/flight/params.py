@@ -56,6 +56,8 @@ def E(name: str, default: int, choices: tuple[tuple[int, str], ...], description
 
 
 P = ParamDef
+
+
 def gain_param(gain: str) -> str:
     """The parameter of a tracking-law gain: k_p -> CTL_KP, k_omega -> CTL_KOMEGA, l_v -> CTL_LV."""
     return "CTL_" + gain.replace("_", "").upper()

@@ -91,14 +91,13 @@ def load_scenario(name_or_file: str, latency: str | None = None) -> Scenario:
     return parse_scenario(data, source=str(path))
 
 
-def upload_text(name_or_file: str) -> str:
-    """The text the ground station uploads for a built-in or a file: the file's own, with its law
-    named (a file's law by its declared name: the vehicles hold it, loaded with ``--law``) and the
-    version of the law's code here (``formation.law_version``, 8 hex digits), so that a vehicle
-    holding other sources of it refuses the formation with the reason."""
-    path = resolve(name_or_file)
-    data = parse_yaml(read_text(str(path)), str(path))
-    scn = parse_scenario(data, source=str(path))
+def upload_text(scn: Scenario) -> str:
+    """The text the ground station uploads for scenario ``scn`` (loaded from a built-in or a file,
+    :func:`load_scenario`): its file's own, with its law named (a file's law by its declared name:
+    the vehicles hold it, loaded with ``--law``) and the version of the law's code here
+    (``formation.law_version``, 8 hex digits), so that a vehicle holding other sources of it
+    refuses the formation with the reason."""
+    data = parse_yaml(read_text(scn.source), scn.source)
     fm = data["formation"]
     fm["law"] = scn.law.name if is_file_reference(str(fm["law"])) else fm["law"]
     fm["law_version"] = f"{law_version(scn.law):08x}"

@@ -33,6 +33,18 @@ def is_file_reference(ref: str) -> bool:
     return bool(sep) and path.endswith(".py") and attr.isidentifier()
 
 
+def absolute_reference(ref: str, base_dir: Path | None = None) -> str:
+    """``ref`` as any process can load it from any directory: a file's path made absolute (relative
+    to ``base_dir``, by default the current directory); a law's name or an entry point unchanged."""
+    if not is_file_reference(ref):
+        return ref
+    file_part, _, attr = ref.rpartition(":")
+    path = Path(file_part).expanduser()
+    if not path.is_absolute():
+        path = (base_dir or Path.cwd()) / path
+    return f"{path.resolve()}:{attr}"
+
+
 def _where(exc: BaseException, path: Path) -> str:
     """``file:line`` of the innermost frame of ``exc`` in ``path`` (or of a syntax error)."""
     if isinstance(exc, SyntaxError) and exc.filename:
@@ -93,11 +105,8 @@ def load_law(ref: str, base_dir: Path | None = None, here: bool = True) -> LawDe
     if ref in REGISTRY.by_name:
         return REGISTRY.by_name[ref]
     if is_file_reference(ref):
-        file_part, _, attr = ref.rpartition(":")
-        path = Path(file_part).expanduser()
-        if not path.is_absolute():
-            path = (base_dir or Path.cwd()) / path
-        path = path.resolve()
+        file_part, _, attr = absolute_reference(ref, base_dir).rpartition(":")
+        path = Path(file_part)
         if not path.is_file():
             raise ScenarioError(FIELD, f"law file {path} does not exist")
         module = _module_from_file(path)

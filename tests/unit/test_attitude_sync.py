@@ -98,10 +98,10 @@ def closed_loop_field(run: AttitudeRunner, f: FleetState, t: float) -> FleetStat
         dq[i] = np.array(t_matrix(f.quat[i])) @ f.rate[i]
         dw[i] = np.linalg.solve(j, np.asarray(out.torque_frd_nm) - np.cross(f.rate[i], j @ f.rate[i]))
         daux[i, 0:4] = np.array(t_matrix(f.aux[i, 0:4])) @ np.asarray(out.qbar_rate_frd_rad_s)
-        if sync.second_approach(law):
+        if sync.beta_state(law):
             daux[i, 4:7] = out.beta_dot_frd_rad_s2
         daux[i, 7:11] = np.array(t_matrix(f.aux[i, 7:11])) @ np.asarray(out.psi_frd_rad_s)
-        if sync.uses_link_aux(law):
+        if sync.link_aux(law):
             for k in range(run.nb_ptr[i], run.nb_ptr[i + 1]):
                 beta = sync.link_rate(tuple(f.link_qbar[k]), tuple(f.quat[i]), tuple(msg[k, 0:4]),
                                       float(f.gains[i, 4]))

@@ -109,9 +109,10 @@ def test_the_upload_names_a_file_law_and_its_version_and_a_vehicle_checks_both(t
 
     from autopilot.spec.files import parse_text, upload_text
 
-    text = upload_text(str(EXAMPLE))
+    scn = load_scenario(str(EXAMPLE))
+    law = scn.law
+    text = upload_text(scn)
     fm = yaml.safe_load(text)["formation"]
-    law = load_scenario(str(EXAMPLE)).law
     assert fm["law"] == "pd-consensus" and fm["law_version"] == f"{laws.law_version(law):08x}"
     assert parse_text(text).law is law  # a vehicle holding the law (loaded with --law) accepts it
     # another version of the law: refused, both versions named
@@ -125,7 +126,7 @@ def test_the_upload_names_a_file_law_and_its_version_and_a_vehicle_checks_both(t
     with pytest.raises(ScenarioError, match="no law 'pd-other' on this vehicle: start it with --law"):
         parse_text(text.replace("law: pd-consensus", "law: pd-other"))
     # the document's laws carry their version too, and the same sources give the same on every host
-    doc = yaml.safe_load(upload_text("thesis-6.1"))["formation"]
+    doc = yaml.safe_load(upload_text(load_scenario("thesis-6.1")))["formation"]
     assert doc["law"] == "thm6.1" and doc["law_version"] == f"{laws.law_version(laws.LAWS['thm6.1']):08x}"
 
 
