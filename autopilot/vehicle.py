@@ -1,10 +1,11 @@
 """The vehicle: flight software composed of its parts, over an injected plant and injected links.
 
-Owns the loop. Each control period (``CTL_RATE_HZ``, sim time) the plant measures itself through
-its sensor model, the flight-mode logic and the reference generator set the target, the law
-(Theorem 4.1 or 4.2, or the formation law; the same compiled kernel the scenario runner uses)
-gives the command, and the plant advances under a zero-order hold (see
-:mod:`autopilot.flight.plant`). Between batches of periods it sleeps in ``select`` on its MAVLink
+Owns the loop and the controllers. Once per batch of control periods (``CTL_RATE_HZ``, sim time)
+the flight-mode logic sets the target; then, each period, the controller
+(:mod:`autopilot.control.controllers`: the estimate from the plant's sensor sample, the reference
+generator, the law -- Theorem 4.1 or 4.2, or the formation law, the code the scenario runner
+runs -- and the mixer) gives the actuators, and the plant advances under a zero-order hold (the
+boundary of :mod:`autopilot.plant`). Between batches of periods it sleeps in ``select`` on its MAVLink
 links, so commands are handled within one batch (10 ms).
 
 The process entry point (the ``autopilot`` command, which builds the simulated plant and the UDP
@@ -26,14 +27,17 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control import conditions as cond
+from autopilot.control.controllers import TrackingController
 from autopilot.control.jit import cache_counts
 from autopilot.control.laws import LAWS
+from autopilot.control.mixer import Mixer
 from autopilot.control.packed import AUX_ROWS, pack_gains
 from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
+from autopilot.plant import Plant
 from autopilot.spec import air_start_offset, parse_text, translated
-from autopilot.spec.plant import initial_state
+from autopilot.spec.plant import RigidBodyParams, initial_state
 from autopilot.spec.rigid_body import check_start
 
 from . import clocks
@@ -43,7 +47,6 @@ from .flight.geofence import Fence
 from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore, gain_param, write_durably
-from .flight.plant import Plant
 from .mavlink import commands, streams
 from .mavlink.formation import FormationServer
 from .mavlink.ftp import FtpServer
@@ -100,6 +103,8 @@ class Vehicle:
         self.params = params
         self.home = home or Home()
         self.plant = plant
+        p = params.values
+        self._body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
         self.aux = np.zeros((AUX_ROWS, 3))
         self.ref = np.zeros((5, 3))
         self.commander = Commander(FlightModes(), self.params, self.pre_arm_ok, lambda: self.x[0:3],
@@ -117,6 +122,8 @@ class Vehicle:
         self.applied = np.zeros(4)
         self.margin = math.inf
         self.rotor_saturated = False
+        self._airframe = None
+        self.mixer = self.current_mixer()
         self._apply_control_params()
         self.links = links
         self.mission = MissionServer(self.links[0].mav, self.home.alt_m, self._mission_feasible)
@@ -178,19 +185,22 @@ class Vehicle:
         return self.member.attitude is not None
 
     @property
-    def body(self):
-        """The rigid body flown (mass, inertia, gravity): the plant's."""
-        return self.plant.body
+    def body(self) -> RigidBodyParams:
+        """The body the flight software models (mass, inertia, gravity): the VEH_* parameters', or a
+        formation's vehicle's. The simulator's own is its business (in SITL, built from the same)."""
+        return self._body
 
     @property
     def x(self) -> np.ndarray:
-        """The plant's true state (13,): what telemetry reports, as PX4 SITL's ground truth."""
-        return self.plant.x
+        """The state estimate (13,) the flight software flies on and telemetry reports (PX4 reports its
+        estimator's, not the simulator's truth): :attr:`est`."""
+        return self.est
 
     @property
     def est(self) -> np.ndarray:
-        """The last estimate the loop produced (13,)."""
-        return self.plant.est
+        """The estimate (13,) of the plant's latest sensor sample (the direct estimate: what the next
+        period's law flies on)."""
+        return self.plant.sample[0:13]
 
     def _apply_control_params(self) -> None:
         p = self.params
@@ -210,6 +220,17 @@ class Vehicle:
         self.limits = Limits(p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_ACC_MAX"],
                              p["MPC_JERK_MAX"])
         self.limits_arr = self._limits_array()
+        b = self.body
+        self.tracking = TrackingController(self.law_id, self.gain_row, b.inertia_kg_m2, b.inertia_inv, self.k_axis,
+                                           self.limits_arr, self.current_mixer(), self.dt_ctrl)
+
+    def current_mixer(self) -> Mixer:
+        """The mixer for the actuators the plant takes (its airframe; rebuilt when that changes)."""
+        af = self.plant.airframe
+        if af != self._airframe:
+            self._airframe = af
+            self.mixer = af.mixer()
+        return self.mixer
 
     def _limits_array(self) -> np.ndarray:
         lim = self.limits
@@ -282,25 +303,26 @@ class Vehicle:
         if n <= 0:
             return
         if self.rigid_body:
-            self.plant.coast_periods(n, self.dt_ctrl, self.n_sub)
+            self.plant.hold(np.zeros(4), n, self.dt_ctrl)
             self.cmd = np.zeros(4)
             self.applied = np.zeros(4)
             self._after_periods(n, self.dt_ctrl)
             return
         self._mode_logic()
         fm = self.modes
-        tp, tv = target_arrays(fm.target_pos, fm.target_vel)
-        flying = fm.flying
-        idle = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
-        step = self.plant.tracking_periods(n, self.dt_ctrl, self.n_sub, self.law_id, flying, idle, self.aux,
-                                           self.ref, tp, tv, self.limits_arr, self.gain_row, self.k_axis)
-        self.aux, self.ref, self.cmd, self.applied = step.aux, step.ref, step.cmd, step.applied
+        ctl = self.tracking
+        ctl.target_pos, ctl.target_vel = target_arrays(fm.target_pos, fm.target_vel)
+        ctl.flying = flying = fm.flying
+        ctl.idle_thrust_n = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
+        ctl.aux, ctl.ref, ctl.limits, ctl.mixer = self.aux, self.ref, self.limits_arr, self.current_mixer()
+        self.plant.run(ctl, n)
+        self.aux, self.ref, self.cmd, self.applied = ctl.aux, ctl.ref, ctl.cmd, self.plant.applied
         if flying:
-            self.margin = step.margin
-        elif not fm.landed and not fm.armed and step.landed:
+            self.margin = ctl.margin
+        elif not fm.landed and not fm.armed and self.plant.landed:
             fm.landed = True  # a fall (motors stopped in the air) ends on the ground
             self.say(m.MAV_SEVERITY_CRITICAL, "fell to the ground")
-        self.rotor_saturated = step.rotor_saturated
+        self.rotor_saturated = ctl.saturated
         self._after_periods(n, self.dt_ctrl)
         if self._form_loss_mode is not None and self.member.bus is not None:  # (set only with member.wanted)
             self._await_rejoin()
@@ -381,9 +403,10 @@ class Vehicle:
             scn = translated(scn, air_start_offset(scn))
         me = self.member.load(scn, vehicle_id, endpoints)
         self.scn = scn
+        self._body = me.body
         # air: the scenario's realism, as the single-process runner has it; otherwise the vehicle's own
         # physics (parameters), always with the ground
-        self.plant.use_realism(scn.realism if air else None, me.body)
+        self.plant.use_realism(scn.realism if air else None, me.body, scn.physics_rate_hz if air else 1000.0)
         self._apply_control_params()  # the tracking law's gains for this body
         self.epoch = epoch
         below = np.array([me.x0[0], me.x0[1], 0.0])  # the ground below the initial position
@@ -405,7 +428,9 @@ class Vehicle:
         check_start(scn, start)
         me = self.member.load(scn, vehicle_id, endpoints)
         self.scn = scn
-        self.plant.use_realism(None, me.body)
+        self._body = me.body
+        self.plant.use_realism(None, me.body, scn.physics_rate_hz, rigid_body=True,
+                               max_torque_nm=self.member.attitude.max_torque_nm)
         self.epoch = epoch
         self.modes.armed = True
         self.modes.landed = False
@@ -450,7 +475,8 @@ class Vehicle:
             self._mode_logic(formation=True)
         if not self.member.active:
             return  # a failsafe took the vehicle out of formation
-        step = self.member.periods(self.plant, n, self.sim_t, self.aux, self.speed, time.time(), newest_s)
+        step = self.member.periods(self.plant, n, self.sim_t, self.aux, self.speed, time.time(), newest_s,
+                                   self.current_mixer())
         self.aux, self.cmd, self.applied, self.margin = step.aux, step.cmd, step.applied, step.margin
         self._after_periods(n, self.member.dt_ctrl)
         if self.member.abandoned() and math.isinf(newest_s) and not self.rigid_body:
@@ -640,14 +666,16 @@ class Vehicle:
     def _load_kernels(self) -> None:
         if self.member.config is not None:
             self.member.warm_up(self.plant, self.member.config.aux0 if self.rigid_body else self.aux, self.x,
-                                self.body.inertia_kg_m2)
+                                self.body.inertia_kg_m2, self.current_mixer())
         if self.rigid_body:
-            self.plant.coast_periods(0, self.dt_ctrl, self.n_sub)
+            self.plant.hold(np.zeros(4), 0, self.dt_ctrl)
             return
-        tp, tv = target_arrays(None, None)
+        ctl = self.tracking
+        ctl.target_pos, ctl.target_vel = target_arrays(None, None)
+        ctl.aux, ctl.ref, ctl.mixer = self.aux, self.ref, self.current_mixer()
         for flying in (False, True):
-            self.plant.tracking_periods(1, self.dt_ctrl, self.n_sub, self.law_id, flying, 0.0, self.aux, self.ref, tp,
-                                        tv, self.limits_arr, self.gain_row, self.k_axis, dry=True)
+            ctl.flying = flying
+            self.plant.warm_up(ctl)
 
     def stop(self, *_: object) -> None:
         self.stop_requested = True

@@ -256,8 +256,9 @@ def batch_periods(
     d_nharm: np.ndarray, jitter: np.ndarray, loss: np.ndarray, burst: np.ndarray,
     hist: np.ndarray, stamps: np.ndarray, cursor: np.ndarray, bad: np.ndarray, t_prev: np.ndarray,
     arrival_prev: np.ndarray, link_counts: np.ndarray, last_val: np.ndarray, nb_msg: np.ndarray,
-    force_ext: np.ndarray, dt_ctrl: float, n_sub: int, rotors_on: bool, rotor_thrust: np.ndarray,
-    alloc: np.ndarray, alloc_inv: np.ndarray, rotor_max_n: float, rotor_lag: float, ground_on: bool,
+    force_ext: np.ndarray, dt_ctrl: float, n_sub: int, mix_airframe: int, mix_inverse: np.ndarray,
+    mix_max_n: float, rotors_on: bool, rotor_thrust: np.ndarray,
+    alloc: np.ndarray, rotor_max_n: float, rotor_lag: float, ground_on: bool,
     ground_down_m: float, log_every: int, sel: np.ndarray,
     log_t: np.ndarray, log_fe: np.ndarray, log_ve: np.ndarray, log_thrust: np.ndarray, log_x: np.ndarray,
     log_applied: np.ndarray, sat_seen: np.ndarray, traj_every: int, traj: np.ndarray, cmd: np.ndarray,
@@ -367,9 +368,9 @@ def batch_periods(
             link_counts[lnk, 2] += _sample(stamps, hist, last_val, lnk, j, k, tq, cursor, nb_msg[lnk], msg_dim)
         # the laws and the physics, every vehicle, in place
         control_period_into(law_id, aux, x, x, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
-                            nb_weight, nb_offset, nb_msg, force_ext, dt_ctrl, n_sub, rotors_on, rotor_thrust, alloc,
-                            alloc_inv, rotor_max_n, rotor_lag, ground_on, ground_down_m, x, cmd, applied, margin,
-                            flags)
+                            nb_weight, nb_offset, nb_msg, force_ext, dt_ctrl, n_sub, mix_airframe, mix_inverse,
+                            mix_max_n, rotors_on, rotor_thrust, alloc, rotor_max_n, rotor_lag, ground_on,
+                            ground_down_m, x, cmd, applied, margin, flags)
         for i in range(n):
             if cmd[i, 0] > peaks[0]:
                 peaks[0] = cmd[i, 0]
@@ -452,7 +453,7 @@ class BatchRunner:
         self.link_counts = np.zeros((n_links, 3), dtype=np.int64)
         self.nb_msg = np.zeros((n_links, self.msg_dim))
         self.last_val = np.zeros((n_links, self.msg_dim))
-        self.alloc, self.alloc_inv, self.rotor_lag, self.rotor_thrust, self.rotor_max = (
+        self.mixer, self.alloc, self.rotor_lag, self.rotor_thrust, self.rotor_max = (
             engine.rotor_arrays(scn, self.dt, self.n_sub))
         self.force_ext = np.zeros((n, 3))
         self.cmd = np.zeros((n, 4))
@@ -478,7 +479,8 @@ class BatchRunner:
             self.d_kind, self.d_tau, self.d_omega, self.d_offset, self.d_harm, self.d_nharm,
             self.jitter, self.loss, self.burst, self.hist, self.stamps, self.cursor, self.bad, self.t_prev,
             self.arrival_prev, self.link_counts, self.last_val, self.nb_msg, self.force_ext, self.dt, self.n_sub,
-            rz.rotors is not None, self.rotor_thrust, self.alloc, self.alloc_inv, self.rotor_max, self.rotor_lag,
+            self.mixer.airframe, self.mixer.inverse, self.mixer.rotor_max_n,
+            rz.rotors is not None, self.rotor_thrust, self.alloc, self.rotor_max, self.rotor_lag,
             rz.ground_down_m is not None, 0.0 if rz.ground_down_m is None else rz.ground_down_m,
             self.log_every, self.selected, log_t, log_fe, log_ve, log_thr, log_x, log_a, self.sat_seen,
             self.traj_every, traj,

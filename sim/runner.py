@@ -25,7 +25,7 @@ from autopilot.spec.checks import thrust_bound_n
 from autopilot.swarm.emulation import LinkEmulator, link_rng
 
 from . import engine
-from .world import Sensors, Wind
+from .physics.world import Sensors, Wind
 
 TRAJ_COLUMNS = (
     "t,vehicle,pos_n,pos_e,pos_d,vel_n,vel_e,vel_d,qw,qx,qy,qz,rate_x,rate_y,rate_z,"
@@ -126,7 +126,7 @@ class Runner:
         rng = np.random.default_rng(rz.seed)
         self.sensors = [Sensors(rz.sensor_noise, rng) for _ in range(n)] if rz.sensor_noise else None
         self.winds = [Wind(rz.wind, rng) for _ in range(n)] if rz.wind else None
-        self.alloc, self.alloc_inv, self.rotor_lag, self.rotor_thrust, self.rotor_max = (
+        self.mixer, self.alloc, self.rotor_lag, self.rotor_thrust, self.rotor_max = (
             engine.rotor_arrays(scn, self.dt_ctrl, self.n_sub))
         self.force_ext = np.zeros((n, 3))
         self.t = 0.0
@@ -168,9 +168,10 @@ class Runner:
         engine.control_period_into(
             self.scn.law.law_id, aux_new, x, est, ref, self.gain_rows, self.inertia, self.inertia_inv,
             self.k_omega_axis, self.nb_ptr, self.nb_weight, self.nb_offset, nb_msg, self.force_ext,
-            self.dt_ctrl, self.n_sub, rz.rotors is not None, rotor_thrust, self.alloc, self.alloc_inv,
-            self.rotor_max, self.rotor_lag, rz.ground_down_m is not None,
-            0.0 if rz.ground_down_m is None else rz.ground_down_m, x_new, cmd, applied, margin, flags,
+            self.dt_ctrl, self.n_sub, self.mixer.airframe, self.mixer.inverse, self.mixer.rotor_max_n,
+            rz.rotors is not None, rotor_thrust, self.alloc, self.rotor_max, self.rotor_lag,
+            rz.ground_down_m is not None, 0.0 if rz.ground_down_m is None else rz.ground_down_m, x_new, cmd, applied,
+            margin, flags,
         )
         return x_new, aux_new, cmd, applied, margin, flags
 

@@ -1,8 +1,8 @@
 """The ``autopilot`` process: one simulated VTOL (the plant) under the flight software, behind MAVLink.
 
-Composition root: builds the plant (:class:`SimPlant`: rigid body with RK4, quad-X rotors, ground,
-wind and sensor noise, advanced by the fused kernels of :mod:`sim.engine`), the two MAVLink links
-and the :class:`autopilot.vehicle.Vehicle`, then runs the real-time or the lockstep clock.
+Composition root: builds the plant (:class:`sim.plants.sitl.SimPlant`: rigid body with RK4, quad-X
+motors, ground, wind and sensors, with its compiled loops), the two MAVLink links and the
+:class:`autopilot.vehicle.Vehicle`, then runs the real-time or the lockstep clock.
 
     autopilot --instance N [--sysid S] [--gcs-url URL] [--api-url URL] [--home LAT,LON,ALT] [--speed K]
 """
@@ -25,160 +25,18 @@ import numpy as np
 
 from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import ParamStore
-from autopilot.flight.plant import FormationStep, SyncStep, TrackingStep
 from autopilot.mavlink.geodesy import Home
 from autopilot.mavlink.link import MavLink
 from autopilot.mavlink.signing import SigningKey
-from autopilot.spec import Realism, ScenarioError, load_scenario
-from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
+from autopilot.spec import ScenarioError, load_scenario
+from autopilot.spec.plant import RigidBodyParams
 from autopilot.spec.user_laws import load_law
 from autopilot.swarm.auth import Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 from autopilot.vehicle import SIGNING_KEY_FILE, Vehicle, vehicle_state_dir
 
-from . import engine, spacecraft
-from .world import Sensors, Wind
-
-
-class SimPlant:
-    """The simulated body of one vehicle process (see :class:`autopilot.flight.plant.Plant`).
-
-    The vehicle's own parameters (SIM_*) set the realism layers; a formation flown from a
-    scenario's initial state (``use_realism``) takes the scenario's instead, as the single-process
-    runner has them. ``seed`` makes the wind and the sensor noise repeatable."""
-
-    def __init__(self, body: RigidBodyParams, seed: int) -> None:
-        self.body = body
-        rng = np.random.default_rng(seed)
-        self.wind = Wind(WindParams(), rng)
-        self.sensors = Sensors(SensorNoiseParams(), rng)
-        self.x = initial_state(np.zeros(3))
-        self.est = self.x.copy()
-        self.rotor_thrust_n = np.zeros(4)
-        self._set_rotors(QuadXParams())
-        self.rotors_on = False  # SIM_ROTORS: the tracking flight's rotor model
-        self.formation_rotors_on = False
-        self.formation_ground_on = True
-        self._lag_key: tuple = ()
-        self._lag_value = 0.0
-        self._calm_for: tuple = (None, None, False)
-        self._zero_force = np.zeros(3)
-        self._zeros = np.zeros((1, 12))
-
-    def _set_rotors(self, rotors: QuadXParams) -> None:
-        self.rotors = rotors
-        self.alloc = rotors.allocation()
-        self.alloc_inv = np.linalg.inv(self.alloc)
-
-    def apply_params(self, values: dict[str, float]) -> None:
-        p = values
-        noise = p["SIM_NOISE"]
-        # an RTK-grade estimator's errors (smooth, correlated over 0.2 s) and white gyro noise
-        self.sensors.params = SensorNoiseParams(0.01 * noise, 0.005 * noise, 0.0005 * noise, 0.002 * noise, 0.0,
-                                                corr_time_s=0.2)
-        self.wind.params = WindParams(np.array([p["SIM_WIND_N"], p["SIM_WIND_E"], 0.0]), p["SIM_GUST"], 2.0,
-                                      p["SIM_DRAG"])
-        self._set_rotors(QuadXParams(max_thrust_per_rotor_n=p["SIM_ROTOR_FMAX"],
-                                     motor_time_constant_s=p["SIM_MOTOR_TAU"]))
-        self.rotors_on = bool(p["SIM_ROTORS"])
-        self.formation_rotors_on = self.rotors_on
-        self.formation_ground_on = True
-
-    def use_realism(self, realism: Realism | None, body: RigidBodyParams | None = None) -> None:
-        if body is not None:
-            self.body = body
-        if realism is None:  # the vehicle's own physics, always with the ground
-            self.formation_rotors_on = self.rotors_on
-            self.formation_ground_on = True
-            return
-        if realism.rotors is not None:
-            self._set_rotors(realism.rotors)
-            self.rotor_thrust_n = np.full(4, self.body.mass_kg * self.body.gravity_m_s2 / 4)
-        self.wind.params = realism.wind if realism.wind is not None else WindParams()
-        self.sensors.params = realism.sensor_noise if realism.sensor_noise is not None else SensorNoiseParams()
-        self.formation_rotors_on = realism.rotors is not None
-        self.formation_ground_on = realism.ground_down_m is not None
-
-    def reset(self, x: np.ndarray) -> None:
-        self.x = np.array(x, float)
-        self.est = self.x.copy()
-
-    def airspeed_m_s(self) -> float:
-        return float(np.linalg.norm(self.x[3:6] - self.wind.params.mean_ned_m_s))
-
-    def _lag(self, dt_ctrl: float, n_sub: int) -> float:
-        key = (dt_ctrl, n_sub, self.rotors.motor_time_constant_s)
-        if key != self._lag_key:  # exp once per setting, not per batch
-            tau = key[2]
-            self._lag_key, self._lag_value = key, (math.exp(-dt_ctrl / n_sub / tau) if tau > 0 else 0.0)
-        return self._lag_value
-
-    def _environment(self, n: int, dt_ctrl: float, dry: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(external force NED N (3,), noise draws (n, 12)) for the next n periods."""
-        sp, wp = self.sensors.params, self.wind.params
-        if self._calm_for[0] is not sp or self._calm_for[1] is not wp:
-            # no noise, no gust, no drag (the document's scenarios): the same zeros every batch
-            self._calm_for = (sp, wp, not sp.enabled and wp.gust_sigma_m_s == 0 and wp.drag_n_per_m_s == 0)
-        if dry or self._calm_for[2]:
-            if self._zeros.shape[0] != n:
-                self._zeros = np.zeros((n, 12))
-            return self._zero_force, self._zeros
-        wind = self.wind.step(n * dt_ctrl)
-        return self.wind.drag_force_ned_n(self.x[3:6], wind), self.sensors.draw(n, dt_ctrl)
-
-    def tracking_periods(self, n: int, dt_ctrl: float, n_sub: int, law_id: int, flying: bool, idle_n: float,
-                         aux: np.ndarray, ref: np.ndarray, target_pos: np.ndarray, target_vel: np.ndarray,
-                         limits: np.ndarray, gain_row: np.ndarray, k_axis: np.ndarray,
-                         dry: bool = False) -> TrackingStep:
-        force_ext, noise = self._environment(n, dt_ctrl, dry)
-        b = self.body
-        rt = self.rotor_thrust_n.copy() if dry else self.rotor_thrust_n
-        x, aux, ref, cmd, applied, margin, sat, landed, est = engine.vehicle_periods(
-            n, law_id, flying, idle_n, aux.copy() if dry else aux, self.x.copy() if dry else self.x,
-            ref.copy() if dry else ref, target_pos, target_vel, limits, gain_row, b.inertia_kg_m2, b.inertia_inv,
-            k_axis, force_ext, dt_ctrl, n_sub, self.rotors_on, rt, self.alloc, self.alloc_inv,
-            self.rotors.max_thrust_per_rotor_n, self._lag(dt_ctrl, n_sub), noise, self.sensors.scales(),
-            self.sensors.gyro_bias,
-        )
-        if not dry:
-            self.x, self.est = x, est
-        return TrackingStep(aux, ref, cmd, applied, margin, bool(sat), bool(landed))
-
-    def formation_periods(self, n: int, dt_ctrl: float, n_sub: int, law_id: int, aux: np.ndarray, refs: np.ndarray,
-                          weight: np.ndarray, nb_offset: np.ndarray, nb_msgs: np.ndarray, gain_row: np.ndarray,
-                          k_axis: np.ndarray, msg_dim: int, dry: bool = False) -> FormationStep:
-        force_ext, noise = self._environment(n, dt_ctrl, dry)
-        b = self.body
-        rt = self.rotor_thrust_n.copy() if dry else self.rotor_thrust_n
-        x, aux, cmd, applied, margin, msgs = engine.formation_periods(
-            n, law_id, aux.copy() if dry else aux, self.x.copy() if dry else self.x, refs, weight, nb_offset,
-            nb_msgs, gain_row, b.inertia_kg_m2, b.inertia_inv, k_axis, force_ext, dt_ctrl, n_sub, msg_dim,
-            self.formation_rotors_on, rt, self.alloc, self.alloc_inv, self.rotors.max_thrust_per_rotor_n,
-            self._lag(dt_ctrl, n_sub), self.formation_ground_on, noise, self.sensors.scales(),
-            self.sensors.gyro_bias,
-        )
-        if not dry:
-            self.x = x
-            self.est = x
-        return FormationStep(aux, cmd, applied, margin, msgs)
-
-    def sync_periods(self, n: int, dt_ctrl: float, n_sub: int, law_id: int, aux: np.ndarray, link_qbar: np.ndarray,
-                     ref_params: np.ndarray, ref_t0: float, gain_row: np.ndarray, max_torque_nm: float,
-                     weight_p: np.ndarray, weight_d: np.ndarray, nb_rows: np.ndarray, bus_dim: int,
-                     first_entry: int, dry: bool = False) -> SyncStep:
-        b = self.body
-        x, aux, link_qbar, cmd, applied, msgs, worst = spacecraft.sync_vehicle_periods(
-            n, law_id, aux, link_qbar, self.x, ref_params, ref_t0, gain_row, b.inertia_kg_m2, b.inertia_inv,
-            max_torque_nm, weight_p, weight_d, nb_rows, dt_ctrl, n_sub, bus_dim, first_entry)
-        if not dry:
-            self.x = x
-            self.est = x
-        return SyncStep(aux, link_qbar, np.concatenate([[0.0], cmd]), np.concatenate([[0.0], applied]), msgs, worst)
-
-    def coast_periods(self, n: int, dt_ctrl: float, n_sub: int) -> None:
-        """``n`` periods of a rigid body without torque (outside its formation law)."""
-        self.x = spacecraft.coast_periods(n, self.x, self.body.inertia_kg_m2, self.body.inertia_inv, dt_ctrl, n_sub)
-        self.est = self.x
+from .plants.sitl import SimPlant
+from .plants.sitl_loops import warm_rigid_body_kernels
 
 
 def build_vehicle(
@@ -251,10 +109,10 @@ def preload(state_dir: Path) -> None:
                       api_url="udp://127.0.0.1:9")
     try:
         v._load_kernels()
-        warm_formation_kernels(v.plant, scn.reference, scn.law.law_id, scn.law.msg_dim, v.dt_ctrl, v.n_sub,
+        warm_formation_kernels(v.plant, scn.reference, scn.law.law_id, scn.law.msg_dim, v.dt_ctrl,
                                np.zeros((AUX_ROWS, 3)), scn.vehicles[0].x0, v.gain_row, v.k_axis,
-                               v.body.inertia_kg_m2, np.zeros((2, 3)))
-        spacecraft.warm_kernels()  # and a rigid body's (Chapter 3)
+                               v.body.inertia_kg_m2, np.zeros((2, 3)), v.current_mixer())
+        warm_rigid_body_kernels()  # and a rigid body's (Chapter 3)
     finally:
         v.close()
 

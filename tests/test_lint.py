@@ -18,12 +18,14 @@ PACKAGES = ("autopilot", "gcs", "sim")
 # only (module-level and function-level imports alike). The README's package table describes it.
 LAYERS = (
     ("autopilot.control", "autopilot.dialect"),  # pure laws; the generated MAVLink dialect
-    ("autopilot.spec",),  # the formation/scenario file, its checks, plant parameters as data
+    ("autopilot.spec", "autopilot.plant"),  # the scenario file, its checks, plant parameters; the plant boundary
     ("autopilot.flight", "autopilot.swarm"),  # flight software parts; the formation bus and upload
     ("autopilot.mavlink",),  # links, PX4 mode table, protocols, streams, commands
     ("autopilot",),  # the vehicle composition (autopilot/*.py)
     ("gcs",),  # the ground station
-    ("sim",),  # physics, runner, launcher, the SITL vehicle process, demo
+    ("sim.physics",),  # the simulator's physics: body, motors, sensors, world, Chapter 3's body
+    ("sim.plants",),  # plants a vehicle flies on: the in-process one and its compiled loops
+    ("sim",),  # runners, launcher, the SITL vehicle process, demo
 )
 
 

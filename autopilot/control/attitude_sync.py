@@ -385,6 +385,18 @@ def integrate_sync_aux(aux: np.ndarray, out: SyncOutput, dt: float, law_id: int)
 
 
 @njit
+def unpack_sync_gains(row: np.ndarray, inertia) -> SyncGains:
+    """A packed gain row (SYNC_GAIN_COLUMNS) with the inertia (3x3 tuple matrix) as SyncGains."""
+    return SyncGains(inertia, row[0], row[1], row[2], row[3], row[4], row[5])
+
+
+@njit
+def unpack_attitude_ref(r: np.ndarray) -> AttitudeReference:
+    """A packed (10,) reference (SpinReference.array) as an AttitudeReference of tuples."""
+    return AttitudeReference((r[0], r[1], r[2], r[3]), (r[4], r[5], r[6]), (r[7], r[8], r[9]))
+
+
+@njit
 def unpack_sync_aux(a: np.ndarray) -> SyncAux:
     return SyncAux((a[0], a[1], a[2], a[3]), (a[4], a[5], a[6]), (a[7], a[8], a[9], a[10]))
 

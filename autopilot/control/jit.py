@@ -70,12 +70,19 @@ def kernel_cache_dir() -> Path:
     return cache_root() / "kernels" / f"py{sys.version_info[0]}{sys.version_info[1]}-numba{numba_version}"
 
 
-def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Compile ``fn`` in nopython mode, cached by its stamp (module docstring), or return it unchanged."""
+def njit(fn: Callable[..., Any] | None = None, *, inline: bool = False) -> Callable[..., Any]:
+    """Compile ``fn`` in nopython mode, cached by its stamp (module docstring), or return it unchanged.
+
+    ``inline``: numba inlines the function into each compiled caller (a step of the flight software
+    that a plant's loop composes: the law's dispatch on its id is then hoisted out of the loop, as
+    when the loop called the law itself)."""
+    if fn is None:
+        return functools.partial(njit, inline=inline)
     if not JIT_ENABLED:
         return fn
     # nogil: zenoh callbacks (other threads) run while a kernel computes
-    disp = _numba.njit(cache=False, fastmath=False, error_model="numpy", nogil=True)(fn)
+    disp = _numba.njit(cache=False, fastmath=False, error_model="numpy", nogil=True,
+                       inline="always" if inline else "never")(fn)
     # numba's per-dispatcher cache hook (what cache=True fills with its file-stamped FunctionCache)
     disp._cache = _KernelCache(disp.py_func)
     KERNELS.append(disp)

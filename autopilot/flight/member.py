@@ -13,20 +13,22 @@ in :class:`autopilot.swarm.bus.FormationBus`), and the wall clock is passed in.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from autopilot.control import attitude_sync as sync
+from autopilot.control.controllers import FormationController, SyncController
 from autopilot.control.laws import law_version
+from autopilot.control.mixer import Mixer, ideal
 from autopilot.control.packed import exchange_all, pack_gains
 from autopilot.control.reference import SpinReference
 from autopilot.control.types import Estimate
-
-from .plant import FormationStep, Plant
+from autopilot.plant import Plant
 
 # a link's state: nothing received yet since the law started, data in use, data too old (left out
 # of the law: FORM_NB_STALE_T past the link's delay bound), nothing received for FORM_NB_LOST_T
@@ -105,6 +107,17 @@ def attitude_links(scn, index: int) -> tuple[list[tuple[int, float, float]], Att
     return rows, links, dim
 
 
+class FormationStep(NamedTuple):
+    """What :meth:`FormationMember.periods` returns: the law's states, the command (4,) [T N, G FRD
+    N m], the wrench acting (4,), the smallest extraction margin, the values published (n, d)."""
+
+    aux: np.ndarray
+    cmd: np.ndarray
+    applied: np.ndarray
+    margin: float
+    msgs: np.ndarray
+
+
 @dataclass
 class BusEndpoints:
     """Where the member's bus session listens and connects (Zenoh locators), its swarm's name, and
@@ -118,9 +131,9 @@ class BusEndpoints:
     credentials_dir: Any = None  # the swarm's zenoh credentials (autopilot.swarm.credentials) for a router
 
 
-def warm_formation_kernels(plant: Plant, reference, law_id: int, msg_dim: int, dt_ctrl: float, n_sub: int,
-                           aux: np.ndarray, x: np.ndarray, gain_row: np.ndarray, k_axis: np.ndarray,
-                           inertia_kg_m2: np.ndarray, nb_offset: np.ndarray) -> None:
+def warm_formation_kernels(plant: Plant, reference, law_id: int, msg_dim: int, dt_ctrl: float, aux: np.ndarray,
+                           x: np.ndarray, gain_row: np.ndarray, k_axis: np.ndarray, inertia_kg_m2: np.ndarray,
+                           nb_offset: np.ndarray, mixer: Mixer) -> None:
     """Load (or compile) the kernels a formation member runs -- the exchange, the reference, the
     formation periods -- on copies: one set serves every law. aux (AUX_ROWS, 3), x (13,),
     nb_offset (L, 3) NED m."""
@@ -128,8 +141,10 @@ def warm_formation_kernels(plant: Plant, reference, law_id: int, msg_dim: int, d
     exchange_all(law_id, aux[None], x[None], ref0, gain_row[None], inertia_kg_m2[None], k_axis[None], msg_dim)
     reference.arrays(np.zeros(2))
     n_links = len(nb_offset)
-    plant.formation_periods(1, dt_ctrl, n_sub, law_id, aux, ref0[None], np.zeros(n_links), nb_offset,
-                            np.zeros((1, n_links, msg_dim)), gain_row, k_axis, msg_dim, dry=True)
+    ctl = FormationController(law_id, gain_row, inertia_kg_m2, np.linalg.inv(inertia_kg_m2), k_axis, mixer, dt_ctrl,
+                              msg_dim, aux=aux, refs=ref0[None], weight=np.zeros(n_links), nb_offset=nb_offset,
+                              nb_msgs=np.zeros((1, n_links, msg_dim)))
+    plant.warm_up(ctl)
 
 
 class FormationMember:
@@ -150,6 +165,8 @@ class FormationMember:
         self._version_said: dict[int, int] = {}  # neighbour -> the other law version last reported
         self.scn = None
         self.config: FormationConfig | None = None
+        self.controller: FormationController | None = None  # a VTOL formation's (its mixer: the vehicle's)
+        self.sync_controller: SyncController | None = None  # a rigid body's
         self.bus = None
         self.version = 0  # the uploaded formation version flown (0: from the command line)
         self.endpoints = BusEndpoints()
@@ -215,6 +232,16 @@ class FormationMember:
                                  credentials_dir=e.credentials_dir, law_version=law_version(scn.law), **extra)
         self.scn = scn
         self.config = config
+        b = me.body
+        if scn.rigid_body:
+            at = self.attitude
+            self.sync_controller = SyncController(config.law_id, config.gain_row, b.inertia_kg_m2, dt_ctrl,
+                                                  config.msg_dim, at.first_entry, at.ref_params, config.aux0.copy(),
+                                                  at.link_qbar.copy())
+        else:
+            self.controller = FormationController(config.law_id, config.gain_row, b.inertia_kg_m2, b.inertia_inv,
+                                                  config.k_axis, ideal(), dt_ctrl, config.msg_dim,
+                                                  nb_offset=config.nb_offset)
         self.links = dict.fromkeys(config.nb_sysids, WAITING)
         return me
 
@@ -306,7 +333,7 @@ class FormationMember:
         return weight, nb_msgs
 
     def periods(self, plant: Plant, n: int, sim_t: float, aux: np.ndarray, speed: float, wall_now: float,
-                newest_s: float = math.inf) -> FormationStep:
+                newest_s: float, mixer: Mixer) -> FormationStep:
         """``n`` control periods of the law from ``sim_t``: the bus drained (``speed``: the swarm's
         sim-time rate), the plant advanced, this vehicle's values published, each link's state
         updated (``wall_now``: s since the epoch; each change announced)."""
@@ -315,10 +342,12 @@ class FormationMember:
         ts = sim_t + f.dt_ctrl * np.arange(n)
         if self.attitude is not None:
             return self._attitude_periods(plant, n, ts, aux, wall_now, newest_s)
-        refs = self.scn.reference.arrays(ts - f.t0)
-        weight, nb_msgs = self.neighbour_inputs(ts, newest_s)
-        step = plant.formation_periods(n, f.dt_ctrl, f.n_sub, f.law_id, aux, refs, weight, f.nb_offset, nb_msgs,
-                                       f.gain_row, f.k_axis, f.msg_dim)
+        ctl = self.controller
+        ctl.refs = self.scn.reference.arrays(ts - f.t0)
+        ctl.weight, ctl.nb_msgs = self.neighbour_inputs(ts, newest_s)
+        ctl.aux, ctl.mixer = aux, mixer
+        plant.run(ctl, n)
+        step = FormationStep(ctl.aux, ctl.cmd, plant.applied.copy(), ctl.margin, ctl.msgs)
         self.bus.publish(ts, step.msgs)
         self.update_links(float(ts[-1]), wall_now, newest_s)
         return step
@@ -332,14 +361,16 @@ class FormationMember:
         weight, bus_rows = self.neighbour_inputs(ts, newest_s)
         nb_rows = sync.link_rows_from_bus(f.law_id, bus_rows, at.slots, at.first_entry)
         weight_d = np.where(weight > 0, at.weight_d, 0.0)
-        step = plant.sync_periods(n, f.dt_ctrl, f.n_sub, f.law_id, aux, at.link_qbar, at.ref_params,
-                                  float(ts[0] - f.t0), f.gain_row, at.max_torque_nm, weight, weight_d, nb_rows,
-                                  f.msg_dim, at.first_entry)
-        at.link_qbar = step.link_qbar
+        ctl = self.sync_controller
+        ctl.aux, ctl.link_qbar, ctl.ref_t0 = aux, at.link_qbar, float(ts[0] - f.t0)
+        ctl.weight_p, ctl.weight_d, ctl.nb_rows = weight, weight_d, nb_rows
+        plant.run(ctl, n)
+        at.link_qbar = ctl.link_qbar
+        step = ctl
         self.sync_error_rad = step.sync_error_rad
         self.bus.publish(ts, step.msgs)
         self.update_links(float(ts[-1]), wall_now, newest_s)
-        return FormationStep(step.aux, step.cmd, step.applied, math.inf, step.msgs)
+        return FormationStep(ctl.aux, ctl.cmd, plant.applied.copy(), math.inf, ctl.msgs)
 
     def update_links(self, sim_t: float, wall_now: float, newest_s: float = math.inf) -> None:
         """Each link's state at sim time ``sim_t`` and wall time ``wall_now`` (s since the epoch, the
@@ -398,19 +429,20 @@ class FormationMember:
         it has heard since the law started is gone (a vehicle engaged before its neighbours waits)."""
         return bool(self.links) and all(st in (STALE, LOST) for st in self.links.values())
 
-    def warm_up(self, plant: Plant, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
+    def warm_up(self, plant: Plant, aux: np.ndarray, x: np.ndarray, inertia_kg_m2: np.ndarray, mixer: Mixer) -> None:
         """Load the compiled kernels of this law (from the disk cache) on copies, before the clock runs."""
         f = self.config
         if self.attitude is not None:
             at = self.attitude
             n_links = len(f.nb_sysids)
-            plant.sync_periods(1, f.dt_ctrl, f.n_sub, f.law_id, aux, at.link_qbar, at.ref_params, 0.0, f.gain_row,
-                               at.max_torque_nm, np.zeros(n_links), np.zeros(n_links),
-                               np.zeros((1, n_links, sync.SYNC_MSG_DIM)), f.msg_dim, at.first_entry, dry=True)
+            ctl = dataclasses.replace(self.sync_controller, aux=aux, link_qbar=at.link_qbar,
+                                      weight_p=np.zeros(n_links), weight_d=np.zeros(n_links),
+                                      nb_rows=np.zeros((1, n_links, sync.SYNC_MSG_DIM)))
+            plant.warm_up(ctl)
             self.exchange(aux, x, inertia_kg_m2)
             return
-        warm_formation_kernels(plant, self.scn.reference, f.law_id, f.msg_dim, f.dt_ctrl, f.n_sub, aux, x,
-                               f.gain_row, f.k_axis, inertia_kg_m2, f.nb_offset)
+        warm_formation_kernels(plant, self.scn.reference, f.law_id, f.msg_dim, f.dt_ctrl, aux, x, f.gain_row,
+                               f.k_axis, inertia_kg_m2, f.nb_offset, mixer)
 
     def report(self) -> dict | None:
         """The bus's counters and latency, per neighbour (None: no bus)."""

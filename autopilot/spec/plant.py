@@ -3,8 +3,9 @@
 Everything a scenario file or a vehicle's parameters say about the simulated body: the rigid body
 (mass, inertia J_f in FRD, gravity; (2.9)-(2.12)), the quad-X rotors, the wind and the sensor-noise
 model. Validated on construction (a ValueError names the field). The physics that uses them lives
-in ``sim/`` (sim.vehicle, sim.rotors, sim.world); these classes carry no behaviour beyond checks and
-derived constants, so the spec, the ground station and the vehicle can hold them without the physics.
+in ``sim/physics/`` (rigid_body, motors, world; the mixer in ``autopilot.control.mixer``); these
+classes carry no behaviour beyond checks and derived constants, so the spec, the ground station
+and the vehicle can hold them without the physics.
 
 State vector ``x`` (13,) float64: ``pos_ned_m[0:3], vel_ned_m_s[3:6], quat_xyzw[6:10] (body-to-NED,
 document order), rate_frd_rad_s[10:13]``.

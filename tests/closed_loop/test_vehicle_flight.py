@@ -34,7 +34,7 @@ def _mission(v: Vehicle, tol_xy: float) -> None:
     assert v.margin > 0 and np.all(np.isfinite(v.x))
     assert v.modes.land(v.est[0:3])[0]
     _fly(v, 15)
-    assert v.modes.landed and not v.modes.armed and v.x[2] == 0.0
+    assert v.modes.landed and not v.modes.armed and v.plant.x[2] == 0.0
 
 
 def test_theorem_4_1_flight_with_realism(tmp_path):

@@ -11,7 +11,7 @@ from autopilot.flight.params import ParamStore
 from autopilot.mavlink.link import MemoryLink
 from autopilot.spec.plant import RigidBodyParams
 from autopilot.vehicle import Vehicle
-from sim.sitl_vehicle import SimPlant
+from sim.plants.sitl import SimPlant
 
 
 @pytest.fixture

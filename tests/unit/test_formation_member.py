@@ -189,7 +189,7 @@ def test_formation_commands_start_and_stop_at_a_common_time(vehicle):
 def test_formation_start_on_the_ground_is_refused(make_vehicle):
     v = make_vehicle()
     v.setup_formation(load_scenario("thesis-5.1"), 1, start="ground")
-    assert v.modes.landed and v.x[2] == 0.0
+    assert v.modes.landed and v.plant.x[2] == 0.0
     np.testing.assert_allclose(v.modes.home_ned_m, [14, 0, 0])  # below the initial position
     gcs = v.links[0]
     gcs.feed(gcs.client.formation_command_encode(1, 1, 0, m.FORMATION_STAGE_START, 0))

@@ -13,7 +13,7 @@ from autopilot.control.quaternion import quat_inv, quat_mul
 from autopilot.control.reference import HarmonicReference
 from autopilot.control.types import AuxState, Estimate, LawOutput, Neighbours, make_gains
 from autopilot.spec.plant import initial_state
-from sim.vehicle import rk4_step
+from sim.physics.rigid_body import rk4_step
 
 GAINS = make_gains(
     k_p=1.2, k_d=0.9, k_v=2.0, k_q=30.0, k_omega=25.0, k_beta=15.0, k_psi=1.0, k_r=0.4,

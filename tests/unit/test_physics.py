@@ -7,11 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from autopilot.control import mixer
 from autopilot.control.quaternion import rot_ned_to_body
 from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
-from sim.rotors import rotor_step
-from sim.vehicle import rk4_steps
-from sim.world import Sensors, Wind, ground_contact
+from sim.physics.motors import motors_update
+from sim.physics.rigid_body import rk4_steps
+from sim.physics.vtol import sense
+from sim.physics.world import Sensors, Wind, ground_contact
 
 RB = RigidBodyParams()
 Z3 = np.zeros(3)
@@ -61,18 +63,37 @@ def test_rk4_is_fourth_order():
     assert 12 < errs[0] / errs[1] < 20  # 2^4 = 16
 
 
+def rotor_step(f, thrust_n, torque, a, p: QuadXParams, lag):
+    """The flight software's quad-X mixer, then the simulator's motors for one step: (rotor thrusts
+    (4,) N, applied T, applied torque (3,), mixer saturation)."""
+    mx = mixer.quad_x(p.arm_m, p.yaw_moment_per_thrust_m, p.max_thrust_per_rotor_n)
+    u, sat = mixer.mix(thrust_n, (torque[0], torque[1], torque[2]), mx.airframe, mx.inverse, mx.rotor_max_n)
+    assert all(0.0 <= ui <= 1.0 for ui in u)
+    f = np.array(f, float)
+    t, g = motors_update(f, u, a, p.max_thrust_per_rotor_n, lag)
+    return f, t, np.array(g), sat
+
+
+def test_the_ideal_mixer_passes_the_wrench_through_bit_for_bit():
+    mx = mixer.ideal()
+    w = (23.456789, 0.1234567, -3.3e-5, 7.0)
+    u, sat = mixer.mix(w[0], w[1:], mx.airframe, mx.inverse, mx.rotor_max_n)
+    assert u == w and not sat
+    u, sat = mixer.mix(-5.0, (1e6, 0.0, 0.0), mx.airframe, mx.inverse, mx.rotor_max_n)
+    assert u == (-5.0, 1e6, 0.0, 0.0) and not sat  # no limit on an ideal actuator
+
+
 def test_quad_x_allocation_and_limits():
     p = QuadXParams()
     a = p.allocation()
-    a_inv = np.linalg.inv(a)
     hover = np.full(4, RB.mass_kg * RB.gravity_m_s2 / 4)
-    f, t, g, sat = rotor_step(hover, 29.4, np.array([0.2, -0.1, 0.01]), a, a_inv, p.max_thrust_per_rotor_n, 0.0)
+    f, t, g, sat = rotor_step(hover, 29.4, np.array([0.2, -0.1, 0.01]), a, p, 0.0)
     assert t == pytest.approx(29.4) and np.allclose(g, [0.2, -0.1, 0.01]) and not sat
     # positive roll torque (right wing down) comes from the left rotors (2 rear-left, 3 front-left)
     assert f[1] > f[0] and f[2] > f[3]
-    f, t, g, sat = rotor_step(hover, 100.0, Z3, a, a_inv, p.max_thrust_per_rotor_n, 0.0)
+    f, t, g, sat = rotor_step(hover, 100.0, Z3, a, p, 0.0)
     assert sat and t == pytest.approx(4 * p.max_thrust_per_rotor_n)
-    f, t, g, sat = rotor_step(hover, 0.0, np.array([5.0, 0, 0]), a, a_inv, p.max_thrust_per_rotor_n, 0.0)
+    f, t, g, sat = rotor_step(hover, 0.0, np.array([5.0, 0, 0]), a, p, 0.0)
     assert sat and np.all(f >= 0)
 
 
@@ -82,8 +103,28 @@ def test_motor_lag_is_first_order():
     lag = math.exp(-0.001 / p.motor_time_constant_s)
     f = np.zeros(4)
     for _ in range(20):  # one time constant
-        f, t, _, _ = rotor_step(f, 20.0, Z3, a, np.linalg.inv(a), p.max_thrust_per_rotor_n, lag)
+        f, t, _, _ = rotor_step(f, 20.0, Z3, a, p, lag)
     assert t == pytest.approx(20.0 * (1 - math.exp(-1)), rel=1e-9)
+
+
+def test_the_accelerometer_reads_the_specific_force():
+    # level hover: thrust m g up the body; 30 deg of roll: the same thrust, a body reading of -T/m on z
+    # whatever the attitude (no drag); on the ground, the support: g up in the body frame
+    m_kg, g = RB.mass_kg, RB.gravity_m_s2
+    r = np.zeros(12)
+    scales = np.zeros(4)
+    x = initial_state(np.array([0.0, 0.0, -5.0]))
+    s = sense(x, r, scales, Z3, m_kg * g, Z3, m_kg, g, 0)
+    assert np.allclose(s[13:16], [0.0, 0.0, -g]) and np.array_equal(s[0:13], x)
+    roll = 0.5236
+    xr = x.copy()
+    xr[6:10] = [math.sin(roll / 2), 0.0, 0.0, math.cos(roll / 2)]
+    s = sense(xr, r, scales, Z3, 20.0, np.array([0.0, 3.0, 0.0]), m_kg, g, 0)
+    f_body = rot_ned_to_body(xr[6:10])
+    expect = np.array(f_body) @ np.array([0.0, 3.0, 0.0]) / m_kg + [0.0, 0.0, -20.0 / m_kg]
+    assert np.allclose(s[13:16], expect)
+    s = sense(xr, r, scales, Z3, 0.0, Z3, m_kg, g, 1)
+    assert np.allclose(s[13:16], np.array(f_body) @ [0.0, 0.0, -g])
 
 
 def test_ground_plane():

@@ -13,7 +13,7 @@ from autopilot.control.quaternion import (
     xyzw_to_wxyz,
 )
 from autopilot.spec.plant import initial_state
-from sim.vehicle import rk4_steps, state_derivative
+from sim.physics.rigid_body import rk4_steps, state_derivative
 from tests.conftest import random_quat
 
 

@@ -1,0 +1,102 @@
+"""The boundary between the flight software and the simulator: sensors in, actuators out.
+
+The simulator owns time and physics (body, motors, sensors, wind, battery, ground contact, crashes);
+the flight software owns what it makes of the sensors (the estimate), the reference generator, the
+law and its states, the attitude loop and the mixer. What crosses:
+
+- **sensor samples** (plant -> flight software), packed as 16 floats:
+
+  ========  ==================================================  =====================
+  index     quantity                                            unit, frame
+  ========  ==================================================  =====================
+  0:3       position of the navigation fix                      m, NED
+  3:6       velocity of the navigation fix                      m/s, NED
+  6:10      attitude sensor, body-to-NED quaternion             x, y, z, w (document order)
+  10:13     gyro: body rate (bias included)                     rad/s, FRD
+  13:16     accelerometer: specific force                       m/s^2, FRD
+  ========  ==================================================  =====================
+
+  The first 13 are in the layout of the true state (:mod:`autopilot.spec.plant`), so the direct
+  estimate (:func:`autopilot.control.estimator.direct`) reads them in place.
+- **actuator commands** (flight software -> plant), 4 floats for a VTOL, in the plant's
+  :class:`Airframe`: four rotor thrusts normalised 0..1 in PX4's quad-X order, or, for the ideal
+  airframe of the document's simulations, [T N, Gx, Gy, Gz N m] as commanded; for the rigid body
+  of Chapter 3, [0, Gx, Gy, Gz N m].
+
+Neither side hands the other a law, a gain or a neighbour's data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from autopilot.control import mixer as _mixer
+
+SAMPLE_DIM = 16
+POS = slice(0, 3)
+VEL = slice(3, 6)
+ATT = slice(6, 10)
+GYRO = slice(10, 13)
+ACCEL = slice(13, 16)
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """The actuators a plant takes, and the geometry the flight software's mixer needs for them."""
+
+    kind: int  # autopilot.control.mixer.AIRFRAME_IDEAL or AIRFRAME_QUAD_X
+    arm_m: float = 0.25
+    yaw_moment_per_thrust_m: float = 0.016
+    rotor_max_n: float = 15.0  # a rotor's full thrust (N): the normalisation of its command
+
+    @staticmethod
+    def ideal() -> Airframe:
+        return Airframe(_mixer.AIRFRAME_IDEAL)
+
+    @property
+    def name(self) -> str:
+        return {_mixer.AIRFRAME_QUAD_X: "quad-X", _mixer.AIRFRAME_TORQUE: "torque"}.get(self.kind, "ideal")
+
+    def mixer(self) -> _mixer.Mixer:
+        """The flight software's mixer for these actuators."""
+        if self.kind == _mixer.AIRFRAME_QUAD_X:
+            return _mixer.quad_x(self.arm_m, self.yaw_moment_per_thrust_m, self.rotor_max_n)
+        return _mixer.ideal()
+
+
+class Controller(Protocol):
+    """What a plant runs for a batch (:mod:`autopilot.control.controllers`)."""
+
+    dt_ctrl: float
+
+    def begin(self) -> None: ...
+
+    def step(self, k: int, sample: np.ndarray) -> np.ndarray: ...
+
+
+class Plant(Protocol):
+    """The simulator under one vehicle's flight software.
+
+    ``sample`` (SAMPLE_DIM,) is the latest sensor sample, ``landed`` the ground contact (supported,
+    at rest), ``airframe`` the actuators it takes. :meth:`actuate` holds actuators (4,) over one
+    control period of ``dt_ctrl`` s and takes the next sample; :meth:`run` flies a controller for
+    ``n`` periods (:func:`run_periods`, or a plant's own compiled loop of the same semantics)."""
+
+    airframe: Airframe
+    sample: np.ndarray
+    landed: int
+
+    def actuate(self, u: np.ndarray, dt_ctrl: float) -> None: ...
+
+    def run(self, controller: Controller, n: int) -> None: ...
+
+
+def run_periods(plant: Plant, controller: Controller, n: int) -> None:
+    """``n`` periods of ``controller`` on ``plant``, one at a time: each period the controller's
+    step on the plant's sample, its actuators held over the period."""
+    controller.begin()
+    for k in range(n):
+        plant.actuate(controller.step(k, plant.sample), controller.dt_ctrl)

@@ -1,0 +1,76 @@
+"""The boundary between the flight software and the simulator (autopilot.plant): the in-process
+plant's compiled loop flies a controller as the period-by-period loop over actuate() does, and the
+law's input is the sensors', never the true state."""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+
+import numpy as np
+
+from autopilot import plant as boundary
+from autopilot.control.controllers import TrackingController
+from autopilot.flight.params import ParamStore
+from autopilot.plant import run_periods
+from autopilot.spec.plant import RigidBodyParams, initial_state
+from sim.plants.sitl import SimPlant
+
+
+def _plant(**params: float) -> SimPlant:
+    p = ParamStore(None, params or None).values
+    plant = SimPlant(RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]])), 0)
+    plant.apply_params(p)
+    plant.reset(initial_state(np.zeros(3)))
+    return plant
+
+
+def _takeoff(v) -> TrackingController:
+    ctl = dataclasses.replace(v.tracking)
+    ctl.aux, ctl.ref, ctl.mixer = v.aux.copy(), v.ref.copy(), v.current_mixer()
+    ctl.flying = True
+    ctl.target_pos = np.array([1.0, -2.0, -3.0])
+    ctl.target_vel = np.zeros(3)
+    return ctl
+
+
+def test_the_compiled_loop_flies_as_the_loop_over_actuate(make_vehicle):
+    # rotors, wind and drag on; the noise off, so that both loops see the same samples
+    v = make_vehicle(SIM_NOISE=0, SIM_WIND_N=2.0, SIM_DRAG=0.3)
+    a, b = _plant(SIM_NOISE=0, SIM_WIND_N=2.0, SIM_DRAG=0.3), _plant(SIM_NOISE=0, SIM_WIND_N=2.0, SIM_DRAG=0.3)
+    assert a.airframe.name == "quad-X"
+    ca, cb = _takeoff(v), _takeoff(v)
+    for _ in range(300):  # 3 s of climb, 5 periods a batch
+        a.run(ca, 5)
+        run_periods(b, cb, 5)
+    assert np.max(np.abs(a.x - b.x)) < 1e-9 and a.x[2] < -1.0
+    np.testing.assert_allclose(ca.aux, cb.aux, atol=1e-9)
+    np.testing.assert_allclose(ca.cmd, cb.cmd, atol=1e-9)
+    assert np.all((ca.u >= 0) & (ca.u <= 1))  # normalised rotor commands
+
+
+def test_the_estimate_differs_from_the_truth_by_the_sensor_statistics(make_vehicle):
+    v = make_vehicle(SIM_NOISE=1)  # 1 cm, 5 mm/s, 0.5 mrad (0.2 s correlated); gyro 2 mrad/s white
+    assert v.modes.arm(True)[0] and v.modes.takeoff(v.x[0:3], 3.0)[0]
+    v.begin_flight()
+    err = []
+    for k in range(3000):  # 30 s, one sample of the error per batch
+        v.control_batch(5)
+        if k > 1000:
+            err.append(v.est - v.plant.x)
+    e = np.array(err)
+    assert not np.any(np.all(e == 0.0, axis=1))  # never the true state
+    pos = e[:, 0:3].std(axis=0)
+    vel = e[:, 3:6].std(axis=0)
+    gyro = (e[:, 10:13] - e[:, 10:13].mean(axis=0)).std(axis=0)
+    assert np.all((0.006 < pos) & (pos < 0.014)), pos
+    assert np.all((0.003 < vel) & (vel < 0.007)), vel
+    assert np.all((0.0017 < gyro) & (gyro < 0.0023)), gyro  # white: the sample's spread is sigma
+def test_the_plant_interface_carries_no_law_gain_or_neighbour():
+    words = ("law", "gain", "nb", "neighbour", "ref", "aux")
+    for cls in (boundary.Plant, SimPlant):
+        for name, fn in inspect.getmembers(cls, inspect.isfunction):
+            if name.startswith("_"):
+                continue
+            params = inspect.signature(fn).parameters
+            assert not [p for p in params if any(w in p for w in words)], (cls.__name__, name, list(params))
