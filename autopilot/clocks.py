@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 from autopilot.dialect import vtol_formation as m
 
 from .flight.modes import Mode
+from .mavlink.simulator import SimulatorLost
 from .swarm import lockstep
 from .swarm.bus import wake
 
@@ -197,6 +198,49 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
         except InterruptedError:
             readable = []
     v.close()
+
+SIMULATOR_BATCH_S = 0.01  # sim time between two passes of MAVLink and telemetry on a simulator's clock
+
+
+def run_simulated(v: Vehicle, duration_s: float | None = None) -> None:
+    """The simulator's clock (``autopilot --simulator``): the plant blocks each period until the
+    simulator's next sample (in lockstep or in its real time), so the loop only runs batches of
+    SIMULATOR_BATCH_S of sim time and serves MAVLink between them; sim time is the simulator's
+    time stamps. Returns after ``duration_s`` of wall time, on ``stop()`` or when the simulator goes."""
+    v.warm_up()
+    plant = v.plant
+    end = None if duration_s is None else time.monotonic() + duration_s
+    try:
+        while not v.stop_requested:
+            now = time.monotonic()
+            v.stats.wakes += 1
+            readable = select.select(v.links, [], [], 0.0)[0]
+            v.serve(readable, now)
+            in_form = v.member.active
+            if in_form and v.modes.mode != Mode.FORMATION:
+                v.leave_formation()
+                in_form = False
+            dt = v.member.dt_ctrl if in_form else v.dt_ctrl
+            n = max(1, int(round(SIMULATOR_BATCH_S / dt)))
+            try:
+                if in_form:
+                    v.formation_batch(n)
+                else:
+                    v.control_batch(n)
+            except SimulatorLost as e:
+                v.say(m.MAV_SEVERITY_CRITICAL, f"simulator lost: {e}")
+                break
+            v.sim_t = plant.time_s  # the simulator's clock, whatever the periods counted
+            for tick_note in v.mission.tick(now):
+                v.say(m.MAV_SEVERITY_WARNING, tick_note)
+            v.sync_mission()
+            v.send_streams()
+            v.stats.busy_s += time.monotonic() - now
+            if end is not None and now >= end:
+                break
+    finally:
+        v.close()
+
 
 def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
     """Advance only when the swarm's clock says so (``sitl up --lockstep``): on GO(k, T_k) wait

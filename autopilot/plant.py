@@ -93,6 +93,13 @@ class Plant(Protocol):
 
     def run(self, controller: Controller, n: int) -> None: ...
 
+    def idle(self) -> None:
+        """Between batches, while the flight software's clock waits (an outside simulator's stream
+        kept drained; nothing for an in-process plant)."""
+
+    def close(self) -> None:
+        """Release the plant's connection (if it has one)."""
+
 
 def run_periods(plant: Plant, controller: Controller, n: int) -> None:
     """``n`` periods of ``controller`` on ``plant``, one at a time: each period the controller's

@@ -636,6 +636,10 @@ class Vehicle:
         """The real-time clock (see :func:`autopilot.clocks.run_realtime`)."""
         clocks.run_realtime(self, duration_s)
 
+    def run_simulated(self, duration_s: float | None = None) -> None:
+        """The simulator's clock (see :func:`autopilot.clocks.run_simulated`)."""
+        clocks.run_simulated(self, duration_s)
+
     def run_lockstep(self, timeout_s: float = 30.0) -> None:
         """The swarm's lockstep clock (see :func:`autopilot.clocks.run_lockstep`)."""
         clocks.run_lockstep(self, timeout_s)
@@ -653,6 +657,7 @@ class Vehicle:
                     self.say(m.MAV_SEVERITY_ERROR, f"bad {msg.get_type()}: {e}")
         for out in self.formation_server.tick(now):
             self.links[0].send(out)
+        self.plant.idle()
 
     def warm_up(self) -> None:
         """Load the compiled kernel (from the disk cache) before the clock starts, on copies; then
@@ -713,6 +718,7 @@ class Vehicle:
             pass
         for link in self.links:
             link.close()
+        self.plant.close()
         self.member.close()
         if self._log is not None:
             self._log_file.close()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+import select
 import signal
 import sys
 import time
@@ -297,6 +299,75 @@ def _cmd_up(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plant(args: argparse.Namespace) -> int:
+    """Serve one vehicle's physics over PX4's simulator protocol (sim.plants.px4_server)."""
+    import numpy as np
+
+    from autopilot.flight.params import ParamStore
+    from autopilot.mavlink.tcp import MavStream, listen
+    from autopilot.spec import ScenarioError, load_scenario
+
+    from .plants.px4_server import PlantServer, ServeOptions, build_served_plant
+    from .sitl_vehicle import parse_home, parse_param, parse_spawn
+
+    try:
+        home = parse_home(args.home) if args.home else None
+        params = ParamStore(None, dict(parse_param(p) for p in args.param))
+        if params.load_errors:
+            raise ValueError("; ".join(params.load_errors))
+        if not params["SIM_ROTORS"]:
+            raise ValueError("SIM_ROTORS 0: a served plant takes rotor commands (PX4's HIL_ACTUATOR_CONTROLS)")
+        scn = None
+        if args.scenario:
+            if args.vehicle_id is None:
+                raise ValueError("--scenario needs --vehicle-id")
+            scn = load_scenario(args.scenario)
+        elif args.vehicle_id is not None:
+            raise ValueError("--vehicle-id needs --scenario")
+        spawn = None if args.spawn is None else np.array([*parse_spawn(args.spawn), 0.0])
+        plant, scn_rate = build_served_plant(params.values, int(params["SIM_SEED"]) * 1000 + args.seed, spawn, scn,
+                                             args.vehicle_id)
+        noise = params["SIM_NOISE"] if scn is None or (scn.realism and scn.realism.sensor_noise) else 0.0
+        opts = ServeOptions(rate_hz=args.rate or scn_rate or 250.0, realtime=args.realtime, speed=args.speed,
+                            lockstep_timeout_s=args.lockstep_timeout, pause_until_controls=scn is not None,
+                            mag_noise_gauss=0.002 * noise, baro_noise_m=0.05 * noise,
+                            **({"home": home} if home else {}))
+        server = PlantServer(plant, opts, seed=args.seed, truth_log=Path(args.truth_log) if args.truth_log else None)
+        srv = listen(args.listen)
+    except (ValueError, OSError, ScenarioError, argparse.ArgumentTypeError) as e:
+        print(f"sitl plant: {e}", file=sys.stderr)
+        return 2
+    stop = {"flag": False}
+
+    def on_signal(*_):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    end = math.inf if args.duration is None else time.monotonic() + args.duration
+    print(f"sitl plant: serving quad-X physics on {args.listen} at {opts.rate_hz:g} Hz, "
+          f"{'real time' if args.realtime else 'lockstep when the autopilot asks'}"
+          + (f", {scn.name} vehicle {args.vehicle_id}" if scn else ""), flush=True)
+    try:
+        while not stop["flag"] and time.monotonic() < end:
+            if not select.select([srv], [], [], 0.2)[0]:
+                continue
+            conn, addr = srv.accept()
+            stream = MavStream(conn)
+            print(f"sitl plant: autopilot connected from {addr[0]}:{addr[1]}", flush=True)
+            rep = server.serve_connection(stream, lambda: stop["flag"], end)
+            stream.close()
+            print(f"sitl plant: {rep.reason}: {rep.steps} steps, {rep.sim_time_s:.2f} s simulated in "
+                  f"{rep.wall_s:.2f} s ({rep.sim_time_s / max(rep.wall_s, 1e-9):.2f}x), "
+                  f"{'lockstep' if rep.lockstep else 'real time'}, {rep.lockstep_timeouts} lockstep timeouts, "
+                  f"{rep.rx_bad} bad frames", flush=True)
+            if args.once:
+                break
+    finally:
+        srv.close()
+    return 0
+
+
 def _cmd_supervise(args: argparse.Namespace) -> int:
     """The background supervisor of ``sitl up --detach --respawn`` (stopped by ``sitl down``)."""
     from .launcher import Supervisor
@@ -405,6 +476,26 @@ def main(argv: list[str] | None = None) -> int:
                     help="an address or name the router serves on, besides 127.0.0.1 (repeatable)")
     down = sub.add_parser("down", help="stop the swarm started with sitl up")
     down.add_argument("--state-dir", default="sitl_state")
+    pl = sub.add_parser("plant", help="serve one vehicle's physics over PX4's simulator protocol (TCP, lockstep)")
+    pl.add_argument("--listen", default="tcp://127.0.0.1:4560", help="where the autopilot connects (%(default)s)")
+    pl.add_argument("--rate", type=float, help="physics and HIL_SENSOR rate in Hz (default 250, PX4's; with "
+                                               "--scenario its control rate)")
+    pl.add_argument("--realtime", action="store_true", help="never lockstep: step at the wall clock at --speed")
+    pl.add_argument("--speed", type=float, default=1.0,
+                    help="sim seconds per wall second (default 1, as Gazebo's real-time factor); 0 in lockstep: as "
+                         "fast as the autopilot answers")
+    pl.add_argument("--lockstep-timeout", type=float, default=1.0,
+                    help="in lockstep, step on with the last controls after this many s without an answer")
+    pl.add_argument("--home", help="home LAT,LON,ALT (the GNSS origin; the autopilot's --home must match)")
+    pl.add_argument("--spawn", help="N,E: where the vehicle spawns on the ground (m about home)")
+    pl.add_argument("--scenario", help="spawn a scenario's vehicle in the air at its initial state (with --vehicle-id)")
+    pl.add_argument("--vehicle-id", type=int, help="the scenario's vehicle this plant is")
+    pl.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a vehicle parameter for the physics (VEH_* body, SIM_* realism); repeatable")
+    pl.add_argument("--seed", type=int, default=0, help="seed of the wind and sensor noise")
+    pl.add_argument("--truth-log", help="CSV of the true state at 100 Hz")
+    pl.add_argument("--duration", type=float, help="stop after this many wall seconds")
+    pl.add_argument("--once", action="store_true", help="exit when the first autopilot disconnects")
     sv = sub.add_parser("supervise", help=argparse.SUPPRESS)
     sv.add_argument("--state-dir", default="sitl_state")
     args = parser.parse_args(argv)
@@ -416,6 +507,8 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_batch(args)
     if args.command == "down":
         return _cmd_down(args)
+    if args.command == "plant":
+        return _cmd_plant(args)
     if args.command == "supervise":
         return _cmd_supervise(args)
     if args.command == "demo":

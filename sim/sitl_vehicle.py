@@ -23,13 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.control.mixer import AIRFRAME_QUAD_X
 from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import ParamStore
 from autopilot.mavlink.geodesy import Home
 from autopilot.mavlink.link import MavLink
 from autopilot.mavlink.signing import SigningKey
+from autopilot.mavlink.simulator import SimulatorLost, SimulatorPlant
+from autopilot.mavlink.tcp import MavStream
+from autopilot.plant import Airframe
 from autopilot.spec import ScenarioError, load_scenario
-from autopilot.spec.plant import RigidBodyParams
+from autopilot.spec.plant import QuadXParams, RigidBodyParams
 from autopilot.spec.user_laws import load_law
 from autopilot.swarm.auth import Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
@@ -42,19 +46,28 @@ from .plants.sitl_loops import warm_rigid_body_kernels
 def build_vehicle(
     instance: int, sysid: int | None = None, gcs_url: str | None = None, api_url: str | None = None,
     home: Home | None = None, speed: float = 1.0, state_dir: Path | None = None,
-    param_overrides: dict[str, float] | None = None, log: bool = True,
+    param_overrides: dict[str, float] | None = None, log: bool = True, simulator: str | None = None,
+    simulator_lockstep: bool = True,
 ) -> Vehicle:
     """A simulated vehicle with its parameters (persisted in its state folder), its plant and its two
     UDP links: the ground-station link (``udp://127.0.0.1:14550``) and the API link
-    (``udp://127.0.0.1:14540+N``), as PX4 SITL has them."""
+    (``udp://127.0.0.1:14540+N``), as PX4 SITL has them.
+
+    The plant: this project's in-process physics (:class:`sim.plants.sitl.SimPlant`), or with
+    ``simulator`` (``tcp://HOST:PORT``) whatever listens there speaking PX4's simulator protocol
+    (:class:`autopilot.mavlink.simulator.SimulatorPlant`; lockstep asked for unless
+    ``simulator_lockstep`` is false)."""
     sysid = sysid if sysid is not None else instance + 1
     if not 1 <= sysid <= 250:
         raise ValueError(f"sysid must be in 1..250, got {sysid}")
     params = ParamStore(vehicle_state_dir(state_dir, sysid) / "params.json", param_overrides)
     p = params.values
-    body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
-    plant = SimPlant(body, int(p["SIM_SEED"]) * 1000 + instance)
-    plant.apply_params(p)
+    if simulator is not None:
+        plant = _connect_simulator(simulator, p, home or Home(), simulator_lockstep)
+    else:
+        body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
+        plant = SimPlant(body, int(p["SIM_SEED"]) * 1000 + instance)
+        plant.apply_params(p)
     links = [MavLink("gcs", gcs_url or "udp://127.0.0.1:14550", sysid),
              MavLink("api", api_url or f"udp://127.0.0.1:{14540 + instance}", sysid)]
     try:
@@ -62,10 +75,29 @@ def build_vehicle(
     except Exception:
         for link in links:
             link.close()
+        if simulator is not None:
+            plant.close()
         raise
 
 
-def _parse_home(s: str) -> Home:
+def _connect_simulator(url: str, p: dict[str, float], home: Home, lockstep: bool) -> SimulatorPlant:
+    """Connect to a simulator speaking PX4's protocol and wait for its first samples."""
+    rotors = QuadXParams(max_thrust_per_rotor_n=p["SIM_ROTOR_FMAX"])
+    airframe = Airframe(AIRFRAME_QUAD_X, rotors.arm_m, rotors.yaw_moment_per_thrust_m, rotors.max_thrust_per_rotor_n)
+    try:
+        stream = MavStream.connect(url)
+    except ConnectionError as e:
+        raise OSError(str(e)) from None
+    plant = SimulatorPlant(stream, home, airframe, lockstep)
+    try:
+        plant.start()
+    except SimulatorLost as e:
+        plant.close()
+        raise OSError(f"simulator at {url}: {e}") from None
+    return plant
+
+
+def parse_home(s: str) -> Home:
     try:
         lat, lon, alt = (float(v) for v in s.split(","))
     except ValueError:
@@ -75,7 +107,7 @@ def _parse_home(s: str) -> Home:
     return Home(lat, lon, alt)
 
 
-def _parse_spawn(s: str) -> tuple[float, float]:
+def parse_spawn(s: str) -> tuple[float, float]:
     try:
         n, e = (float(v) for v in s.split(","))
     except ValueError:
@@ -85,7 +117,7 @@ def _parse_spawn(s: str) -> tuple[float, float]:
     return n, e
 
 
-def _parse_param(s: str) -> tuple[str, float]:
+def parse_param(s: str) -> tuple[str, float]:
     name, _, value = s.partition("=")
     try:
         return name, float(value)
@@ -125,10 +157,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sysid", type=int, help="MAVLink system id (default N+1)")
     ap.add_argument("--gcs-url", default="udp://127.0.0.1:14550", help="ground-station link (default %(default)s)")
     ap.add_argument("--api-url", help="API link for MAVSDK-style clients (default udp://127.0.0.1:14540+N)")
-    ap.add_argument("--home", type=_parse_home, default=Home(), help="home LAT,LON,ALT (deg, deg, m AMSL)")
+    ap.add_argument("--home", type=parse_home, default=Home(), help="home LAT,LON,ALT (deg, deg, m AMSL)")
     ap.add_argument("--speed", type=float, default=1.0, help="simulation speed factor K")
     ap.add_argument("--state-dir", type=Path, help="parameters and flight logs (default ./sitl_state)")
-    ap.add_argument("--param", type=_parse_param, action="append", default=[], help="NAME=VALUE at start")
+    ap.add_argument("--param", type=parse_param, action="append", default=[], help="NAME=VALUE at start")
     ap.add_argument("--duration", type=float, help="stop after this many wall seconds")
     ap.add_argument("--no-log", action="store_true", help="no flight log")
     ap.add_argument("--scenario", help="fly this vehicle of a scenario (built-in name or YAML) in formation mode")
@@ -143,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--start", choices=("air", "ground"),
                     help="air (default): the scenario's initial state, in formation at the epoch (the document's); "
                          "ground: on the ground below it, FORMATION entered from HOLD by a mode command")
-    ap.add_argument("--spawn", type=_parse_spawn, help="N,E: where the vehicle spawns (m, swarm frame; its home)")
+    ap.add_argument("--spawn", type=parse_spawn, help="N,E: where the vehicle spawns (m, swarm frame; its home)")
     ap.add_argument("--bus-key", type=Path, help="the swarm's key file (mode 0600): every formation-bus and lockstep "
                                                  "message sealed with its MAC, unsealed ones refused")
     ap.add_argument("--bus-credentials", type=Path,
@@ -159,6 +191,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--law", action="append", default=[], metavar="FILE.py:NAME",
                     help="load this law (a file, or an entry point of vtol_sitl.laws) at start, so that a formation "
                          "of it can be uploaded; repeatable")
+    ap.add_argument("--simulator", metavar="tcp://HOST:PORT",
+                    help="fly on a simulator speaking PX4's simulator protocol there (sitl plant, Gazebo's or "
+                         "jMAVSim's PX4 bridge) instead of the in-process physics; its clock is the simulator's")
+    ap.add_argument("--simulator-realtime", action="store_true",
+                    help="with --simulator: do not ask for lockstep (the simulator's real time paces the loop)")
     ap.add_argument("--zygote", type=Path, help=argparse.SUPPRESS)  # sim.zygote: fork vehicles from here
     args = ap.parse_args(argv)
     if args.zygote is not None:
@@ -174,6 +211,17 @@ def main(argv: list[str] | None = None) -> int:
                 if val is not None]
         if idle:
             ap.error(f"{', '.join(idle)} need --scenario")
+    if args.simulator:
+        why = ("--spawn: the simulator spawns the vehicle" if args.spawn is not None else
+               "--speed: the simulator's clock paces the vehicle" if args.speed != 1.0 else
+               "--scenario needs --lockstep (the swarm's clock) on simulators" if args.scenario and not args.lockstep
+               else None)
+        if why:
+            ap.error(f"--simulator: {why}")
+        if not any(name == "CTL_RATE_HZ" for name, _ in args.param):
+            args.param.append(("CTL_RATE_HZ", 250.0))  # PX4's simulators step at 250 Hz (a scenario: its rate)
+    elif args.simulator_realtime:
+        ap.error("--simulator-realtime needs --simulator")
     for ref in args.law:  # before the vehicle: a formation uploaded before a restart may fly one of them
         try:
             load_law(ref, Path.cwd())
@@ -188,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM, signal.SIGINT})  # held since the zygote's fork
     try:
         v = build_vehicle(args.instance, args.sysid, args.gcs_url, args.api_url, args.home, args.speed,
-                          args.state_dir, dict(args.param), log=not args.no_log)
+                          args.state_dir, dict(args.param), log=not args.no_log, simulator=args.simulator,
+                          simulator_lockstep=not args.simulator_realtime)
     except (ValueError, OSError) as e:
         print(f"autopilot: {e}", file=sys.stderr)
         return 2
@@ -272,7 +321,14 @@ def main(argv: list[str] | None = None) -> int:
             print("autopilot: --lockstep flies the scenario from its initial state (--start air)", file=sys.stderr)
             v.close()
             return 2
-        v.run_lockstep()
+        try:
+            v.run_lockstep()
+        except SimulatorLost as e:
+            print(f"autopilot: simulator lost: {e}", file=sys.stderr)
+            v.close()
+            return 1
+    elif args.simulator:
+        v.run_simulated(args.duration)
     else:
         v.run(args.duration)
     return 0

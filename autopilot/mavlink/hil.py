@@ -37,6 +37,11 @@ LOCKSTEP = m.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP  # 1
 MODE_ARMED = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_SAFETY_ARMED  # 129
 MODE_DISARMED = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # 1
 INT16_MAX = 32767
+# the Earth's field at the default home (Zurich, as jMAVSim sends it), gauss NED: the simulator
+# senses it, the autopilot's estimator takes its heading from it (no WMM table here: a simulator
+# elsewhere must send the same field, or the heading is off by the difference in declination)
+EARTH_FIELD_NED_GAUSS = (0.21506, 0.01021, 0.42974)
+HIL_STATE_QUATERNION_ID = m.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 
 # ISA troposphere (ICAO): sea-level pressure and temperature, lapse rate, g M / (R L)
 P0_HPA = 1013.25

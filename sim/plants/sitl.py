@@ -107,14 +107,25 @@ class SimPlant:
         self.sensors.params = realism.sensor_noise if realism.sensor_noise is not None else SensorNoiseParams()
         self.rotors_on = realism.rotors is not None
 
-    def reset(self, x: np.ndarray) -> None:
-        """Put the body at state ``x`` (13,), at rest on its motors, and sample its sensors there."""
+    def use_rotors(self, rotors: QuadXParams) -> None:
+        """The quad-X motors on, with these rotors (a plant served over PX4's protocol takes rotor
+        commands whatever the realism says)."""
+        self._set_rotors(rotors)
+        self.rotors_on = True
+        self._params_rotors_on = True
+
+    def reset(self, x: np.ndarray, hover: bool = False) -> None:
+        """Put the body at state ``x`` (13,), its motors at rest (``hover``: holding its weight, a
+        body spawned in flight), and sample its sensors there."""
         self.x = np.array(x, float)
         self.applied = np.zeros(4)
         self.landed = int(self.x[2] >= 0.0)  # placed on the ground (down = 0) or in the air
         b = self.body
-        self.sample = np.array(sense(self.x, np.zeros(12), self.sensors.scales(), self.sensors.gyro_bias, 0.0,
-                                     np.zeros(3), b.mass_kg, b.gravity_m_s2, self.landed))
+        if hover:
+            self.applied[0] = b.mass_kg * b.gravity_m_s2
+            self.rotor_thrust_n[:] = self.applied[0] / 4
+        self.sample = np.array(sense(self.x, np.zeros(12), self.sensors.scales(), self.sensors.gyro_bias,
+                                     self.applied[0], np.zeros(3), b.mass_kg, b.gravity_m_s2, self.landed))
 
     def airspeed_m_s(self) -> float:
         return float(np.linalg.norm(self.x[3:6] - self.wind.params.mean_ned_m_s))
@@ -152,6 +163,12 @@ class SimPlant:
             run_periods(self, ctl, n)
         else:
             fused(self, ctl, n, dry)
+
+    def idle(self) -> None:
+        """Nothing: in process, time moves only when the flight software runs periods."""
+
+    def close(self) -> None:
+        """Nothing to release."""
 
     def warm_up(self, ctl) -> None:
         """Load the compiled loop of a controller on copies (changes nothing)."""

@@ -33,3 +33,9 @@ def events(state: Path, vid: int) -> list[tuple[float, str]]:
             t, _sev, text = line.split("\t", 2)
             out.append((float(t), text))
     return out
+
+
+def scenario_formation_error(tracks: dict, scn, tc: float) -> float:
+    """:func:`formation_error` over every pair of the scenario's vehicles (its slots), at ``tc``."""
+    slots = {v.vid: v.slot_ned_m for v in scn.vehicles}
+    return formation_error(tracks, slots, [(a, b) for a in tracks for b in tracks if a < b], tc)

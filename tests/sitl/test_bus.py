@@ -19,6 +19,7 @@ from sim.launcher import start_swarm, stop_pids
 from sim.runner import Runner
 from tests.sitl.harness import Client, bus_port, fly_lockstep, free_udp_port
 from tests.sitl.logs import events
+from tests.sitl.logs import scenario_formation_error as _formation_error
 
 
 def _logs(state: Path, scn) -> dict[int, tuple[np.ndarray, np.ndarray]]:
@@ -30,12 +31,6 @@ def _logs(state: Path, scn) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         p = np.array([[float(r["pos_n"]), float(r["pos_e"]), float(r["pos_d"])] for r in rows])
         out[v.vid] = (t, p)
     return out
-
-
-def _formation_error(logs, scn, tc: float) -> float:
-    pos = {vid: np.array([np.interp(tc, t, p[:, k]) for k in range(3)]) for vid, (t, p) in logs.items()}
-    slot = {v.vid: v.slot_ned_m for v in scn.vehicles}
-    return max(np.linalg.norm(pos[a] - pos[b] - (slot[a] - slot[b])) for a in pos for b in pos)
 
 
 def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: int | None = None, at_end=None):
