@@ -17,7 +17,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
 
     from autopilot.spec import ScenarioError, builtin_names, load_scenario
 
-    from .runner import Runner, ScenarioRefused, write_outputs
+    from .runner import PlantRunner, Runner, ScenarioRefused, write_outputs
     from .sync_runner import AttitudeRunner
 
     console = Console(stderr=False)
@@ -30,8 +30,11 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         return 2
     try:
         scn = load_scenario(args.name)
-        runner = (AttitudeRunner if scn.rigid_body else Runner)(scn, check=not args.unchecked)
-    except (ScenarioError, ScenarioRefused) as e:
+        if args.plant != "sim":
+            runner = PlantRunner(scn, args.plant, check=not args.unchecked)
+        else:
+            runner = (AttitudeRunner if scn.rigid_body else Runner)(scn, check=not args.unchecked)
+    except (ScenarioError, ScenarioRefused, ValueError, RuntimeError) as e:
         console.print(f"[red]refused:[/] {e}")
         return 2
     out = Path(args.out) if args.out else Path("runs") / scn.name
@@ -41,8 +44,10 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         return 2
     console.print(f"[bold]{scn.name}[/]: {scn.description}")
     damping = "" if scn.rigid_body else f" ({'matched' if scn.matched_damping else 'ZOH'} damping)"
+    physics = (f"physics RK4 {scn.physics_rate_hz:g} Hz" if args.plant == "sim" else
+               f"physics {args.plant} (each vehicle on its own plant)")
     console.print(f"law {scn.law.name} {scn.law.equations}, {scn.n} {scn.vehicle_type} vehicle(s), {duration:g} s "
-                  f"simulated, control {scn.control_rate_hz:g} Hz{damping}, physics RK4 {scn.physics_rate_hz:g} Hz")
+                  f"simulated, control {scn.control_rate_hz:g} Hz{damping}, {physics}")
     try:
         res = runner.run(duration, progress=not args.quiet)
     except FloatingPointError as e:
@@ -402,6 +407,9 @@ def main(argv: list[str] | None = None) -> int:
     sc.add_argument("--unchecked", action="store_true", help="run even if a condition of the theorem fails")
     sc.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     sc.add_argument("--quiet", action="store_true", help="no progress bar")
+    sc.add_argument("--plant", choices=("sim", "rotorpy"), default="sim",
+                    help="the physics: this project's engine (default) or RotorPy 3.0's multirotor (the rotorpy extra; "
+                         "each vehicle's flight software on its own plant)")
     bt = sub.add_parser("batch", help="fly a large formation in one compiled pass per period (N up to 10 000)")
     bt.add_argument("scenario", nargs="?", default="thesis-5.1",
                     help="the scenario (a file may hold generate: {n, graph, slots, spacing_m, radius_m}), or with -n "

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.control.controllers import FormationController
 from autopilot.control.delay_line import DelayLine
 from autopilot.control.packed import exchange_all
 from autopilot.control.quaternion import xyzw_to_wxyz
@@ -330,6 +331,78 @@ class Runner:
 
 
 # ------------------------------------------------------------------------------------ outputs
+PLANTS = ("sim", "rotorpy")  # sitl scenario --plant: the in-process engine, or RotorPy's multirotor
+
+
+def make_plant(kind: str, scn: Scenario, i: int):
+    """Vehicle ``i``'s plant of kind ``kind`` (``rotorpy``: RotorPy's Hummingbird, which the
+    scenario's body must model), at its initial state, in the air."""
+    v = scn.vehicles[i]
+    if kind == "rotorpy":
+        from .plants.rotorpy_plant import RotorPyPlant  # the optional extra, imported only when asked for
+
+        plant = RotorPyPlant(v.x0, ground=scn.realism.ground_down_m is not None)
+        plant.check_body(v.body)
+        return plant
+    raise ValueError(f"plant must be one of {', '.join(PLANTS[1:])} here, got {kind!r}")
+
+
+class PlantRunner(Runner):
+    """The scenario with every vehicle's flight software on a plant of its own, behind the
+    :class:`autopilot.plant.Plant` boundary: each period the exchanged variables of every vehicle's
+    estimate are delivered as :class:`Runner` does, then each vehicle's
+    :class:`autopilot.control.controllers.FormationController` (the law, its states, the mixer for
+    the plant's airframe) flies its plant one period. The runner for a foreign physics engine
+    (``sitl scenario FILE --plant rotorpy``): the law code is the vehicle process's, the physics
+    the plant's; a scenario's realism layers are the plant's business."""
+
+    def __init__(self, scn: Scenario, plant: str = "rotorpy", check: bool = True) -> None:
+        if scn.rigid_body:
+            raise ValueError("a plant runner flies multirotors: Chapter 3's rigid bodies have the attitude runner")
+        super().__init__(scn, check=check, compiled=False)
+        self.plant_kind = plant
+        self.plants = [make_plant(plant, scn, i) for i in range(scn.n)]
+        self.controllers = []
+        for i, p in enumerate(self.plants):
+            rows = slice(self.nb_ptr[i], self.nb_ptr[i + 1])
+            self.controllers.append(FormationController(
+                scn.law.law_id, self.gain_rows[i], self.inertia[i], self.inertia_inv[i], self.k_omega_axis[i],
+                p.airframe.mixer(), self.dt_ctrl, self.msg_dim, aux=self.aux[i], weight=self.nb_weight[rows],
+                nb_offset=self.nb_offset[rows]))
+        self.x = np.stack([p.x for p in self.plants])
+        self.applied = np.stack([p.applied for p in self.plants])
+
+    def warm_up(self) -> None:
+        ref = self.scn.reference.array(0.0)
+        exchange_all(self.scn.law.law_id, self.aux.copy(), self.x.copy(), ref, self.gain_rows, self.inertia,
+                     self.k_omega_axis, self.msg_dim)
+        for p, c in zip(self.plants, self.controllers, strict=True):
+            c.refs, c.nb_msgs = ref[None], np.zeros((1, len(c.weight), self.msg_dim))
+            p.warm_up(c)
+
+    def step(self) -> None:
+        scn = self.scn
+        t = self.step_index * self.dt_ctrl
+        ref = scn.reference.array(t)
+        est = np.stack([p.sample[0:13] for p in self.plants])
+        msgs = exchange_all(scn.law.law_id, self.aux, est, ref, self.gain_rows, self.inertia, self.k_omega_axis,
+                            self.msg_dim)
+        rows = msgs[self.nb_src] if self.nb_src.size else np.zeros((0, self.msg_dim))
+        nb_msg = self.delivery.deliver(self.step_index, t, rows)
+        for i, (p, c) in enumerate(zip(self.plants, self.controllers, strict=True)):
+            c.refs, c.nb_msgs = ref[None], nb_msg[self.nb_ptr[i]:self.nb_ptr[i + 1]][None]
+            c.aux = self.aux[i]  # the law's states, updated in place
+            p.run(c, 1)
+            self.cmd[i] = c.cmd
+            self.applied[i] = p.applied
+            self.x[i] = p.x
+            self.max_thrust_cmd = max(self.max_thrust_cmd, float(c.cmd[0]))
+            self.min_margin = min(self.min_margin, float(c.margin))
+            self.rotor_saturated[i] |= c.saturated
+        self.step_index += 1
+        self.t = self.step_index * self.dt_ctrl
+
+
 def write_outputs(res: RunResult, out_dir: Path, plots: bool = True) -> list[Path]:
     """trajectory.csv, summary.json and PNG plots into out_dir (a rigid-body run's
     :class:`sim.sync_runner.AttitudeRunResult` too: same columns, thrust 0); returns the written paths."""

@@ -33,7 +33,7 @@ from autopilot.mavlink.simulator import SimulatorLost, SimulatorPlant
 from autopilot.mavlink.tcp import MavStream
 from autopilot.plant import Airframe
 from autopilot.spec import ScenarioError, load_scenario
-from autopilot.spec.plant import QuadXParams, RigidBodyParams
+from autopilot.spec.plant import QuadXParams, RigidBodyParams, initial_state
 from autopilot.spec.user_laws import load_law
 from autopilot.swarm.auth import Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
@@ -47,7 +47,7 @@ def build_vehicle(
     instance: int, sysid: int | None = None, gcs_url: str | None = None, api_url: str | None = None,
     home: Home | None = None, speed: float = 1.0, state_dir: Path | None = None,
     param_overrides: dict[str, float] | None = None, log: bool = True, simulator: str | None = None,
-    simulator_lockstep: bool = True,
+    simulator_lockstep: bool = True, plant_kind: str = "sim",
 ) -> Vehicle:
     """A simulated vehicle with its parameters (persisted in its state folder), its plant and its two
     UDP links: the ground-station link (``udp://127.0.0.1:14550``) and the API link
@@ -56,7 +56,8 @@ def build_vehicle(
     The plant: this project's in-process physics (:class:`sim.plants.sitl.SimPlant`), or with
     ``simulator`` (``tcp://HOST:PORT``) whatever listens there speaking PX4's simulator protocol
     (:class:`autopilot.mavlink.simulator.SimulatorPlant`; lockstep asked for unless
-    ``simulator_lockstep`` is false)."""
+    ``simulator_lockstep`` is false); with ``plant_kind`` "rotorpy", RotorPy's Hummingbird
+    (:class:`sim.plants.rotorpy_plant.RotorPyPlant`, whose body the VEH_* parameters must be)."""
     sysid = sysid if sysid is not None else instance + 1
     if not 1 <= sysid <= 250:
         raise ValueError(f"sysid must be in 1..250, got {sysid}")
@@ -64,6 +65,11 @@ def build_vehicle(
     p = params.values
     if simulator is not None:
         plant = _connect_simulator(simulator, p, home or Home(), simulator_lockstep)
+    elif plant_kind == "rotorpy":
+        from .plants.rotorpy_plant import RotorPyPlant  # the optional extra, imported only when asked for
+
+        plant = RotorPyPlant(initial_state(np.zeros(3)), ground=True)
+        plant.check_body(RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]])))
     else:
         body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
         plant = SimPlant(body, int(p["SIM_SEED"]) * 1000 + instance)
@@ -95,6 +101,10 @@ def _connect_simulator(url: str, p: dict[str, float], home: Home, lockstep: bool
         plant.close()
         raise OSError(f"simulator at {url}: {e}") from None
     return plant
+
+
+ROTORPY_HUMMINGBIRD_PARAMS = {"VEH_MASS": 0.5, "VEH_JXX": 0.00365, "VEH_JYY": 0.00368, "VEH_JZZ": 0.00703,
+                              "SIM_ROTOR_FMAX": 12.5325, "CTL_RATE_HZ": 250.0}
 
 
 def parse_home(s: str) -> Home:
@@ -196,6 +206,9 @@ def main(argv: list[str] | None = None) -> int:
                          "jMAVSim's PX4 bridge) instead of the in-process physics; its clock is the simulator's")
     ap.add_argument("--simulator-realtime", action="store_true",
                     help="with --simulator: do not ask for lockstep (the simulator's real time paces the loop)")
+    ap.add_argument("--plant", choices=("sim", "rotorpy"), default="sim",
+                    help="the in-process physics: this project's (default) or RotorPy 3.0's Hummingbird (the rotorpy "
+                         "extra; its body, rotors and 250 Hz unless --param says otherwise)")
     ap.add_argument("--zygote", type=Path, help=argparse.SUPPRESS)  # sim.zygote: fork vehicles from here
     args = ap.parse_args(argv)
     if args.zygote is not None:
@@ -222,6 +235,14 @@ def main(argv: list[str] | None = None) -> int:
             args.param.append(("CTL_RATE_HZ", 250.0))  # PX4's simulators step at 250 Hz (a scenario: its rate)
     elif args.simulator_realtime:
         ap.error("--simulator-realtime needs --simulator")
+    if args.plant == "rotorpy":
+        if args.simulator:
+            ap.error("--plant rotorpy and --simulator: one plant at a time")
+        given = {name for name, _ in args.param}
+        # RotorPy's Hummingbird (rotorpy/vehicles/hummingbird_params.py) and a rate its RK45 step affords
+        for name, value in ROTORPY_HUMMINGBIRD_PARAMS.items():
+            if name not in given:
+                args.param.append((name, value))
     for ref in args.law:  # before the vehicle: a formation uploaded before a restart may fly one of them
         try:
             load_law(ref, Path.cwd())
@@ -237,8 +258,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         v = build_vehicle(args.instance, args.sysid, args.gcs_url, args.api_url, args.home, args.speed,
                           args.state_dir, dict(args.param), log=not args.no_log, simulator=args.simulator,
-                          simulator_lockstep=not args.simulator_realtime)
-    except (ValueError, OSError) as e:
+                          simulator_lockstep=not args.simulator_realtime, plant_kind=args.plant)
+    except (ValueError, OSError, RuntimeError) as e:
         print(f"autopilot: {e}", file=sys.stderr)
         return 2
     for e in v.params.load_errors:  # in full here; STATUSTEXT carries them too
