@@ -16,7 +16,7 @@ law and its states, the attitude loop and the mixer. What crosses:
   13:16     accelerometer: specific force                       m/s^2, FRD
   ========  ==================================================  =====================
 
-  The first 13 are in the layout of the true state (:mod:`autopilot.spec.plant`), so the direct
+  The first 13 are in the layout of the true state (:mod:`autopilot.scenario.physical`), so the direct
   estimate (:func:`autopilot.control.estimator.direct`) reads them in place.
 - **actuator commands** (flight software -> plant), 4 floats for a VTOL, in the plant's
   :class:`Airframe`: four rotor thrusts normalised 0..1 in PX4's quad-X order, or, for the ideal

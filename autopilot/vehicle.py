@@ -9,7 +9,8 @@ boundary of :mod:`autopilot.plant`). Between batches of periods it sleeps in ``s
 links, so commands are handled within one batch (10 ms).
 
 The process entry point (the ``autopilot`` command, which builds the simulated plant and the UDP
-links) is :mod:`sim.sitl_vehicle`.
+links) is :mod:`sim.sitl_vehicle`; its clocks (real time, lockstep, an outside simulator's) are
+:mod:`autopilot.clocks`, which drive a vehicle without it knowing them.
 """
 
 from __future__ import annotations
@@ -36,11 +37,10 @@ from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
 from autopilot.plant import Plant
-from autopilot.spec import air_start_offset, parse_text, translated
-from autopilot.spec.plant import RigidBodyParams, initial_state
-from autopilot.spec.rigid_body import check_start
+from autopilot.scenario import air_start_offset, parse_text, translated
+from autopilot.scenario.physical import RigidBodyParams, initial_state
+from autopilot.scenario.rigid_body import check_start
 
-from . import clocks
 from .flight.commander import Commander
 from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe, max_distance_breach
 from .flight.geofence import Fence
@@ -58,6 +58,7 @@ from .mavlink.params_protocol import ParamProtocol
 from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from .mavlink.signing import SigningKey
 from .mavlink.streams import StreamScheduler
+from .scheduling import yield_to_bus_threads
 from .swarm.auth import write_key_file
 
 PHYSICS_RATE_HZ = 1000.0
@@ -386,7 +387,7 @@ class Vehicle:
 
         ``start="air"``: as in the document's simulation: in flight at the scenario's initial state,
         gains, rates and realism, formation engaged at sim time 0; the swarm lifted by
-        :func:`autopilot.spec.air_start_offset` so that the flight stays above the vehicles' homes
+        :func:`autopilot.scenario.air_start_offset` so that the flight stays above the vehicles' homes
         (each on the ground below its initial position). ``start="ground"``: on the ground
         below the initial position (home there), the vehicle's own physics; FORMATION is entered from
         HOLD by a mode command and left to HOLD (or LAND, RTL) like any other mode. ``start="keep"``:
@@ -521,7 +522,7 @@ class Vehicle:
         self.setup_formation(scn, self.sysid, epoch=self.epoch, start="keep")
         self.member.version = version
         self._load_kernels()
-        clocks.yield_to_bus_threads()  # the new session's threads exist now
+        yield_to_bus_threads()  # the new session's threads exist now
         if text is not None and not resumed:
             write_durably(self.state_dir / FORMATION_FILE, json.dumps({"version": version, "text": text}))
         self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} {'resumed' if resumed else 'committed'}")
@@ -631,18 +632,6 @@ class Vehicle:
             sev = {"warning": m.MAV_SEVERITY_WARNING, "critical": m.MAV_SEVERITY_CRITICAL}.get(e.kind,
                                                                                                 m.MAV_SEVERITY_INFO)
             self.say(sev, e.text)
-
-    def run(self, duration_s: float | None = None) -> None:
-        """The real-time clock (see :func:`autopilot.clocks.run_realtime`)."""
-        clocks.run_realtime(self, duration_s)
-
-    def run_simulated(self, duration_s: float | None = None) -> None:
-        """The simulator's clock (see :func:`autopilot.clocks.run_simulated`)."""
-        clocks.run_simulated(self, duration_s)
-
-    def run_lockstep(self, timeout_s: float = 30.0) -> None:
-        """The swarm's lockstep clock (see :func:`autopilot.clocks.run_lockstep`)."""
-        clocks.run_lockstep(self, timeout_s)
 
     def serve(self, links: list, now: float) -> None:
         """The loop body both clocks share: the readable links' messages (a message never stops the

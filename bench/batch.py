@@ -30,9 +30,9 @@ from autopilot.control.laws import LAWS, evaluate  # noqa: E402
 from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref  # noqa: E402
 from autopilot.control.types import Neighbours  # noqa: E402
 from autopilot.control.vec import mat3  # noqa: E402
-from autopilot.spec import load_scenario  # noqa: E402
-from sim.batch import BatchRunner, generate  # noqa: E402
+from autopilot.scenario import load_scenario  # noqa: E402
 from sim.physics.rigid_body import rk4_tuple  # noqa: E402
+from sim.runners.batch import BatchRunner, generate  # noqa: E402
 
 SECONDS = {4: 40.0, 100: 10.0, 1000: 3.0, 10000: 0.5}
 

@@ -30,7 +30,7 @@ STAGES = [
     ("python", ""),
     ("numpy", "import numpy"),
     ("numba", "import numba"),
-    ("kernels", "import sim.engine, sim.sitl_vehicle; from sim.sitl_vehicle import build_vehicle"),
+    ("kernels", "import sim.runners.engine, sim.sitl_vehicle; from sim.sitl_vehicle import build_vehicle"),
     ("pymavlink", "from pymavlink import mavutil"),
     ("zenoh", "import zenoh"),
 ]

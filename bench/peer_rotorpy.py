@@ -50,8 +50,8 @@ def rotorpy_rtf(seconds: float, rate: float) -> dict:
 def ours(seconds: float, rate: float) -> dict:
     import dataclasses
 
-    from autopilot.spec import load_scenario
-    from sim.runner import Runner
+    from autopilot.scenario import load_scenario
+    from sim.runners import Runner
 
     scn = load_scenario("thesis-4.1")
     scn = dataclasses.replace(scn, control_rate_hz=rate, physics_rate_hz=rate)

@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from batch import component_costs  # noqa: E402
 
 from autopilot.control.jit import JIT_ENABLED  # noqa: E402
-from autopilot.spec import load_scenario  # noqa: E402
-from sim.runner import Runner  # noqa: E402
+from autopilot.scenario import load_scenario  # noqa: E402
+from sim.runners import Runner  # noqa: E402
 
 
 def main() -> None:

@@ -18,9 +18,9 @@ import numpy as np
 
 
 def fly_all(duration_s: float) -> dict[str, np.ndarray]:
-    from autopilot.spec import builtin_names, load_scenario
-    from sim.runner import Runner
-    from sim.sync_runner import AttitudeRunner
+    from autopilot.scenario import builtin_names, load_scenario
+    from sim.runners import Runner
+    from sim.runners.sync_runner import AttitudeRunner
 
     out = {}
     for name in builtin_names():

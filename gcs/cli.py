@@ -35,7 +35,7 @@ def _cmd_formation_check(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from autopilot.spec import ScenarioError, load_scenario
+    from autopilot.scenario import ScenarioError, load_scenario
 
     console = Console()
     try:
@@ -75,7 +75,7 @@ def _suggest(file: str) -> dict[str, tuple[float, float]]:
     """The changed gains of the nearest passing set: name -> (suggested, file's)."""
     import yaml
 
-    from autopilot.spec import builtin_path
+    from autopilot.scenario import builtin_path
 
     from .suggest import suggest_gains
 
@@ -377,8 +377,8 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_formation_upload(args: argparse.Namespace) -> int:
-    from autopilot.spec import ScenarioError, load_scenario
-    from autopilot.spec.files import upload_text
+    from autopilot.scenario import ScenarioError, load_scenario
+    from autopilot.scenario.files import upload_text
 
     from .formation import upload
 
@@ -436,7 +436,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     scn = None
     if args.formation:
-        from autopilot.spec import ScenarioError, load_scenario
+        from autopilot.scenario import ScenarioError, load_scenario
 
         try:
             scn = load_scenario(args.formation)
@@ -459,7 +459,7 @@ def _cmd_watch(args: argparse.Namespace) -> int:
 
     scn = None
     if args.formation:
-        from autopilot.spec import ScenarioError, load_scenario
+        from autopilot.scenario import ScenarioError, load_scenario
 
         try:
             scn = load_scenario(args.formation)

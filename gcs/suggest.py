@@ -22,7 +22,7 @@ FACTORS = (0.5, 0.8, 1.25, 2.0)
 
 
 def _failures(data: dict, gains: dict[str, float], source: str = "") -> int | None:
-    from autopilot.spec import ScenarioError, parse_scenario
+    from autopilot.scenario import ScenarioError, parse_scenario
 
     d = copy.deepcopy(data)
     d["formation"]["gains"] = dict(gains)

@@ -15,10 +15,10 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from autopilot.spec import ScenarioError, builtin_names, load_scenario
+    from autopilot.scenario import ScenarioError, builtin_names, load_scenario
 
-    from .runner import PlantRunner, Runner, ScenarioRefused, write_outputs
-    from .sync_runner import AttitudeRunner
+    from .runners import PlantRunner, Runner, ScenarioRefused, write_outputs
+    from .runners.sync_runner import AttitudeRunner
 
     console = Console(stderr=False)
     if args.list:
@@ -86,7 +86,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
 
 
 def _attitude_rows(s: dict) -> list[tuple[str, str]]:
-    """The summary table of a rigid-body run (sim.sync_runner)."""
+    """The summary table of a rigid-body run (sim.runners.sync_runner)."""
     def deg(v: float | None) -> str:
         return "-" if v is None else f"{v:.3g}"
 
@@ -121,11 +121,11 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     import numpy as np
     from rich.console import Console
 
-    from autopilot.spec import ScenarioError
+    from autopilot.scenario import ScenarioError
 
-    from .batch import BatchRunner, generate, load_batch, plot_batch
-    from .runner import ScenarioRefused
-    from .sync_runner import AttitudeRunner
+    from .runners import ScenarioRefused
+    from .runners.batch import BatchRunner, generate, load_batch, plot_batch
+    from .runners.sync_runner import AttitudeRunner
 
     console = Console()
     try:
@@ -197,11 +197,11 @@ def _write_summary(out: Path, s: dict) -> None:
 
 
 def _batch_rigid_outputs(args: argparse.Namespace, scn, res, duration: float, out: Path, console) -> int:
-    """``sitl batch`` of a rigid-body formation (Chapter 3, :class:`sim.sync_runner.AttitudeRunner`):
+    """``sitl batch`` of a rigid-body formation (Chapter 3, :class:`sim.runners.sync_runner.AttitudeRunner`):
     summary.json, batch.npz (every body at the log rate), relative_attitude.png, the table."""
     import numpy as np
 
-    from .plots import plot_attitude_batch
+    from .runners.plots import plot_attitude_batch
 
     s = dict(res.summary)
     s["links"] = len(scn.links)
@@ -310,7 +310,7 @@ def _cmd_plant(args: argparse.Namespace) -> int:
 
     from autopilot.flight.params import ParamStore
     from autopilot.mavlink.tcp import MavStream, listen
-    from autopilot.spec import ScenarioError, load_scenario
+    from autopilot.scenario import ScenarioError, load_scenario
 
     from .plants.px4_server import PlantServer, ServeOptions, build_served_plant
     from .sitl_vehicle import parse_home, parse_param, parse_spawn

@@ -36,7 +36,7 @@ def run_demo(out: Path, speed: float = 2.0, fly_s: float = 40.0, live: bool = Tr
     from rich.live import Live
 
     from autopilot.dialect import vtol_formation as m
-    from autopilot.spec import builtin_path, load_scenario
+    from autopilot.scenario import builtin_path, load_scenario
     from gcs.formation import switch, upload
     from gcs.link import GroundLink, tlog_entry
     from gcs.plot import formation_errors, plot, read_tracks

@@ -24,9 +24,9 @@ from pathlib import Path
 import autopilot
 from autopilot.control.jit import cache_root
 from autopilot.flight.params import write_durably
-from autopilot.spec import Scenario, load_scenario
-from autopilot.spec.rigid_body import check_start
-from autopilot.spec.user_laws import absolute_reference, load_law
+from autopilot.scenario import Scenario, load_scenario
+from autopilot.scenario.rigid_body import check_start
+from autopilot.scenario.user_laws import absolute_reference, load_law
 from autopilot.swarm import lockstep
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
@@ -59,14 +59,19 @@ def _write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
     write_durably(state_dir / "swarm.json", json.dumps(dict(info, members=[m.__dict__ for m in members]), indent=1))
 
 
-def _is_vehicle(pid: int, state_dir: Path | None = None, module: bytes = b"sim.sitl_vehicle") -> bool:
-    """``pid`` is a vehicle process (or, with ``module=b"supervise"``, a supervisor) of the swarm in
-    ``state_dir`` if given: never signal a recycled pid."""
+# a vehicle's command line: its own interpreter's, or (forked) its zygote's
+VEHICLE_MODULES = (b"sim.sitl_vehicle", b"sim.zygote")
+
+
+def _is_vehicle(pid: int, state_dir: Path | None = None, module: bytes | tuple[bytes, ...] = VEHICLE_MODULES) -> bool:
+    """``pid`` is a vehicle process or its zygote (or, with ``module=b"supervise"``, a supervisor)
+    of the swarm in ``state_dir`` if given: never signal a recycled pid."""
     try:
         args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
     except OSError:
         return False
-    if module not in args:
+    modules = (module,) if isinstance(module, bytes) else module
+    if not any(mod in args for mod in modules):
         return False
     if state_dir is None:
         return True
@@ -77,7 +82,7 @@ def _is_vehicle(pid: int, state_dir: Path | None = None, module: bytes = b"sim.s
     return given == state_dir.resolve()
 
 
-def swarm_vehicle_pids(state_dir: Path, module: bytes = b"sim.sitl_vehicle") -> list[int]:
+def swarm_vehicle_pids(state_dir: Path, module: bytes | tuple[bytes, ...] = VEHICLE_MODULES) -> list[int]:
     """Every running vehicle process (or supervisor) of the swarm in ``state_dir``, recorded or not
     (a respawned or restarted one included), found by its command line."""
     pids = []
@@ -252,10 +257,10 @@ def default_start_delay_s(n: int, zygote: bool) -> float:
 
 def start_zygote(state_dir: Path, sock: Path, prefix: list[str], env: dict[str, str],
                  timeout_s: float = 180.0) -> subprocess.Popen:
-    """The swarm's zygote (``autopilot --zygote``, with the vehicles' command ``prefix`` and
-    environment), ready to fork vehicles."""
+    """The swarm's zygote (``python -m sim.zygote``, with the vehicles' interpreter options from their
+    command ``prefix`` and their environment), ready to fork vehicles."""
     out = (state_dir / "zygote.out").open("w")
-    p = subprocess.Popen([*prefix, "--zygote", str(sock), "--state-dir", str(state_dir)], stdout=out,
+    p = subprocess.Popen([*prefix[:-1], "sim.zygote", str(sock), "--state-dir", str(state_dir)], stdout=out,
                          stderr=subprocess.STDOUT, env=env, start_new_session=True)
     out.close()
     try:

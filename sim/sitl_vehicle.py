@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.clocks import run_lockstep, run_realtime, run_simulated
 from autopilot.control.mixer import AIRFRAME_QUAD_X
 from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import ParamStore
@@ -32,9 +33,9 @@ from autopilot.mavlink.signing import SigningKey
 from autopilot.mavlink.simulator import SimulatorLost, SimulatorPlant
 from autopilot.mavlink.tcp import MavStream
 from autopilot.plant import Airframe
-from autopilot.spec import ScenarioError, load_scenario
-from autopilot.spec.plant import QuadXParams, RigidBodyParams, initial_state
-from autopilot.spec.user_laws import load_law
+from autopilot.scenario import ScenarioError, load_scenario
+from autopilot.scenario.physical import QuadXParams, RigidBodyParams, initial_state
+from autopilot.scenario.user_laws import load_law
 from autopilot.swarm.auth import Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 from autopilot.vehicle import SIGNING_KEY_FILE, Vehicle, vehicle_state_dir
@@ -209,12 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plant", choices=("sim", "rotorpy"), default="sim",
                     help="the in-process physics: this project's (default) or RotorPy 3.0's Hummingbird (the rotorpy "
                          "extra; its body, rotors and 250 Hz unless --param says otherwise)")
-    ap.add_argument("--zygote", type=Path, help=argparse.SUPPRESS)  # sim.zygote: fork vehicles from here
     args = ap.parse_args(argv)
-    if args.zygote is not None:
-        from .zygote import serve
-
-        return serve(args.zygote, args.state_dir or Path("sitl_state"))
     if args.instance < 0 or args.instance > 249:
         ap.error("--instance must be in 0..249")
     if not args.scenario:
@@ -343,15 +339,15 @@ def main(argv: list[str] | None = None) -> int:
             v.close()
             return 2
         try:
-            v.run_lockstep()
+            run_lockstep(v)
         except SimulatorLost as e:
             print(f"autopilot: simulator lost: {e}", file=sys.stderr)
             v.close()
             return 1
     elif args.simulator:
-        v.run_simulated(args.duration)
+        run_simulated(v, args.duration)
     else:
-        v.run(args.duration)
+        run_realtime(v, args.duration)
     return 0
 
 

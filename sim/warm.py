@@ -21,11 +21,11 @@ from pathlib import Path
 
 
 def warm(state_dir: Path) -> None:
-    from autopilot.spec import load_scenario
+    from autopilot.scenario import load_scenario
 
-    from .runner import Runner
+    from .runners import Runner
+    from .runners.sync_runner import AttitudeRunner
     from .sitl_vehicle import preload
-    from .sync_runner import AttitudeRunner
 
     scn = load_scenario("thesis-6.1")
     Runner(scn).run(0.002)

@@ -1,8 +1,8 @@
 """Vehicle processes forked from one warmed-up parent, so that they share its memory.
 
 A vehicle process is mostly its imports and its compiled kernels (numba, LLVM, numpy, pymavlink,
-zenoh: some 190 MB resident before it flies, of which a vehicle changes little). ``autopilot
---zygote SOCKET --state-dir DIR`` imports all of it once, loads every kernel from the disk cache
+zenoh: some 190 MB resident before it flies, of which a vehicle changes little). ``python -m
+sim.zygote SOCKET --state-dir DIR`` imports all of it once, loads every kernel from the disk cache
 (or compiles it), moves its objects out of the garbage collector's reach (``gc.freeze``: a
 collection would write to every object and unshare its page), and then forks one vehicle per
 request on a Unix socket. A forked vehicle shares every page it does not write with the parent
@@ -29,6 +29,8 @@ import socket
 import sys
 import time
 from pathlib import Path
+
+from . import sitl_vehicle
 
 EXITS_FILE = "zygote-exits.txt"
 READY = "zygote ready"
@@ -163,8 +165,6 @@ def _child(conn: socket.socket, srv: socket.socket, req: dict) -> None:
         null = os.open(os.devnull, os.O_RDONLY)
         os.dup2(null, 0)
         os.close(null)
-        from . import sitl_vehicle
-
         argv = [str(a) for a in req["argv"]]
         sysid = argv[argv.index("--sysid") + 1] if "--sysid" in argv[:-1] else "?"
         set_process_name(f"autopilot-{sysid}")
@@ -186,8 +186,6 @@ def _child(conn: socket.socket, srv: socket.socket, req: dict) -> None:
 
 def serve(sock_path: Path, state_dir: Path) -> int:
     """Load everything a vehicle needs, then fork vehicles on request until SIGTERM."""
-    from . import sitl_vehicle
-
     state_dir = Path(state_dir)
     set_process_name(ZYGOTE_NAME)
     import tempfile
@@ -273,3 +271,18 @@ def serve(sock_path: Path, state_dir: Path) -> int:
         srv.close()
         sock_path.unlink(missing_ok=True)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m sim.zygote SOCKET --state-dir DIR`` (what the launcher starts)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="sim.zygote", description="fork vehicle processes from one warmed-up parent")
+    ap.add_argument("socket", type=Path, help="the Unix socket the launcher asks for vehicles on")
+    ap.add_argument("--state-dir", type=Path, default=Path("sitl_state"))
+    args = ap.parse_args(argv)
+    return serve(args.socket, args.state_dir)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

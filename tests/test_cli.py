@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sim.runner import TRAJ_COLUMNS
+from sim.runners import TRAJ_COLUMNS
 
 
 def _sitl(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -52,7 +52,7 @@ def test_scenario_run_writes_trajectory_summary_and_plots(tmp_path: Path):
 
 
 def test_refused_scenario_exits_2_with_the_reason(tmp_path: Path):
-    d = yaml.safe_load(Path("autopilot/spec/builtin/thesis-5.1.yaml").read_text())
+    d = yaml.safe_load(Path("autopilot/scenario/builtin/thesis-5.1.yaml").read_text())
     d["formation"]["links"] = [{"between": [1, 2]}, {"between": [3, 4]}]
     f = tmp_path / "bad.yaml"
     f.write_text(yaml.safe_dump(d))

@@ -18,7 +18,7 @@ PACKAGES = ("autopilot", "gcs", "sim")
 # only (module-level and function-level imports alike). The README's package table describes it.
 LAYERS = (
     ("autopilot.control", "autopilot.dialect"),  # pure laws; the generated MAVLink dialect
-    ("autopilot.spec", "autopilot.plant"),  # the scenario file, its checks, plant parameters; the plant boundary
+    ("autopilot.scenario", "autopilot.plant"),  # the scenario file, its checks, plant parameters; the plant boundary
     ("autopilot.flight", "autopilot.swarm"),  # flight software parts; the formation bus and upload
     ("autopilot.mavlink",),  # links, PX4 mode table, protocols, streams, commands
     ("autopilot",),  # the vehicle composition (autopilot/*.py)
@@ -129,16 +129,16 @@ def test_no_cross_module_import_of_private_names():
 def test_the_checks_find_a_wrong_import(tmp_path):
     # the checkers themselves, on a tree with one arrow against the stack (also a lazy one), one
     # relative import that stays in its room, and one private name
-    spec = tmp_path / "autopilot" / "spec"
-    spec.mkdir(parents=True)
-    (spec / "__init__.py").write_text("")
-    (spec / "bad.py").write_text("from .fields import number\nfrom autopilot.mavlink import link\n\n\n"
-                                 "def f():\n    import sim.engine\n")
+    room = tmp_path / "autopilot" / "scenario"
+    room.mkdir(parents=True)
+    (room / "__init__.py").write_text("")
+    (room / "bad.py").write_text("from .fields import number\nfrom autopilot.mavlink import link\n\n\n"
+                                 "def f():\n    import sim.runners.engine\n")
     (tmp_path / "gcs").mkdir()
-    (tmp_path / "gcs" / "ok.py").write_text("from autopilot.spec import load_scenario\n"
+    (tmp_path / "gcs" / "ok.py").write_text("from autopilot.scenario import load_scenario\n"
                                             "from autopilot.swarm.bus import _hidden\n")
     files = _project_files(tmp_path)
     wrong = stack_violations(files, tmp_path)
-    assert len(wrong) == 2 and "autopilot.mavlink" in wrong[0] and "sim.engine" in wrong[1], wrong
+    assert len(wrong) == 2 and "autopilot.mavlink" in wrong[0] and "sim.runners.engine" in wrong[1], wrong
     priv = private_imports(files, tmp_path)
     assert len(priv) == 1 and "_hidden" in priv[0], priv

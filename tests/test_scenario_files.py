@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from autopilot.spec import ScenarioError, builtin_names, load_scenario, parse_scenario, parse_text
-from sim.runner import Runner, ScenarioRefused
-from sim.sync_runner import AttitudeRunner
+from autopilot.scenario import ScenarioError, builtin_names, load_scenario, parse_scenario, parse_text
+from sim.runners import Runner, ScenarioRefused
+from sim.runners.sync_runner import AttitudeRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILTINS = ["thesis-3.1", "thesis-3.2", "thesis-3.3", "thesis-3.4", "thesis-3.5", "thesis-4.1", "thesis-4.2",
@@ -137,7 +137,7 @@ def test_unchecked_runs_anyway():
 
 
 def test_latency_spec_overrides_every_link_and_is_checked():
-    from autopilot.spec import parse_latency_spec
+    from autopilot.scenario import parse_latency_spec
 
     assert parse_latency_spec("0.2") == {"kind": "constant", "tau_s": 0.2}
     assert parse_latency_spec("abs_sine:0.3:0.5,jitter=0.01,loss=0.05,burst=0.2") == {

@@ -11,7 +11,7 @@ what one theorem needs, so that a declaration says it once, beside the law:
   has none, k^d_ij on every link, the set I of Theorem 3.5, (2.31), Corollary 3.1's k_p = 0,
   positive gains, the a-priori torque bound (3.27)/(3.37) against the actuators.
 
-The checker (:func:`autopilot.spec.checks.check_scenario`) adds what every law gets: a connected
+The checker (:func:`autopilot.scenario.checks.check_scenario`) adds what every law gets: a connected
 graph, the links' delays against the declared ``delays``, gains within their declared ranges.
 The scenario is read by its attributes only (``links``, ``vehicles``, ``reference``...): nothing
 here imports the scenario's module. Pure: no I/O, no clock.

@@ -1,5 +1,5 @@
 """Packed layouts the laws share with the compiled kernels: gains as one float row, the auxiliary
-state as an (AUX_ROWS, 3) array, the estimate as the 13-state (see ``autopilot.spec.plant``), the
+state as an (AUX_ROWS, 3) array, the estimate as the 13-state (see ``autopilot.scenario.physical``), the
 reference as a (5, 3) array (p_d, v_d and its three derivatives). The unpackers rebuild the typed
 NamedTuples inside compiled code; ``exchange_all`` evaluates every vehicle's exchanged variables.
 Pure: the runner, the batch kernels and the vehicle process pack the same way.

@@ -1,5 +1,5 @@
 """A law evaluated once before anything flies it: the checks a law from outside the package passes
-when it is loaded (:func:`autopilot.spec.user_laws.load_law`).
+when it is loaded (:func:`autopilot.scenario.user_laws.load_law`).
 
 - its two functions take ``(aux, est, ref, nb, gains)`` and ``(aux, est, ref, gains)``;
 - compiled, they are numba kernels (``autopilot.control.jit.njit``), and numba compiles them for

@@ -8,7 +8,7 @@ formation. Pure: time and the estimate come in as arguments or callables; the re
 ``(accepted, text)`` and the vehicle turns them into COMMAND_ACK and STATUSTEXT.
 
 Failsafes plug in at :attr:`Commander.failsafes`: each is called every loop pass with the
-commander and the sim time, and returns None or the mode to switch to with the reason.
+mode state and the sim time, and returns None or the mode to switch to with the reason.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from .modes import FlightModes, Mode, ModeEvent
 FORCE_DISARM_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: disarm in the air (the vehicle falls)
 
 
-Failsafe = Callable[["Commander", float], "FailsafeAction | None"]
+Failsafe = Callable[[FlightModes, float], "FailsafeAction | None"]
 
 
 class Commander:
@@ -175,7 +175,7 @@ class Commander:
         events: list[ModeEvent] = []
         self.modes.rtl_type = int(self.params["RTL_TYPE"])  # a mission's RTL item goes where RTL would
         for check in self.failsafes:
-            action = check(self, t_s)
+            action = check(self.modes, t_s)
             if action is None:
                 continue
             if action.disarm:

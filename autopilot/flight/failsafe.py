@@ -1,5 +1,6 @@
-"""Failsafes with PX4's parameters and meanings (``commander/failsafe``): each one a small check
-that the commander runs every loop pass (:attr:`autopilot.flight.commander.Commander.failsafes`).
+"""Failsafes with PX4's parameters and meanings (``commander/failsafe``): each one a small check of
+the mode state at a sim time that the commander runs every loop pass
+(:attr:`autopilot.flight.commander.Commander.failsafes`); none imports the commander.
 
 - :class:`DataLinkLoss`: no ground-station heartbeat for COM_DL_LOSS_T, once one has been seen
   (NAV_DLL_ACT: hold, return, land, or terminate/disarm = the motors stop; COM_DLL_EXCEPT exempts
@@ -23,14 +24,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .modes import Mode
-
-if TYPE_CHECKING:
-    from .commander import Commander
+from .modes import FlightModes, Mode
 
 # NAV_DLL_ACT, GF_ACTION, COM_LOW_BAT_ACT values (PX4's enums)
 DLL_ACTIONS = {0: None, 1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND, 5: "terminate", 6: "disarm"}
@@ -73,7 +70,7 @@ class DataLinkLoss:
         self.wall = wall
         self.lost = False
 
-    def __call__(self, c: Commander, t_s: float) -> FailsafeAction | None:
+    def __call__(self, modes: FlightModes, t_s: float) -> FailsafeAction | None:
         p = self.params
         last = self.last_gcs_heartbeat()
         if last is None:
@@ -85,7 +82,7 @@ class DataLinkLoss:
         if not lost:
             return FailsafeAction(None, "GCS connection regained")
         reason = "connection to GCS lost"
-        fm = c.modes
+        fm = modes
         kind = DLL_ACTIONS.get(int(p["NAV_DLL_ACT"]))
         exempt = int(p["COM_DLL_EXCEPT"])
         if (kind is None or not fm.flying or fm.mode == Mode.LAND
@@ -117,8 +114,8 @@ class BatteryFailsafe:
             return 1
         return 0
 
-    def __call__(self, c: Commander, t_s: float) -> FailsafeAction | None:
-        fm = c.modes
+    def __call__(self, modes: FlightModes, t_s: float) -> FailsafeAction | None:
+        fm = modes
         now = self.level_now()
         if not fm.armed:
             self.was_armed = False
@@ -152,8 +149,8 @@ class GeofenceFailsafe:
         self.breach = breach
         self.breached = False
 
-    def __call__(self, c: Commander, t_s: float) -> FailsafeAction | None:
-        why = self.breach() if c.modes.flying else None
+    def __call__(self, modes: FlightModes, t_s: float) -> FailsafeAction | None:
+        why = self.breach() if modes.flying else None
         if (why is not None) == self.breached:
             return None
         self.breached = why is not None
@@ -162,7 +159,7 @@ class GeofenceFailsafe:
         kind = GF_ACTIONS.get(int(self.params["GF_ACTION"]))
         if kind is None:
             return None
-        if kind == Mode.RTL and c.modes.mode in (Mode.RTL, Mode.LAND):
+        if kind == Mode.RTL and modes.mode in (Mode.RTL, Mode.LAND):
             kind = "warn"
         return _action(kind, f"geofence breached: {why}")
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control.delay_line import DelayLine
-from autopilot.spec import LinkEmulation
+from autopilot.scenario import LinkEmulation
 from autopilot.swarm.auth import BusAuthError, Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 from autopilot.swarm.emulation import LinkEmulator, link_rng

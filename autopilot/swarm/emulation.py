@@ -1,7 +1,7 @@
 """Emulated communication links: delay, jitter and loss of one direction of a formation link.
 
 Pure (no I/O, no clock): the bus receiver (``autopilot.swarm.bus``) and the single-process runner
-(``sim.runner``) apply the same emulation, so a scenario means the same thing in both.
+(``sim.runners.runner``) apply the same emulation, so a scenario means the same thing in both.
 
 A link direction j -> i is described by :class:`LinkEmulation`:
 
@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from autopilot.spec.latency import LinkEmulation
+from autopilot.scenario.latency import LinkEmulation
 
 _EPS_S = 1e-9  # keeps the shifted stamps strictly increasing
 

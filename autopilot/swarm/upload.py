@@ -17,7 +17,7 @@ import zlib
 from dataclasses import dataclass, field
 
 from autopilot.dialect import vtol_formation as m
-from autopilot.spec import ScenarioError, parse_text
+from autopilot.scenario import ScenarioError, parse_text
 
 REQUEST_RETRY_S = 0.25
 MAX_RETRIES = 12

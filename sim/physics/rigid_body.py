@@ -1,8 +1,8 @@
 """Rigid-body VTOL of (2.9)-(2.12) in NED with fixed-step RK4 and quaternion renormalisation.
 
-State vector ``x`` (13,) float64 in the layout of :mod:`autopilot.spec.plant` (``pos_ned_m[0:3],
+State vector ``x`` (13,) float64 in the layout of :mod:`autopilot.scenario.physical` (``pos_ned_m[0:3],
 vel_ned_m_s[3:6], quat_xyzw[6:10]`` body-to-NED in document order, ``rate_frd_rad_s[10:13]``); the
-body's parameters are :class:`autopilot.spec.plant.RigidBodyParams`. Inputs held over a step
+body's parameters are :class:`autopilot.scenario.physical.RigidBodyParams`. Inputs held over a step
 (zero-order hold): thrust T (N, along -body z), torque Gamma (FRD, N m), and an external force
 (NED, N; wind drag, contact).
 

@@ -3,7 +3,7 @@
     Q_dot = T(Q) omega                 (3.1)
     J omega_dot = Gamma - omega x J omega  (3.2)
 
-It keeps the 13-state layout of :mod:`autopilot.spec.plant` (position and velocity stay where they
+It keeps the 13-state layout of :mod:`autopilot.scenario.physical` (position and velocity stay where they
 start, at rest), so logs, telemetry and the vehicle process read it as they read a VTOL: the
 attitude equations are those of :mod:`sim.physics.rigid_body` (the same RK4, with thrust, gravity
 and external force zero). The applied torque is the commanded one with its norm limited to

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from autopilot.control.jit import njit
-from autopilot.spec.plant import SensorNoiseParams, WindParams
+from autopilot.scenario.physical import SensorNoiseParams, WindParams
 
 
 @njit

@@ -43,8 +43,8 @@ from autopilot.dialect import vtol_formation as m
 from autopilot.mavlink import hil
 from autopilot.mavlink.geodesy import Home
 from autopilot.mavlink.tcp import MavStream, StreamClosed
-from autopilot.spec import air_start_offset, translated
-from autopilot.spec.plant import QuadXParams, RigidBodyParams, initial_state
+from autopilot.scenario import air_start_offset, translated
+from autopilot.scenario.physical import QuadXParams, RigidBodyParams, initial_state
 
 from .sitl import SimPlant
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from autopilot.control.mixer import AIRFRAME_QUAD_X, quad_x_allocation
 from autopilot.plant import Airframe, run_periods
-from autopilot.spec.plant import RigidBodyParams
+from autopilot.scenario.physical import RigidBodyParams
 
 ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # its own inverse
 FLU_FRD = np.diag([1.0, -1.0, -1.0])  # its own inverse

@@ -18,8 +18,8 @@ import numpy as np
 from autopilot.control.controllers import FormationController, SyncController, TrackingController
 from autopilot.control.mixer import AIRFRAME_QUAD_X, AIRFRAME_TORQUE
 from autopilot.plant import Airframe, run_periods
-from autopilot.spec import Realism
-from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
+from autopilot.scenario import Realism
+from autopilot.scenario.physical import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
 
 from ..physics import torque_body
 from ..physics.vtol import sense
@@ -44,7 +44,7 @@ class SimPlant:
         self._set_rotors(QuadXParams())
         self.rotors_on = False  # SIM_ROTORS, or a formation's realism: the quad-X motors (else ideal)
         # a vehicle process always has the ground (D = 0) below it: an air start is lifted clear of it
-        # (autopilot.spec.air_start_offset), and a formation may end in a landing
+        # (autopilot.scenario.air_start_offset), and a formation may end in a landing
         self.ground_on = True
         self.physics_rate_hz = 1000.0
         self.rigid_body = False  # the torque-actuated body of Chapter 3 (use_realism)

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.spec import load_scenario
-from sim.batch import BatchRunner, generate
-from sim.runner import Runner
+from autopilot.scenario import load_scenario
+from sim.runners import Runner
+from sim.runners.batch import BatchRunner, generate
 
 # the two runners do the same arithmetic; the delay lines' interpolation weights are computed a
 # little differently (ring indices vs bisect), which moves a trajectory by rounding only
@@ -72,9 +72,9 @@ def test_refusals_name_the_reason():
 def test_a_file_generates_its_formation(tmp_path):
     import yaml
 
-    from autopilot.spec.files import read_text
-    from sim.batch import load_batch
+    from autopilot.scenario.files import read_text
     from sim.cli import main
+    from sim.runners.batch import load_batch
 
     data = yaml.safe_load(read_text("thesis-6.2"))
     data["generate"] = {"n": 40, "graph": "rgg", "slots": "grid", "spacing_m": 3, "radius_m": 4.5}

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from autopilot.spec import load_scenario, parse_scenario
-from sim.runner import Runner
+from autopilot.scenario import load_scenario, parse_scenario
+from sim.runners import Runner
 
 # formation error at 10/20/30 s from the GUIDE's continuous-time reference (Chapter 6)
 GUIDE_CH6 = {
@@ -70,7 +70,7 @@ def test_chapter_6_delayed_formations_converge(name):
 
 
 def test_classical_law_with_admissible_gains_converges():
-    d = yaml.safe_load(open("autopilot/spec/builtin/thesis-5.1.yaml").read())
+    d = yaml.safe_load(open("autopilot/scenario/builtin/thesis-5.1.yaml").read())
     d["formation"]["law"] = "classic"
     d["formation"]["gains"]["k_v"] = 1.5
     for lk in d["formation"]["links"]:
@@ -80,7 +80,7 @@ def test_classical_law_with_admissible_gains_converges():
 
 
 def test_control_slower_than_physics():
-    d = yaml.safe_load(open("autopilot/spec/builtin/thesis-5.1.yaml").read())
+    d = yaml.safe_load(open("autopilot/scenario/builtin/thesis-5.1.yaml").read())
     d["sim"]["control_rate_hz"] = 250  # 4 RK4 steps per held command
     res, s = _run(parse_scenario(d), 30)
     assert s["time_to_formation_1cm_s"] < 30
@@ -88,7 +88,7 @@ def test_control_slower_than_physics():
 
 def test_zero_order_hold_at_marginal_rate_diverges_as_the_checker_says():
     """Table 6.2's k_Omega = 80 at 1 kHz under a plain ZOH: refused by the checker, and indeed unstable."""
-    d = yaml.safe_load(open("autopilot/spec/builtin/thesis-6.2.yaml").read())
+    d = yaml.safe_load(open("autopilot/scenario/builtin/thesis-6.2.yaml").read())
     d["sim"]["damping"] = "zoh"
     scn = parse_scenario(d)
     assert any(v.name == "loop_rate" and not v.passed for v in scn.verdicts)

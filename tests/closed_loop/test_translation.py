@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from autopilot.control.types import AUX_NAMES
-from autopilot.spec import (
+from autopilot.scenario import (
     AIR_START_MIN_ALT_M,
     air_start_offset,
     builtin_path,
@@ -18,7 +18,7 @@ from autopilot.spec import (
     read_text,
     translated,
 )
-from sim.runner import Runner
+from sim.runners import Runner
 
 FORMATIONS = ["thesis-5.1", "thesis-5.2", "thesis-5.3", "thesis-6.1", "thesis-6.2", "thesis-6.3", "thesis-6.4"]
 SHIFT = np.array([3.0, -2.0, -7.0])

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autopilot.spec import load_scenario
-from sim.batch import BatchRunner, generate
-from sim.runner import Runner
+from autopilot.scenario import load_scenario
+from sim.runners import Runner
+from sim.runners.batch import BatchRunner, generate
 
 pytestmark = pytest.mark.usefixtures("law_registry_restored")
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "laws" / "pd_consensus.yaml"

@@ -30,7 +30,7 @@ def fly_lockstep(state: Path, name: str, sim_s: float, step_s: float):
     """The scenario's swarm on the lockstep clock for ``sim_s`` simulated seconds in steps of
     ``step_s``, its state (logs) in ``state``; every process stopped by pid at the end.
     Returns (scenario, simulated seconds done, wall seconds)."""
-    from autopilot.spec import load_scenario
+    from autopilot.scenario import load_scenario
     from sim.launcher import run_clock, start_swarm, stop_pids
 
     scn = load_scenario(name)

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from autopilot.control.laws import law_version
-from autopilot.spec import AIR_START_MIN_ALT_M, air_start_offset, load_scenario
+from autopilot.scenario import AIR_START_MIN_ALT_M, air_start_offset, load_scenario
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.packet import encode
 from sim.launcher import start_swarm, stop_pids
-from sim.runner import Runner
+from sim.runners import Runner
 from tests.sitl.harness import Client, bus_port, fly_lockstep, free_udp_port
 from tests.sitl.logs import events
 from tests.sitl.logs import scenario_formation_error as _formation_error

@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 
 from autopilot.control.laws import law_version
-from autopilot.spec import load_scenario
+from autopilot.scenario import load_scenario
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials
 from autopilot.swarm.packet import encode, parse
 from sim.credentials import make_credentials
 from sim.launcher import start_swarm, stop_pids
-from sim.runner import Runner
+from sim.runners import Runner
 from tests.sitl.harness import bus_port, free_udp_port
 from tests.sitl.logs import formation_error, track
 

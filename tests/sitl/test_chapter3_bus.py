@@ -17,9 +17,9 @@ import pytest
 from pymavlink import mavutil
 
 from autopilot.control.attitude_lyapunov import relative_angles_deg
-from autopilot.spec import load_scenario
+from autopilot.scenario import load_scenario
 from sim.launcher import start_swarm, stop_pids
-from sim.sync_runner import AttitudeRunner
+from sim.runners.sync_runner import AttitudeRunner
 from tests.sitl.harness import Client, bus_port, fly_lockstep, free_udp_port
 
 M = mavutil.mavlink

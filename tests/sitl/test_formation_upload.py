@@ -38,7 +38,7 @@ def _file(tmp_path, data: dict, name: str) -> str:
 
 
 def test_bad_formations_are_refused_before_anything_is_sent(tmp_path, capsys):
-    from autopilot.spec import builtin_path
+    from autopilot.scenario import builtin_path
 
     base = yaml.safe_load(builtin_path(SQUARE).read_text())
     port = str(free_udp_port())  # nobody there: a refusal must not even need the vehicles
@@ -116,7 +116,7 @@ def test_upload_start_fly_stop_and_an_upload_that_one_vehicle_misses(tmp_path, c
         # vehicle 4 stops answering during the next upload: nobody switches to the new version
         os.kill(members[3].pid, signal.SIGSTOP)
         try:
-            from autopilot.spec import builtin_path
+            from autopilot.scenario import builtin_path
 
             d = yaml.safe_load(builtin_path(SQUARE).read_text())
             for lk in d["formation"]["links"]:

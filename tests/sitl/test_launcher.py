@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+from sim.launcher import VEHICLE_MODULES
+
 
 def _alive(pid: int) -> bool:
     try:
@@ -17,7 +19,8 @@ def _alive(pid: int) -> bool:
     except ProcessLookupError:
         return False
     try:
-        return b"sim.sitl_vehicle" in Path(f"/proc/{pid}/cmdline").read_bytes()
+        args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        return any(mod in args for mod in VEHICLE_MODULES)  # (a forked vehicle has its zygote's)
     except OSError:
         return False
 

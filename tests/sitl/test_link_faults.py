@@ -9,9 +9,9 @@ import time
 
 import pytest
 
-from autopilot.spec import load_scenario
+from autopilot.scenario import load_scenario
 from sim.launcher import start_swarm, stop_pids
-from sim.runner import Runner
+from sim.runners import Runner
 from tests.sitl.harness import bus_port, free_udp_port
 from tests.sitl.logs import events, formation_error, track
 

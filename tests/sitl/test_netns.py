@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autopilot.spec import load_scenario
+from autopilot.scenario import load_scenario
 from sim.credentials import make_credentials
 from tests.sitl.logs import events, formation_error, track
 

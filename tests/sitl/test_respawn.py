@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from autopilot.spec import load_scenario
+from autopilot.scenario import load_scenario
 from sim.launcher import Supervisor, start_swarm, stop_pids, swarm_vehicle_pids
 from sim.sitl import VehicleProcess
 from tests.sitl.harness import bus_port, free_udp_port

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from sim.launcher import spawn_positions
+from sim.launcher import VEHICLE_MODULES, spawn_positions
 from sim.sitl import Swarm
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _alive(pid: int) -> bool:
     try:
-        return b"sim.sitl_vehicle" in Path(f"/proc/{pid}/cmdline").read_bytes()
+        args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        return any(mod in args for mod in VEHICLE_MODULES)  # (a forked vehicle has its zygote's)
     except OSError:
         return False
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autopilot.spec import load_scenario
-from sim.runner import Runner
+from autopilot.scenario import load_scenario
+from sim.runners import Runner
 from tests.sitl.harness import fly_lockstep
 from tests.sitl.logs import formation_error, track
 

@@ -9,7 +9,7 @@ import pytest
 
 from autopilot.flight.params import ParamStore
 from autopilot.mavlink.link import MemoryLink
-from autopilot.spec.plant import RigidBodyParams
+from autopilot.scenario.physical import RigidBodyParams
 from autopilot.vehicle import Vehicle
 from sim.plants.sitl import SimPlant
 

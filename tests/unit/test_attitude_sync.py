@@ -17,9 +17,9 @@ from autopilot.control.laws import SYNC_LAWS
 from autopilot.control.packed import unpack_est
 from autopilot.control.quaternion import t_matrix
 from autopilot.control.vec import mat3
-from autopilot.spec import ScenarioError, builtin_path, parse_scenario
-from sim.spacecraft import exchange_rows, unpack_attitude_ref, unpack_sync_gains
-from sim.sync_runner import AttitudeRunner
+from autopilot.scenario import ScenarioError, builtin_path, parse_scenario
+from sim.runners.spacecraft import exchange_rows, unpack_attitude_ref, unpack_sync_gains
+from sim.runners.sync_runner import AttitudeRunner
 
 # each law with the built-in whose set-up it shares (graph, gains, reference)
 LAW_SCENARIO = {
@@ -390,7 +390,7 @@ def test_spin_reference_is_the_kinematics_of_3_61():
 def test_torque_bounds_3_27_and_3_37_hold_at_any_state(law):
     """|Gamma_i| under the a-priori bound at random states, whatever the rates (the velocity-free
     torque is pure unit-quaternion feedback), and the bound is nearly reached."""
-    from autopilot.spec.checks import torque_bounds_nm
+    from autopilot.scenario.checks import torque_bounds_nm
 
     run = runner_for(law)
     bounds = np.array(torque_bounds_nm(run.scn))

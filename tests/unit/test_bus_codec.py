@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from autopilot.control.delay_line import DelaySpec
-from autopilot.spec import LinkEmulation
+from autopilot.scenario import LinkEmulation
 from autopilot.swarm.bus import Neighbour
 from autopilot.swarm.emulation import LinkEmulator
 from autopilot.swarm.packet import MAX_ABS_VALUE, BusFormatError, decode, encode, parse, plausible

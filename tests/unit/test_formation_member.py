@@ -14,7 +14,7 @@ from autopilot.control.registry import REGISTRY
 from autopilot.dialect import vtol_formation as m
 from autopilot.flight.member import FRESH, LINKS_PERIOD_S, LOST, STALE, WAITING
 from autopilot.flight.modes import Mode
-from autopilot.spec import AIR_START_MIN_ALT_M, load_scenario
+from autopilot.scenario import AIR_START_MIN_ALT_M, load_scenario
 from autopilot.swarm.packet import encode
 from autopilot.vehicle import Vehicle
 

@@ -12,7 +12,7 @@ from autopilot.control.laws import LAWS, evaluate, exchange
 from autopilot.control.quaternion import quat_inv, quat_mul
 from autopilot.control.reference import HarmonicReference
 from autopilot.control.types import AuxState, Estimate, LawOutput, Neighbours, make_gains
-from autopilot.spec.plant import initial_state
+from autopilot.scenario.physical import initial_state
 from sim.physics.rigid_body import rk4_step
 
 GAINS = make_gains(

@@ -9,7 +9,7 @@ import pytest
 
 from autopilot.control import mixer
 from autopilot.control.quaternion import rot_ned_to_body
-from autopilot.spec.plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
+from autopilot.scenario.physical import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
 from sim.physics.motors import motors_update
 from sim.physics.rigid_body import rk4_steps
 from sim.physics.vtol import sense

@@ -13,7 +13,7 @@ from autopilot import plant as boundary
 from autopilot.control.controllers import TrackingController
 from autopilot.flight.params import ParamStore
 from autopilot.plant import run_periods
-from autopilot.spec.plant import RigidBodyParams, initial_state
+from autopilot.scenario.physical import RigidBodyParams, initial_state
 from sim.plants.sitl import SimPlant
 
 

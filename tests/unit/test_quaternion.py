@@ -12,7 +12,7 @@ from autopilot.control.quaternion import (
     wxyz_to_xyzw,
     xyzw_to_wxyz,
 )
-from autopilot.spec.plant import initial_state
+from autopilot.scenario.physical import initial_state
 from sim.physics.rigid_body import rk4_steps, state_derivative
 from tests.conftest import random_quat
 

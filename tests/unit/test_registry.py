@@ -110,7 +110,7 @@ def test_a_law_taken_out_again_leaves_the_documents_dispatch_as_it_was():
 
 def test_every_document_law_passes_the_probe_a_users_law_is_loaded_with():
     from autopilot.control.probe import probe
-    from autopilot.spec import builtin_names, load_scenario
+    from autopilot.scenario import builtin_names, load_scenario
 
     gains = {}  # the gains of a built-in formation of each law (the document's laws declare none yet)
     for name in builtin_names():

@@ -13,7 +13,7 @@ from autopilot.control import attitude_sync as sync
 from autopilot.dialect import vtol_formation as m
 from autopilot.flight.modes import Mode
 from autopilot.mavlink import streams
-from autopilot.spec import load_scenario
+from autopilot.scenario import load_scenario
 from autopilot.swarm.packet import encode
 
 

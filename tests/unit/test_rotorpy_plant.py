@@ -10,7 +10,7 @@ import pytest
 
 from autopilot.control.mixer import mix
 from autopilot.control.quaternion import quat_from_euler
-from autopilot.spec.plant import RigidBodyParams, initial_state
+from autopilot.scenario.physical import RigidBodyParams, initial_state
 from sim.plants.rotorpy_plant import RotorPyPlant, state_from_ned, state_to_ned
 
 

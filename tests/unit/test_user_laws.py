@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from autopilot.control import laws
-from autopilot.spec import load_scenario
-from autopilot.spec.fields import ScenarioError
-from autopilot.spec.user_laws import is_file_reference, load_law
+from autopilot.scenario import load_scenario
+from autopilot.scenario.fields import ScenarioError
+from autopilot.scenario.user_laws import is_file_reference, load_law
 
 pytestmark = pytest.mark.usefixtures("law_registry_restored")
 ROOT = Path(__file__).resolve().parents[2]
@@ -107,7 +107,7 @@ def test_a_law_registered_after_the_kernels_compiled_reaches_them(tmp_path, rng)
 def test_the_upload_names_a_file_law_and_its_version_and_a_vehicle_checks_both(tmp_path):
     import yaml
 
-    from autopilot.spec.files import parse_text, upload_text
+    from autopilot.scenario.files import parse_text, upload_text
 
     scn = load_scenario(str(EXAMPLE))
     law = scn.law

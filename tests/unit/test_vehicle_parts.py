@@ -25,7 +25,7 @@ from autopilot.mavlink.mission import Item, to_mission_items, validate_item
 from autopilot.mavlink.params_protocol import from_wire, params_hash, to_wire
 from autopilot.mavlink.px4_modes import px4_custom_mode
 from autopilot.mavlink.streams import StreamScheduler
-from autopilot.spec import builtin_path, read_text
+from autopilot.scenario import builtin_path, read_text
 from autopilot.swarm.upload import CHUNK_BYTES, FormationReceiver, chunk_message, split_chunks
 from autopilot.vehicle import Vehicle
 from gcs.link import GroundLink

@@ -1,6 +1,6 @@
 """Batch runner for large formations: N vehicles, the same law code, one compiled pass per period.
 
-Where :class:`sim.runner.Runner` calls one compiled kernel per control period and keeps the delay
+Where :class:`sim.runners.runner.Runner` calls one compiled kernel per control period and keeps the delay
 lines and the link emulation in Python (one object per link), this runner moves a whole chunk of
 periods into one compiled call: every vehicle's exchange, every link's emulation (loss, jitter,
 in-order delivery) and delay (constant, tau~|sin wt|, periodic) with linear interpolation between
@@ -34,13 +34,13 @@ import numpy as np
 from autopilot.control import laws as _laws  # _laws.exchange_row: the dispatch of every registered law
 from autopilot.control.jit import njit
 from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref
-from autopilot.spec import Scenario
-from autopilot.spec.checks import check_scenario, failed, thrust_bound_n
-from autopilot.spec.model import Link, moved
+from autopilot.scenario import Scenario
+from autopilot.scenario.checks import check_scenario, failed, thrust_bound_n
+from autopilot.scenario.model import Link, moved
 
 from . import engine
+from .common import progress_bar
 from .engine import control_period_into
-from .runner import progress_bar
 
 GRAPHS = ("ring", "grid", "rgg", "tree")
 SLOTS = ("circle", "grid")
@@ -95,7 +95,7 @@ def generate(base: Scenario, n: int, graph: str = "ring", slots: str = "circle",
     A rigid-body base (Chapter 3) has no slots: vehicle i takes base vehicle i mod n_base's initial
     attitude, rates and auxiliary states as they are, and the links its second weight k^d_ij too.
     Ids run 1..n (the batch runner is not bound to MAVLink's 250). Every condition of the theorem
-    is checked again (:func:`autopilot.spec.checks`)."""
+    is checked again (:func:`autopilot.scenario.checks`)."""
     if graph not in GRAPHS or slots not in SLOTS:
         raise ValueError(f"graph: one of {GRAPHS}; slots: one of {SLOTS}")
     if n < 2 or not base.law.formation:
@@ -132,9 +132,9 @@ def load_batch(name_or_file: str, latency: str | None = None, apply_generate: bo
     """A scenario for the batch runner: a built-in name or a YAML file, which may add a top-level
     ``generate: {n, graph, slots, spacing_m, radius_m}`` mapping (the formation of :func:`generate`
     built from the rest of the file; ``apply_generate=False`` leaves it out)."""
-    from autopilot.spec import ScenarioError
-    from autopilot.spec.files import parse_scenario, parse_yaml, read_text, resolve
-    from autopilot.spec.latency import parse_latency_spec, with_latency
+    from autopilot.scenario import ScenarioError
+    from autopilot.scenario.files import parse_scenario, parse_yaml, read_text, resolve
+    from autopilot.scenario.latency import parse_latency_spec, with_latency
 
     path = resolve(name_or_file)
     data = parse_yaml(read_text(str(path)), str(path))

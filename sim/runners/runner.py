@@ -2,104 +2,28 @@
 
 Each control period: every vehicle publishes its exchanged variables (computed from its own state
 at t), the runner delivers them through one :class:`DelayLine` per directed link (or directly when
-the link has no delay), then :func:`sim.engine.control_period_into` evaluates the laws and advances the
+the link has no delay), then :func:`sim.runners.engine.control_period_into` evaluates the laws and advances the
 physics under a zero-order hold.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from autopilot.control.controllers import FormationController
-from autopilot.control.delay_line import DelayLine
 from autopilot.control.packed import exchange_all
-from autopilot.control.quaternion import xyzw_to_wxyz
-from autopilot.spec import Scenario, failed
-from autopilot.spec.checks import thrust_bound_n
-from autopilot.swarm.emulation import LinkEmulator, link_rng
+from autopilot.scenario import Scenario
+from autopilot.scenario.checks import thrust_bound_n
 
+from ..physics.world import Sensors, Wind
 from . import engine
-from .physics.world import Sensors, Wind
+from .batch import BatchRunner
+from .common import LinkDelivery, RunResult, ScenarioRefused, progress_bar, refuse_uncovered
 
-TRAJ_COLUMNS = (
-    "t,vehicle,pos_n,pos_e,pos_d,vel_n,vel_e,vel_d,qw,qx,qy,qz,rate_x,rate_y,rate_z,"
-    "thrust_n,torque_x,torque_y,torque_z"
-).split(",")
-
-
-def progress_bar(name: str, total_steps: int):
-    """A started rich progress bar over ``total_steps`` periods, with the sim time as a field
-    (``bar.update(task, completed=k, simt="t=... s")``); returns (bar, task)."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-    bar = Progress(TextColumn(f"[bold]{name}"), BarColumn(), TextColumn("{task.fields[simt]}"),
-                   TimeRemainingColumn(), transient=False)
-    task = bar.add_task("run", total=total_steps, simt="t=0.0 s")
-    bar.start()
-    return bar, task
-
-
-class LinkDelivery:
-    """Every directed link's emulation (loss, jitter) and delay line: the bus's receive semantics
-    in one process. Row r of the link table is receiver ``dst[r]`` hearing sender ``src[r]``."""
-
-    def __init__(self, scn: Scenario, dst: np.ndarray, src: np.ndarray, emus: list, msg_dim: int,
-                 dt_ctrl: float) -> None:
-        self.delays = [e.delay for e in emus]
-        # the same emulation as the bus receiver, seeded per link (sysid = vehicle id)
-        ids = [v.vid for v in scn.vehicles]
-        self.emulators = [LinkEmulator(e, link_rng(scn.realism.seed, ids[i], ids[j]))
-                          for e, i, j in zip(emus, dst, src, strict=True)]
-        self.delayed = scn.has_delays
-        horizon = scn.delay_bound_s + 4 * dt_ctrl + 0.1
-        self.lines = [DelayLine(msg_dim, horizon) for _ in emus] if self.delayed else []
-
-    def deliver(self, step_index: int, t: float, rows: np.ndarray) -> np.ndarray:
-        """``rows`` (L, d): what each row's sender publishes at t; returns what each receiver holds
-        (the same array when no link has a delay, jitter or loss)."""
-        if not self.delayed:
-            return rows
-        out = np.empty_like(rows)
-        for r, line in enumerate(self.lines):
-            # each period's sample is one packet; the first always arrives (the bus's hello)
-            shift = self.emulators[r].admit(t, t) if step_index else 0.0
-            if shift is not None:
-                line.push(t + shift, rows[r])
-            out[r] = line.delayed(t, self.delays[r])
-        return out
-
-
-class ScenarioRefused(RuntimeError):
-    """The scenario fails a condition of its theorem; the message lists each failure."""
-
-
-def refuse_uncovered(scn: Scenario) -> None:
-    """ScenarioRefused, listing each failed condition, unless the theorem covers ``scn``."""
-    bad = failed(scn.verdicts)
-    if bad:
-        raise ScenarioRefused(f"scenario {scn.name!r} refused, it breaks its theorem's conditions:\n"
-                              + "\n".join(f"  - {v.equation}: {v.detail}" for v in bad))
-
-
-@dataclass
-class RunResult:
-    """Logged trajectories and the summary of one run."""
-
-    t: np.ndarray  # (K,)
-    x: np.ndarray  # (K, N, 13)
-    applied: np.ndarray  # (K, N, 4) thrust and torque acting on the body
-    ref: np.ndarray  # (K, 5, 3)
-    formation_error_m: np.ndarray  # (K,) max over pairs, or the tracking error for one vehicle
-    velocity_error_m_s: np.ndarray  # (K,) max over vehicles of |v_i - v_d|
-    summary: dict
-    wall_s: float
+__all__ = ["PLANTS", "PlantRunner", "RunResult", "Runner", "ScenarioRefused", "make_plant"]
 
 
 class Runner:
@@ -107,7 +31,7 @@ class Runner:
 
     def __init__(self, scn: Scenario, check: bool = True, compiled: bool = True) -> None:
         """``compiled``: :meth:`run` advances whole chunks of periods in one compiled call
-        (:mod:`sim.batch`, the same law code and delay semantics) when the scenario has no wind,
+        (:mod:`sim.runners.batch`, the same law code and delay semantics) when the scenario has no wind,
         sensor noise, jitter or loss; False keeps this class's per-period loop (:meth:`step`, the
         reference the batch pass is tested against)."""
         if check:
@@ -245,8 +169,6 @@ class Runner:
     def _run_compiled(self, duration: float, progress: bool) -> RunResult:
         """:meth:`run` through the batch pass (every vehicle logged), then this runner's state and
         summary as if :meth:`step` had flown it."""
-        from .batch import BatchRunner
-
         br = BatchRunner(self.scn, check=False, log_vehicles=list(range(self.scn.n)), chunk_s=0.5)
         res = br.run(duration, progress=progress)
         self.x, self.aux, self.cmd, self.applied = br.x, br.aux, br.cmd, br.applied
@@ -339,7 +261,7 @@ def make_plant(kind: str, scn: Scenario, i: int):
     scenario's body must model), at its initial state, in the air."""
     v = scn.vehicles[i]
     if kind == "rotorpy":
-        from .plants.rotorpy_plant import RotorPyPlant  # the optional extra, imported only when asked for
+        from ..plants.rotorpy_plant import RotorPyPlant  # the optional extra, imported only when asked for
 
         plant = RotorPyPlant(v.x0, ground=scn.realism.ground_down_m is not None)
         plant.check_body(v.body)
@@ -401,40 +323,3 @@ class PlantRunner(Runner):
             self.rotor_saturated[i] |= c.saturated
         self.step_index += 1
         self.t = self.step_index * self.dt_ctrl
-
-
-def write_outputs(res: RunResult, out_dir: Path, plots: bool = True) -> list[Path]:
-    """trajectory.csv, summary.json and PNG plots into out_dir (a rigid-body run's
-    :class:`sim.sync_runner.AttitudeRunResult` too: same columns, thrust 0); returns the written paths."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    traj = out_dir / "trajectory.csv"
-    tmp = traj.with_suffix(".csv.tmp")
-    k, n = res.x.shape[0], res.x.shape[1]
-    with tmp.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(TRAJ_COLUMNS)
-        q_wxyz = xyzw_to_wxyz(res.x[:, :, 6:10])
-        ids = res.summary.get("vehicle_ids") or list(range(1, n + 1))
-        for a in range(k):
-            for i in range(n):
-                xi = res.x[a, i]
-                row = [f"{res.t[a]:.6f}", ids[i]]
-                row += [f"{v:.9g}" for v in xi[0:6]]
-                row += [f"{v:.9g}" for v in q_wxyz[a, i]]
-                row += [f"{v:.9g}" for v in xi[10:13]]
-                row += [f"{v:.9g}" for v in res.applied[a, i]]
-                w.writerow(row)
-    tmp.replace(traj)
-    written.append(traj)
-    summ = out_dir / "summary.json"
-    tmp = summ.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(res.summary, indent=2))
-    tmp.replace(summ)
-    written.append(summ)
-    if plots:
-        from .plots import plot_attitude_run, plot_run
-
-        plot = plot_attitude_run if res.summary.get("vehicle_type") == "rigid-body" else plot_run
-        written += plot(res, out_dir)
-    return written

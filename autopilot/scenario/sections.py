@@ -1,8 +1,8 @@
 """One parser per section of the formation/scenario file (schema in the README).
 
 Each takes the section's raw YAML value and the dotted path it sits at, and returns plain data or
-raises :class:`~autopilot.spec.fields.ScenarioError` naming the field. ``parse_scenario`` in
-:mod:`autopilot.spec.files` calls them in order and then runs the theorem checks.
+raises :class:`~autopilot.scenario.fields.ScenarioError` naming the field. ``parse_scenario`` in
+:mod:`autopilot.scenario.files` calls them in order and then runs the theorem checks.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from autopilot.control.types import AUX_NAMES, GAIN_NAMES, make_gains
 from .fields import ScenarioError, known_keys, mapping, number, vec3
 from .latency import LinkEmulation, parse_delay
 from .model import Link, Realism, VehicleSetup
-from .plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams
+from .physical import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams
 
 TOP_KEYS = {"name", "description", "duration_s", "sim", "vehicle", "formation", "initial", "realism"}
 # a scenario's name is part of the bus's key expressions (sitl/SWARM/NAME/state/ID) and of file names

@@ -30,7 +30,7 @@ from autopilot.control.packed import (
 from autopilot.control.types import Neighbours
 from autopilot.control.vec import mat3
 
-from .physics.vtol import store13, vtol_period
+from ..physics.vtol import store13, vtol_period
 
 
 def fleet_arrays(scn) -> tuple[np.ndarray, ...]:

@@ -37,7 +37,7 @@ from .sections import (
 )
 from .user_laws import is_file_reference, load_law
 
-BUILTIN_PACKAGE = "autopilot.spec.builtin"
+BUILTIN_PACKAGE = "autopilot.scenario.builtin"
 VEHICLE_TYPES = ("vtol", "rigid-body")
 
 

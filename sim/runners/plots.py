@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from .runner import RunResult
+    from .common import RunResult
     from .sync_runner import AttitudeRunResult
 
 

@@ -21,7 +21,7 @@ from autopilot.control.types import make_gains
 
 from .fields import ScenarioError, known_keys, mapping, number, vec3
 from .model import VehicleSetup
-from .plant import RigidBodyParams
+from .physical import RigidBodyParams
 from .sections import parse_gains
 
 # the document's gain symbols for Chapter 3 (Table 3.1), in the order of SyncGains after the inertia

@@ -32,7 +32,7 @@ from autopilot.control.packed import unpack_est
 from autopilot.control.reference import spin_reference_at
 from autopilot.control.vec import mat3
 
-from .physics.torque_body import spacecraft_period
+from ..physics.torque_body import spacecraft_period
 
 
 @njit

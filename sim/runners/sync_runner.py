@@ -3,8 +3,8 @@ vehicle process.
 
 Each control period: every directed link's message (what its sender publishes for that receiver:
 Q_j, and per the law q^e_ji and Q^e_j, see :mod:`autopilot.control.attitude_sync`) goes through the
-link's emulation and delay line (:class:`sim.runner.LinkDelivery`, as on the bus), then
-:func:`sim.spacecraft.sync_period_into` evaluates the laws, advances the auxiliary systems and the
+link's emulation and delay line (:class:`sim.runners.runner.LinkDelivery`, as on the bus), then
+:func:`sim.runners.spacecraft.sync_period_into` evaluates the laws, advances the auxiliary systems and the
 physics under a zero-order hold. A sender's q^e_ji uses its latest copy of the receiver's attitude
 (the receiver's true attitude when the links are ideal).
 """
@@ -20,11 +20,11 @@ import numpy as np
 from autopilot.control.attitude_lyapunov import FleetState, lyapunov, relative_angles_deg, tracking_angles_deg
 from autopilot.control.attitude_sync import SYNC_GAIN_COLUMNS, SYNC_MSG_DIM, rot_t
 from autopilot.control.reference import SpinReference
-from autopilot.spec import Scenario
-from autopilot.spec.checks import torque_bounds_nm
+from autopilot.scenario import Scenario
+from autopilot.scenario.checks import torque_bounds_nm
 
 from . import engine, spacecraft
-from .runner import LinkDelivery, progress_bar, refuse_uncovered
+from .common import LinkDelivery, progress_bar, refuse_uncovered
 
 CHECKPOINTS_S = (10, 20, 30, 50, 80, 120)
 LYAPUNOV_SAMPLES = 400  # V is evaluated (in Python) on at most this many logged instants
@@ -56,7 +56,7 @@ class AttitudeRunner:
         """``log_rate_hz``: the logged rate (default: the scenario's); ``lyapunov_samples``: how many
         logged instants V is evaluated on (0: none; it costs Python time per link)."""
         if not scn.rigid_body:
-            raise ValueError(f"scenario {scn.name!r} flies {scn.vehicle_type} vehicles; use sim.runner.Runner")
+            raise ValueError(f"scenario {scn.name!r} flies {scn.vehicle_type} vehicles; use sim.runners.runner.Runner")
         if check:
             refuse_uncovered(scn)
         self.scn = scn
@@ -128,7 +128,7 @@ class AttitudeRunner:
 
     def run(self, duration_s: float | None = None, progress: bool = False) -> AttitudeRunResult:
         """Fly to ``duration_s`` (default: the scenario's), logging at the scenario's log rate: whole
-        chunks of periods in one compiled call (:func:`sim.spacecraft.sync_periods`) when the links
+        chunks of periods in one compiled call (:func:`sim.runners.spacecraft.sync_periods`) when the links
         are ideal, else :meth:`step` per period through the links' delay lines."""
         scn = self.scn
         duration = scn.duration_s if duration_s is None else duration_s

@@ -1,6 +1,6 @@
 """The parsed formation/scenario: plain data that every program passes on instead of the file.
 
-A :class:`Scenario` is what :func:`autopilot.spec.parse_scenario` returns: the law, the reference,
+A :class:`Scenario` is what :func:`autopilot.scenario.parse_scenario` returns: the law, the reference,
 each vehicle's slot, gains, body and initial state, the links with their latency, the plant's
 realism layers, and the verdict of every condition the theorem needs. Vehicles are indexed by
 position (``index``) in ``vehicles``; ``vid`` is the MAVLink system id.
@@ -21,7 +21,7 @@ from autopilot.control.reference import HarmonicReference, SpinReference
 from autopilot.control.types import AUX_NAMES, Gains
 
 from .latency import LinkEmulation
-from .plant import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams
+from .physical import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams
 
 # With ``--start air`` the document's flight is lifted so that its lowest point, over the whole
 # scenario (the Chapter 5 reference descends at 1 m/s), stays this high above the vehicles' homes
