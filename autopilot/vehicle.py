@@ -9,13 +9,12 @@ boundary of :mod:`autopilot.plant`). Between batches of periods it sleeps in ``s
 links, so commands are handled within one batch (10 ms).
 
 The process entry point (the ``autopilot`` command, which builds the simulated plant and the UDP
-links) is :mod:`sim.sitl_vehicle`; its clocks (real time, lockstep, an outside simulator's) are
+links) is :mod:`sim.swarm.vehicle_process`; its clocks (real time, lockstep, an outside simulator's) are
 :mod:`autopilot.clocks`, which drive a vehicle without it knowing them.
 """
 
 from __future__ import annotations
 
-import csv
 import gc
 import hashlib
 import json
@@ -42,27 +41,26 @@ from autopilot.scenario.physical import RigidBodyParams, initial_state
 from autopilot.scenario.rigid_body import check_start
 
 from .flight.commander import Commander
-from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe, max_distance_breach
+from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe
+from .flight.flight_log import FlightLog
 from .flight.geofence import Fence
 from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore, gain_param, write_durably
-from .mavlink import commands, streams
+from .mavlink import streams
 from .mavlink.formation import FormationServer
 from .mavlink.ftp import FtpServer
 from .mavlink.geodesy import Home
 from .mavlink.link import MavLink
 from .mavlink.metadata import ComponentMetadata
-from .mavlink.mission import MissionServer, to_fence, to_mission_items, to_rally
 from .mavlink.params_protocol import ParamProtocol
-from .mavlink.px4_modes import custom_mode_parts, mode_from_px4
+from .mavlink.server import MavlinkServer
 from .mavlink.signing import SigningKey
 from .mavlink.streams import StreamScheduler
+from .navigator import Navigator
 from .scheduling import yield_to_bus_threads
-from .swarm.auth import write_key_file
 
 PHYSICS_RATE_HZ = 1000.0
-SIGNING_KEY_FILE = "signing.key"  # in the vehicle's state folder: a key set by SETUP_SIGNING
 FORMATION_FILE = "formation.json"  # in the vehicle's state folder: the formation last committed
 FAILSAFE_PERIOD_S = 0.05  # the failsafes are checked this often (sim s)
 
@@ -127,10 +125,9 @@ class Vehicle:
         self.mixer = self.current_mixer()
         self._apply_control_params()
         self.links = links
-        self.mission = MissionServer(self.links[0].mav, self.home.alt_m, self._mission_feasible)
-        self._mission_version = -1
-        self._fence_version = 0
-        self.fence = Fence()
+        self.navigator = Navigator(self.links[0].mav, self.home, self.params, lambda: self.modes,
+                                   lambda: self.x[0:3], self._mode_event)
+        self.mission = self.navigator.mission
         self._t_start = time.monotonic()
         self._current_a = 0.1
         self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
@@ -139,6 +136,7 @@ class Vehicle:
         self.param_protocol = ParamProtocol(self.params, self.links, self._extra_param_check, self._param_changed,
                                             self.say)
         self.statustexts: list[tuple[int, str]] = []
+        self.server = MavlinkServer(self)
         self.stats = LoopStats()
         self.rejected_setpoints = 0
         self.loop_faults = 0  # faults caught in the mode logic (each reported)
@@ -155,28 +153,13 @@ class Vehicle:
         self._prearm: tuple = (None, (False, ""))
         self.epoch: float | None = None
         self.uid = int.from_bytes(hashlib.sha256(f"vtol-sitl/{self.sysid}/{instance}".encode()).digest()[:8], "little")
-        self.log_path: Path | None = None
-        self.events_path: Path | None = None
-        self._log = None
-        self._events_file = None
-        if log:
-            self.state_dir.mkdir(parents=True, exist_ok=True)
-            self.log_path = self.state_dir / f"flight-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.csv"
-            self._log_file = self.log_path.open("w", newline="")
-            self._log = csv.writer(self._log_file)
-            self._log.writerow(["t", "mode", "armed", "landed", "pos_n", "pos_e", "pos_d", "vel_n", "vel_e", "vel_d",
-                                "qw", "qx", "qy", "qz", "rate_x", "rate_y", "rate_z", "ref_n", "ref_e", "ref_d",
-                                "ref_vn", "ref_ve", "ref_vd", "thrust_cmd_n", "torque_cmd_x", "torque_cmd_y",
-                                "torque_cmd_z", "thrust_n", "margin"])
-            # every STATUSTEXT (mode changes, failsafes, refusals) with its sim time, beside the log
-            self.events_path = self.log_path.with_suffix(".events.tsv")
-            self._events_file = self.events_path.open("w")
-            self._events_file.write("t\tseverity\ttext\n")
-        self._log_next = 0.0
-        self._log_flushed = time.monotonic()
-        self._statustext_id = 0
+        self.flight_log = FlightLog.open(self.state_dir) if log else FlightLog()
         for e in self.params.load_errors:
             self.say(m.MAV_SEVERITY_WARNING, e)
+
+    @property
+    def log_path(self) -> Path | None:
+        return self.flight_log.path
 
     # ------------------------------------------------------------------------------ parameters
     @property
@@ -293,9 +276,7 @@ class Vehicle:
         """Report ``text`` to every link (STATUSTEXT; a long text in chunks, as MAVLink reassembles
         them) and to the events log."""
         self.statustexts.append((severity, text))
-        if self._events_file is not None:
-            self._events_file.write(f"{self.sim_t:.3f}\t{severity}\t{text}\n")
-            self._events_file.flush()  # rare, and what a crash must not lose
+        self.flight_log.event(self.sim_t, severity, text)
 
     # ------------------------------------------------------------------------------ the loop
     def control_batch(self, n: int) -> None:
@@ -361,21 +342,9 @@ class Vehicle:
                 fm.target_vel = None
 
     def _write_log_row(self) -> None:
-        if self._log is None or self.sim_t < self._log_next:
-            return
         fm = self.modes
-        self._log_next = self.sim_t + 0.02
-        q = self.x[6:10]
-        r = self.ref
-        self._log.writerow([f"{self.sim_t:.4f}", fm.mode.value, int(fm.armed), int(fm.landed),
-                            *(f"{v:.7g}" for v in self.x[0:6]), *(f"{v:.6g}" for v in (q[3], q[0], q[1], q[2])),
-                            *(f"{v:.5g}" for v in self.x[10:13]), *(f"{v:.5g}" for v in r[0]),
-                            *(f"{v:.5g}" for v in r[1]), *(f"{v:.5g}" for v in self.cmd),
-                            f"{self.applied[0]:.5g}", f"{self.margin:.4g}"])
-        now = time.monotonic()
-        if now - self._log_flushed >= 1.0:  # a kill -9 loses at most the last second
-            self._log_flushed = now
-            self._log_file.flush()
+        self.flight_log.row(self.sim_t, fm.mode.value, fm.armed, fm.landed, self.x, self.ref, self.cmd,
+                            float(self.applied[0]), self.margin)
 
     # ------------------------------------------------------------------------------ formation
     def setup_formation(self, scn, vehicle_id: int, endpoints: BusEndpoints | None = None,
@@ -582,35 +551,13 @@ class Vehicle:
         """State of charge, 0..1."""
         return max(0.0, 1.0 - self.battery_used_mah / self.params["BAT_CAPACITY"])
 
-    def _mission_feasible(self, items: list, mission_type: int = m.MAV_MISSION_TYPE_MISSION) -> str | None:
-        """An uploaded mission: every position inside the geofence (PX4's feasibility check). An
-        uploaded fence: home inside it, and the vehicle too if it flies (PX4 drops such shapes)."""
-        if mission_type == m.MAV_MISSION_TYPE_RALLY:
-            return None
-        if mission_type == m.MAV_MISSION_TYPE_FENCE:
-            fence = to_fence(items, self.home)
-            why = fence.breach(self.modes.home_ned_m)
-            if why is not None:
-                return f"home is {why}"
-            why = fence.breach(self.x[0:3]) if self.modes.flying else None
-            return None if why is None else f"the vehicle is {why}"
-        p = self.params
-        for it in to_mission_items(items, self.home, self.modes.home_ned_m, p["MIS_TAKEOFF_ALT"],
-                                   p["RTL_RETURN_ALT"]):
-            if it.kind not in ("takeoff", "waypoint", "loiter", "land") or not np.all(np.isfinite(it.pos_ned_m)):
-                continue
-            why = self.fence_breach(it.pos_ned_m)
-            if why is not None:
-                return f"geofence violation for item {it.seq}: {why}"
-        return None
+    @property
+    def fence(self) -> Fence:
+        return self.navigator.fence
 
     def fence_breach(self, pos_ned_m: np.ndarray) -> str | None:
-        """None if ``pos_ned_m`` (NED m) is inside the geofence (the maximum distances about home and
-        the uploaded shapes), else why not."""
-        why = max_distance_breach(self.params, pos_ned_m, self.modes.home_ned_m)
-        if why is None and not self.fence.empty:
-            why = self.fence.breach(pos_ned_m)
-        return why
+        """See :meth:`autopilot.navigator.Navigator.fence_breach`."""
+        return self.navigator.fence_breach(pos_ned_m)
 
     def battery_state(self) -> tuple[float, float, int]:
         remaining = self.battery_remaining()
@@ -624,7 +571,7 @@ class Vehicle:
         elif e.kind == "mission_current":
             self.mission.current = e.seq
             for link in self.links:
-                self._send_mission_current(link)
+                self.server.send_mission_current(link)
         elif e.kind == "speed":
             ok, text = self.set_speed(e.speed_kind, e.value)
             self.say(m.MAV_SEVERITY_INFO, f"mission: {text}")
@@ -709,12 +656,7 @@ class Vehicle:
             link.close()
         self.plant.close()
         self.member.close()
-        if self._log is not None:
-            self._log_file.close()
-            self._log = None
-        if self._events_file is not None:
-            self._events_file.close()
-            self._events_file = None
+        self.flight_log.close()
         self.params.save()
 
     # ------------------------------------------------------------------------------ telemetry
@@ -722,47 +664,10 @@ class Vehicle:
         """Share of wall time the loop has been busy since the start (SYS_STATUS load)."""
         return self.stats.busy_s / max(1e-9, time.monotonic() - self._t_start)
 
+    # ------------------------------------------------------------------------------ MAVLink (the server's)
     def send_streams(self, t: float | None = None) -> None:
-        """What is due at sim time ``t`` (default: the vehicle's; before a swarm's epoch, when sim
-        time has not begun, the clock gives the time since the process started)."""
-        t = self.sim_t if t is None else t
-        if not self.statustexts and t + 1e-9 < self.streams.next_due:
-            return
-        # what is due now leaves in one datagram per link (as PX4 packs its UDP links): one system
-        # call, and one wake-up of each client, per loop pass
-        for link in self.links:
-            link.hold()
-        try:
-            while self.statustexts:
-                sev, text = self.statustexts.pop(0)
-                for msg in self._statustext_chunks(sev, text):
-                    for ln in self.links:
-                        ln.send(msg)
-            if t + 1e-9 >= self.streams.next_due:
-                made: dict[int, object] = {}  # a message due on both links is built once (same state)
-                for link, msg_id, fn in self.streams.due(t, self.speed):
-                    if msg_id in made:
-                        msg = made[msg_id]
-                    else:
-                        msg = made[msg_id] = None if fn is None else fn(self, link.mav)
-                    if msg is not None:
-                        link.send(msg)
-        finally:
-            for link in self.links:
-                link.flush()
-
-    def _statustext_chunks(self, severity: int, text: str) -> list:
-        """STATUSTEXT messages for ``text``: one with id 0 when it fits in 50 bytes, else chunks of 50
-        bytes sharing an id, the last one shorter (a NUL ends it), as QGroundControl reassembles them."""
-        raw = text.encode("utf-8", "replace")
-        mav = self.links[0].mav
-        if len(raw) <= 50:
-            return [mav.statustext_encode(severity, raw)]
-        self._statustext_id = self._statustext_id % 65535 + 1
-        parts = [raw[k:k + 50] for k in range(0, len(raw), 50)]
-        if len(parts[-1]) == 50:
-            parts.append(b"")
-        return [mav.statustext_encode(severity, part, self._statustext_id, k) for k, part in enumerate(parts)]
+        """See :meth:`autopilot.mavlink.server.MavlinkServer.send_streams`."""
+        self.server.send_streams(t)
 
     def time_boot_ms(self) -> int:
         return streams.time_boot_ms(self)
@@ -771,94 +676,17 @@ class Vehicle:
         """Message ``msg_id`` for this vehicle's state as ``link`` would send it (None: none)."""
         return streams.encode(self, link.mav, msg_id)
 
-    def _send_mission_current(self, link: MavLink) -> None:
-        link.send(streams.encode(self, link.mav, m.MAVLINK_MSG_ID_MISSION_CURRENT))
-
-    # ------------------------------------------------------------------------------ commands
     def ack(self, link: MavLink, msg, command: int, result: int, text: str = "") -> None:
-        link.send(link.mav.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
-        if text:
-            sev = m.MAV_SEVERITY_INFO if result == m.MAV_RESULT_ACCEPTED else m.MAV_SEVERITY_WARNING
-            self.say(sev, text)
+        self.server.ack(link, msg, command, result, text)
 
     def handle(self, msg, link: MavLink, now: float) -> None:
-        t = msg.get_type()
-        target_sys = getattr(msg, "target_system", None)
-        if target_sys not in (None, 0, self.sysid):
-            return
-        if t in ("COMMAND_LONG", "COMMAND_INT"):
-            reply = commands.dispatch(self, msg, link)
-            self.ack(link, msg, msg.command, reply.result, reply.text)
-            for out in reply.then:
-                link.send(out)
-        elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
-            self.param_protocol.handle(msg, link)
-        elif t.startswith("MISSION_"):
-            for note in self.mission.handle(msg, link, now):
-                if note == "current item changed":
-                    self.sync_mission()
-                    self._send_mission_current(link)  # seq, total and the mission state, as streamed
-                else:
-                    self.say(m.MAV_SEVERITY_INFO, note)
-            self.sync_mission()
-        elif t == "SET_POSITION_TARGET_LOCAL_NED":
-            self._setpoint(msg)
-        elif t == "SET_MODE":
-            mode = mode_from_px4(*custom_mode_parts(msg.custom_mode))
-            if mode is not None:
-                self.commander.request_mode(mode)
-        elif t == "TIMESYNC":
-            if msg.tc1 == 0:
-                link.send(link.mav.timesync_encode(int(time.monotonic() * 1e9), msg.ts1))
-        elif t == "SETUP_SIGNING":
-            self._setup_signing(msg, link)
-        elif t == "FILE_TRANSFER_PROTOCOL":
-            if msg.target_network == 0:
-                for out in self.ftp.handle(msg, link.mav):
-                    link.send(out)
-        elif t.startswith("FORMATION_"):
-            self.formation_server.handle(msg, link, now)
-        elif t == "HEARTBEAT":
-            if msg.type == m.MAV_TYPE_GCS:
-                self.gcs_heartbeat_s = now  # the data-link-loss failsafe's input
+        self.server.handle(msg, link, now)
 
-    # ------------------------------------------------------------------------------ signing
     def enable_signing(self, key: SigningKey | None, links: tuple[str, ...] = ("gcs", "api")) -> None:
-        """Sign the named links with ``key`` (None: no signing); their link ids are their indices."""
-        self.signing_key = key
-        for k, link in enumerate(self.links):
-            if key is not None and link.name in links:
-                link.enable_signing(key, k)
-            else:
-                link.signing = None
-                link.mav.signing.sign_outgoing = False
-                link.mav.signing.secret_key = None
-        self.signed_links = links
+        self.server.enable_signing(key, links)
 
-    def _setup_signing(self, msg, link: MavLink) -> None:
-        """SETUP_SIGNING: a new key (or all zeros and timestamp 0: none) for every signed link. A signed
-        vehicle takes it only signed with its current key; an unsigned one only while disarmed. The
-        key is kept in the state folder (mode 0600), never said."""
-        new = bytes(msg.secret_key)
-        if self.signing_key is not None and link.signing is None:
-            self.say(m.MAV_SEVERITY_WARNING, "SETUP_SIGNING refused: this link is not signed")
-            return
-        if self.signing_key is None and self.modes.armed:
-            self.say(m.MAV_SEVERITY_WARNING, "SETUP_SIGNING refused while armed")
-            return
-        path = self.state_dir / SIGNING_KEY_FILE
-        if new == bytes(32) and msg.initial_timestamp == 0:
-            self.enable_signing(None)
-            path.unlink(missing_ok=True)
-            self.say(m.MAV_SEVERITY_NOTICE, "signing disabled")
-            return
-        key = SigningKey(new)
-        write_key_file(path, "hex:" + new.hex())
-        self.enable_signing(key, self.signed_links)
-        for ln in self.links:
-            if ln.signing is not None:
-                ln.signing.local_timestamp = max(ln.signing.local_timestamp, int(msg.initial_timestamp))
-        self.say(m.MAV_SEVERITY_NOTICE, "signing key set")
+    def reply_message(self, link: MavLink, msg_id: int, args: tuple = ()):
+        return self.server.reply_message(link, msg_id, args)
 
     def _param_changed(self, name: str) -> None:
         """A parameter was set: apply it where it acts."""
@@ -886,59 +714,9 @@ class Vehicle:
         self.limits_arr = self._limits_array()
         return True, f"speed {v:.1f} m/s" + (f" (limit {cap:g})" if speed_m_s > cap else "")
 
-    def reply_message(self, link: MavLink, msg_id: int, args: tuple = ()):
-        """REQUEST_MESSAGE: the message(s) ``msg_id`` now, ``args`` = param2..param7 (None: not one
-        this vehicle sends). AVAILABLE_MODES takes the mode index in param2 (0: all)."""
-        if msg_id == m.MAVLINK_MSG_ID_COMPONENT_METADATA:
-            return self.metadata.message(link.mav, self.time_boot_ms())
-        if msg_id == m.MAVLINK_MSG_ID_AVAILABLE_MODES:
-            index = int(args[0]) if args and math.isfinite(args[0]) else 0
-            return streams.available_modes(self, link.mav, index) or None
-        return streams.encode(self, link.mav, msg_id)
-
-    def _setpoint(self, msg) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED: position and/or velocity in LOCAL_NED; bad ones are dropped."""
-        mask = msg.type_mask
-        if msg.coordinate_frame != m.MAV_FRAME_LOCAL_NED:
-            self.rejected_setpoints += 1
-            return
-        pos = None if mask & 0b111 == 0b111 else np.array([msg.x, msg.y, msg.z], float)
-        vel = None if mask & 0b111000 == 0b111000 else np.array([msg.vx, msg.vy, msg.vz], float)
-        if pos is not None:
-            pos[[mask & 1 != 0, mask & 2 != 0, mask & 4 != 0]] = np.nan
-        if vel is not None:
-            vel[[mask & 8 != 0, mask & 16 != 0, mask & 32 != 0]] = 0.0
-        bad = (pos is not None and (np.any(np.isinf(pos)) or np.nanmax(np.abs(pos)) > 10000 or pos[2] > 0.5)) or (
-            vel is not None and (not np.all(np.isfinite(vel)) or np.max(np.abs(vel)) > 30)
-        )
-        if pos is not None and not bad and self.params["GF_ACTION"] > 1:
-            bad = self.fence_breach(np.where(np.isnan(pos), self.x[0:3], pos)) is not None  # beyond the fence
-        if bad or (pos is None and vel is None):
-            self.rejected_setpoints += 1
-            if self.rejected_setpoints in (1, 10, 100, 1000):
-                self.say(m.MAV_SEVERITY_WARNING, f"setpoint rejected ({self.rejected_setpoints} so far)")
-            return
-        self.modes.offboard_setpoint(self.sim_t, pos, vel)
-
     def sync_mission(self, force: bool = False) -> None:
-        """Turn the stored MAVLink items into the mode machine's local-NED mission (after an upload,
-        a clear or a change of the current item; in MISSION the vehicle goes on from there), and the
-        stored fence into its shapes."""
-        if self.mission.fence_version != self._fence_version:
-            self._fence_version = self.mission.fence_version
-            self.fence = to_fence(self.mission.stores[m.MAV_MISSION_TYPE_FENCE], self.home)
-            self.modes.rally_ne_m = to_rally(self.mission.stores[m.MAV_MISSION_TYPE_RALLY], self.home)
-        if self.mission.version == self._mission_version and not force:
-            return
-        self._mission_version = self.mission.version
-        p = self.params
-        items = to_mission_items(self.mission.items, self.home, self.modes.home_ned_m, p["MIS_TAKEOFF_ALT"],
-                                 p["RTL_RETURN_ALT"])
-        index = {it.seq: k for k, it in enumerate(items)}
-        # the current MAVLink item, or the next flyable one after it (a DO item has no local twin)
-        cur = next((index[s] for s in sorted(index) if s >= self.mission.current), len(items) - 1)
-        for e in self.modes.set_mission(items, cur, self.x[0:3]):
-            self._mode_event(e)
+        """See :meth:`autopilot.navigator.Navigator.sync`."""
+        self.navigator.sync(force)
 
 
 def _open_bus(*args, **kwargs):

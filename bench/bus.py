@@ -42,8 +42,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from proc import cpu_seconds, emit, host_reference_s, save  # noqa: E402
 
-from sim.launcher import start_swarm, stop_pids  # noqa: E402
-from sim.zygote import is_zygote  # noqa: E402 (the vehicles' parent: not a vehicle)
+from sim.swarm.launcher import start_swarm, stop_pids  # noqa: E402
+from sim.swarm.zygote import is_zygote  # noqa: E402 (the vehicles' parent: not a vehicle)
 
 
 def ring_formation(n: int, rate_hz: float) -> dict:
@@ -170,7 +170,7 @@ def floor(n: int, seconds: float, tmp: Path) -> dict:
 
 def lockstep(scenario: str, n: int, sim_s: float, step: float, tmp: Path) -> dict:
     """Lockstep real-time factor: simulated seconds per wall second on the launcher's clock."""
-    from sim.launcher import run_clock
+    from sim.swarm.launcher import run_clock
 
     state = tmp / f"ls-{n}-{Path(scenario).stem}"
     port = 18400 + 40 * n

@@ -42,7 +42,7 @@ from proc import emit, save  # noqa: E402
 from autopilot.dialect import vtol_formation as m  # noqa: E402
 from gcs.formation import upload  # noqa: E402
 from gcs.link import GroundLink  # noqa: E402
-from sim.launcher import start_swarm, stop_pids  # noqa: E402
+from sim.swarm.launcher import start_swarm, stop_pids  # noqa: E402
 
 
 def run(n: int, repeat: int, tmp: Path) -> dict:

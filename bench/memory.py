@@ -30,7 +30,7 @@ STAGES = [
     ("python", ""),
     ("numpy", "import numpy"),
     ("numba", "import numba"),
-    ("kernels", "import sim.runners.engine, sim.sitl_vehicle; from sim.sitl_vehicle import build_vehicle"),
+    ("kernels", "import sim.runners.engine; from sim.swarm.vehicle_process import build_vehicle"),
     ("pymavlink", "from pymavlink import mavutil"),
     ("zenoh", "import zenoh"),
 ]
@@ -58,8 +58,8 @@ def import_stages() -> dict:
 
 
 def swarm(n: int, formation: bool, window: float) -> dict:
-    from sim.launcher import start_swarm, stop_pids
-    from sim.sitl import free_udp_port
+    from sim.swarm.launcher import start_swarm, stop_pids
+    from sim.testing import free_udp_port
 
     with tempfile.TemporaryDirectory() as tmp:
         state = Path(tmp)
@@ -79,7 +79,7 @@ def swarm(n: int, formation: bool, window: float) -> dict:
             t0 = time.monotonic()
             time.sleep(window)
             cpu = {p.pid: (cpu_seconds(p.pid) - c0[p.pid]) / (time.monotonic() - t0) * 100 for p in procs}
-            from sim.zygote import is_zygote
+            from sim.swarm.zygote import is_zygote
 
             vehicles = [p for p in procs if not is_zygote(p.pid)]
             zyg = [rollup(p.pid) for p in procs if is_zygote(p.pid)]

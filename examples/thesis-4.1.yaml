@@ -1,1 +1,1 @@
-../autopilot/spec/builtin/thesis-4.1.yaml
+../autopilot/scenario/builtin/thesis-4.1.yaml

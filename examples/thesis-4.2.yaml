@@ -1,1 +1,1 @@
-../autopilot/spec/builtin/thesis-4.2.yaml
+../autopilot/scenario/builtin/thesis-4.2.yaml

@@ -1,1 +1,1 @@
-../autopilot/spec/builtin/thesis-5.3.yaml
+../autopilot/scenario/builtin/thesis-5.3.yaml

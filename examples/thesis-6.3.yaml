@@ -1,1 +1,1 @@
-../autopilot/spec/builtin/thesis-6.3.yaml
+../autopilot/scenario/builtin/thesis-6.3.yaml

@@ -1,1 +1,1 @@
-../autopilot/spec/builtin/thesis-6.4.yaml
+../autopilot/scenario/builtin/thesis-6.4.yaml

@@ -230,7 +230,7 @@ def _batch_rigid_outputs(args: argparse.Namespace, scn, res, duration: float, ou
 
 
 def _cmd_up(args: argparse.Namespace) -> int:
-    from .launcher import print_table, start_swarm, stop_pids
+    from .swarm.launcher import print_table, start_swarm, stop_pids
 
     state = Path(args.state_dir)
     key = None
@@ -253,7 +253,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
         return 2
     print_table(members, epoch)
     if args.lockstep:
-        from .launcher import run_clock
+        from .swarm.launcher import run_clock
 
         try:
             sim_s, wall_s = run_clock([m.sysid for m in members], args.swarm, [m.bus_endpoint for m in members],
@@ -267,13 +267,13 @@ def _cmd_up(args: argparse.Namespace) -> int:
         return 0
     if args.detach:
         if args.respawn:  # a supervisor in the background keeps them running
-            from .launcher import start_supervisor
+            from .swarm.launcher import start_supervisor
 
             pid = start_supervisor(state)
             print(f"supervisor pid {pid} respawns a vehicle that exits")
         print(f"running in the background; stop with: sitl down --state-dir {state}")
         return 0
-    from .launcher import Supervisor
+    from .swarm.launcher import Supervisor
 
     try:
         supervisor = Supervisor(state, respawn=args.respawn, procs=procs)
@@ -313,7 +313,7 @@ def _cmd_plant(args: argparse.Namespace) -> int:
     from autopilot.scenario import ScenarioError, load_scenario
 
     from .plants.px4_server import PlantServer, ServeOptions, build_served_plant
-    from .sitl_vehicle import parse_home, parse_param, parse_spawn
+    from .swarm.vehicle_process import parse_home, parse_param, parse_spawn
 
     try:
         home = parse_home(args.home) if args.home else None
@@ -375,7 +375,7 @@ def _cmd_plant(args: argparse.Namespace) -> int:
 
 def _cmd_supervise(args: argparse.Namespace) -> int:
     """The background supervisor of ``sitl up --detach --respawn`` (stopped by ``sitl down``)."""
-    from .launcher import Supervisor
+    from .swarm.launcher import Supervisor
 
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
@@ -389,7 +389,7 @@ def _cmd_supervise(args: argparse.Namespace) -> int:
 
 
 def _cmd_down(args: argparse.Namespace) -> int:
-    from .launcher import stop_swarm
+    from .swarm.launcher import stop_swarm
 
     pids = stop_swarm(Path(args.state_dir))
     print(f"stopped {len(pids)} vehicle process(es)" if pids else "no swarm running here")
@@ -529,14 +529,14 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         return 0 if rep.get("landed") and (rep.get("final_formation_error_m") or 1) < 0.05 else 1
     if args.command == "router":
-        from .router import serve
+        from .swarm.router import serve
 
         return serve([e for e in args.listen.split(",") if e],
                      Path(args.credentials) if args.credentials else None)
     if args.command == "credentials":
         from autopilot.swarm.credentials import CredentialsError
 
-        from .credentials import make_credentials
+        from .swarm.credentials import make_credentials
 
         try:
             made = make_credentials(Path(args.dir), args.n, args.host)

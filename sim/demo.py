@@ -42,7 +42,7 @@ def run_demo(out: Path, speed: float = 2.0, fly_s: float = 40.0, live: bool = Tr
     from gcs.plot import formation_errors, plot, read_tracks
     from gcs.watch import render
 
-    from .launcher import start_swarm, stop_pids
+    from .swarm.launcher import start_swarm, stop_pids
 
     console = Console()
     out.mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,7 @@ in the background when it starts: the compiling then happens on the core its fir
 tests leave idle, and the vehicle processes of the later tests start from a full cache. What it
 loads, in the order the suite needs them after its unit tests: the scenario runner's kernels (the
 batch pass and the per-period loop), everything a vehicle process flies (the zygote's
-:func:`sim.sitl_vehicle.preload`: tracking, the formation laws of both bodies), the rigid-body
+:func:`sim.swarm.vehicle_process.preload`: tracking, the formation laws of both bodies), the rigid-body
 runner's (Chapter 3).
 """
 
@@ -25,7 +25,7 @@ def warm(state_dir: Path) -> None:
 
     from .runners import Runner
     from .runners.sync_runner import AttitudeRunner
-    from .sitl_vehicle import preload
+    from .swarm.vehicle_process import preload
 
     scn = load_scenario("thesis-6.1")
     Runner(scn).run(0.002)

@@ -21,7 +21,7 @@ def pytest_configure(config) -> None:
     where the vehicles keep theirs, as a default Python does: an environment that says
     PYTHONDONTWRITEBYTECODE (many containers do) would have each recompile what it imports (the
     MAVLink dialect alone is 1.8 MB of source, 0.5 s)."""
-    from sim.launcher import bytecode_cache_dir
+    from sim.swarm.launcher import bytecode_cache_dir
 
     os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
     os.environ.setdefault("PYTHONPYCACHEPREFIX", str(bytecode_cache_dir()))

@@ -105,16 +105,16 @@ def test_gcs_formation_check(tmp_path: Path, capsys):
 
 
 def _autopilot(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
-    from sim.sitl import free_udp_port
+    from sim.testing import free_udp_port
 
     urls = ["--gcs-url", f"udp://127.0.0.1:{free_udp_port()}", "--api-url", f"udp://127.0.0.1:{free_udp_port()}"]
-    return subprocess.run([sys.executable, "-m", "sim.sitl_vehicle", *urls, *args], capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "sim.swarm.vehicle_process", *urls, *args], capture_output=True,
+                          text=True, timeout=timeout)
 
 
 def test_autopilot_refuses_idle_options_and_unflyable_overrides_and_keeps_a_corrupt_params_file(tmp_path: Path,
                                                                                                capsys):
-    from sim.sitl_vehicle import main as autopilot_main
+    from sim.swarm.vehicle_process import main as autopilot_main
 
     state = tmp_path / "state"
     r = _autopilot("--state-dir", str(state), "--latency", "0.1")  # as a user runs it

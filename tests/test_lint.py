@@ -7,6 +7,7 @@ import ast
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -24,8 +25,11 @@ LAYERS = (
     ("autopilot",),  # the vehicle composition (autopilot/*.py)
     ("gcs",),  # the ground station
     ("sim.physics",),  # the simulator's physics: body, motors, sensors, world, Chapter 3's body
-    ("sim.plants",),  # plants a vehicle flies on: the in-process one and its compiled loops
-    ("sim",),  # runners, launcher, the SITL vehicle process, demo
+    ("sim.plants",),  # plants: the in-process one and its compiled loops, PX4's protocol's server, RotorPy
+    ("sim.runners",),  # the scenario runners, the batch pass, their kernels, outputs and plots
+    ("sim.swarm",),  # the swarm's processes: the vehicle process, launcher, supervisor, zygote, router
+    ("sim.testing",),  # swarms as a library and the pytest plugin
+    ("sim",),  # the command line, the demo, the kernel warm-up
 )
 
 
@@ -142,3 +146,12 @@ def test_the_checks_find_a_wrong_import(tmp_path):
     assert len(wrong) == 2 and "autopilot.mavlink" in wrong[0] and "sim.runners.engine" in wrong[1], wrong
     priv = private_imports(files, tmp_path)
     assert len(priv) == 1 and "_hidden" in priv[0], priv
+
+
+def test_the_pytest_plugin_loads_nothing_of_the_stack():
+    """pytest loads the installed plugin in every project: it must not import the flight stack."""
+    code = ("import sys, sim.testing.pytest_plugin; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('autopilot', 'numpy', 'numba', 'zenoh', "
+            "'pymavlink') or m.startswith(('sim.swarm', 'sim.runners', 'sim.plants'))))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr

@@ -21,7 +21,7 @@ BUILTINS = ["thesis-3.1", "thesis-3.2", "thesis-3.3", "thesis-3.4", "thesis-3.5"
 
 
 def _data(name: str) -> dict:
-    return yaml.safe_load((ROOT / "autopilot" / "spec" / "builtin" / f"{name}.yaml").read_text())
+    return yaml.safe_load((ROOT / "autopilot" / "scenario" / "builtin" / f"{name}.yaml").read_text())
 
 
 def test_builtins_listed_and_mirrored_in_examples():
@@ -29,7 +29,7 @@ def test_builtins_listed_and_mirrored_in_examples():
     for n in BUILTINS:
         ex = ROOT / "examples" / f"{n}.yaml"
         assert ex.is_file(), f"examples/{n}.yaml missing"
-        assert ex.read_text() == (ROOT / "autopilot" / "spec" / "builtin" / f"{n}.yaml").read_text()
+        assert ex.read_text() == (ROOT / "autopilot" / "scenario" / "builtin" / f"{n}.yaml").read_text()
 
 
 @pytest.mark.parametrize("name", BUILTINS)
@@ -209,7 +209,7 @@ def test_binary_and_broken_files_are_refused_by_the_commands(tmp_path):
     broken.write_text("formation: [1, 2\n")
     for f in (binary, broken):
         for cmd in (["-m", "sim.cli", "scenario", str(f), "--quiet"], ["-m", "gcs.cli", "formation", "check", str(f)],
-                    ["-m", "sim.sitl_vehicle", "--scenario", str(f), "--state-dir", str(tmp_path / "s")]):
+                    ["-m", "sim.swarm.vehicle_process", "--scenario", str(f), "--state-dir", str(tmp_path / "s")]):
             r = subprocess.run([sys.executable, *cmd], capture_output=True, text=True, timeout=120)
             out = r.stdout + r.stderr
             assert r.returncode == 2 and "Traceback" not in out and "scenario" in out, (cmd, out)

@@ -1,6 +1,6 @@
 """The lockstep clock's wire format (``sitl up --lockstep``): one place for both ends.
 
-The clock (``sim.launcher.run_clock``) publishes GO(k, T_k) on ``sitl/SWARM/clock/go``: "fly to sim
+The clock (``sim.swarm.launcher.run_clock``) publishes GO(k, T_k) on ``sitl/SWARM/clock/go``: "fly to sim
 time T_k (s)"; each vehicle answers DONE(k, sysid) on ``sitl/SWARM/clock/done/SYSID`` when it has
 flown step k and published its samples (DONE(0) before the first GO means "ready"). Little-endian:
 GO = uint32 k, float64 T_k; DONE = uint32 k, uint16 sysid; with the swarm's key, each followed by

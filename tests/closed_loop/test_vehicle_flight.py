@@ -8,7 +8,7 @@ import numpy as np
 from autopilot.control.laws import LAWS
 from autopilot.flight.modes import Mode
 from autopilot.vehicle import Vehicle
-from sim.sitl_vehicle import build_vehicle
+from sim.swarm.vehicle_process import build_vehicle
 
 
 def _vehicle(tmp_path, **params):

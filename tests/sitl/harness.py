@@ -12,7 +12,7 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
-from sim.sitl import VehicleProcess, free_udp_port  # noqa: F401 (the tests' port helper)
+from sim.testing import VehicleProcess, free_udp_port  # noqa: F401 (the tests' port helper)
 
 M = mavutil.mavlink
 
@@ -31,7 +31,7 @@ def fly_lockstep(state: Path, name: str, sim_s: float, step_s: float):
     ``step_s``, its state (logs) in ``state``; every process stopped by pid at the end.
     Returns (scenario, simulated seconds done, wall seconds)."""
     from autopilot.scenario import load_scenario
-    from sim.launcher import run_clock, start_swarm, stop_pids
+    from sim.swarm.launcher import run_clock, start_swarm, stop_pids
 
     scn = load_scenario(name)
     port = bus_port(scn.n)
@@ -47,7 +47,7 @@ def fly_lockstep(state: Path, name: str, sim_s: float, step_s: float):
 
 class AutopilotProcess(VehicleProcess):
     """One ``autopilot`` subprocess with its own ground-station and API ports (the package's public
-    :class:`sim.sitl.VehicleProcess`, which the plugin's fixtures use too)."""
+    :class:`sim.testing.VehicleProcess`, which the plugin's fixtures use too)."""
 
     def __init__(self, state_dir: Path, instance: int = 0, extra: list[str] | None = None,
                  gcs_port: int | None = None, api_port: int | None = None) -> None:

@@ -15,8 +15,8 @@ from autopilot.control.laws import law_version
 from autopilot.scenario import AIR_START_MIN_ALT_M, air_start_offset, load_scenario
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.packet import encode
-from sim.launcher import start_swarm, stop_pids
 from sim.runners import Runner
+from sim.swarm.launcher import start_swarm, stop_pids
 from tests.sitl.harness import Client, bus_port, fly_lockstep, free_udp_port
 from tests.sitl.logs import events
 from tests.sitl.logs import scenario_formation_error as _formation_error
@@ -195,7 +195,7 @@ def test_two_hosts_meeting_only_through_a_router(tmp_path):
     scn = load_scenario(name)
     port = bus_port(1)
     router_ep = f"tcp/127.0.0.1:{port}"
-    router = subprocess.Popen([sys.executable, "-m", "sim.router", "--listen", router_ep], stdout=subprocess.PIPE,
+    router = subprocess.Popen([sys.executable, "-m", "sim.swarm.router", "--listen", router_ep], stdout=subprocess.PIPE,
                               text=True)
     procs = []
     try:

@@ -21,9 +21,9 @@ from autopilot.scenario import load_scenario
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials
 from autopilot.swarm.packet import encode, parse
-from sim.credentials import make_credentials
-from sim.launcher import start_swarm, stop_pids
 from sim.runners import Runner
+from sim.swarm.credentials import make_credentials
+from sim.swarm.launcher import start_swarm, stop_pids
 from tests.sitl.harness import bus_port, free_udp_port
 from tests.sitl.logs import formation_error, track
 

@@ -18,8 +18,8 @@ from pymavlink import mavutil
 
 from autopilot.control.attitude_lyapunov import relative_angles_deg
 from autopilot.scenario import load_scenario
-from sim.launcher import start_swarm, stop_pids
 from sim.runners.sync_runner import AttitudeRunner
+from sim.swarm.launcher import start_swarm, stop_pids
 from tests.sitl.harness import Client, bus_port, fly_lockstep, free_udp_port
 
 M = mavutil.mavlink

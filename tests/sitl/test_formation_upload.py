@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from gcs.cli import main as gcs
-from sim.launcher import start_swarm, stop_pids
+from sim.swarm.launcher import start_swarm, stop_pids
 from tests.sitl.harness import bus_port, free_udp_port
 
 SQUARE = "thesis-6.1"
@@ -174,7 +174,7 @@ def test_dialect_matches_its_xml(tmp_path, n):
 
 
 def test_a_restarted_vehicle_resumes_the_committed_formation(tmp_path, capsys):
-    from sim.launcher import Supervisor
+    from sim.swarm.launcher import Supervisor
 
     gport = free_udp_port()
     state = tmp_path / "swarm"

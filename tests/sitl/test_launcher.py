@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from sim.launcher import VEHICLE_MODULES
+from sim.swarm.launcher import VEHICLE_MODULES
 
 
 def _alive(pid: int) -> bool:
@@ -80,9 +80,9 @@ def test_ctrl_c_leaves_no_process_behind(tmp_path):
 
 
 def test_a_forked_vehicle_reports_how_it_ended(tmp_path):
-    from sim.launcher import start_swarm, stop_pids
-    from sim.sitl import free_udp_port
-    from sim.zygote import ForkedProcess
+    from sim.swarm.launcher import start_swarm, stop_pids
+    from sim.swarm.zygote import ForkedProcess
+    from sim.testing import free_udp_port
 
     members, procs, _ = start_swarm(2, tmp_path / "s", gcs_port=free_udp_port(), api_base=free_udp_port(),
                                     log=False)
@@ -102,8 +102,8 @@ def test_a_vehicle_stopped_while_it_is_being_set_up_exits_cleanly(tmp_path):
     """SIGTERM at once after the fork (sitl down right after sitl up): held until the vehicle has
     its own handlers, then a clean stop (exit 0, its loop statistics written), never the default
     action or the zygote's handler."""
-    from sim.launcher import start_swarm, stop_pids
-    from sim.sitl import free_udp_port
+    from sim.swarm.launcher import start_swarm, stop_pids
+    from sim.testing import free_udp_port
 
     members, procs, _ = start_swarm(3, tmp_path / "s", gcs_port=free_udp_port(), api_base=free_udp_port(),
                                     log=False)
@@ -124,8 +124,8 @@ def test_vehicles_heartbeat_before_the_swarms_start(tmp_path):
     the moment they run (as PX4 does from boot), not from the epoch."""
     from pymavlink import mavutil
 
-    from sim.launcher import start_swarm, stop_pids
-    from sim.sitl import free_udp_port
+    from sim.swarm.launcher import start_swarm, stop_pids
+    from sim.testing import free_udp_port
 
     port = free_udp_port()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)

@@ -10,8 +10,8 @@ import time
 import pytest
 
 from autopilot.scenario import load_scenario
-from sim.launcher import start_swarm, stop_pids
 from sim.runners import Runner
+from sim.swarm.launcher import start_swarm, stop_pids
 from tests.sitl.harness import bus_port, free_udp_port
 from tests.sitl.logs import events, formation_error, track
 

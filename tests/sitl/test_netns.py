@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from autopilot.scenario import load_scenario
-from sim.credentials import make_credentials
+from sim.swarm.credentials import make_credentials
 from tests.sitl.logs import events, formation_error, track
 
 A, B = "vtolA", "vtolB"

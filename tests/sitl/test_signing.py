@@ -56,8 +56,8 @@ def test_signing_refuses_unsigned_wrong_replayed_and_forged_frames(tmp_path):
     key_file = tmp_path / "key"
     key_file.write_text(PASSPHRASE + "\n")
     os.chmod(key_file, 0o644)
-    r = subprocess.run([sys.executable, "-m", "sim.sitl_vehicle", "--signing-key", str(key_file), "--state-dir",
-                        str(tmp_path / "s0"), "--gcs-url", "udp://127.0.0.1:9", "--api-url", "udp://127.0.0.1:9"],
+    r = subprocess.run([sys.executable, "-m", "sim.swarm.vehicle_process", "--signing-key", str(key_file),
+                        "--state-dir", str(tmp_path / "s0"), "--gcs-url", "udp://127.0.0.1:9", "--api-url", "udp://127.0.0.1:9"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "readable by others" in r.stderr and "chmod 600" in r.stderr
     key_file.unlink()

@@ -99,8 +99,8 @@ def test_autopilot_flies_on_a_served_plant(tmp_path, clock):
 
 def test_four_vehicles_each_on_its_served_plant_fly_the_formation(tmp_path):
     from autopilot.scenario import load_scenario
-    from sim.launcher import run_clock, stop_pids
     from sim.runners import Runner
+    from sim.swarm.launcher import run_clock, stop_pids
 
     name, sim_s = "thesis-5.1", 22.0  # as the Chapter 5 bus test flies it (tests/sitl/test_bus.py)
     scn = load_scenario(name)

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from sim.launcher import VEHICLE_MODULES, spawn_positions
-from sim.sitl import Swarm
+from sim.swarm.launcher import VEHICLE_MODULES, spawn_positions
+from sim.testing import Swarm
 
 ROOT = Path(__file__).resolve().parents[2]
 

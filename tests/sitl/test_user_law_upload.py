@@ -16,7 +16,7 @@ from pathlib import Path
 import yaml
 
 from gcs.cli import main as gcs
-from sim.launcher import start_swarm, stop_pids
+from sim.swarm.launcher import start_swarm, stop_pids
 from tests.sitl.harness import bus_port, free_udp_port
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "laws"

@@ -12,7 +12,7 @@ from autopilot.dialect import vtol_formation as mavlink2
 from autopilot.mavlink import link as mavlink_link
 from autopilot.mavlink.link import MavLink
 from autopilot.mavlink.streams import STREAMS
-from sim.sitl_vehicle import build_vehicle
+from sim.swarm.vehicle_process import build_vehicle
 
 
 def _both(msg, mav) -> tuple[bytes, bytes]:

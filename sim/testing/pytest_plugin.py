@@ -10,13 +10,20 @@
 
 Every process is started by the fixture and stopped by pid with a timeout when the test ends,
 whatever the test did. ``--sitl-speed`` sets the default speed factor.
+
+pytest loads this plugin in every project of an environment where the package is installed: it
+imports the flight stack only when a test asks for one of its fixtures (``tests/test_lint.py``
+checks that loading it imports nothing of the stack).
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import pytest
 
-from .sitl import Swarm, VehicleProcess
+if TYPE_CHECKING:
+    from .swarm import Swarm
 
 
 def pytest_addoption(parser) -> None:
@@ -28,6 +35,8 @@ def pytest_addoption(parser) -> None:
 def sitl_swarm(request, tmp_path_factory):
     """``sitl_swarm(n=None, formation=None, **Swarm options)`` -> a started Swarm whose vehicles all
     heartbeat; every swarm made is stopped at teardown."""
+    from .swarm import Swarm  # the stack, loaded by the first test that asks for it
+
     made: list[Swarm] = []
 
     def make(n: int | None = None, formation: str | None = None, wait: bool = True, **kw) -> Swarm:
@@ -49,6 +58,8 @@ def sitl_swarm(request, tmp_path_factory):
 def sitl_vehicle(request, tmp_path_factory):
     """One vehicle (sysid 1) on the ground, heartbeating, on its own ports (``.gcs_url`` for
     pymavlink, ``.api_url`` for MAVSDK); stopped at teardown."""
+    from .swarm import VehicleProcess
+
     proc = VehicleProcess(tmp_path_factory.mktemp("sitl"), speed=request.config.getoption("--sitl-speed"))
     try:
         proc.wait_heartbeat()

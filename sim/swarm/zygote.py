@@ -2,7 +2,7 @@
 
 A vehicle process is mostly its imports and its compiled kernels (numba, LLVM, numpy, pymavlink,
 zenoh: some 190 MB resident before it flies, of which a vehicle changes little). ``python -m
-sim.zygote SOCKET --state-dir DIR`` imports all of it once, loads every kernel from the disk cache
+sim.swarm.zygote SOCKET --state-dir DIR`` imports all of it once, loads every kernel from the disk cache
 (or compiles it), moves its objects out of the garbage collector's reach (``gc.freeze``: a
 collection would write to every object and unshare its page), and then forks one vehicle per
 request on a Unix socket. A forked vehicle shares every page it does not write with the parent
@@ -14,7 +14,7 @@ survive a fork); its children open their own. It exits when whoever started it h
 has every vehicle it forked (nobody can ask it for one again). It reaps every child and records its exit status
 (``zygote-exits.txt`` in the state folder), so that the launcher and the supervisor, which are not
 the children's parents, can tell how a vehicle ended. The parent's command line names the state
-folder and ``sim.sitl_vehicle``, and a forked child keeps it: ``sitl down`` finds and stops them
+folder and ``sim.swarm.vehicle_process``, and a forked child keeps it: ``sitl down`` finds and stops them
 all, parent included, by the same rule as vehicles started by themselves.
 """
 
@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import sitl_vehicle
+from . import vehicle_process
 
 EXITS_FILE = "zygote-exits.txt"
 READY = "zygote ready"
@@ -169,7 +169,7 @@ def _child(conn: socket.socket, srv: socket.socket, req: dict) -> None:
         sysid = argv[argv.index("--sysid") + 1] if "--sysid" in argv[:-1] else "?"
         set_process_name(f"autopilot-{sysid}")
         sys.argv = ["autopilot", *argv]
-        code = sitl_vehicle.main(argv) or 0
+        code = vehicle_process.main(argv) or 0
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
     except BaseException:  # noqa: BLE001 - the child must report and exit, whatever happened
@@ -192,7 +192,7 @@ def serve(sock_path: Path, state_dir: Path) -> int:
 
     # a folder of its own for the warm-up vehicle (two zygotes may share a state folder)
     with tempfile.TemporaryDirectory(prefix="sitl-zygote-") as tmp:
-        sitl_vehicle.preload(Path(tmp))
+        vehicle_process.preload(Path(tmp))
     gc.collect()
     gc.freeze()
     exits = state_dir / EXITS_FILE
@@ -259,7 +259,7 @@ def serve(sock_path: Path, state_dir: Path) -> int:
                     continue
                 # a SIGTERM for the new vehicle before it has its own handlers waits (blocked, then
                 # pending) instead of reaching the zygote's handler or the default action; the
-                # vehicle unblocks it once its set-up handlers are in place (sim.sitl_vehicle.main)
+                # vehicle unblocks it once its set-up handlers are in place (sim.swarm.vehicle_process.main)
                 held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
                 pid = os.fork()
                 if pid == 0:
@@ -274,10 +274,11 @@ def serve(sock_path: Path, state_dir: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m sim.zygote SOCKET --state-dir DIR`` (what the launcher starts)."""
+    """``python -m sim.swarm.zygote SOCKET --state-dir DIR`` (what the launcher starts)."""
     import argparse
 
-    ap = argparse.ArgumentParser(prog="sim.zygote", description="fork vehicle processes from one warmed-up parent")
+    ap = argparse.ArgumentParser(prog="sim.swarm.zygote",
+                                 description="fork vehicle processes from one warmed-up parent")
     ap.add_argument("socket", type=Path, help="the Unix socket the launcher asks for vehicles on")
     ap.add_argument("--state-dir", type=Path, default=Path("sitl_state"))
     args = ap.parse_args(argv)

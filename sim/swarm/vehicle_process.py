@@ -29,6 +29,7 @@ from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import ParamStore
 from autopilot.mavlink.geodesy import Home
 from autopilot.mavlink.link import MavLink
+from autopilot.mavlink.server import SIGNING_KEY_FILE
 from autopilot.mavlink.signing import SigningKey
 from autopilot.mavlink.simulator import SimulatorLost, SimulatorPlant
 from autopilot.mavlink.tcp import MavStream
@@ -38,10 +39,10 @@ from autopilot.scenario.physical import QuadXParams, RigidBodyParams, initial_st
 from autopilot.scenario.user_laws import load_law
 from autopilot.swarm.auth import Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
-from autopilot.vehicle import SIGNING_KEY_FILE, Vehicle, vehicle_state_dir
+from autopilot.vehicle import Vehicle, vehicle_state_dir
 
-from .plants.sitl import SimPlant
-from .plants.sitl_loops import warm_rigid_body_kernels
+from ..plants.sitl import SimPlant
+from ..plants.sitl_loops import warm_rigid_body_kernels
 
 
 def build_vehicle(
@@ -67,7 +68,7 @@ def build_vehicle(
     if simulator is not None:
         plant = _connect_simulator(simulator, p, home or Home(), simulator_lockstep)
     elif plant_kind == "rotorpy":
-        from .plants.rotorpy_plant import RotorPyPlant  # the optional extra, imported only when asked for
+        from ..plants.rotorpy_plant import RotorPyPlant  # the optional extra, imported only when asked for
 
         plant = RotorPyPlant(initial_state(np.zeros(3)), ground=True)
         plant.check_body(RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]])))
@@ -351,5 +352,5 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":  # python -m sim.sitl_vehicle (what the launcher starts)
+if __name__ == "__main__":  # python -m sim.swarm.vehicle_process (what the launcher starts)
     sys.exit(main())

@@ -1,7 +1,7 @@
 """SITL vehicles and swarms for your own tests and scripts: start, wait until every vehicle
 heartbeats, stop everything by pid with timeouts.
 
-    from sim.sitl import Swarm
+    from sim.testing import Swarm
 
     with Swarm(4, speed=2.0) as swarm:            # or Swarm(formation="thesis-5.1"), lockstep=True
         swarm.wait_heartbeats()                   # every vehicle heard, within the timeout
@@ -9,10 +9,10 @@ heartbeats, stop everything by pid with timeouts.
             ...
     # leaving the block stops every process (SIGTERM, then SIGKILL after the timeout)
 
-Every vehicle is a real ``autopilot`` process (``python -P -m sim.sitl_vehicle``) on 127.0.0.1,
+Every vehicle is a real ``autopilot`` process (``python -P -m sim.swarm.vehicle_process``) on 127.0.0.1,
 sending its ground-station link to ``gcs_port`` (all vehicles to one port, as PX4 SITL does) and
 its API link to its own ``api_port``; the ports are chosen free unless given. The package's pytest
-plugin (``sim.pytest_plugin``, registered on install) wraps these in the ``sitl_vehicle`` and
+plugin (``sim.testing.pytest_plugin``, registered on install) wraps these in the ``sitl_vehicle`` and
 ``sitl_swarm`` fixtures.
 """
 
@@ -29,7 +29,7 @@ from pathlib import Path
 from autopilot.dialect import vtol_formation as m
 from autopilot.swarm.auth import Secret
 
-from .launcher import Member, run_clock, start_swarm, stop_pids, vehicle_command
+from ..swarm.launcher import Member, run_clock, start_swarm, stop_pids, vehicle_command
 
 HEARTBEAT_TIMEOUT_S = 60.0  # a first run compiles the laws (about a minute on two cores)
 

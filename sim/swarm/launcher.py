@@ -31,7 +31,7 @@ from autopilot.swarm import lockstep
 from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 
-from .sitl_vehicle import build_vehicle
+from .vehicle_process import build_vehicle
 from .zygote import ForkedProcess, is_zygote, start_time, wait_ready
 from .zygote import spawn as zygote_spawn
 
@@ -60,7 +60,7 @@ def _write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
 
 
 # a vehicle's command line: its own interpreter's, or (forked) its zygote's
-VEHICLE_MODULES = (b"sim.sitl_vehicle", b"sim.zygote")
+VEHICLE_MODULES = (b"sim.swarm.vehicle_process", b"sim.swarm.zygote")
 
 
 def _is_vehicle(pid: int, state_dir: Path | None = None, module: bytes | tuple[bytes, ...] = VEHICLE_MODULES) -> bool:
@@ -106,7 +106,7 @@ def start_swarm(
     any: stop them all) and the formation epoch.
 
     With ``zygote`` (the default) the vehicles are forked from one warmed-up parent
-    (:mod:`sim.zygote`): they share its imports and compiled kernels and start in milliseconds;
+    (:mod:`sim.swarm.zygote`): they share its imports and compiled kernels and start in milliseconds;
     without it each is an interpreter of its own.
 
     With ``router`` every vehicle connects only to that Zenoh router (vehicles on several hosts);
@@ -257,10 +257,10 @@ def default_start_delay_s(n: int, zygote: bool) -> float:
 
 def start_zygote(state_dir: Path, sock: Path, prefix: list[str], env: dict[str, str],
                  timeout_s: float = 180.0) -> subprocess.Popen:
-    """The swarm's zygote (``python -m sim.zygote``, with the vehicles' interpreter options from their
+    """The swarm's zygote (``python -m sim.swarm.zygote``, with the vehicles' interpreter options from their
     command ``prefix`` and their environment), ready to fork vehicles."""
     out = (state_dir / "zygote.out").open("w")
-    p = subprocess.Popen([*prefix[:-1], "sim.zygote", str(sock), "--state-dir", str(state_dir)], stdout=out,
+    p = subprocess.Popen([*prefix[:-1], "sim.swarm.zygote", str(sock), "--state-dir", str(state_dir)], stdout=out,
                          stderr=subprocess.STDOUT, env=env, start_new_session=True)
     out.close()
     try:
@@ -432,7 +432,7 @@ def vehicle_command() -> tuple[list[str], dict[str, str]]:
     env.setdefault("PYTHONPYCACHEPREFIX", str(bytecode_cache_dir()))
     root = Path(autopilot.__file__).resolve().parents[1]
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
-    return [sys.executable, "-P", "-m", "sim.sitl_vehicle"], env
+    return [sys.executable, "-P", "-m", "sim.swarm.vehicle_process"], env
 
 
 def precompile(scenario: str | Scenario, state_dir: Path, latency: str | None = None) -> None:
