@@ -36,9 +36,7 @@ from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
 from autopilot.plant import Plant
-from autopilot.scenario import air_start_offset, parse_text, translated
 from autopilot.scenario.physical import RigidBodyParams, initial_state
-from autopilot.scenario.rigid_body import check_start
 
 from .flight.commander import Commander
 from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe
@@ -46,7 +44,8 @@ from .flight.flight_log import FlightLog
 from .flight.geofence import Fence
 from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
-from .flight.params import ParamStore, gain_param, write_durably
+from .flight.params import ParamStore, gain_param
+from .formation_mode import FormationMode
 from .mavlink import streams
 from .mavlink.formation import FormationServer
 from .mavlink.ftp import FtpServer
@@ -58,10 +57,8 @@ from .mavlink.server import MavlinkServer
 from .mavlink.signing import SigningKey
 from .mavlink.streams import StreamScheduler
 from .navigator import Navigator
-from .scheduling import yield_to_bus_threads
 
 PHYSICS_RATE_HZ = 1000.0
-FORMATION_FILE = "formation.json"  # in the vehicle's state folder: the formation last committed
 FAILSAFE_PERIOD_S = 0.05  # the failsafes are checked this often (sim s)
 
 @dataclass
@@ -123,7 +120,7 @@ class Vehicle:
         self.rotor_saturated = False
         self._airframe = None
         self.mixer = self.current_mixer()
-        self._apply_control_params()
+        self.apply_control_params()
         self.links = links
         self.navigator = Navigator(self.links[0].mav, self.home, self.params, lambda: self.modes,
                                    lambda: self.x[0:3], self._mode_event)
@@ -147,8 +144,7 @@ class Vehicle:
         self.scn = None  # the formation's scenario (None: not a formation member)
         self.member = FormationMember(self.sysid, _open_bus, lambda text: self.say(m.MAV_SEVERITY_WARNING, text),
                                       self.params)
-        self._form_loss_mode: Mode | None = None  # the mode a formation-loss failsafe chose (rejoin from it)
-        self._next_rejoin_hello = 0.0
+        self.formation = FormationMode(self)
         self.formation_server = FormationServer(self)
         self._prearm: tuple = (None, (False, ""))
         self.epoch: float | None = None
@@ -168,6 +164,10 @@ class Vehicle:
         loaded. It has no thrust, takeoff or landing; outside its law it drifts without torque."""
         return self.member.attitude is not None
 
+    def use_body(self, body: RigidBodyParams) -> None:
+        """The body the flight software models from now on (a formation's vehicle's)."""
+        self._body = body
+
     @property
     def body(self) -> RigidBodyParams:
         """The body the flight software models (mass, inertia, gravity): the VEH_* parameters', or a
@@ -186,7 +186,7 @@ class Vehicle:
         period's law flies on)."""
         return self.plant.sample[0:13]
 
-    def _apply_control_params(self) -> None:
+    def apply_control_params(self) -> None:
         p = self.params
         self.ctrl_rate = p["CTL_RATE_HZ"]
         self.dt_ctrl = 1.0 / self.ctrl_rate
@@ -288,9 +288,9 @@ class Vehicle:
             self.plant.hold(np.zeros(4), n, self.dt_ctrl)
             self.cmd = np.zeros(4)
             self.applied = np.zeros(4)
-            self._after_periods(n, self.dt_ctrl)
+            self.after_periods(n, self.dt_ctrl)
             return
-        self._mode_logic()
+        self.mode_logic()
         fm = self.modes
         ctl = self.tracking
         ctl.target_pos, ctl.target_vel = target_arrays(fm.target_pos, fm.target_vel)
@@ -305,11 +305,10 @@ class Vehicle:
             fm.landed = True  # a fall (motors stopped in the air) ends on the ground
             self.say(m.MAV_SEVERITY_CRITICAL, "fell to the ground")
         self.rotor_saturated = ctl.saturated
-        self._after_periods(n, self.dt_ctrl)
-        if self._form_loss_mode is not None and self.member.bus is not None:  # (set only with member.wanted)
-            self._await_rejoin()
+        self.after_periods(n, self.dt_ctrl)
+        self.formation.after_tracking_batch()
 
-    def _after_periods(self, n: int, dt: float) -> None:
+    def after_periods(self, n: int, dt: float) -> None:
         """Bookkeeping after ``n`` periods of ``dt`` s (either law): crash check, battery, clock, log."""
         if not math.isfinite(float(self.x.sum())):  # NaN and inf propagate through a sum
             self._crash("state became non-finite")
@@ -318,7 +317,7 @@ class Vehicle:
         self.stats.periods += n
         self._write_log_row()
 
-    def _mode_logic(self, formation: bool = False) -> None:
+    def mode_logic(self, formation: bool = False) -> None:
         """The mode machine (not in formation: the law owns the target) and the failsafes, once per
         batch. A fault in them must not stop the loop: it is reported and the vehicle holds (in the
         air) where the reference is."""
@@ -346,174 +345,29 @@ class Vehicle:
         self.flight_log.row(self.sim_t, fm.mode.value, fm.armed, fm.landed, self.x, self.ref, self.cmd,
                             float(self.applied[0]), self.margin)
 
-    # ------------------------------------------------------------------------------ formation
+    # ------------------------------------------------------------------------------ formation (the mode's)
     def setup_formation(self, scn, vehicle_id: int, endpoints: BusEndpoints | None = None,
                         epoch: float | None = None, start: str = "air") -> None:
-        """Load vehicle ``vehicle_id`` of scenario ``scn`` for the document's formation law, its
-        neighbours over the Zenoh bus (``endpoints``; default: the member's, as given at start-up);
-        the sim clock starts at the wall-clock ``epoch`` shared by the whole swarm (sim time is swarm
-        time, so the delays are measured in one clock).
-
-        ``start="air"``: as in the document's simulation: in flight at the scenario's initial state,
-        gains, rates and realism, formation engaged at sim time 0; the swarm lifted by
-        :func:`autopilot.scenario.air_start_offset` so that the flight stays above the vehicles' homes
-        (each on the ground below its initial position). ``start="ground"``: on the ground
-        below the initial position (home there), the vehicle's own physics; FORMATION is entered from
-        HOLD by a mode command and left to HOLD (or LAND, RTL) like any other mode. ``start="keep"``:
-        where the vehicle is (an uploaded formation)."""
-        if start not in ("air", "ground", "keep"):
-            raise ValueError(f"start must be 'air', 'ground' or 'keep', got {start!r}")
-        if scn.rigid_body:
-            self._setup_rigid_body(scn, vehicle_id, endpoints, epoch, start)
-            return
-        air = start == "air"
-        if air:
-            # the whole swarm lifted alike (same file, same lift), so that the document's flight stays
-            # above the vehicles' homes; the laws fly the same trajectories, moved
-            scn = translated(scn, air_start_offset(scn))
-        me = self.member.load(scn, vehicle_id, endpoints)
-        self.scn = scn
-        self._body = me.body
-        # air: the scenario's realism, as the single-process runner has it; otherwise the vehicle's own
-        # physics (parameters), always with the ground
-        self.plant.use_realism(scn.realism if air else None, me.body, scn.physics_rate_hz if air else 1000.0)
-        self._apply_control_params()  # the tracking law's gains for this body
-        self.epoch = epoch
-        below = np.array([me.x0[0], me.x0[1], 0.0])  # the ground below the initial position
-        if air:
-            self.plant.reset(me.x0)
-            self.modes.home_ned_m = below
-            self.modes.armed = True
-            self.modes.landed = False
-            self.engage_formation(t0=0.0, aux=me.aux0)
-        elif start == "ground":
-            self.plant.reset(initial_state(below))
-            self.modes.home_ned_m = below
-
-    def _setup_rigid_body(self, scn, vehicle_id: int, endpoints: BusEndpoints | None, epoch: float | None,
-                          start: str) -> None:
-        """:meth:`setup_formation` for a rigid body: at the scenario's initial attitude and rates, its
-        law engaged at sim time 0 (there is no ground to start from), or where it is
-        (``start="keep"``, an upload: the law starts at the ground station's START)."""
-        check_start(scn, start)
-        me = self.member.load(scn, vehicle_id, endpoints)
-        self.scn = scn
-        self._body = me.body
-        self.plant.use_realism(None, me.body, scn.physics_rate_hz, rigid_body=True,
-                               max_torque_nm=self.member.attitude.max_torque_nm)
-        self.epoch = epoch
-        self.modes.armed = True
-        self.modes.landed = False
-        if start == "air":  # an upload ("keep") waits for the ground station's START
-            self.plant.reset(me.x0)
-            self.engage_formation(t0=0.0, aux=me.sync_aux0)
+        """See :meth:`autopilot.formation_mode.FormationMode.setup_formation`."""
+        self.formation.setup_formation(scn, vehicle_id, endpoints, epoch, start)
 
     def engage_formation(self, t0: float | None = None, aux: np.ndarray | None = None) -> tuple[bool, str]:
-        """Switch to the formation law from the current state (from HOLD: in the air, armed). The
-        law's states start from the scenario's initial values, those given as "pos" at the vehicle's
-        position; the reference v_d(t) is evaluated from ``t0`` (default: now)."""
-        fm = self.modes
-        if self.member.config is None:
-            return False, "no formation loaded"
-        if not fm.flying:
-            return False, "formation refused: not flying"
-        self.aux = self.member.engage(self.x[0:3], self.sim_t, t0, aux, time.time())
-        self._form_loss_mode = None
-        fm.mode = Mode.FORMATION
-        fm.target_pos = None
-        fm.target_vel = None
-        return True, f"formation {self.scn.law.name} engaged"
+        return self.formation.engage(t0, aux)
 
     def leave_formation(self) -> None:
-        """Back to the tracking law: the reference generator starts where the vehicle is, at its
-        velocity. A mode change (the user's, a failsafe's) ends the formation for this vehicle."""
-        self.member.wanted = False
-        self._form_loss_mode = None
-        if not self.member.leave():
-            return
-        self.ref = np.zeros((5, 3))
-        self.ref[0] = self.est[0:3]
-        self.ref[1] = self.est[3:6]
-        self.aux = np.zeros((AUX_ROWS, 3))
+        self.formation.leave()
 
     def formation_batch(self, n: int, newest_s: float = math.inf) -> None:
-        """n periods of the formation law (see :meth:`FormationMember.periods`; samples stamped after
-        ``newest_s`` ignored: lockstep)."""
-        if n <= 0:
-            return
-        if not self.rigid_body:  # (a rigid body has no failsafe action: no return, no landing)
-            self._mode_logic(formation=True)
-        if not self.member.active:
-            return  # a failsafe took the vehicle out of formation
-        step = self.member.periods(self.plant, n, self.sim_t, self.aux, self.speed, time.time(), newest_s,
-                                   self.current_mixer())
-        self.aux, self.cmd, self.applied, self.margin = step.aux, step.cmd, step.applied, step.margin
-        self._after_periods(n, self.member.dt_ctrl)
-        if self.member.abandoned() and math.isinf(newest_s) and not self.rigid_body:
-            # (lockstep waits for its neighbours instead; a rigid body flies on with the links it has)
-            self._formation_abandoned()
-
-    def _formation_abandoned(self) -> None:
-        """No fresh neighbour is left: out of FORMATION into FORM_LOSS_ACT's mode, the formation
-        still active (the vehicle rejoins when a neighbour is fresh again, unless the user changes mode)."""
-        mode = {1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND}[int(self.params["FORM_LOSS_ACT"])]
-        ok, text = self.commander.request_mode(mode)
-        self.say(m.MAV_SEVERITY_CRITICAL, f"failsafe: no fresh neighbour: {mode.value if ok else text}")
-        if ok:
-            self.member.wanted = True
-            self._form_loss_mode = mode
-
-    def _await_rejoin(self) -> None:
-        """Out of formation by the failsafe: tell the neighbours this vehicle's values (so that they
-        see it alive), follow the links, and rejoin at the swarm's reference time when one is fresh."""
-        member = self.member
-        now = time.time()
-        if now >= self._next_rejoin_hello:
-            self._next_rejoin_hello = now + 0.05
-            values = member.initial_values(self.x[0:3], self.x, self.body.inertia_kg_m2)
-            member.bus.publish(np.array([self.sim_t]), values[None, :])
-        member.update_links(self.sim_t, now)
-        if member.fresh() and self.modes.flying and self.modes.mode == self._form_loss_mode:
-            ok, why = self.engage_formation(t0=member.config.t0)
-            self.say(m.MAV_SEVERITY_INFO, f"neighbour back: {why}" if ok else f"rejoin refused: {why}")
+        self.formation.batch(n, newest_s)
 
     def say_hello(self) -> None:
-        """Before the swarm's start: the neighbours get this vehicle's initial values."""
-        self.member.hello(self.aux, self.x, self.body.inertia_kg_m2)
+        self.formation.say_hello()
 
     def fly_uploaded(self, version: int, scn, text: str | None = None, resumed: bool = False) -> None:
-        """Fly a committed formation (FORMATION_COMMAND COMMIT): same bus endpoints, the vehicle stays
-        where it is; the kernels loaded now, not at the start time. ``text`` (the file as uploaded)
-        is kept in the state folder, so that a restarted vehicle resumes with it."""
-        kind = "rigid-body" if self.rigid_body else "vtol"
-        if scn.vehicle_type != kind:
-            raise ValueError(f"this vehicle is a {kind}; {scn.name} flies {scn.vehicle_type} vehicles")
-        self.setup_formation(scn, self.sysid, epoch=self.epoch, start="keep")
-        self.member.version = version
-        self._load_kernels()
-        yield_to_bus_threads()  # the new session's threads exist now
-        if text is not None and not resumed:
-            write_durably(self.state_dir / FORMATION_FILE, json.dumps({"version": version, "text": text}))
-        self.say(m.MAV_SEVERITY_INFO, f"formation {scn.name} v{version} {'resumed' if resumed else 'committed'}")
+        self.formation.fly_uploaded(version, scn, text, resumed)
 
     def resume_formation(self) -> str | None:
-        """At start: the formation last committed here (FORMATION_FILE), loaded as it was; None if
-        there is none, else what was resumed or why it could not be (the file is then kept aside)."""
-        path = self.state_dir / FORMATION_FILE
-        if not path.is_file():
-            return None
-        try:
-            saved = json.loads(path.read_text())
-            version, text = int(saved["version"]), str(saved["text"])
-            scn = parse_text(text, "uploaded formation")
-            self.fly_uploaded(version, scn, text, resumed=True)
-            self.formation_server.receiver.active = (version, scn, text)
-            return f"resumed formation {scn.name} v{version}"
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            aside = path.with_name(path.name + ".bad")
-            path.replace(aside)
-            self.say(m.MAV_SEVERITY_WARNING, f"saved formation not resumed: {e}")
-            return f"saved formation not resumed ({e}); kept as {aside.name}"
+        return self.formation.resume()
 
     def place_at_home(self, pos_ned_m: np.ndarray) -> None:
         """On the ground at ``pos_ned_m`` (the swarm's frame), which becomes home (RTL, HOME_POSITION)."""
@@ -600,11 +454,11 @@ class Vehicle:
         move every object made so far out of the garbage collector's reach: a full collection
         over the imported libraries holds the GIL for milliseconds, which the bus callbacks and
         the loop would otherwise wait out."""
-        self._load_kernels()
+        self.load_kernels()
         gc.collect()
         gc.freeze()
 
-    def _load_kernels(self) -> None:
+    def load_kernels(self) -> None:
         if self.member.config is not None:
             self.member.warm_up(self.plant, self.member.config.aux0 if self.rigid_body else self.aux, self.x,
                                 self.body.inertia_kg_m2, self.current_mixer())
@@ -693,7 +547,7 @@ class Vehicle:
         if name.startswith("SIM_"):
             self.plant.apply_params(self.params.values)
         if name.startswith(("CTL_", "MPC_", "VEH_", "SIM_")):
-            self._apply_control_params()
+            self.apply_control_params()
         if name == "TEL_RATE_HZ":
             self.streams.reschedule()
 

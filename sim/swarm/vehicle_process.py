@@ -152,7 +152,7 @@ def preload(state_dir: Path) -> None:
     v = build_vehicle(0, sysid=1, state_dir=state_dir, log=False, gcs_url="udp://127.0.0.1:9",
                       api_url="udp://127.0.0.1:9")
     try:
-        v._load_kernels()
+        v.load_kernels()
         warm_formation_kernels(v.plant, scn.reference, scn.law.law_id, scn.law.msg_dim, v.dt_ctrl,
                                np.zeros((AUX_ROWS, 3)), scn.vehicles[0].x0, v.gain_row, v.k_axis,
                                v.body.inertia_kg_m2, np.zeros((2, 3)), v.current_mixer())
