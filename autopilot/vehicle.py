@@ -32,7 +32,6 @@ from autopilot.control.jit import cache_counts
 from autopilot.control.laws import LAWS
 from autopilot.control.mixer import Mixer
 from autopilot.control.packed import AUX_ROWS, pack_gains
-from autopilot.control.reference import REF_OVERSHOOT
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
 from autopilot.plant import Plant
@@ -45,6 +44,7 @@ from .flight.geofence import Fence
 from .flight.member import BusEndpoints, FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore, gain_param
+from .flight.prearm import tracking_checks
 from .formation_mode import FormationMode
 from .mavlink import streams
 from .mavlink.formation import FormationServer
@@ -227,30 +227,7 @@ class Vehicle:
 
     def check_params(self, values: dict[str, float]) -> list[cond.Verdict]:
         """The conditions the tracking law needs, for a candidate set of parameter values."""
-        g = self.body.gravity_m_s2
-        kp, kd = values["CTL_KP"], values["CTL_KD"]
-        acc = REF_OVERSHOOT * values["MPC_ACC_MAX"]  # |a_d| per axis, the generator's true bound
-        out = []
-        s = kp + kd
-        ok = math.sqrt(3) * s <= g - acc
-        out.append(cond.Verdict("assumption_4_1", "Assumption 4.1 (d)", ok,
-                                f"sqrt3 (CTL_KP + CTL_KD) = {math.sqrt(3) * s:.2f} {'<=' if ok else '>'} "
-                                f"g - {REF_OVERSHOOT:g} MPC_ACC_MAX = {g - acc:.2f}"))
-        j = np.diag(self.body.inertia_kg_m2)  # the inertia in use (VEH_J* take effect at restart)
-        out.append(cond.check_loop_rate(values["CTL_KQ"], values["CTL_KOMEGA"], values["CTL_KBETA"], j,
-                                        values["CTL_RATE_HZ"], bool(values["CTL_DAMP_MATCH"])))
-        if int(values["CTL_LAW"]) == 2:
-            c = g + math.sqrt(3) * acc + math.sqrt(3) * s
-            out.append(cond.check_observer_gains(values["CTL_LP"], values["CTL_LV"], values["CTL_KQ"],
-                                                 values["CTL_KBETA"], c, "(4.42)"))
-        t_b = self.body.mass_kg * (g + math.sqrt(3) * acc + math.sqrt(3) * s)
-        out.append(cond.check_thrust_bound(t_b, 4 * values["SIM_ROTOR_FMAX"] if values["SIM_ROTORS"] else None))
-        low, crit, emerg = values["BAT_LOW_THR"], values["BAT_CRIT_THR"], values["BAT_EMERGEN_THR"]
-        ok = emerg <= crit <= low
-        out.append(cond.Verdict("battery_levels", "battery levels", ok,
-                                f"BAT_EMERGEN_THR {emerg:g} <= BAT_CRIT_THR {crit:g} <= BAT_LOW_THR {low:g}"
-                                + ("" if ok else " does not hold")))
-        return out
+        return tracking_checks(values, self.body)
 
     def _extra_param_check(self, name: str, value: float) -> str | None:
         cand = dict(self.params.values)
