@@ -67,6 +67,39 @@ class Airframe:
         return _mixer.ideal()
 
 
+@dataclass
+class Battery:
+    """A battery pack as a plant reports it (``Plant.battery``): the current the rotors' thrust
+    draws (momentum theory, power ~ T^1.5: a 3 kg hover draws about 20 A), the charge used, the
+    voltage of ``n_cells`` falling from 4.2 to 3.5 V per cell with the charge. The in-process plant
+    and RotorPy's run it; behind PX4's simulator protocol, which carries no battery, the autopilot's
+    end runs it as PX4's SITL runs its own battery simulator."""
+
+    capacity_mah: float = 5000.0
+    n_cells: int = 4
+    used_mah: float = 0.0
+    current_a: float = 0.1  # idle, motors off
+
+    def set_pack(self, values: dict[str, float]) -> None:
+        """BAT_CAPACITY (mAh) and BAT_N_CELLS from the vehicle parameters."""
+        self.capacity_mah = float(values["BAT_CAPACITY"])
+        self.n_cells = int(values["BAT_N_CELLS"])
+
+    def drain(self, thrust_n: float, motors_on: bool, dt_s: float) -> None:
+        """``dt_s`` s at ``thrust_n`` N of thrust (motors on) or idle."""
+        self.current_a = 0.25 + 20.0 * (max(0.0, thrust_n) / 29.4) ** 1.5 if motors_on else 0.1
+        self.used_mah += self.current_a * dt_s / 3.6
+
+    @property
+    def remaining(self) -> float:
+        """State of charge, 0..1."""
+        return max(0.0, 1.0 - self.used_mah / self.capacity_mah)
+
+    @property
+    def volts(self) -> float:
+        return self.n_cells * (3.5 + 0.7 * self.remaining)
+
+
 class Controller(Protocol):
     """What a plant runs for a batch (:mod:`autopilot.control.controllers`)."""
 
@@ -83,11 +116,13 @@ class Plant(Protocol):
     ``sample`` (SAMPLE_DIM,) is the latest sensor sample, ``landed`` the ground contact (supported,
     at rest), ``airframe`` the actuators it takes. :meth:`actuate` holds actuators (4,) over one
     control period of ``dt_ctrl`` s and takes the next sample; :meth:`run` flies a controller for
-    ``n`` periods (:func:`run_periods`, or a plant's own compiled loop of the same semantics)."""
+    ``n`` periods (:func:`run_periods`, or a plant's own compiled loop of the same semantics);
+    ``battery`` the pack's state, drained by the periods flown."""
 
     airframe: Airframe
     sample: np.ndarray
     landed: int
+    battery: Battery
 
     def actuate(self, u: np.ndarray, dt_ctrl: float) -> None: ...
 

@@ -126,7 +126,6 @@ class Vehicle:
                                    lambda: self.x[0:3], self._mode_event)
         self.mission = self.navigator.mission
         self._t_start = time.monotonic()
-        self._current_a = 0.1
         self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
         self.metadata = ComponentMetadata()
         self.ftp = FtpServer(self.metadata.file)
@@ -137,7 +136,6 @@ class Vehicle:
         self.stats = LoopStats()
         self.rejected_setpoints = 0
         self.loop_faults = 0  # faults caught in the mode logic (each reported)
-        self.battery_used_mah = 0.0
         self.stop_requested = False  # stop(): the clock's loop ends (one that came before it started, too)
         self.signing_key: SigningKey | None = None
         self.signed_links: tuple[str, ...] = ("gcs", "api")
@@ -289,7 +287,7 @@ class Vehicle:
         """Bookkeeping after ``n`` periods of ``dt`` s (either law): crash check, battery, clock, log."""
         if not math.isfinite(float(self.x.sum())):  # NaN and inf propagate through a sum
             self._crash("state became non-finite")
-        self._battery(n * dt)
+        self._battery()
         self.sim_t += n * dt
         self.stats.periods += n
         self._write_log_row()
@@ -367,20 +365,19 @@ class Vehicle:
         self.member.leave()
         self.begin_flight()
 
-    def _battery(self, dt: float) -> None:
-        # power ~ k T^1.5 (momentum theory); a 3 kg hover draws about 20 A at 15 V
-        thrust = max(0.0, float(self.applied[0]))
-        current_a = 0.25 + 20.0 * (thrust / 29.4) ** 1.5 if self.modes.armed else 0.1
-        self._current_a = current_a
-        self.battery_used_mah += current_a * dt / 3.6
-        if self.modes.armed and self.battery_used_mah >= self.params["BAT_CAPACITY"]:
-            # an empty battery: the motors stop, whatever the failsafes said before
+    def _battery(self) -> None:
+        """The plant drains its battery; an empty one stops the motors, whatever the failsafes said."""
+        if self.modes.armed and self.plant.battery.remaining <= 0.0:
             ok, text = self.commander.disarm(force=True)
             self.say(m.MAV_SEVERITY_EMERGENCY, f"battery empty: motors stopped; {text}")
 
     def battery_remaining(self) -> float:
-        """State of charge, 0..1."""
-        return max(0.0, 1.0 - self.battery_used_mah / self.params["BAT_CAPACITY"])
+        """State of charge, 0..1 (the plant's battery)."""
+        return self.plant.battery.remaining
+
+    @property
+    def battery_used_mah(self) -> float:
+        return self.plant.battery.used_mah
 
     @property
     def fence(self) -> Fence:
@@ -391,9 +388,9 @@ class Vehicle:
         return self.navigator.fence_breach(pos_ned_m)
 
     def battery_state(self) -> tuple[float, float, int]:
-        remaining = self.battery_remaining()
-        volts = self.params["BAT_N_CELLS"] * (3.5 + 0.7 * remaining)
-        return volts, self._current_a, int(round(100 * remaining))
+        """(volts, amps, percent remaining) of the plant's battery."""
+        b = self.plant.battery
+        return b.volts, b.current_a, int(round(100 * b.remaining))
 
     def _mode_event(self, e) -> None:
         if e.kind == "item_reached":
@@ -521,7 +518,7 @@ class Vehicle:
 
     def _param_changed(self, name: str) -> None:
         """A parameter was set: apply it where it acts."""
-        if name.startswith("SIM_"):
+        if name.startswith(("SIM_", "BAT_")):
             self.plant.apply_params(self.params.values)
         if name.startswith(("CTL_", "MPC_", "VEH_", "SIM_")):
             self.apply_control_params()

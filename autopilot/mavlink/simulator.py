@@ -21,7 +21,7 @@ import numpy as np
 from autopilot.control.estimator import InertialEstimator
 from autopilot.control.mixer import AIRFRAME_QUAD_X, quad_x_allocation
 from autopilot.dialect import vtol_formation as m
-from autopilot.plant import Airframe, run_periods
+from autopilot.plant import Airframe, Battery, run_periods
 
 from . import hil
 from .geodesy import Home
@@ -58,6 +58,7 @@ class SimulatorPlant:
         self.landed = 1
         self.applied = np.zeros(4)  # the wrench the commanded rotor thrusts make (T N, G FRD N m)
         self.rotor_thrust_n = np.zeros(4)  # commanded
+        self.battery = Battery()  # the protocol carries none: run here, as PX4's SITL runs its own
         self._alloc = quad_x_allocation(rotors.arm_m, rotors.yaw_moment_per_thrust_m)
         self.t_us: int | None = None  # the newest HIL_SENSOR's time stamp
         self.t0_us: int | None = None  # the first one's
@@ -159,6 +160,7 @@ class SimulatorPlant:
         armed = bool(np.any(u > 0.0))  # disarmed, the flight software commands nothing at all
         self.rotor_thrust_n = u * self.airframe.rotor_max_n
         self.applied = self._alloc @ self.rotor_thrust_n
+        self.battery.drain(float(self.applied[0]), armed, dt_ctrl)
         try:
             self.stream.send(hil.hil_actuator_controls(self.t_us or 0, u, armed, self.lockstep))
         except StreamClosed as e:
@@ -198,7 +200,8 @@ class SimulatorPlant:
         """The simulator's realism is its own (nothing to set here)."""
 
     def apply_params(self, values: dict[str, float]) -> None:
-        """SIM_ROTOR_FMAX: the full thrust the commands are normalised to."""
+        """SIM_ROTOR_FMAX: the full thrust the commands are normalised to; the battery pack's."""
+        self.battery.set_pack(values)
         a = self.airframe
         self.airframe = Airframe(a.kind, a.arm_m, a.yaw_moment_per_thrust_m, values["SIM_ROTOR_FMAX"])
 

@@ -25,7 +25,7 @@ import copy
 import numpy as np
 
 from autopilot.control.mixer import AIRFRAME_QUAD_X, quad_x_allocation
-from autopilot.plant import Airframe, run_periods
+from autopilot.plant import Airframe, Battery, run_periods
 from autopilot.scenario.physical import RigidBodyParams
 
 ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # its own inverse
@@ -115,6 +115,7 @@ class RotorPyPlant:
         self.applied = np.zeros(4)
         self.rotor_thrust_n = np.zeros(4)  # PX4's order, from RotorPy's rotor speeds
         self.steps = 0
+        self.battery = Battery()
         self.reset(x0)
 
     @property
@@ -162,6 +163,7 @@ class RotorPyPlant:
         self.state = self.model.step(self.state, {"cmd_motor_speeds": speeds}, dt_ctrl)
         self.steps += 1
         self._sense(speeds)
+        self.battery.drain(float(self.applied[0]), bool(np.any(f > 0.0)), dt_ctrl)
 
     def run(self, controller, n: int) -> None:
         run_periods(self, controller, n)
@@ -191,7 +193,9 @@ class RotorPyPlant:
             self.check_body(body)
 
     def apply_params(self, values: dict[str, float]) -> None:
-        """The Hummingbird's parameters are RotorPy's own (SIM_* do not apply)."""
+        """The Hummingbird's parameters are RotorPy's own (SIM_* do not apply); the battery pack's
+        are the vehicle's (RotorPy has none)."""
+        self.battery.set_pack(values)
 
     def airspeed_m_s(self) -> float:
         return float(np.linalg.norm(self.x[3:6]))

@@ -17,7 +17,7 @@ import numpy as np
 
 from autopilot.control.controllers import FormationController, SyncController, TrackingController
 from autopilot.control.mixer import AIRFRAME_QUAD_X, AIRFRAME_TORQUE
-from autopilot.plant import Airframe, run_periods
+from autopilot.plant import Airframe, Battery, run_periods
 from autopilot.scenario import Realism
 from autopilot.scenario.physical import QuadXParams, RigidBodyParams, SensorNoiseParams, WindParams, initial_state
 
@@ -51,6 +51,7 @@ class SimPlant:
         self.max_torque_nm = math.inf  # its torque limit (norm)
         self.applied = np.zeros(4)  # the wrench acting (T N, G FRD N m): the accelerometer's input
         self.landed = 0  # in ground contact, supported
+        self.battery = Battery()  # BAT_CAPACITY, BAT_N_CELLS (apply_params)
         self.sample = np.zeros(16)  # the last sensor sample (autopilot.plant layout)
         self._lag_key: tuple = ()
         self._lag_value = 0.0
@@ -85,6 +86,7 @@ class SimPlant:
                                      motor_time_constant_s=p["SIM_MOTOR_TAU"]))
         self.rotors_on = bool(p["SIM_ROTORS"])
         self._params_rotors_on = self.rotors_on
+        self.battery.set_pack(p)
 
     def use_realism(self, realism: Realism | None, body: RigidBodyParams | None = None,
                     physics_rate_hz: float = 1000.0, rigid_body: bool = False,
@@ -160,9 +162,16 @@ class SimPlant:
         before the clock starts)."""
         fused = self._fused.get(type(ctl))
         if fused is None:
-            run_periods(self, ctl, n)
+            run_periods(self, ctl, n)  # (actuate drains the battery period by period)
         else:
             fused(self, ctl, n, dry)
+            if not dry:
+                self._drain(n * ctl.dt_ctrl)
+
+    def _drain(self, dt_s: float) -> None:
+        """The battery over ``dt_s`` s at the thrust acting (the motors on while they push)."""
+        thrust = float(self.applied[0])
+        self.battery.drain(thrust, thrust > 0.0, dt_s)
 
     def idle(self) -> None:
         """Nothing: in process, time moves only when the flight software runs periods."""
@@ -182,6 +191,7 @@ class SimPlant:
                                                   self.max_torque_nm)
             self.applied = np.concatenate([[0.0], tq])
             self.sample = np.concatenate([self.x, np.zeros(3)])
+            self._drain(dt_ctrl)
             return
         wind, drag, noise = self._environment(1, dt_ctrl, False)
         b = self.body
@@ -190,6 +200,7 @@ class SimPlant:
             dt_ctrl, self.n_sub(dt_ctrl), self.rotors_on, self.rotor_thrust_n, self.alloc,
             self.rotors.max_thrust_per_rotor_n, self._lag(dt_ctrl, self.n_sub(dt_ctrl)), self.ground_on, noise[0],
             self.sensors.scales(), self.sensors.gyro_bias, self.applied)
+        self._drain(dt_ctrl)
 
     def _run_tracking(self, ctl: TrackingController, n: int, dry: bool) -> None:
         wind, drag, noise = self._environment(n, ctl.dt_ctrl, dry)
@@ -256,6 +267,7 @@ class SimPlant:
                                               self.n_sub(dt_ctrl))
             self.sample = np.concatenate([self.x, np.zeros(3)])
             self.applied = np.zeros(4)
+            self._drain(n * dt_ctrl)
             return
         for _ in range(n):
             self.actuate(u, dt_ctrl)

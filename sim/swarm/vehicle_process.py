@@ -71,6 +71,7 @@ def build_vehicle(
         from ..plants.rotorpy_plant import RotorPyPlant  # the optional extra, imported only when asked for
 
         plant = RotorPyPlant(initial_state(np.zeros(3)), ground=True)
+        plant.apply_params(p)
         plant.check_body(RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]])))
     else:
         body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
@@ -97,6 +98,7 @@ def _connect_simulator(url: str, p: dict[str, float], home: Home, lockstep: bool
     except ConnectionError as e:
         raise OSError(str(e)) from None
     plant = SimulatorPlant(stream, home, airframe, lockstep)
+    plant.apply_params(p)
     try:
         plant.start()
     except SimulatorLost as e:
