@@ -117,12 +117,16 @@ class Plant(Protocol):
     at rest), ``airframe`` the actuators it takes. :meth:`actuate` holds actuators (4,) over one
     control period of ``dt_ctrl`` s and takes the next sample; :meth:`run` flies a controller for
     ``n`` periods (:func:`run_periods`, or a plant's own compiled loop of the same semantics);
-    ``battery`` the pack's state, drained by the periods flown."""
+    ``battery`` the pack's state, drained by the periods flown; ``crashes`` how many times the
+    simulator has reset the body after a crash (``crash_reason`` the last one's reason): the flight
+    software sees the count change and starts over on the ground."""
 
     airframe: Airframe
     sample: np.ndarray
     landed: int
     battery: Battery
+    crashes: int
+    crash_reason: str
 
     def actuate(self, u: np.ndarray, dt_ctrl: float) -> None: ...
 

@@ -113,6 +113,7 @@ class Vehicle:
             GeofenceFailsafe(self.params, lambda: self.fence_breach(self.x[0:3])),
         ]
         self.sim_t = 0.0
+        self._crashes_seen = plant.crashes
         self._next_failsafe_t = 0.0
         self.cmd = np.zeros(4)
         self.applied = np.zeros(4)
@@ -285,8 +286,11 @@ class Vehicle:
 
     def after_periods(self, n: int, dt: float) -> None:
         """Bookkeeping after ``n`` periods of ``dt`` s (either law): crash check, battery, clock, log."""
-        if not math.isfinite(float(self.x.sum())):  # NaN and inf propagate through a sum
-            self._crash("state became non-finite")
+        if self.plant.crashes != self._crashes_seen:
+            self._crashes_seen = self.plant.crashes
+            self._crashed(self.plant.crash_reason)
+        elif not math.isfinite(float(self.est.sum())):  # NaN and inf propagate through a sum
+            self._estimate_lost()
         self._battery()
         self.sim_t += n * dt
         self.stats.periods += n
@@ -357,13 +361,21 @@ class Vehicle:
         self.ref[0] = self.x[0:3]
         self.aux[:] = 0.0
 
-    def _crash(self, why: str) -> None:
-        self.say(m.MAV_SEVERITY_CRITICAL, f"crash: {why}; vehicle reset to home")
-        home = self.modes.home_ned_m.copy()
-        self.plant.reset(initial_state(home))
-        self.commander.modes = FlightModes(home)
+    def _crashed(self, why: str) -> None:
+        """The simulator reset the body after a crash: the flight starts over, on the ground, disarmed."""
+        self.say(m.MAV_SEVERITY_CRITICAL, f"crash: {why}; the simulator reset the vehicle")
+        self.commander.modes = FlightModes(self.modes.home_ned_m.copy())
         self.member.leave()
         self.begin_flight()
+
+    def _estimate_lost(self) -> None:
+        """A non-finite estimate (an outside simulator's sensors): nothing can fly on it; the motors
+        stop, once, and the reference restarts where the next finite sample puts the vehicle."""
+        if self.modes.armed:
+            ok, text = self.commander.disarm(force=True)
+            self.say(m.MAV_SEVERITY_EMERGENCY, f"estimate non-finite (the simulator's sensors): motors stopped; {text}")
+            self.member.leave()
+        self.aux[:] = 0.0
 
     def _battery(self) -> None:
         """The plant drains its battery; an empty one stops the motors, whatever the failsafes said."""

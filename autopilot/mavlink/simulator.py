@@ -59,6 +59,8 @@ class SimulatorPlant:
         self.applied = np.zeros(4)  # the wrench the commanded rotor thrusts make (T N, G FRD N m)
         self.rotor_thrust_n = np.zeros(4)  # commanded
         self.battery = Battery()  # the protocol carries none: run here, as PX4's SITL runs its own
+        self.crashes = 0  # an outside simulator's crashes and resets are its own business
+        self.crash_reason = ""
         self._alloc = quad_x_allocation(rotors.arm_m, rotors.yaw_moment_per_thrust_m)
         self.t_us: int | None = None  # the newest HIL_SENSOR's time stamp
         self.t0_us: int | None = None  # the first one's

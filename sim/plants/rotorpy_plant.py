@@ -21,12 +21,13 @@ Conventions converted here and nowhere else (docs/research/simulator-boundary.md
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 
 from autopilot.control.mixer import AIRFRAME_QUAD_X, quad_x_allocation
 from autopilot.plant import Airframe, Battery, run_periods
-from autopilot.scenario.physical import RigidBodyParams
+from autopilot.scenario.physical import RigidBodyParams, initial_state
 
 ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # its own inverse
 FLU_FRD = np.diag([1.0, -1.0, -1.0])  # its own inverse
@@ -116,6 +117,8 @@ class RotorPyPlant:
         self.rotor_thrust_n = np.zeros(4)  # PX4's order, from RotorPy's rotor speeds
         self.steps = 0
         self.battery = Battery()
+        self.crashes = 0  # resets after a crash (Plant.crashes)
+        self.crash_reason = ""
         self.reset(x0)
 
     @property
@@ -139,6 +142,7 @@ class RotorPyPlant:
         """Put the body at ``x`` (13,): on the ground with its rotors stopped, or in the air with
         them at hover speed (``hover`` None: whichever ``x`` is)."""
         x = np.asarray(x, float)
+        self.spawn_ned_m = np.array([x[0], x[1], max(0.0, x[2])])
         airborne = x[2] < 0.0 if hover is None else hover
         speeds = np.full(4, self.hover_speed_rad_s if airborne else 0.0)
         self.state = state_from_ned(x, speeds)
@@ -158,12 +162,24 @@ class RotorPyPlant:
 
     def actuate(self, u: np.ndarray, dt_ctrl: float) -> None:
         """RotorPy's step of ``dt_ctrl`` s with the rotor speeds for thrusts ``u`` (4,) (0..1, PX4's order)."""
-        f = np.clip(np.asarray(u, float), 0.0, 1.0) * self.rotor_max_n
+        u = np.asarray(u, float)
+        if not math.isfinite(float(u.sum())):  # RotorPy's integrator is not given NaN
+            self.crash("a non-finite actuator command")
+            return
+        f = np.clip(u, 0.0, 1.0) * self.rotor_max_n
         speeds = np.sqrt(f[ROTORPY_FROM_PX4] / self.k_eta)
         self.state = self.model.step(self.state, {"cmd_motor_speeds": speeds}, dt_ctrl)
         self.steps += 1
         self._sense(speeds)
         self.battery.drain(float(self.applied[0]), bool(np.any(f > 0.0)), dt_ctrl)
+        if not math.isfinite(float(self.x.sum())):
+            self.crash("the body's state became non-finite")
+
+    def crash(self, why: str) -> None:
+        """Reset the body to rest on the ground below its spawn point and count the crash."""
+        self.crashes += 1
+        self.crash_reason = why
+        self.reset(initial_state(self.spawn_ned_m))
 
     def run(self, controller, n: int) -> None:
         run_periods(self, controller, n)

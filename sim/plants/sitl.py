@@ -52,6 +52,9 @@ class SimPlant:
         self.applied = np.zeros(4)  # the wrench acting (T N, G FRD N m): the accelerometer's input
         self.landed = 0  # in ground contact, supported
         self.battery = Battery()  # BAT_CAPACITY, BAT_N_CELLS (apply_params)
+        self.crashes = 0  # the simulator's resets after a crash (Plant.crashes)
+        self.crash_reason = ""
+        self.spawn_ned_m = np.zeros(3)  # where a crash puts the body back: the ground below its last reset
         self.sample = np.zeros(16)  # the last sensor sample (autopilot.plant layout)
         self._lag_key: tuple = ()
         self._lag_value = 0.0
@@ -120,9 +123,11 @@ class SimPlant:
         """Put the body at state ``x`` (13,), its motors at rest (``hover``: holding its weight, a
         body spawned in flight), and sample its sensors there."""
         self.x = np.array(x, float)
+        self.spawn_ned_m = np.array([self.x[0], self.x[1], max(0.0, self.x[2])])
         self.applied = np.zeros(4)
         self.landed = int(self.x[2] >= 0.0)  # placed on the ground (down = 0) or in the air
         b = self.body
+        self.rotor_thrust_n[:] = 0.0
         if hover:
             self.applied[0] = b.mass_kg * b.gravity_m_s2
             self.rotor_thrust_n[:] = self.applied[0] / 4
@@ -166,12 +171,23 @@ class SimPlant:
         else:
             fused(self, ctl, n, dry)
             if not dry:
-                self._drain(n * ctl.dt_ctrl)
+                self._after(n * ctl.dt_ctrl)
 
-    def _drain(self, dt_s: float) -> None:
-        """The battery over ``dt_s`` s at the thrust acting (the motors on while they push)."""
+    def _after(self, dt_s: float) -> None:
+        """After ``dt_s`` s flown: the battery drained at the thrust acting (the motors on while they
+        push), and a body whose state is no longer finite (a law or a command that blew it up)
+        crashed: put back at rest on the ground below its spawn point, as a simulator resets its
+        model, and counted (:attr:`crashes`) for the flight software to see."""
         thrust = float(self.applied[0])
         self.battery.drain(thrust, thrust > 0.0, dt_s)
+        if not math.isfinite(float(self.x.sum())):  # NaN and inf propagate through a sum
+            self.crash("the body's state became non-finite")
+
+    def crash(self, why: str) -> None:
+        """Reset the body to rest on the ground below its spawn point and count the crash."""
+        self.crashes += 1
+        self.crash_reason = why
+        self.reset(initial_state(self.spawn_ned_m))
 
     def idle(self) -> None:
         """Nothing: in process, time moves only when the flight software runs periods."""
@@ -191,7 +207,7 @@ class SimPlant:
                                                   self.max_torque_nm)
             self.applied = np.concatenate([[0.0], tq])
             self.sample = np.concatenate([self.x, np.zeros(3)])
-            self._drain(dt_ctrl)
+            self._after(dt_ctrl)
             return
         wind, drag, noise = self._environment(1, dt_ctrl, False)
         b = self.body
@@ -200,7 +216,7 @@ class SimPlant:
             dt_ctrl, self.n_sub(dt_ctrl), self.rotors_on, self.rotor_thrust_n, self.alloc,
             self.rotors.max_thrust_per_rotor_n, self._lag(dt_ctrl, self.n_sub(dt_ctrl)), self.ground_on, noise[0],
             self.sensors.scales(), self.sensors.gyro_bias, self.applied)
-        self._drain(dt_ctrl)
+        self._after(dt_ctrl)
 
     def _run_tracking(self, ctl: TrackingController, n: int, dry: bool) -> None:
         wind, drag, noise = self._environment(n, ctl.dt_ctrl, dry)
@@ -267,7 +283,7 @@ class SimPlant:
                                               self.n_sub(dt_ctrl))
             self.sample = np.concatenate([self.x, np.zeros(3)])
             self.applied = np.zeros(4)
-            self._drain(n * dt_ctrl)
+            self._after(n * dt_ctrl)
             return
         for _ in range(n):
             self.actuate(u, dt_ctrl)

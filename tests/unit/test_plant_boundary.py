@@ -74,3 +74,33 @@ def test_the_plant_interface_carries_no_law_gain_or_neighbour():
                 continue
             params = inspect.signature(fn).parameters
             assert not [p for p in params if any(w in p for w in words)], (cls.__name__, name, list(params))
+
+
+def test_a_crash_is_the_simulators_it_resets_the_body_and_the_flight_software_starts_over(make_vehicle):
+    # the plant: a state blown up (a law gone wrong) is put back at rest below its spawn point
+    plant = _plant()
+    plant.reset(initial_state(np.array([3.0, -4.0, -10.0])), hover=True)
+    plant.x[3] = np.nan
+    plant.actuate(np.array([plant.body.mass_kg * plant.body.gravity_m_s2, 0, 0, 0]), 0.004)
+    assert plant.crashes == 1 and "non-finite" in plant.crash_reason
+    assert np.array_equal(plant.x, initial_state(np.array([3.0, -4.0, 0.0]))) and plant.landed
+    assert np.all(np.isfinite(plant.sample))
+    # the flight software sees the count change: the flight starts over, disarmed on the ground
+    v = make_vehicle(SIM_NOISE=0)
+    assert v.modes.arm(True)[0] and v.modes.takeoff(v.x[0:3], 3.0)[0]
+    v.begin_flight()
+    for _ in range(20):  # 2 s
+        v.control_batch(100)
+    assert v.est[2] < -1.0 and v.modes.flying
+    v.plant.x[7] = np.inf
+    v.control_batch(5)
+    assert v.plant.crashes == 1 and not v.modes.armed and v.modes.landed
+    assert any("crash: the body's state became non-finite; the simulator reset the vehicle" in t
+               for _, t in v.statustexts)
+    assert np.all(np.isfinite(v.est)) and np.all(np.isfinite(v.aux)) and np.all(v.ref[0] == v.est[0:3])
+    # and it flies again
+    assert v.modes.arm(True)[0] and v.modes.takeoff(v.x[0:3], 3.0)[0]
+    v.begin_flight()
+    for _ in range(20):
+        v.control_batch(100)
+    assert v.est[2] < -1.0 and v.plant.crashes == 1

@@ -52,3 +52,13 @@ def test_a_law_for_another_body_is_refused():
     with pytest.raises(ValueError, match="Hummingbird"):
         plant.check_body(RigidBodyParams(3.0, np.diag([0.13, 0.13, 0.04])))
     assert plant.landed == 1 and plant.sample[15] == pytest.approx(-9.81)
+
+
+def test_a_non_finite_command_is_a_crash_reset_below_the_spawn_point():
+    plant = RotorPyPlant(initial_state(np.array([1.0, 2.0, -5.0])))
+    plant.actuate(np.full(4, 0.4), 0.004)
+    plant.actuate(np.array([0.4, np.nan, 0.4, 0.4]), 0.004)
+    assert plant.crashes == 1 and "non-finite" in plant.crash_reason
+    assert np.allclose(plant.x, initial_state(np.array([1.0, 2.0, 0.0])), atol=1e-12) and plant.landed
+    plant.actuate(np.zeros(4), 0.004)
+    assert np.all(np.isfinite(plant.sample)) and plant.crashes == 1
