@@ -87,7 +87,7 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
             # before the start: neighbours get our initial values
             if in_form and bus is not None and now >= next_hello:
                 next_hello = now + 0.05
-                v.say_hello()
+                v.formation.say_hello()
             if bus is not None:
                 bus.drain(v.speed, v.sim_t)
         elif in_form:
@@ -218,7 +218,7 @@ def run_lockstep(v: Vehicle, timeout_s: float = 30.0) -> None:
             if not started and now >= next_ready:
                 # initial values for the neighbours, and "ready" for the clock, until the first GO
                 next_ready = now + 0.05
-                v.say_hello()
+                v.formation.say_hello()
                 if all(nb.newest_raw >= 0.0 for nb in bus.neighbours.values()):
                     done_pub.put(lockstep.encode_done(0, v.sysid, key))
             while go:

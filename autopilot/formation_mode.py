@@ -144,7 +144,7 @@ class FormationMode:
             return  # a failsafe took the vehicle out of formation
         step = self.v.member.periods(self.v.plant, n, self.v.sim_t, self.v.aux, self.v.speed, time.time(), newest_s,
                                    self.v.current_mixer())
-        self.v.aux, self.v.cmd, self.v.applied, self.v.margin = step.aux, step.cmd, step.applied, step.margin
+        self.v.aux, self.v.cmd, self.v.actuators, self.v.margin = step.aux, step.cmd, step.actuators, step.margin
         self.v.after_periods(n, self.v.member.dt_ctrl)
         if self.v.member.abandoned() and math.isinf(newest_s) and not self.v.rigid_body:
             # (lockstep waits for its neighbours instead; a rigid body flies on with the links it has)

@@ -17,20 +17,17 @@ from __future__ import annotations
 
 import gc
 import hashlib
-import json
 import math
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from autopilot.control import conditions as cond
 from autopilot.control.controllers import TrackingController
-from autopilot.control.jit import cache_counts
 from autopilot.control.laws import LAWS
-from autopilot.control.mixer import Mixer
+from autopilot.control.mixer import Mixer, rotor_outputs_n
 from autopilot.control.packed import AUX_ROWS, pack_gains
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
@@ -41,11 +38,12 @@ from .flight.commander import Commander
 from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe
 from .flight.flight_log import FlightLog
 from .flight.geofence import Fence
-from .flight.member import BusEndpoints, FormationMember
+from .flight.member import FormationMember
 from .flight.modes import FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore, gain_param
 from .flight.prearm import tracking_checks
 from .formation_mode import FormationMode
+from .loop_stats import LoopStats, loop_report, write_loop_stats
 from .mavlink import streams
 from .mavlink.formation import FormationServer
 from .mavlink.ftp import FtpServer
@@ -60,24 +58,6 @@ from .navigator import Navigator
 
 PHYSICS_RATE_HZ = 1000.0
 FAILSAFE_PERIOD_S = 0.05  # the failsafes are checked this often (sim s)
-
-@dataclass
-class LoopStats:
-    """Wall-clock behaviour of the loop, for telemetry and the benchmark."""
-
-    wakes: int = 0
-    periods: int = 0
-    slips: int = 0  # batches that could not catch up with the wall clock
-    busy_s: float = 0.0
-    lateness_ms: list[float] | None = None  # wake lateness samples (bounded ring)
-
-    def add_lateness(self, ms: float) -> None:
-        if self.lateness_ms is None:
-            self.lateness_ms = []
-        if len(self.lateness_ms) >= 20000:
-            del self.lateness_ms[:10000]
-        self.lateness_ms.append(ms)
-
 
 class Vehicle:
     """One simulated VTOL and its autopilot."""
@@ -116,7 +96,7 @@ class Vehicle:
         self._crashes_seen = plant.crashes
         self._next_failsafe_t = 0.0
         self.cmd = np.zeros(4)
-        self.applied = np.zeros(4)
+        self.actuators = np.zeros(4)  # the last actuator command sent (the plant's Airframe layout)
         self.margin = math.inf
         self.rotor_saturated = False
         self._airframe = None
@@ -126,7 +106,7 @@ class Vehicle:
         self.navigator = Navigator(self.links[0].mav, self.home, self.params, lambda: self.modes,
                                    lambda: self.x[0:3], self._mode_event)
         self.mission = self.navigator.mission
-        self._t_start = time.monotonic()
+        self.started_s = time.monotonic()
         self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
         self.metadata = ComponentMetadata()
         self.ftp = FtpServer(self.metadata.file)
@@ -263,7 +243,7 @@ class Vehicle:
         if self.rigid_body:
             self.plant.hold(np.zeros(4), n, self.dt_ctrl)
             self.cmd = np.zeros(4)
-            self.applied = np.zeros(4)
+            self.actuators = np.zeros(4)
             self.after_periods(n, self.dt_ctrl)
             return
         self.mode_logic()
@@ -274,7 +254,7 @@ class Vehicle:
         ctl.idle_thrust_n = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
         ctl.aux, ctl.ref, ctl.limits, ctl.mixer = self.aux, self.ref, self.limits_arr, self.current_mixer()
         self.plant.run(ctl, n)
-        self.aux, self.ref, self.cmd, self.applied = ctl.aux, ctl.ref, ctl.cmd, self.plant.applied
+        self.aux, self.ref, self.cmd, self.actuators = ctl.aux, ctl.ref, ctl.cmd, ctl.u
         if flying:
             self.margin = ctl.margin
         elif not fm.landed and not fm.armed and self.plant.landed:
@@ -322,14 +302,13 @@ class Vehicle:
     def _write_log_row(self) -> None:
         fm = self.modes
         self.flight_log.row(self.sim_t, fm.mode.value, fm.armed, fm.landed, self.x, self.ref, self.cmd,
-                            float(self.applied[0]), self.margin)
+                            float(self.rotor_outputs_n().sum()), self.margin)
 
-    # ------------------------------------------------------------------------------ formation (the mode's)
-    def setup_formation(self, scn, vehicle_id: int, endpoints: BusEndpoints | None = None,
-                        epoch: float | None = None, start: str = "air") -> None:
-        """See :meth:`autopilot.formation_mode.FormationMode.setup_formation`."""
-        self.formation.setup_formation(scn, vehicle_id, endpoints, epoch, start)
+    def rotor_outputs_n(self) -> np.ndarray:
+        """Each rotor's thrust (4,) N the last actuator command asked for (ACTUATOR_OUTPUT_STATUS)."""
+        return rotor_outputs_n(self.current_mixer(), self.actuators)
 
+    # -------------------------------------------------------------------- formation (the mode's: self.formation)
     def engage_formation(self, t0: float | None = None, aux: np.ndarray | None = None) -> tuple[bool, str]:
         return self.formation.engage(t0, aux)
 
@@ -338,15 +317,6 @@ class Vehicle:
 
     def formation_batch(self, n: int, newest_s: float = math.inf) -> None:
         self.formation.batch(n, newest_s)
-
-    def say_hello(self) -> None:
-        self.formation.say_hello()
-
-    def fly_uploaded(self, version: int, scn, text: str | None = None, resumed: bool = False) -> None:
-        self.formation.fly_uploaded(version, scn, text, resumed)
-
-    def resume_formation(self) -> str | None:
-        return self.formation.resume()
 
     def place_at_home(self, pos_ned_m: np.ndarray) -> None:
         """On the ground at ``pos_ned_m`` (the swarm's frame), which becomes home (RTL, HOME_POSITION)."""
@@ -462,36 +432,11 @@ class Vehicle:
         self.stop_requested = True
 
     def loop_report(self) -> dict:
-        """Wall-clock behaviour of the loop so far (for the benchmark and the log directory)."""
-        lat = np.array(self.stats.lateness_ms or [0.0])
-        wall = max(1e-9, time.monotonic() - self._t_start)
-        kernels = cache_counts()
-        return {
-            "sysid": self.sysid, "control_rate_hz": self.ctrl_rate, "speed": self.speed, "sim_time_s": self.sim_t,
-            "wall_time_s": wall, "wakes": self.stats.wakes, "periods": self.stats.periods, "slips": self.stats.slips,
-            "wake_lateness_ms_p50": float(np.percentile(lat, 50)),
-            "wake_lateness_ms_p99": float(np.percentile(lat, 99)),
-            "wake_lateness_ms_max": float(lat.max()), "busy_fraction": self.stats.busy_s / wall,
-            "rx_bad": sum(ln.stats.rx_bad for ln in self.links),
-            "rx_unknown": sum(ln.stats.rx_unknown for ln in self.links),
-            "rx_refused_signing": sum(ln.stats.rx_refused_signing for ln in self.links),
-            "signing": {ln.name: ln.signing.stats.__dict__ for ln in self.links if ln.signing is not None},
-            "rejected_setpoints": self.rejected_setpoints, "loop_faults": self.loop_faults,
-            "bus": self.member.report(),
-            # compiled-kernel specialisations this process (and, forked, its zygote) took from the
-            # disk cache and compiled itself (autopilot.control.jit)
-            "kernels_loaded": kernels[0], "kernels_compiled": kernels[1],
-        }
+        """Wall-clock behaviour of the loop so far (:func:`autopilot.loop_stats.loop_report`)."""
+        return loop_report(self)
 
     def close(self) -> None:
-        report = self.loop_report()
-        try:
-            self.state_dir.mkdir(parents=True, exist_ok=True)
-            tmp = self.state_dir / "loop_stats.json.tmp"
-            tmp.write_text(json.dumps(report, indent=1))
-            tmp.replace(self.state_dir / "loop_stats.json")
-        except OSError:
-            pass
+        write_loop_stats(self.state_dir, self.loop_report())
         for link in self.links:
             link.close()
         self.plant.close()
@@ -502,7 +447,7 @@ class Vehicle:
     # ------------------------------------------------------------------------------ telemetry
     def load_fraction(self) -> float:
         """Share of wall time the loop has been busy since the start (SYS_STATUS load)."""
-        return self.stats.busy_s / max(1e-9, time.monotonic() - self._t_start)
+        return self.stats.busy_s / max(1e-9, time.monotonic() - self.started_s)
 
     # ------------------------------------------------------------------------------ MAVLink (the server's)
     def send_streams(self, t: float | None = None) -> None:
@@ -516,17 +461,8 @@ class Vehicle:
         """Message ``msg_id`` for this vehicle's state as ``link`` would send it (None: none)."""
         return streams.encode(self, link.mav, msg_id)
 
-    def ack(self, link: MavLink, msg, command: int, result: int, text: str = "") -> None:
-        self.server.ack(link, msg, command, result, text)
-
     def handle(self, msg, link: MavLink, now: float) -> None:
         self.server.handle(msg, link, now)
-
-    def enable_signing(self, key: SigningKey | None, links: tuple[str, ...] = ("gcs", "api")) -> None:
-        self.server.enable_signing(key, links)
-
-    def reply_message(self, link: MavLink, msg_id: int, args: tuple = ()):
-        return self.server.reply_message(link, msg_id, args)
 
     def _param_changed(self, name: str) -> None:
         """A parameter was set: apply it where it acts."""

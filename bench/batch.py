@@ -32,7 +32,8 @@ from autopilot.control.types import Neighbours  # noqa: E402
 from autopilot.control.vec import mat3  # noqa: E402
 from autopilot.scenario import load_scenario  # noqa: E402
 from sim.physics.rigid_body import rk4_tuple  # noqa: E402
-from sim.runners.batch import BatchRunner, generate  # noqa: E402
+from sim.runners.batch import BatchRunner  # noqa: E402
+from sim.runners.generate import generate  # noqa: E402
 
 SECONDS = {4: 40.0, 100: 10.0, 1000: 3.0, 10000: 0.5}
 

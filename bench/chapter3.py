@@ -30,7 +30,7 @@ from proc import emit, save  # noqa: E402
 from autopilot.control import attitude_sync as sync  # noqa: E402
 from autopilot.control.types import Estimate  # noqa: E402
 from autopilot.scenario import builtin_path, parse_scenario  # noqa: E402
-from sim.runners.batch import generate  # noqa: E402
+from sim.runners.generate import generate  # noqa: E402
 from sim.runners.sync_runner import AttitudeRunner  # noqa: E402
 
 NAMES = ("thesis-3.1", "thesis-3.2", "thesis-3.3", "thesis-3.4", "thesis-3.5")

@@ -31,7 +31,7 @@ from proc import host_reference_s  # noqa: E402
 BENCHES = {
     "scenario": ("scenario.py", [], ["--repeat", "1"]),
     "batch": ("batch.py", ["--sizes", "4,100,1000,10000"], ["--sizes", "4,100,1000"]),
-    "vehicle": ("vehicle.py", ["--sizes", "1,4,8,16,24,32"], ["--sizes", "4,16", "--window", "5"]),
+    "vehicle": ("fleet.py", ["--sizes", "1,4,8,16,24,32"], ["--sizes", "4,16", "--window", "5"]),
     "memory": ("memory.py", ["--sizes", "16"], ["--sizes", "16", "--window", "5"]),
     "bus": ("bus.py", ["--sizes", "4,16"], ["--sizes", "4,16", "--seconds", "10", "--no-floor"]),
     "gcs": ("gcs.py", ["--sizes", "4,16"], ["--sizes", "4,16", "--repeat", "2"]),
@@ -45,7 +45,7 @@ def _load(path: Path):
     if not path.is_file():
         return []
     data = json.loads(path.read_text())
-    if isinstance(data, dict) and "runs" in data:  # bench/vehicle.py: {"largest_fleet_in_real_time", "runs"}
+    if isinstance(data, dict) and "runs" in data:  # bench/fleet.py: {"largest_fleet_in_real_time", "runs"}
         data = data["runs"]
     return data if isinstance(data, list) else [data]
 

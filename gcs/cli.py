@@ -28,65 +28,6 @@ import threading
 import time
 from pathlib import Path
 
-from autopilot.mavlink.params_protocol import from_wire
-
-
-def _cmd_formation_check(args: argparse.Namespace) -> int:
-    from rich.console import Console
-    from rich.table import Table
-
-    from autopilot.scenario import ScenarioError, load_scenario
-
-    console = Console()
-    try:
-        scn = load_scenario(args.file)
-    except ScenarioError as e:
-        console.print(f"[red]invalid:[/] {e}")
-        return 2
-    if args.json:
-        passed = all(v.passed for v in scn.verdicts)
-        print(json.dumps({"file": args.file, "law": scn.law.name, "passed": passed,
-                          "conditions": [v.as_dict() for v in scn.verdicts],
-                          "suggested_gains": None if passed else {k: v for k, (v, _) in _suggest(args.file).items()}},
-                         indent=2))
-    else:
-        table = Table(title=f"{args.file}: law {scn.law.name} {scn.law.equations}, {scn.n} vehicle(s)")
-        table.add_column("condition")
-        table.add_column("equation")
-        table.add_column("result")
-        table.add_column("detail")
-        for v in scn.verdicts:
-            table.add_row(v.name, v.equation, "[green]pass[/]" if v.passed else "[red]FAIL[/]", v.detail)
-        console.print(table)
-    bad = [v for v in scn.verdicts if not v.passed]
-    if bad and not args.json:
-        console.print(f"[red]{len(bad)} condition(s) fail[/]")
-        sug = _suggest(args.file)
-        if sug:
-            console.print("nearest gains that pass: " + ", ".join(f"{k} = {v:.6g} (was {g0:g})" for k, (v, g0)
-                                                                 in sug.items()))
-        else:
-            console.print("no gain change found near these that makes every condition pass (a search by "
-                          "factors of the file's gains: the failures may not be about gains)")
-    return 1 if bad else 0
-
-
-def _suggest(file: str) -> dict[str, tuple[float, float]]:
-    """The changed gains of the nearest passing set: name -> (suggested, file's)."""
-    import yaml
-
-    from autopilot.scenario import builtin_path
-
-    from .suggest import suggest_gains
-
-    path = builtin_path(file) or Path(file)
-    data = yaml.safe_load(path.read_text())
-    g = suggest_gains(data, source=str(path))
-    if not g:
-        return {}
-    g0 = data["formation"]["gains"]
-    return {k: (v, float(g0[k])) for k, v in g.items() if abs(v - float(g0[k])) > 1e-9 * max(1.0, abs(v))}
-
 
 def _link(args: argparse.Namespace, recorder=None):
     from .link import GroundLink
@@ -243,76 +184,17 @@ def _cmd_goto(args: argparse.Namespace) -> int:
         link.close()
 
 
-def _param_read_all(link, sysid: int, timeout_s: float, retries: int) -> dict[str, float]:
-    values: dict[str, float] = {}
-    count = {"n": None}
-
-    def on_msg(msg) -> None:
-        if msg.get_type() == "PARAM_VALUE" and msg.get_srcSystem() == sysid:
-            values[msg.param_id] = from_wire(msg.param_value, msg.param_type)
-            count["n"] = msg.param_count
-
-    link.add_handler(on_msg)
-    try:
-        link.send(sysid, link.mav.param_request_list_encode(sysid, 1))
-        for _ in range(retries + 1):
-            end = time.monotonic() + timeout_s
-            while time.monotonic() < end and (count["n"] is None or len(values) < count["n"]):
-                link.poll(0.02)
-            if count["n"] is not None and len(values) >= count["n"]:
-                break
-            link.send(sysid, link.mav.param_request_list_encode(sysid, 1))
-    finally:
-        link.remove_handler(on_msg)
-    return values
-
-
-def _param_exchange(link, sysid: int, name: str, value: float | None, timeout_s: float,
-                    retries: int) -> tuple[float | None, str]:
-    """PARAM_REQUEST_READ (value None) or PARAM_SET; the vehicle's PARAM_VALUE and any STATUSTEXT."""
-    from autopilot.dialect import vtol_formation as m
-
-    got: dict[str, float] = {}
-    text = {"t": ""}
-
-    def on_msg(msg) -> None:
-        if msg.get_srcSystem() != sysid:
-            return
-        if msg.get_type() == "PARAM_VALUE" and msg.param_id == name:
-            got["v"] = from_wire(msg.param_value, msg.param_type)
-        elif msg.get_type() == "STATUSTEXT" and name in msg.text:
-            text["t"] = msg.text
-
-    link.add_handler(on_msg)
-    try:
-        for _ in range(retries):
-            if value is None:
-                link.send(sysid, link.mav.param_request_read_encode(sysid, 1, name.encode(), -1))
-            else:
-                link.send(sysid, link.mav.param_set_encode(sysid, 1, name.encode(), value, m.MAV_PARAM_TYPE_REAL32))
-            end = time.monotonic() + timeout_s
-            while "v" not in got and time.monotonic() < end:
-                link.poll(0.02)
-            if "v" in got:
-                # a refusal's STATUSTEXT may come just after the echo
-                end = time.monotonic() + 0.1
-                while not text["t"] and time.monotonic() < end:
-                    link.poll(0.02)
-                break
-    finally:
-        link.remove_handler(on_msg)
-    return got.get("v"), text["t"]
-
-
 def _cmd_param(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
+
+    from .params import exchange, read_all
 
     link = _link(args)
     try:
         ids = _targets(link, args)
         if args.action == "list":
-            tables = {s: _param_read_all(link, s, args.timeout, args.retries) for s in ids}
+            tables = {s: read_all(link, s, args.timeout, args.retries) for s in ids}
             if args.json:
                 print(json.dumps({str(s): v for s, v in tables.items()}, indent=1))
             else:
@@ -328,11 +210,11 @@ def _cmd_param(args: argparse.Namespace) -> int:
         ok = True
         for s in ids:
             if args.action == "get":
-                v, _ = _param_exchange(link, s, args.name, None, args.timeout, args.retries)
+                v, _ = exchange(link, s, args.name, None, args.timeout, args.retries)
                 ok &= v is not None
                 print(f"vehicle {s}: {args.name} = {'no answer' if v is None else f'{v:g}'}")
             else:
-                v, why = _param_exchange(link, s, args.name, args.value, args.timeout, args.retries)
+                v, why = exchange(link, s, args.name, args.value, args.timeout, args.retries)
                 if v is None:
                     ok = False
                     print(f"vehicle {s}: {args.name} no answer")
@@ -380,6 +262,7 @@ def _cmd_formation_upload(args: argparse.Namespace) -> int:
     from autopilot.scenario import ScenarioError, load_scenario
     from autopilot.scenario.files import upload_text
 
+    from .check import suggested_changes
     from .formation import upload
 
     try:
@@ -391,7 +274,7 @@ def _cmd_formation_upload(args: argparse.Namespace) -> int:
     if bad:
         for v in bad:
             print(f"refused, nothing uploaded: {v.equation}: {v.detail}")
-        sug = _suggest(args.file)
+        sug = suggested_changes(args.file)
         if sug:
             print("nearest gains that pass: " + ", ".join(f"{k} = {v:.4g} (was {g0:g})" for k, (v, g0) in sug.items()))
         return 2
@@ -610,7 +493,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "signing":
         return _cmd_signing(args)
     if args.command == "formation" and args.action == "check":
-        return _cmd_formation_check(args)
+        from .check import cmd_formation_check
+
+        return cmd_formation_check(args)
     if args.command == "formation" and args.action == "upload":
         return _cmd_formation_upload(args)
     if args.command == "formation" and args.action in ("start", "stop"):

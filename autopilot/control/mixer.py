@@ -64,6 +64,18 @@ def ideal() -> Mixer:
     return Mixer(AIRFRAME_IDEAL, np.eye(4), 1.0)
 
 
+def rotor_outputs_n(mixer: Mixer, u: np.ndarray) -> np.ndarray:
+    """Each rotor's thrust (4,) N that the actuators ``u`` (4,) command (PX4's actuator outputs):
+    the quad-X's normalised commands times full thrust, the ideal airframe's thrust shared by
+    four rotors, none for Chapter 3's torque-actuated body."""
+    u = np.asarray(u, float)
+    if mixer.airframe == AIRFRAME_QUAD_X:
+        return u * mixer.rotor_max_n
+    if mixer.airframe == AIRFRAME_IDEAL:
+        return np.full(4, max(0.0, float(u[0])) / 4.0)
+    return np.zeros(4)
+
+
 @njit
 def _rotor(inverse: np.ndarray, i: int, thrust_n: float, w1: float, w2: float, w3: float, rotor_max_n: float):
     """Rotor i's normalised command for the wrench, clipped to 0..1, and whether it was clipped."""

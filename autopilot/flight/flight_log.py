@@ -52,7 +52,8 @@ class FlightLog:
     def row(self, sim_t: float, mode: str, armed: bool, landed: bool, x: np.ndarray, ref: np.ndarray,
             cmd: np.ndarray, thrust_n: float, margin: float) -> None:
         """A row, if LOG_PERIOD_S of sim time passed since the last: ``x`` (13,) the estimate,
-        ``ref`` (5, 3) the reference, ``cmd`` (4,) [T N, G FRD N m], the thrust acting (N)."""
+        ``ref`` (5, 3) the reference, ``cmd`` (4,) [T N, G FRD N m], the thrust the actuators
+        command (N, after the mixer's limits)."""
         if self._rows is None or sim_t < self._next_t:
             return
         self._next_t = sim_t + LOG_PERIOD_S

@@ -109,11 +109,12 @@ def attitude_links(scn, index: int) -> tuple[list[tuple[int, float, float]], Att
 
 class FormationStep(NamedTuple):
     """What :meth:`FormationMember.periods` returns: the law's states, the command (4,) [T N, G FRD
-    N m], the wrench acting (4,), the smallest extraction margin, the values published (n, d)."""
+    N m], the actuators commanded (4,) in the plant's Airframe layout, the smallest extraction
+    margin, the values published (n, d)."""
 
     aux: np.ndarray
     cmd: np.ndarray
-    applied: np.ndarray
+    actuators: np.ndarray
     margin: float
     msgs: np.ndarray
 
@@ -347,7 +348,7 @@ class FormationMember:
         ctl.weight, ctl.nb_msgs = self.neighbour_inputs(ts, newest_s)
         ctl.aux, ctl.mixer = aux, mixer
         plant.run(ctl, n)
-        step = FormationStep(ctl.aux, ctl.cmd, plant.applied.copy(), ctl.margin, ctl.msgs)
+        step = FormationStep(ctl.aux, ctl.cmd, ctl.u.copy(), ctl.margin, ctl.msgs)
         self.bus.publish(ts, step.msgs)
         self.update_links(float(ts[-1]), wall_now, newest_s)
         return step
@@ -370,7 +371,7 @@ class FormationMember:
         self.sync_error_rad = step.sync_error_rad
         self.bus.publish(ts, step.msgs)
         self.update_links(float(ts[-1]), wall_now, newest_s)
-        return FormationStep(ctl.aux, ctl.cmd, plant.applied.copy(), math.inf, ctl.msgs)
+        return FormationStep(ctl.aux, ctl.cmd, ctl.cmd.copy(), math.inf, ctl.msgs)
 
     def update_links(self, sim_t: float, wall_now: float, newest_s: float = math.inf) -> None:
         """Each link's state at sim time ``sim_t`` and wall time ``wall_now`` (s since the epoch, the

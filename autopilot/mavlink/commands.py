@@ -220,7 +220,7 @@ def handle_message_interval(v: VehicleView, a: CommandArgs, link) -> Reply:
 @command(m.MAV_CMD_REQUEST_MESSAGE)
 def handle_request_message(v: VehicleView, a: CommandArgs, link) -> Reply:
     mid = int(a.p[0]) if math.isfinite(a.p[0]) else -1
-    out = v.reply_message(link, mid, a.p[1:]) if mid >= 0 else None
+    out = v.server.reply_message(link, mid, a.p[1:]) if mid >= 0 else None
     if out is None:
         return Reply(m.MAV_RESULT_DENIED)
     return Reply(m.MAV_RESULT_ACCEPTED, then=out if isinstance(out, list) else [out])

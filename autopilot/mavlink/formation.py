@@ -56,7 +56,7 @@ class FormationServer:
                 result, why = rx.commit(version)
                 if result == m.FORMATION_RESULT_ACCEPTED and (member.config is None or member.version != version):
                     try:
-                        v.fly_uploaded(*rx.active)
+                        v.formation.fly_uploaded(*rx.active)
                     except (ValueError, OSError) as e:
                         rx.active = None
                         result, why = m.FORMATION_RESULT_INVALID, str(e)

@@ -207,9 +207,6 @@ class SimulatorPlant:
         a = self.airframe
         self.airframe = Airframe(a.kind, a.arm_m, a.yaw_moment_per_thrust_m, values["SIM_ROTOR_FMAX"])
 
-    def airspeed_m_s(self) -> float:
-        """No air data in the protocol's sensors: the ground speed (no wind known)."""
-        return float(np.linalg.norm(self.sample[3:6]))
 
     def close(self) -> None:
         self.stream.close()

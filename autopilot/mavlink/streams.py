@@ -179,8 +179,11 @@ def vfr_hud(v: VehicleView, mav: m.MAVLink):
     x = v.x
     _lat, _lon, alt = v.home.to_geodetic(*x[0:3])
     hdg = int(math.degrees(euler_from_quat(x[6:10])[2]) % 360.0)
-    thr = int(min(100, max(0, 100 * v.applied[0] / max(1e-6, 4 * v.params["SIM_ROTOR_FMAX"]))))
-    return mav.vfr_hud_encode(v.plant.airspeed_m_s(), math.hypot(x[3], x[4]), hdg, thr, alt, -x[5])
+    # throttle: the rotors' commanded thrust over their full thrust (0 disarmed, as PX4); airspeed:
+    # no airspeed sensor, so the estimate's speed (PX4's ground-minus-wind source with no wind estimate)
+    full = 4.0 * v.plant.airframe.rotor_max_n
+    thr = int(min(100, max(0, round(100 * float(v.rotor_outputs_n().sum()) / full)))) if v.modes.armed else 0
+    return mav.vfr_hud_encode(float(np.linalg.norm(x[3:6])), math.hypot(x[3], x[4]), hdg, thr, alt, -x[5])
 
 
 @stream(m.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, 2.0)
@@ -232,10 +235,9 @@ def bus_latency(v: VehicleView, mav: m.MAVLink):
 
 @stream(m.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, 0.1)
 def actuator_output_status(v: VehicleView, mav: m.MAVLink):
-    # actuator[0..3]: rotor thrusts (N) of the quad-X (the applied total split evenly when the rotor
-    # model is off)
-    rt = v.plant.rotor_thrust_n
-    rot = rt if np.any(rt) and v.modes.armed else np.full(4, float(v.applied[0]) / 4)
+    # actuator[0..3]: the rotor thrusts (N) the flight software commands (the ideal airframe's thrust
+    # shared by four), as PX4 reports its actuator outputs
+    rot = v.rotor_outputs_n()
     return mav.actuator_output_status_encode(int(max(v.sim_t, 0.0) * 1e6), 0b1111, [float(r) for r in rot] + [0.0] * 28)
 
 

@@ -29,8 +29,12 @@ A new connection starts the vehicle again from its spawn.
 
 from __future__ import annotations
 
+import argparse
 import csv
 import math
+import select
+import signal
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -275,3 +279,69 @@ def build_served_plant(params: dict[str, float], seed: int, spawn_ned_m: np.ndar
         plant.use_rotors(rotors)
         plant.reset(initial_state(np.zeros(3) if spawn_ned_m is None else np.asarray(spawn_ned_m, float)))
     return plant, rate
+
+
+def cmd_plant(args: argparse.Namespace) -> int:
+    """``sitl plant --listen tcp://HOST:PORT ...``: serve one vehicle's physics to every autopilot that
+    connects, one at a time (``--once``: the first), until a signal or ``--duration``; 2 if refused."""
+    from autopilot.cli_args import parse_home, parse_param, parse_spawn
+    from autopilot.flight.params import ParamStore
+    from autopilot.mavlink.tcp import listen
+    from autopilot.scenario import ScenarioError, load_scenario
+
+    try:
+        home = parse_home(args.home) if args.home else None
+        params = ParamStore(None, dict(parse_param(p) for p in args.param))
+        if params.load_errors:
+            raise ValueError("; ".join(params.load_errors))
+        if not params["SIM_ROTORS"]:
+            raise ValueError("SIM_ROTORS 0: a served plant takes rotor commands (PX4's HIL_ACTUATOR_CONTROLS)")
+        scn = None
+        if args.scenario:
+            if args.vehicle_id is None:
+                raise ValueError("--scenario needs --vehicle-id")
+            scn = load_scenario(args.scenario)
+        elif args.vehicle_id is not None:
+            raise ValueError("--vehicle-id needs --scenario")
+        spawn = None if args.spawn is None else np.array([*parse_spawn(args.spawn), 0.0])
+        plant, scn_rate = build_served_plant(params.values, int(params["SIM_SEED"]) * 1000 + args.seed, spawn, scn,
+                                             args.vehicle_id)
+        noise = params["SIM_NOISE"] if scn is None or (scn.realism and scn.realism.sensor_noise) else 0.0
+        opts = ServeOptions(rate_hz=args.rate or scn_rate or 250.0, realtime=args.realtime, speed=args.speed,
+                            lockstep_timeout_s=args.lockstep_timeout, pause_until_controls=scn is not None,
+                            mag_noise_gauss=0.002 * noise, baro_noise_m=0.05 * noise,
+                            **({"home": home} if home else {}))
+        server = PlantServer(plant, opts, seed=args.seed, truth_log=Path(args.truth_log) if args.truth_log else None)
+        srv = listen(args.listen)
+    except (ValueError, OSError, ScenarioError, argparse.ArgumentTypeError) as e:
+        print(f"sitl plant: {e}", file=sys.stderr)
+        return 2
+    stop = {"flag": False}
+
+    def on_signal(*_):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    end = math.inf if args.duration is None else time.monotonic() + args.duration
+    print(f"sitl plant: serving quad-X physics on {args.listen} at {opts.rate_hz:g} Hz, "
+          f"{'real time' if args.realtime else 'lockstep when the autopilot asks'}"
+          + (f", {scn.name} vehicle {args.vehicle_id}" if scn else ""), flush=True)
+    try:
+        while not stop["flag"] and time.monotonic() < end:
+            if not select.select([srv], [], [], 0.2)[0]:
+                continue
+            conn, addr = srv.accept()
+            stream = MavStream(conn)
+            print(f"sitl plant: autopilot connected from {addr[0]}:{addr[1]}", flush=True)
+            rep = server.serve_connection(stream, lambda: stop["flag"], end)
+            stream.close()
+            print(f"sitl plant: {rep.reason}: {rep.steps} steps, {rep.sim_time_s:.2f} s simulated in "
+                  f"{rep.wall_s:.2f} s ({rep.sim_time_s / max(rep.wall_s, 1e-9):.2f}x), "
+                  f"{'lockstep' if rep.lockstep else 'real time'}, {rep.lockstep_timeouts} lockstep timeouts, "
+                  f"{rep.rx_bad} bad frames", flush=True)
+            if args.once:
+                break
+    finally:
+        srv.close()
+    return 0

@@ -213,5 +213,3 @@ class RotorPyPlant:
         are the vehicle's (RotorPy has none)."""
         self.battery.set_pack(values)
 
-    def airspeed_m_s(self) -> float:
-        return float(np.linalg.norm(self.x[3:6]))

@@ -134,8 +134,6 @@ class SimPlant:
         self.sample = np.array(sense(self.x, np.zeros(12), self.sensors.scales(), self.sensors.gyro_bias,
                                      self.applied[0], np.zeros(3), b.mass_kg, b.gravity_m_s2, self.landed))
 
-    def airspeed_m_s(self) -> float:
-        return float(np.linalg.norm(self.x[3:6] - self.wind.params.mean_ned_m_s))
 
     def _lag(self, dt_ctrl: float, n_sub: int) -> float:
         key = (dt_ctrl, n_sub, self.rotors.motor_time_constant_s)

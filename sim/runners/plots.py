@@ -4,12 +4,16 @@ relative attitudes (Figures 3.4-3.10)."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 if TYPE_CHECKING:
+    from autopilot.scenario import Scenario
+
+    from .batch import BatchResult
     from .common import RunResult
     from .sync_runner import AttitudeRunResult
 
@@ -183,3 +187,57 @@ def plot_attitude_batch(res: AttitudeRunResult, out_dir: Path) -> list[Path]:
     axes[0].set_title(f"{res.summary.get('scenario', '')}: {res.x.shape[1]} rigid bodies")
     _save(fig, out_dir / "relative_attitude.png", written)
     return written
+
+
+def plot_batch(res: BatchResult, scn: Scenario, out_dir, snapshots: int = 4) -> list:
+    """formation_error.png (errors against time, log scale) and formation_snapshots.png (every
+    vehicle at its slot, coloured by its deviation from it about the formation's centre, at a few
+    times; links drawn up to 3000 of them): readable at a thousand vehicles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.semilogy(res.t, np.maximum(res.formation_error_m, 1e-12), label="max over links |p_i - p_j - δ_ij| (m)")
+    ax.semilogy(res.t, np.maximum(res.velocity_error_m_s, 1e-12), label="max over vehicles |v_i - v_d| (m/s)")
+    ax.set_xlabel("t (s)")
+    ax.set_title(f"{scn.name}: {scn.n} vehicles, {len(scn.links)} links")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    f = out / "formation_error.png"
+    fig.tight_layout()
+    fig.savefig(f, dpi=110)
+    plt.close(fig)
+    files.append(f)
+    if res.traj.shape[0]:
+        # each vehicle at its slot, coloured by how far it is from it relative to the formation's
+        # centre: at a thousand vehicles the shape itself hides errors of metres
+        picks = np.unique(np.linspace(0, res.traj.shape[0] - 1, snapshots).round().astype(int))
+        slots = np.stack([v.slot_ned_m for v in scn.vehicles])
+        dev = res.traj[:, :, 0:3] - res.traj[:, :, 0:3].mean(axis=1, keepdims=True) - (slots - slots.mean(axis=0))
+        err = np.log10(np.maximum(np.linalg.norm(dev, axis=2), 1e-9))
+        lo, hi = float(np.floor(err[picks].min())), float(np.ceil(err[picks].max()))
+        fig, axes = plt.subplots(1, len(picks), figsize=(4 * len(picks) + 1, 4), squeeze=False)
+        size = max(1.0, 40 / math.sqrt(scn.n))
+        src = np.array([lk.i for lk in scn.links])
+        dst = np.array([lk.j for lk in scn.links])
+        for ax, p in zip(axes[0], picks, strict=True):
+            if len(src) <= 3000:
+                segs = np.stack([slots[src][:, [1, 0]], slots[dst][:, [1, 0]]], axis=1)  # east right, north up
+                ax.add_collection(LineCollection(segs, colors="0.85", linewidths=0.4))
+            sc = ax.scatter(slots[:, 1], slots[:, 0], s=size, c=err[p], cmap="viridis", vmin=lo, vmax=hi)
+            ax.set_title(f"t = {res.traj_t[p]:.1f} s")
+            ax.set_xlabel("slot east (m)")
+            ax.set_aspect("equal", adjustable="datalim")
+        axes[0][0].set_ylabel("slot north (m)")
+        fig.colorbar(sc, ax=axes[0].tolist(), label="log10 |deviation from slot about the centre| (m)")
+        f = out / "formation_snapshots.png"
+        fig.savefig(f, dpi=110)
+        plt.close(fig)
+        files.append(f)
+    return files

@@ -39,8 +39,6 @@ BUS_PORT = 7447
 SPAWN_SPACING_M = 3.0  # PX4's multi-vehicle SITL scripts: 3 m apart
 
 
-RESPAWN_MAX = 5  # restarts of one vehicle within RESPAWN_WINDOW_S before the supervisor gives up on it
-RESPAWN_WINDOW_S = 60.0
 
 
 @dataclass
@@ -55,7 +53,7 @@ class Member:
     respawns: int = 0
 
 
-def _write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
+def write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
     write_durably(state_dir / "swarm.json", json.dumps(dict(info, members=[m.__dict__ for m in members]), indent=1))
 
 
@@ -63,7 +61,7 @@ def _write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
 VEHICLE_MODULES = (b"sim.swarm.vehicle_process", b"sim.swarm.zygote")
 
 
-def _is_vehicle(pid: int, state_dir: Path | None = None, module: bytes | tuple[bytes, ...] = VEHICLE_MODULES) -> bool:
+def is_vehicle(pid: int, state_dir: Path | None = None, module: bytes | tuple[bytes, ...] = VEHICLE_MODULES) -> bool:
     """``pid`` is a vehicle process or its zygote (or, with ``module=b"supervise"``, a supervisor)
     of the swarm in ``state_dir`` if given: never signal a recycled pid."""
     try:
@@ -87,7 +85,7 @@ def swarm_vehicle_pids(state_dir: Path, module: bytes | tuple[bytes, ...] = VEHI
     (a respawned or restarted one included), found by its command line."""
     pids = []
     for entry in Path("/proc").iterdir():
-        if entry.name.isdigit() and int(entry.name) != os.getpid() and _is_vehicle(int(entry.name), state_dir,
+        if entry.name.isdigit() and int(entry.name) != os.getpid() and is_vehicle(int(entry.name), state_dir,
                                                                                    module):
             pids.append(int(entry.name))
     return sorted(pids)
@@ -218,7 +216,7 @@ def start_swarm(
         procs.append(p)
         bus = router if router else endpoints[i]
         members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus, cmd))
-    _write_swarm(state_dir, {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start,
+    write_swarm(state_dir, {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start,
                              "epoch": epoch, "lockstep": lockstep,
                              "zygote": {"pid": zproc.pid, "socket": str(sock)} if zproc is not None else None},
                  members)
@@ -271,10 +269,10 @@ def start_zygote(state_dir: Path, sock: Path, prefix: list[str], env: dict[str, 
     return p
 
 
-VEHICLE_MEMORY_GB = 0.25  # resident memory of one vehicle process (bench/vehicle.py: 236 MB RSS)
+VEHICLE_MEMORY_GB = 0.25  # resident memory of one vehicle process (bench/fleet.py: 236 MB RSS)
 VEHICLE_FORKED_MEMORY_GB = 0.025  # forked from the zygote: PSS 13.5-18.7 MB in a 16-swarm (bench/memory.py)
 ZYGOTE_MEMORY_GB = 0.2  # the zygote itself (190 MB resident, shared out among its vehicles)
-VEHICLE_CPU_AT_1X = 0.05  # of a core, per vehicle at 1x real time (bench/bus.py, bench/vehicle.py: 3.4-6.7 %)
+VEHICLE_CPU_AT_1X = 0.05  # of a core, per vehicle at 1x real time (bench/bus.py, bench/fleet.py: 3.4-6.7 %)
 
 
 def capacity_refusal(n: int, speed: float, lockstep: bool = False, zygote: bool = True) -> str | None:
@@ -297,104 +295,6 @@ def capacity_refusal(n: int, speed: float, lockstep: bool = False, zygote: bool 
         return (f"{n} vehicles at {speed:g}x real time need about {need_cores:.1f} cores, this machine has {cores}: "
                 "start fewer, lower --speed, or use --lockstep")
     return None
-
-
-class Supervisor:
-    """Keeps a swarm's vehicles running (``sitl up --respawn``): a vehicle that exits is started again
-    with its own command line (it rejoins on the swarm's clock: sim time runs from the common epoch),
-    at most RESPAWN_MAX times within RESPAWN_WINDOW_S; swarm.json always lists the running pids, so
-    that ``sitl down`` stops the respawned ones too. ``procs``: the Popen objects of the vehicles this
-    process started (None: watch pids it did not start, as ``sitl supervise`` does)."""
-
-    def __init__(self, state_dir: Path, respawn: bool = True, procs: list[subprocess.Popen] | None = None) -> None:
-        self.state_dir = state_dir
-        self.respawn = respawn
-        self.info = json.loads((state_dir / "swarm.json").read_text())
-        self.members = [Member(**m) for m in self.info.pop("members")]
-        self.procs: dict[int, subprocess.Popen] = {p.pid: p for p in procs or []}
-        self.restarts: dict[int, deque] = {m.sysid: deque() for m in self.members}
-        self.gave_up: set[int] = set()
-        if self.info.get("lockstep") and respawn:
-            raise ValueError("--respawn: a lockstep swarm cannot take a vehicle back mid-run")
-        self._prefix, self._env = vehicle_command()
-
-    def _alive(self, pid: int) -> bool:
-        p = self.procs.get(pid)
-        if p is not None:
-            return p.poll() is None
-        return _is_vehicle(pid, self.state_dir)
-
-    def poll(self) -> list[str]:
-        """Check every vehicle once; returns what happened (one line each)."""
-        notes = []
-        changed = False
-        for mem in self.members:
-            if mem.sysid in self.gave_up or self._alive(mem.pid):
-                continue
-            p = self.procs.get(mem.pid)
-            code = p.poll() if p is not None else "?"
-            if not self.respawn or not mem.cmd:
-                notes.append(f"vehicle {mem.sysid} (pid {mem.pid}) exited ({code})")
-                self.gave_up.add(mem.sysid)
-                continue
-            now = time.monotonic()
-            times = self.restarts[mem.sysid]
-            while times and now - times[0] > RESPAWN_WINDOW_S:
-                times.popleft()
-            if len(times) >= RESPAWN_MAX:
-                notes.append(f"vehicle {mem.sysid} exited ({code}) {RESPAWN_MAX} times in {RESPAWN_WINDOW_S:g} s: "
-                             "not restarted")
-                self.gave_up.add(mem.sysid)
-                continue
-            times.append(now)
-            new = self._respawn(mem)
-            self.procs[new.pid] = new
-            notes.append(f"vehicle {mem.sysid} (pid {mem.pid}) exited ({code}): respawned as pid {new.pid}")
-            mem.pid = new.pid
-            mem.respawns += 1
-            changed = True
-        if changed:
-            _write_swarm(self.state_dir, self.info, self.members)
-        return notes
-
-    def _respawn(self, mem: Member):
-        """The vehicle again: forked by the swarm's zygote while it runs, else its own interpreter."""
-        out_path = self.state_dir / f"vehicle-{mem.sysid}.out"
-        z = self._zygote()
-        prefix = self._prefix
-        if z and mem.cmd[:len(prefix)] == prefix:
-            try:
-                return ForkedProcess(zygote_spawn(Path(z["socket"]), mem.cmd[len(prefix):], out_path), self.state_dir)
-            except OSError:
-                pass  # the zygote is gone or refused: a process of its own
-        with out_path.open("a") as out:
-            return subprocess.Popen(mem.cmd, stdout=out, stderr=subprocess.STDOUT, env=self._env,
-                                    start_new_session=True)
-
-    def pids(self) -> list[int]:
-        return [m.pid for m in self.members]
-
-    def stop(self, timeout_s: float = 10.0) -> None:
-        """Stop every vehicle, then the swarm's zygote (no respawn is asked of it meanwhile)."""
-        stop_pids(self.pids(), timeout_s)
-        z = self._zygote()
-        if z:
-            stop_pids([z["pid"]], timeout_s)
-
-    def _zygote(self) -> dict | None:
-        """The swarm's zygote ({pid, socket}) while it runs (never a recycled pid), else None."""
-        z = self.info.get("zygote")
-        return z if z and is_zygote(z["pid"]) and _is_vehicle(z["pid"], self.state_dir) else None
-
-
-def start_supervisor(state_dir: Path) -> int:
-    """``sitl supervise`` in the background for the swarm in ``state_dir``; its pid (in swarm.json)."""
-    prefix, env = vehicle_command()
-    out = (state_dir / "supervisor.out").open("a")
-    p = subprocess.Popen([sys.executable, "-P", "-m", "sim.cli", "supervise", "--state-dir", str(state_dir)],
-                         stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
-    out.close()
-    return p.pid
 
 
 def spawn_positions(n: int, layout: str = "line", spacing_m: float = SPAWN_SPACING_M) -> list[tuple[float, float]]:
@@ -442,7 +342,7 @@ def precompile(scenario: str | Scenario, state_dir: Path, latency: str | None = 
     v = build_vehicle(0, sysid=scn.vehicles[0].vid, state_dir=state_dir / "precompile", log=False,
                       gcs_url="udp://127.0.0.1:9", api_url="udp://127.0.0.1:9")
     try:
-        v.setup_formation(scn, scn.vehicles[0].vid)
+        v.formation.setup_formation(scn, scn.vehicles[0].vid)
         v.warm_up()
     finally:
         v.close()
@@ -547,7 +447,7 @@ def stop_swarm(state_dir: Path) -> list[int]:
     if supervisors:
         stop_pids(supervisors)
     info = json.loads(f.read_text()) if f.is_file() else {}  # (the pids a supervisor respawned last)
-    pids = {m["pid"] for m in info.get("members", []) if _is_vehicle(m["pid"])}
+    pids = {m["pid"] for m in info.get("members", []) if is_vehicle(m["pid"])}
     pids |= set(swarm_vehicle_pids(state_dir))
     zygotes = {p for p in pids if is_zygote(p)}
     vehicles = sorted(pids - zygotes)

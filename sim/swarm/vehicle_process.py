@@ -16,13 +16,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
-import math
 import signal
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from autopilot.cli_args import parse_home, parse_param, parse_spawn
 from autopilot.clocks import run_lockstep, run_realtime, run_simulated
 from autopilot.control.mixer import AIRFRAME_QUAD_X
 from autopilot.flight.member import BusEndpoints
@@ -109,34 +109,6 @@ def _connect_simulator(url: str, p: dict[str, float], home: Home, lockstep: bool
 
 ROTORPY_HUMMINGBIRD_PARAMS = {"VEH_MASS": 0.5, "VEH_JXX": 0.00365, "VEH_JYY": 0.00368, "VEH_JZZ": 0.00703,
                               "SIM_ROTOR_FMAX": 12.5325, "CTL_RATE_HZ": 250.0}
-
-
-def parse_home(s: str) -> Home:
-    try:
-        lat, lon, alt = (float(v) for v in s.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--home must be LAT,LON,ALT, got {s!r}") from None
-    if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(alt)):
-        raise argparse.ArgumentTypeError(f"--home out of range: {s}")
-    return Home(lat, lon, alt)
-
-
-def parse_spawn(s: str) -> tuple[float, float]:
-    try:
-        n, e = (float(v) for v in s.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--spawn must be N,E in metres, got {s!r}") from None
-    if not (math.isfinite(n) and math.isfinite(e) and math.hypot(n, e) <= 10000):
-        raise argparse.ArgumentTypeError(f"--spawn out of range: {s}")
-    return n, e
-
-
-def parse_param(s: str) -> tuple[str, float]:
-    name, _, value = s.partition("=")
-    try:
-        return name, float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--param must be NAME=VALUE, got {s!r}") from None
 
 
 def preload(state_dir: Path) -> None:
@@ -269,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         if set(links) - {"gcs", "api"}:
             raise ValueError(f"--signing-links: gcs and/or api, got {args.signing_links!r}")
         key_file = args.signing_key or (stored if stored.is_file() else None)
-        v.enable_signing(SigningKey.from_file(key_file) if key_file else None, links)
+        v.server.enable_signing(SigningKey.from_file(key_file) if key_file else None, links)
     except (ValueError, OSError) as e:
         v.close()
         print(f"autopilot: {e}", file=sys.stderr)
@@ -301,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
                                       [e for e in args.bus_connect.split(",") if e], args.swarm, args.bus_mode,
                                       bus_key, args.bus_credentials)
     if not args.scenario:  # a formation uploaded before a restart is flown again
-        note = v.resume_formation()
+        note = v.formation.resume()
         if note:
             print(f"autopilot: {note}", file=sys.stderr)
     if args.spawn is not None:
@@ -317,8 +289,8 @@ def main(argv: list[str] | None = None) -> int:
             bad = [x for x in scn.verdicts if not x.passed]
             if bad:
                 raise ValueError(f"scenario refused: {bad[0].equation}: {bad[0].detail}")
-            v.setup_formation(scn, args.vehicle_id if args.vehicle_id is not None else v.sysid, epoch=args.epoch,
-                              start=args.start or "air")
+            vid = args.vehicle_id if args.vehicle_id is not None else v.sysid
+            v.formation.setup_formation(scn, vid, epoch=args.epoch, start=args.start or "air")
         except (ScenarioError, ValueError) as e:
             print(f"autopilot: {e}", file=sys.stderr)
             v.close()

@@ -9,7 +9,8 @@ import pytest
 
 from autopilot.scenario import load_scenario
 from sim.runners import Runner
-from sim.runners.batch import BatchRunner, generate
+from sim.runners.batch import BatchRunner
+from sim.runners.generate import generate
 
 # the two runners do the same arithmetic; the delay lines' interpolation weights are computed a
 # little differently (ring indices vs bisect), which moves a trajectory by rounding only
@@ -74,7 +75,7 @@ def test_a_file_generates_its_formation(tmp_path):
 
     from autopilot.scenario.files import read_text
     from sim.cli import main
-    from sim.runners.batch import load_batch
+    from sim.runners.generate import load_batch
 
     data = yaml.safe_load(read_text("thesis-6.2"))
     data["generate"] = {"n": 40, "graph": "rgg", "slots": "grid", "spacing_m": 3, "radius_m": 4.5}

@@ -112,10 +112,10 @@ def test_sitl_scenario_writes_the_outputs(tmp_path, capsys):
 
 
 def test_generated_rigid_formations_in_the_batch_pass(tmp_path):
-    """sim.runners.batch.generate on a rigid-body base: Theorem 3.1 on a ring of 64 bodies and Theorem 3.5 on
+    """sim.runners.generate.generate on a rigid-body base: Theorem 3.1 on a ring of 64 bodies and Theorem 3.5 on
     a 16-body tree (the binary heap) converge; a ring is refused for Theorem 3.4 (it needs a tree);
     ``sitl batch`` writes its outputs."""
-    from sim.runners.batch import generate
+    from sim.runners.generate import generate
 
     s = AttitudeRunner(generate(load_scenario("thesis-3.1"), 64, "ring", duration_s=20), log_rate_hz=10).run().summary
     assert s["checkpoints"]["10s"]["relative_attitude_deg"] < 10 and s["final_relative_attitude_deg"] < 0.5

@@ -10,7 +10,8 @@ import pytest
 
 from autopilot.scenario import load_scenario
 from sim.runners import Runner
-from sim.runners.batch import BatchRunner, generate
+from sim.runners.batch import BatchRunner
+from sim.runners.generate import generate
 
 pytestmark = pytest.mark.usefixtures("law_registry_restored")
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "laws" / "pd_consensus.yaml"

@@ -23,7 +23,8 @@ def main(state: Path, bus_port: int, gcs_port: int, api_base: int) -> dict:
     from autopilot.control.laws import LAWS, law_version
     from autopilot.scenario import load_scenario
     from sim.runners import Runner
-    from sim.runners.batch import BatchRunner, generate
+    from sim.runners.batch import BatchRunner
+    from sim.runners.generate import generate
     from sim.swarm.launcher import precompile, run_clock, start_swarm, stop_pids
 
     out: dict = {"package": str(Path(autopilot.__file__).parent), "law_version": law_version(LAWS["thm5.1"])}

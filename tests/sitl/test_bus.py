@@ -114,7 +114,7 @@ def test_formation_over_zenoh_matches_single_process(tmp_path, name, sim_s, spee
     for v in scn.vehicles:
         stats = json.loads((state / f"vehicle-{v.vid}" / "loop_stats.json").read_text())
         # slips (a loaded machine) do not break the swarm's common clock: the agreement above is
-        # what counts here; real-time capacity is measured by bench/vehicle.py and bench/bus.py
+        # what counts here; real-time capacity is measured by bench/fleet.py and bench/bus.py
         assert stats["bus"]["rx_bad"] == 0
         assert all(nb["received"] > 0 for nb in stats["bus"]["neighbours"].values())
 

@@ -174,7 +174,7 @@ def test_dialect_matches_its_xml(tmp_path, n):
 
 
 def test_a_restarted_vehicle_resumes_the_committed_formation(tmp_path, capsys):
-    from sim.swarm.launcher import Supervisor
+    from sim.swarm.supervisor import Supervisor
 
     gport = free_udp_port()
     state = tmp_path / "swarm"

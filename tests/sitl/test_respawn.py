@@ -14,7 +14,8 @@ import time
 import numpy as np
 
 from autopilot.scenario import load_scenario
-from sim.swarm.launcher import Supervisor, start_swarm, stop_pids, swarm_vehicle_pids
+from sim.swarm.launcher import start_swarm, stop_pids, swarm_vehicle_pids
+from sim.swarm.supervisor import Supervisor
 from sim.testing import VehicleProcess
 from tests.sitl.harness import bus_port, free_udp_port
 from tests.sitl.logs import events, formation_error, track

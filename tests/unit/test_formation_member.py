@@ -24,7 +24,7 @@ def vehicle(make_vehicle):
     """A vehicle (sysid 2) flying vehicle 2's place of thesis-5.1 from the document's initial state
     (a neighbour silent for 0.3 s is lost: FORM_NB_LOST_T at its floor plus a little)."""
     v = make_vehicle(2, FORM_NB_LOST_T=0.3)
-    v.setup_formation(load_scenario("thesis-5.1"), 2, start="air")
+    v.formation.setup_formation(load_scenario("thesis-5.1"), 2, start="air")
     return v
 
 
@@ -188,7 +188,7 @@ def test_formation_commands_start_and_stop_at_a_common_time(vehicle):
 
 def test_formation_start_on_the_ground_is_refused(make_vehicle):
     v = make_vehicle()
-    v.setup_formation(load_scenario("thesis-5.1"), 1, start="ground")
+    v.formation.setup_formation(load_scenario("thesis-5.1"), 1, start="ground")
     assert v.modes.landed and v.plant.x[2] == 0.0
     np.testing.assert_allclose(v.modes.home_ned_m, [14, 0, 0])  # below the initial position
     gcs = v.links[0]

@@ -8,6 +8,7 @@ import dataclasses
 import inspect
 
 import numpy as np
+import pytest
 
 from autopilot import plant as boundary
 from autopilot.control.controllers import TrackingController
@@ -104,3 +105,24 @@ def test_a_crash_is_the_simulators_it_resets_the_body_and_the_flight_software_st
     for _ in range(20):
         v.control_batch(100)
     assert v.est[2] < -1.0 and v.plant.crashes == 1
+
+
+def test_actuator_outputs_and_throttle_are_what_the_flight_software_commands(make_vehicle):
+    from autopilot.mavlink import streams
+
+    v = make_vehicle(SIM_NOISE=0, SIM_MOTOR_TAU=0.3)  # slow motors: the rotors lag the commands
+    assert v.modes.arm(True)[0] and v.modes.takeoff(v.x[0:3], 3.0)[0]
+    v.begin_flight()
+    v.control_batch(50)  # 50 ms into the climb
+    fmax = v.params["SIM_ROTOR_FMAX"]
+    mav = v.links[0].mav
+    out = np.array(streams.actuator_output_status(v, mav).actuator[0:4])
+    assert np.allclose(out, v.actuators * fmax, rtol=1e-6)  # the commands sent, in N
+    assert not np.allclose(out, v.plant.rotor_thrust_n, rtol=0.05)  # not the simulator's motors
+    hud = streams.vfr_hud(v, mav)
+    assert hud.throttle == round(100 * out.sum() / (4 * fmax))
+    assert hud.airspeed == pytest.approx(float(np.linalg.norm(v.est[3:6])), rel=1e-6)
+    assert v.modes.disarm(force=True)[0]
+    v.control_batch(5)
+    assert streams.vfr_hud(v, mav).throttle == 0
+    assert not any(streams.actuator_output_status(v, mav).actuator[0:4])

@@ -21,7 +21,7 @@ from autopilot.swarm.packet import encode
 def body2(make_vehicle):
     """Vehicle 2 of thesis-3.2 (neighbours 1 and 3 on the tree E2), at its initial attitude."""
     v = make_vehicle(2)
-    v.setup_formation(load_scenario("thesis-3.2"), 2, start="air")
+    v.formation.setup_formation(load_scenario("thesis-3.2"), 2, start="air")
     return v
 
 
@@ -86,10 +86,10 @@ def test_flies_with_its_neighbours_rows_from_the_bus(body2):
 def test_a_formation_for_the_other_body_is_refused(make_vehicle, body2):
     vtol = make_vehicle(1)
     with pytest.raises(ValueError, match="this vehicle is a vtol; thesis-3.4 flies rigid-body vehicles"):
-        vtol.fly_uploaded(1, load_scenario("thesis-3.4"))
+        vtol.formation.fly_uploaded(1, load_scenario("thesis-3.4"))
     body2.leave_formation()
     with pytest.raises(ValueError, match="this vehicle is a rigid-body; thesis-5.1 flies vtol vehicles"):
-        body2.fly_uploaded(2, load_scenario("thesis-5.1"))
+        body2.formation.fly_uploaded(2, load_scenario("thesis-5.1"))
     assert streams.heartbeat(vtol, vtol.links[0].mav).type == m.MAV_TYPE_QUADROTOR
 
 

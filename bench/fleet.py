@@ -7,7 +7,7 @@ slips (SYS_STATUS errors_count1 before and after the window), and the simulated 
 advanced against the wall clock; at the end the wake-up lateness percentiles each vehicle wrote to
 its loop_stats.json. Every process is stopped by pid.
 
-    python bench/vehicle.py [--sizes 1,4,8,12,16,20,24] [--window 10] [--json out.json]
+    python bench/fleet.py [--sizes 1,4,8,12,16,20,24] [--window 10] [--json out.json]
 """
 
 from __future__ import annotations
