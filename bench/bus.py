@@ -176,11 +176,13 @@ def lockstep(scenario: str, n: int, sim_s: float, step: float, tmp: Path) -> dic
     port = 18400 + 40 * n
     members, procs, _ = start_swarm(None, state, scenario, 1.0, swarm=f"ls{n}", bus_port=port, gcs_port=19551,
                                     api_base=19700, log=False, lockstep=True)
-    c0 = [cpu_seconds(p.pid) for p in procs if not is_zygote(p.pid)]
+    # the vehicles, decided once: a process just forked from the zygote still has its name for a moment
+    vehicles = [p.pid for p in procs if not is_zygote(p.pid)]
+    c0 = [cpu_seconds(pid) for pid in vehicles]
     try:
         sim_done, wall = run_clock([m.sysid for m in members], f"ls{n}", [m.bus_endpoint for m in members], step,
                                    sim_s)
-        c1 = [cpu_seconds(p.pid) for p in procs if not is_zygote(p.pid)]
+        c1 = [cpu_seconds(pid) for pid in vehicles]
     finally:
         stop_pids([p.pid for p in procs])
     return {"lockstep": Path(scenario).stem, "vehicles": n, "step_s": step, "simulated_s": sim_done,
