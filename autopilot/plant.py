@@ -28,6 +28,7 @@ Neither side hands the other a law, a gain or a neighbour's data.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -146,3 +147,21 @@ def run_periods(plant: Plant, controller: Controller, n: int) -> None:
     controller.begin()
     for k in range(n):
         plant.actuate(controller.step(k, plant.sample), controller.dt_ctrl)
+
+
+class PeriodByPeriod:
+    """What a plant that steps one period at a time (``actuate``, ``sample``) does for the rest of
+    the boundary: a batch is :func:`run_periods`, a hold repeats ``actuate``, and the warm-up runs
+    the controller's compiled step once on a copy (changes nothing)."""
+
+    def run(self, controller: Controller, n: int) -> None:
+        run_periods(self, controller, n)
+
+    def hold(self, u: np.ndarray, n: int, dt_ctrl: float) -> None:
+        for _ in range(n):
+            self.actuate(u, dt_ctrl)
+
+    def warm_up(self, controller: Controller) -> None:
+        c = copy.deepcopy(controller)
+        c.begin()
+        c.step(0, self.sample.copy())

@@ -28,6 +28,7 @@ from autopilot.control import conditions as cond
 from autopilot.control.controllers import TrackingController
 from autopilot.control.laws import LAWS
 from autopilot.control.mixer import Mixer, rotor_outputs_n
+from autopilot.control.multicopter import pack_mc_gains
 from autopilot.control.packed import AUX_ROWS, pack_gains
 from autopilot.control.types import make_gains
 from autopilot.dialect import vtol_formation as m
@@ -35,11 +36,11 @@ from autopilot.plant import Plant
 from autopilot.scenario.physical import RigidBodyParams, initial_state
 
 from .flight.commander import Commander
-from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe
+from .flight.failsafe import BatteryFailsafe, DataLinkLoss, GeofenceFailsafe, ManualControlLoss, OffboardLoss
 from .flight.flight_log import FlightLog
 from .flight.geofence import Fence
 from .flight.member import FormationMember
-from .flight.modes import FlightModes, Limits, Mode, target_arrays
+from .flight.modes import MANUAL_MODES, FlightModes, Limits, Mode, target_arrays
 from .flight.params import ParamStore, gain_param
 from .flight.prearm import tracking_checks
 from .formation_mode import FormationMode
@@ -91,6 +92,8 @@ class Vehicle:
             DataLinkLoss(self.params, lambda: self.gcs_heartbeat_s, time.monotonic),
             BatteryFailsafe(self.params, self.battery_remaining),
             GeofenceFailsafe(self.params, lambda: self.fence_breach(self.x[0:3])),
+            OffboardLoss(self.params, self._manual_fallback),
+            ManualControlLoss(self.params, self.commander.manual.present),
         ]
         self.sim_t = 0.0
         self._crashes_seen = plant.crashes
@@ -109,7 +112,7 @@ class Vehicle:
         self.started_s = time.monotonic()
         self.streams = StreamScheduler(self.links, instance, lambda: self.params["TEL_RATE_HZ"])
         self.metadata = ComponentMetadata()
-        self.ftp = FtpServer(self.metadata.file)
+        self.ftp = FtpServer(self.metadata.file, lambda: self.metadata.files)
         self.param_protocol = ParamProtocol(self.params, self.links, self._extra_param_check, self._param_changed,
                                             self.say)
         self.statustexts: list[tuple[int, str]] = []
@@ -185,7 +188,8 @@ class Vehicle:
         self.limits_arr = self._limits_array()
         b = self.body
         self.tracking = TrackingController(self.law_id, self.gain_row, b.inertia_kg_m2, b.inertia_inv, self.k_axis,
-                                           self.limits_arr, self.current_mixer(), self.dt_ctrl)
+                                           self.limits_arr, self.current_mixer(), self.dt_ctrl,
+                                           mc_gains=pack_mc_gains(p.values))
 
     def current_mixer(self) -> Mixer:
         """The mixer for the actuators the plant takes (its airframe; rebuilt when that changes)."""
@@ -251,6 +255,7 @@ class Vehicle:
         ctl = self.tracking
         ctl.target_pos, ctl.target_vel = target_arrays(fm.target_pos, fm.target_vel)
         ctl.flying = flying = fm.flying
+        ctl.level, ctl.sp = fm.level, fm.setpoint
         ctl.idle_thrust_n = 0.1 * self.body.mass_kg * self.body.gravity_m_s2 if fm.armed else 0.0
         ctl.aux, ctl.ref, ctl.limits, ctl.mixer = self.aux, self.ref, self.limits_arr, self.current_mixer()
         self.plant.run(ctl, n)
@@ -282,9 +287,9 @@ class Vehicle:
         air) where the reference is."""
         fm = self.modes
         try:
-            if not formation and (fm.flying or (fm.armed and fm.touchdown_t is not None)):
+            if not formation and (fm.flying or (fm.armed and (fm.touchdown_t is not None or fm.mode in MANUAL_MODES))):
                 est = self.est
-                for e in self.commander.update_modes(self.sim_t, est[0:3], est[3:6]):
+                for e in self.commander.update_modes(self.sim_t, est[0:3], est[3:6], est[6:10]):
                     self._mode_event(e)
             if self.sim_t >= self._next_failsafe_t:  # 20 Hz of sim time, as often as they need
                 self._next_failsafe_t = self.sim_t + FAILSAFE_PERIOD_S
@@ -298,6 +303,12 @@ class Vehicle:
                 fm.mode = Mode.HOLD
                 fm.target_pos = np.array(self.ref[0], float)
                 fm.target_vel = None
+
+    def _manual_fallback(self, act: int) -> Mode | None:
+        """COM_OBL_RC_ACT 0-2's manual mode, if the sticks are there (else None: NAV_RCL_ACT)."""
+        if not self.commander.manual.present(self.sim_t):
+            return None
+        return (Mode.POSCTL, Mode.ALTCTL, Mode.STABILIZED)[act]
 
     def _write_log_row(self) -> None:
         fm = self.modes
@@ -468,7 +479,7 @@ class Vehicle:
         """A parameter was set: apply it where it acts."""
         if name.startswith(("SIM_", "BAT_")):
             self.plant.apply_params(self.params.values)
-        if name.startswith(("CTL_", "MPC_", "VEH_", "SIM_")):
+        if name.startswith(("CTL_", "MPC_", "MC_", "VEH_", "SIM_")):
             self.apply_control_params()
         if name == "TEL_RATE_HZ":
             self.streams.reschedule()

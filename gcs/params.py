@@ -15,7 +15,8 @@ def read_all(link, sysid: int, timeout_s: float, retries: int) -> dict[str, floa
     count = {"n": None}
 
     def on_msg(msg) -> None:
-        if msg.get_type() == "PARAM_VALUE" and msg.get_srcSystem() == sysid:
+        # _HASH_CHECK (index 65535, PX4 sends it with the list) is the list's hash, not a parameter
+        if msg.get_type() == "PARAM_VALUE" and msg.get_srcSystem() == sysid and msg.param_index != 65535:
             values[msg.param_id] = from_wire(msg.param_value, msg.param_type)
             count["n"] = msg.param_count
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .mixer import Mixer
+from .multicopter import LEVEL_LAW, MC_LEN, SP_LEN
 from .packed import AUX_ROWS
 from .step import formation_once, sync_once, tracking_once
 
@@ -34,7 +35,9 @@ class TrackingController:
     States: ``aux`` (AUX_ROWS, 3), ``ref`` (5, 3) = p, v and its three derivatives (NED, SI).
     Inputs of a batch: ``flying`` (else the idle thrust ``idle_thrust_n`` with no torque),
     ``target_pos``/``target_vel`` (3,) NED (NaN position components: velocity only), ``limits`` (5,)
-    = vel_xy, vel_up, vel_down, acc, jerk. Outputs: ``cmd`` (4,) = [T N, G FRD N m], ``u`` (4,) the
+    = vel_xy, vel_up, vel_down, acc, jerk; ``level`` the control level (LEVEL_LAW: the law; the
+    others: PX4's cascade of :mod:`.multicopter` on the setpoint row ``sp`` (SP_LEN,) with the gains
+    ``mc_gains`` (MC_LEN,); its state ``mc_int`` (3,)). Outputs: ``cmd`` (4,) = [T N, G FRD N m], ``u`` (4,) the
     actuators, ``margin`` the smallest extraction margin of the batch, ``saturated`` the mixer
     clipped, ``est`` (13,) the last estimate."""
 
@@ -52,6 +55,10 @@ class TrackingController:
     idle_thrust_n: float = 0.0
     target_pos: np.ndarray = _zeros(3)
     target_vel: np.ndarray = _zeros(3)
+    level: int = LEVEL_LAW
+    sp: np.ndarray = field(default_factory=lambda: np.full(SP_LEN, np.nan))
+    mc_gains: np.ndarray = _zeros(MC_LEN)
+    mc_int: np.ndarray = _zeros(3)
     cmd: np.ndarray = _zeros(4)
     u: np.ndarray = _zeros(4)
     margin: float = math.inf
@@ -69,7 +76,7 @@ class TrackingController:
         self.ref, self.cmd, self.u, margin, sat = tracking_once(
             self.law_id, self.flying, self.idle_thrust_n, self.aux, self.ref, self.target_pos, self.target_vel,
             self.limits, self.gain_row, self.inertia_kg_m2, self.k_axis, self.dt_ctrl, sample, mx.airframe,
-            mx.inverse, mx.rotor_max_n)
+            mx.inverse, mx.rotor_max_n, self.level, self.sp, self.mc_gains, self.mc_int)
         self.margin = min(self.margin, margin)
         self.saturated = self.saturated or bool(sat)
         self.est = sample[0:13].copy()

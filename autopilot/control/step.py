@@ -19,6 +19,7 @@ from . import vec
 from .estimator import direct
 from .jit import njit
 from .mixer import mix
+from .multicopter import LEVEL_LAW, cascade
 from .packed import integrate_aux, unpack_aux, unpack_gains, unpack_ref
 from .reference import generator_step, spin_reference_at
 from .types import Neighbours
@@ -27,15 +28,29 @@ from .types import Neighbours
 @njit(inline=True)
 def tracking_step(law_id: int, flying: bool, idle_thrust_n: float, aux: np.ndarray, ref: np.ndarray,
                   target_pos: np.ndarray, target_vel: np.ndarray, limits: np.ndarray, gains, nb, dt_ctrl: float,
-                  est, mix_airframe: int, mix_inverse: np.ndarray, rotor_max_n: float):
-    """One period of the tracking law ``law_id`` (Theorem 4.1/4.2) behind the reference generator.
+                  est, mix_airframe: int, mix_inverse: np.ndarray, rotor_max_n: float, level: int, sp: np.ndarray,
+                  mc_gains: np.ndarray, mc_int: np.ndarray):
+    """One period of the vehicle's own flight at control level ``level``.
 
-    Flying: the reference (5, 3) advances toward the held target (``limits`` = vel_xy, vel_up,
-    vel_down, acc, jerk), the law runs on ``est`` (an Estimate) and ``aux`` (AUX_ROWS, 3) is
-    integrated in place. Otherwise the idle thrust with no torque, the reference kept at the
-    estimate and the law's states zeroed. Returns (ref, thrust N, torque FRD N m (3 floats),
-    actuators (4 floats), extraction margin (inf when not flying), mixer saturation)."""
-    if flying:
+    Flying at LEVEL_LAW: the reference (5, 3) advances toward the held target (``limits`` =
+    vel_xy, vel_up, vel_down, acc, jerk), the tracking law ``law_id`` (Theorem 4.1/4.2) runs on
+    ``est`` (an Estimate) and ``aux`` (AUX_ROWS, 3) is integrated in place. Flying at another level:
+    PX4's cascade (:func:`.multicopter.cascade`) on the setpoint row ``sp`` with the gains
+    ``mc_gains`` and its velocity integral ``mc_int`` (3,), in place; the reference follows the
+    estimate and the law's states are zeroed, so that the law takes over smoothly. Not flying:
+    the idle thrust with no torque, the reference kept at the estimate and the law's states zeroed.
+    Returns (ref, thrust N, torque FRD N m (3 floats), actuators (4 floats), extraction margin (inf
+    unless the law flies), mixer saturation)."""
+    if flying and level != LEVEL_LAW:
+        thrust, torque, _ = cascade(level, sp, est, gains.mass_kg, gains.gravity_m_s2, vec.mat3(gains.inertia_kg_m2),
+                                    mc_gains, mc_int, dt_ctrl)
+        margin = math.inf
+        ref = np.zeros((5, 3))
+        for c in range(3):
+            ref[0, c] = est.pos_ned_m[c]
+            ref[1, c] = est.vel_ned_m_s[c]
+        aux[:] = 0.0
+    elif flying:
         ref = generator_step(ref, dt_ctrl, limits[0], limits[1], limits[2], limits[3], limits[4], target_pos,
                              target_vel)
         out = _laws.evaluate(law_id, unpack_aux(aux), est, unpack_ref(ref), nb, gains)
@@ -52,6 +67,7 @@ def tracking_step(law_id: int, flying: bool, idle_thrust_n: float, aux: np.ndarr
         ref[0, 1] = est.pos_ned_m[1]
         ref[0, 2] = est.pos_ned_m[2]
         aux[:] = 0.0
+        mc_int[:] = 0.0
     u, sat = mix(thrust, torque, mix_airframe, mix_inverse, rotor_max_n)
     return ref, thrust, torque, u, margin, sat
 
@@ -82,15 +98,16 @@ def _wrench_row(thrust_n: float, torque) -> np.ndarray:
 def tracking_once(law_id: int, flying: bool, idle_thrust_n: float, aux: np.ndarray, ref: np.ndarray,
                   target_pos: np.ndarray, target_vel: np.ndarray, limits: np.ndarray, gain_row: np.ndarray,
                   inertia: np.ndarray, k_omega_axis: np.ndarray, dt_ctrl: float, sample: np.ndarray,
-                  mix_airframe: int, mix_inverse: np.ndarray, rotor_max_n: float):
+                  mix_airframe: int, mix_inverse: np.ndarray, rotor_max_n: float, level: int, sp: np.ndarray,
+                  mc_gains: np.ndarray, mc_int: np.ndarray):
     """:func:`tracking_step` for one period on a sensor sample (16,) with the direct estimate, on
     arrays (a foreign plant's loop): (ref (5, 3), cmd (4,), actuators (4,), margin, saturation);
-    ``aux`` integrated in place."""
+    ``aux`` and ``mc_int`` stepped in place."""
     g = unpack_gains(gain_row, inertia, k_omega_axis)
     nb = Neighbours(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 0)))
     ref, thrust, torque, u, margin, sat = tracking_step(
         law_id, flying, idle_thrust_n, aux, ref, target_pos, target_vel, limits, g, nb, dt_ctrl, direct(sample),
-        mix_airframe, mix_inverse, rotor_max_n)
+        mix_airframe, mix_inverse, rotor_max_n, level, sp, mc_gains, mc_int)
     return ref, _wrench_row(thrust, torque), _wrench_row(u[0], (u[1], u[2], u[3])), margin, sat
 
 

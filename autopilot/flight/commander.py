@@ -19,9 +19,12 @@ from collections.abc import Callable
 import numpy as np
 
 from .failsafe import FailsafeAction
-from .modes import FlightModes, Mode, ModeEvent
+from .manual import ManualFlight
+from .modes import MANUAL_MODES, FlightModes, Mode, ModeEvent
 
 FORCE_DISARM_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: disarm in the air (the vehicle falls)
+TAKEOFF_THROTTLE = 0.3  # a manual mode lifts off with the throttle stick above this (PX4's threshold)
+LANDED_THROTTLE = -0.5  # ... and lands on the ground with the stick below this, still, for 0.5 s
 
 
 Failsafe = Callable[[FlightModes, float], "FailsafeAction | None"]
@@ -49,6 +52,8 @@ class Commander:
         self.leave_formation = leave_formation
         self.sim_time = sim_time
         self.failsafes: list[Failsafe] = []
+        self.manual = ManualFlight(params)  # the sticks and the manual modes' locks
+        self._manual_t: float | None = None
 
     # ------------------------------------------------------------------------------ helpers
     def _lifting(self, was_landed: bool, result: tuple[bool, str]) -> tuple[bool, str]:
@@ -160,7 +165,14 @@ class Commander:
             return self.start_mission()
         if mode == Mode.OFFBOARD:
             self.leave_formation()
-            return self._lifting(fm.landed, fm.start_offboard(self.sim_time()))
+            return self._lifting(fm.landed, fm.start_offboard(self.sim_time(), self.params["COM_OF_LOSS_T"]))
+        if mode in MANUAL_MODES:
+            if not self.manual.present(self.sim_time()):
+                return False, f"{mode.value} refused: no manual control (MANUAL_CONTROL)"
+            self.leave_formation()
+            fm.mode = mode
+            self.manual.reset()
+            return True, mode.value
         if mode == Mode.READY:
             if not fm.landed:
                 return False, "READY only on the ground"
@@ -190,7 +202,44 @@ class Commander:
                                                     f"{action.mode.value if ok else 'refused: ' + text}"))
         return events
 
-    def update_modes(self, t_s: float, est_pos: np.ndarray, est_vel: np.ndarray) -> list[ModeEvent]:
-        """The mode machine's own progress (takeoff done, waypoints, landing, auto-disarm)."""
+    def update_modes(self, t_s: float, est_pos: np.ndarray, est_vel: np.ndarray,
+                     est_quat: np.ndarray | None = None) -> list[ModeEvent]:
+        """The mode machine's own progress (takeoff done, waypoints, landing, auto-disarm); in a
+        manual mode the sticks' setpoint (``est_quat`` the attitude estimate, xyzw)."""
         p = self.params
+        if self.modes.mode in MANUAL_MODES:
+            return self._manual_step(t_s, est_pos, est_vel, np.array([0.0, 0.0, 0.0, 1.0]) if est_quat is None
+                                     else est_quat)
+        self._manual_t = None
         return self.modes.update(t_s, est_pos, est_vel, p["MPC_LAND_SPEED"], p["NAV_ACC_RAD"], p["COM_DISARM_LAND"])
+
+    def _manual_step(self, t_s: float, est_pos: np.ndarray, est_vel: np.ndarray,
+                     est_quat: np.ndarray) -> list[ModeEvent]:
+        """A manual mode's batch: lift-off on the throttle stick, PX4's land detection (on the ground,
+        still, the stick low for 0.5 s) and auto-disarm, the sticks' setpoint."""
+        fm, mf = self.modes, self.manual
+        dt = 0.0 if self._manual_t is None else min(0.1, max(0.0, t_s - self._manual_t))
+        self._manual_t = t_s
+        ev: list[ModeEvent] = []
+        throttle = mf.sticks.throttle
+        if fm.landed:
+            if fm.armed and throttle > TAKEOFF_THROTTLE:
+                fm.landed = False
+                fm.touchdown_t = None
+                self.on_liftoff()
+                mf.reset()
+        elif est_pos[2] > fm.home_ned_m[2] - 0.08 and abs(est_vel[2]) < 0.15 and throttle < LANDED_THROTTLE:
+            if fm.touchdown_t is None:
+                fm.touchdown_t = t_s
+            elif t_s - fm.touchdown_t > 0.5:
+                fm.landed = True
+                ev.append(ModeEvent("landed", "landed"))
+        else:
+            fm.touchdown_t = None
+        delay = self.params["COM_DISARM_LAND"]
+        if fm.landed and fm.armed and fm.touchdown_t is not None and delay > 0 and t_s - fm.touchdown_t > delay + 0.5:
+            fm.disarm()
+            fm.touchdown_t = None
+            ev.append(ModeEvent("disarm", "disarmed after landing"))
+        fm.manual_level, fm.manual_sp = mf.setpoint(fm.mode.value, t_s, dt, est_pos, est_vel, est_quat)
+        return ev

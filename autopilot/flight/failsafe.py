@@ -9,6 +9,13 @@ the mode state at a sim time that the commander runs every loop pass
   (strictly), the level only rising while armed; COM_LOW_BAT_ACT: 0 warn, 2 land at critical,
   3 return at critical and land at emergency. A level already reached when the vehicle armed only
   warns.
+- :class:`OffboardLoss`: in OFFBOARD, no accepted setpoint for COM_OF_LOSS_T; COM_OBL_RC_ACT: 3
+  return, 4 land, 5 hold, 6 terminate, 7 disarm; 0-2 (PX4's Position, Altitude, Stabilized) need
+  manual control, so without it NAV_RCL_ACT acts, as PX4 falls back. The vehicle goes back to
+  OFFBOARD when the setpoints resume and nobody has changed the mode meanwhile (PX4 keeps OFFBOARD
+  as the user's intention).
+- :class:`ManualControlLoss`: in a manual mode (which needs the sticks), no MANUAL_CONTROL for
+  COM_RC_LOSS_T: NAV_RCL_ACT (1 hold, 2 return, 3 land, 5 terminate, 6 disarm).
 - :class:`GeofenceFailsafe`: a breach of the fence (GF_MAX_HOR_DIST / GF_MAX_VER_DIST about home,
   and the uploaded polygons and circles, given as a predicate) acted on with GF_ACTION: 0 none,
   1 warn, 2 hold, 3 return, 4 terminate, 5 land.
@@ -27,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .modes import FlightModes, Mode
+from .modes import MANUAL_MODES, FlightModes, Mode
 
 # NAV_DLL_ACT, GF_ACTION, COM_LOW_BAT_ACT values (PX4's enums)
 DLL_ACTIONS = {0: None, 1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND, 5: "terminate", 6: "disarm"}
@@ -36,6 +43,9 @@ LOW_BAT_ACTIONS = {0, 2, 3}
 # COM_DLL_EXCEPT bits: the modes in which a data link loss does not act
 DLL_EXCEPT_MISSION, DLL_EXCEPT_AUTO, DLL_EXCEPT_OFFBOARD = 1, 2, 4
 AUTO_MODES = (Mode.TAKEOFF, Mode.HOLD, Mode.RTL, Mode.LAND, Mode.MISSION)
+# COM_OBL_RC_ACT (0-2: the manual modes Position, Altitude, Stabilized) and NAV_RCL_ACT values
+OBL_ACTIONS = {3: Mode.RTL, 4: Mode.LAND, 5: Mode.HOLD, 6: "terminate", 7: "disarm"}
+RCL_ACTIONS = {1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND, 5: "terminate", 6: "disarm"}
 
 
 
@@ -138,6 +148,56 @@ class BatteryFailsafe:
         if mode == Mode.RTL and fm.mode in (Mode.RTL, Mode.LAND):
             return FailsafeAction(None, reason)  # already returning or landing
         return FailsafeAction(mode, reason)
+
+
+class OffboardLoss:
+    """The offboard stream's loss. ``manual_mode(k)`` -> the manual mode COM_OBL_RC_ACT ``k`` (0-2)
+    falls back to, or None when there is no manual control (then NAV_RCL_ACT)."""
+
+    def __init__(self, params, manual_mode: Callable[[int], Mode | None] = lambda k: None) -> None:
+        self.params = params
+        self.manual_mode = manual_mode
+        self.fallback: Mode | None = None  # the mode the loss put the vehicle in (None: none pending)
+
+    def __call__(self, modes: FlightModes, t_s: float) -> FailsafeAction | None:
+        p = self.params
+        fresh = t_s - modes.offboard_last_t <= p["COM_OF_LOSS_T"]
+        if modes.mode == Mode.OFFBOARD:
+            self.fallback = None
+            if fresh or not modes.flying:
+                return None
+            act = int(p["COM_OBL_RC_ACT"])
+            kind = OBL_ACTIONS.get(act) if act > 2 else self.manual_mode(act)
+            if kind is None:
+                kind = RCL_ACTIONS.get(int(p["NAV_RCL_ACT"]), Mode.HOLD)
+            action = _action(kind, "offboard setpoints lost")
+            if action is not None and action.mode is not None:
+                self.fallback = action.mode
+            return action
+        if self.fallback is None:
+            return None
+        if modes.mode != self.fallback or not modes.flying:
+            self.fallback = None  # a takeover (or the flight ended): OFFBOARD is no longer wanted
+            return None
+        if fresh:
+            self.fallback = None
+            return FailsafeAction(Mode.OFFBOARD, "offboard setpoints resumed")
+        return None
+
+
+class ManualControlLoss:
+    """The sticks' loss in a manual mode. ``present(t_s)`` -> sticks came within COM_RC_LOSS_T."""
+
+    def __init__(self, params, present: Callable[[float], bool]) -> None:
+        self.params = params
+        self.present = present
+
+    def __call__(self, modes: FlightModes, t_s: float) -> FailsafeAction | None:
+        if modes.mode not in MANUAL_MODES or not modes.armed or self.present(t_s):
+            return None
+        if modes.landed:  # on the ground in a manual mode with no sticks: stay there
+            return FailsafeAction(None, "manual control lost", disarm=True)
+        return _action(RCL_ACTIONS.get(int(self.params["NAV_RCL_ACT"]), Mode.RTL), "manual control lost")
 
 
 class GeofenceFailsafe:

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.multicopter import LEVEL_LAW, LEVEL_TRAJECTORY, empty_setpoint
+
 
 class Mode(enum.Enum):
     """Navigation modes (PX4 main/sub modes in ``autopilot.mavlink.px4_modes``)."""
@@ -29,6 +31,15 @@ class Mode(enum.Enum):
     LAND = "LAND"
     OFFBOARD = "OFFBOARD"
     FORMATION = "FORMATION"  # the document's formation law with the neighbours over the bus
+    # the manual modes (autopilot.flight.manual): PX4's stick semantics
+    POSCTL = "POSCTL"
+    ALTCTL = "ALTCTL"
+    STABILIZED = "STABILIZED"
+    ACRO = "ACRO"
+    MANUAL = "MANUAL"  # a multicopter's Manual is Stabilized
+
+
+MANUAL_MODES = (Mode.POSCTL, Mode.ALTCTL, Mode.STABILIZED, Mode.ACRO, Mode.MANUAL)
 
 
 @dataclass
@@ -110,8 +121,10 @@ class FlightModes:
         self.rally_ne_m = np.zeros((0, 2))  # rally points (K, 2), north/east m in the home frame
         self.rtl_type = 0  # PX4's RTL_TYPE: 0 the closest of home and the rally points, 1 a rally point
         self._rtl_dest = self.home_ned_m[:2].copy()  # where this RTL lands (north, east m)
-        self._offboard_pos: np.ndarray | None = None
-        self._offboard_vel: np.ndarray | None = None
+        self.offboard_level = LEVEL_TRAJECTORY  # the last offboard setpoint's control level and row
+        self.offboard_sp = empty_setpoint()
+        self.manual_level = LEVEL_TRAJECTORY  # the manual mode's (the commander sets them each batch)
+        self.manual_sp = empty_setpoint()
 
     # ------------------------------------------------------------------------------ commands
     def arm(self, pre_arm_ok: bool) -> tuple[bool, str]:
@@ -131,7 +144,7 @@ class FlightModes:
         if not self.landed and not force:
             return False, "in the air: disarm refused (force with param2 = 21196)"
         self.armed = False
-        self.mode = Mode.READY
+        self.mode = self.mode if self.mode in MANUAL_MODES else Mode.READY  # PX4 keeps a manual mode selected
         self.target_pos = None
         self.target_vel = None
         return True, "disarmed"
@@ -221,19 +234,35 @@ class FlightModes:
         self._mission_target(est_pos)
         return True, "mission started"
 
-    def start_offboard(self, t_s: float) -> tuple[bool, str]:
-        if t_s - self.offboard_last_t > 0.5:
+    def start_offboard(self, t_s: float, loss_s: float) -> tuple[bool, str]:
+        """OFFBOARD, if a setpoint came within ``loss_s`` (COM_OF_LOSS_T: PX4 needs the stream first)."""
+        if t_s - self.offboard_last_t > loss_s:
             return False, "offboard refused: no setpoint stream"
         if not self.armed:
             return False, "offboard refused: disarmed"
         self.mode = Mode.OFFBOARD
         self.landed = False
+        self.touchdown_t = None
         return True, "offboard"
 
-    def offboard_setpoint(self, t_s: float, pos: np.ndarray | None, vel: np.ndarray | None) -> None:
+    def offboard_setpoint(self, t_s: float, level: int, sp: np.ndarray) -> None:
+        """An accepted offboard setpoint (:mod:`autopilot.mavlink.offboard`): the proof of life in any
+        mode, and what OFFBOARD flies."""
         self.offboard_last_t = t_s
-        self._offboard_pos = None if pos is None else np.array(pos, float)
-        self._offboard_vel = None if vel is None else np.array(vel, float)
+        self.offboard_level = level
+        self.offboard_sp = sp
+
+    @property
+    def level(self) -> int:
+        """The control level the vehicle flies at (:mod:`autopilot.control.multicopter`)."""
+        if self.mode == Mode.OFFBOARD:
+            return self.offboard_level
+        return self.manual_level if self.mode in MANUAL_MODES else LEVEL_LAW
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        """The setpoint row of :attr:`level` (unused at LEVEL_LAW, which flies the targets)."""
+        return self.manual_sp if self.mode in MANUAL_MODES else self.offboard_sp
 
     # ------------------------------------------------------------------------------ the loop
     def _mission_target(self, est_pos: np.ndarray) -> None:
@@ -336,15 +365,6 @@ class FlightModes:
             if np.linalg.norm(est_pos - self.target_pos) < accept_radius and np.linalg.norm(est_vel) < 0.3:
                 self.mode = Mode.HOLD
                 ev.append(ModeEvent("statustext", "takeoff complete, holding"))
-        elif self.mode == Mode.OFFBOARD:
-            if t_s - self.offboard_last_t > 0.5:
-                self.mode = Mode.HOLD
-                self.target_pos = est_pos.copy()
-                self.target_vel = None
-                ev.append(ModeEvent("statustext", "offboard setpoints lost: holding"))
-            else:
-                self.target_pos = self._offboard_pos
-                self.target_vel = self._offboard_vel
         elif self.mode == Mode.RTL:
             if self.rtl_phase == 0 and abs(est_pos[2] - self._rtl_alt) < accept_radius:
                 self.rtl_phase = 1

@@ -217,6 +217,12 @@ def handle_message_interval(v: VehicleView, a: CommandArgs, link) -> Reply:
     return Reply(m.MAV_RESULT_ACCEPTED)
 
 
+@command(m.MAV_CMD_GET_MESSAGE_INTERVAL)
+def handle_get_message_interval(v: VehicleView, a: CommandArgs, link) -> Reply:
+    """The legacy form of REQUEST_MESSAGE(MESSAGE_INTERVAL): always answered, as PX4 does."""
+    return Reply(m.MAV_RESULT_ACCEPTED, then=[v.server.message_interval(link, a.p[0])])
+
+
 @command(m.MAV_CMD_REQUEST_MESSAGE)
 def handle_request_message(v: VehicleView, a: CommandArgs, link) -> Reply:
     mid = int(a.p[0]) if math.isfinite(a.p[0]) else -1

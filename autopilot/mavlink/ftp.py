@@ -3,8 +3,12 @@
 FILE_TRANSFER_PROTOCOL payload (251 bytes): uint16 seq, uint8 session, uint8 opcode, uint8 size,
 uint8 req_opcode, uint8 burst_complete, uint8 padding, uint32 offset, data[239]. A reply carries
 seq = request seq + 1 and the request's opcode in req_opcode; errors are a Nak with the error code
-in data[0]. Supported: OpenFileRO, ReadFile, BurstReadFile, CalcFileCRC32, TerminateSession,
-ResetSessions; anything that writes is refused (FileProtected), other opcodes UnknownCommand.
+in data[0]. Supported: ListDirectory, OpenFileRO, ReadFile, BurstReadFile, CalcFileCRC32,
+TerminateSession, ResetSessions; anything that writes is refused (FileProtected), other opcodes
+UnknownCommand (MAVSDK's newer ListDirectoryWithTime, 16, then falls back to ListDirectory).
+ListDirectory as PX4's ``_workList``: the entries from ``offset`` (an entry count), ``D<name>\0``
+for a folder and ``F<name>\t<size>\0`` for a file, as many as fit in one reply; past the end
+the Nak EOF; a path that is no folder FileNotFound.
 A file that does not exist is FileNotFound at once: MAVProxy asks for ``@PARAM/param.pck`` first
 and falls back to PARAM_REQUEST_LIST a second after that answer (about 10 s without one).
 """
@@ -13,7 +17,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from autopilot.dialect import vtol_formation as m
@@ -59,11 +63,35 @@ def pack(seq: int, session: int, opcode: int, req_opcode: int, offset: int = 0, 
     return list(body.ljust(PAYLOAD, b"\0"))
 
 
-class FtpServer:
-    """Serves ``files(path) -> bytes | None`` (path without its leading '/')."""
+def listing(paths: Iterable[str], files: Callable[[str], bytes | None], folder: str) -> list[bytes] | None:
+    """The entries of ``folder`` ('' or '/' the root) in a tree of file ``paths``: folders first,
+    then files, each sorted; None if ``folder`` is no folder of the tree."""
+    folder = folder.strip("/")
+    prefix = folder + "/" if folder else ""
+    dirs: set[str] = set()
+    names: dict[str, int] = {}
+    for path in paths:
+        path = path.strip("/")
+        if not path.startswith(prefix):
+            continue
+        rest = path[len(prefix):]
+        head, sep, _ = rest.partition("/")
+        if sep:
+            dirs.add(head)
+        elif head:
+            names[head] = len(files(path) or b"")
+    if folder and not dirs and not names:
+        return None
+    return [b"D" + d.encode() for d in sorted(dirs)] + [f"F{n}\t{size}".encode() for n, size in sorted(names.items())]
 
-    def __init__(self, files: Callable[[str], bytes | None]) -> None:
+
+class FtpServer:
+    """Serves ``files(path) -> bytes | None`` (path without its leading '/'), the tree of the paths
+    ``paths()`` gives."""
+
+    def __init__(self, files: Callable[[str], bytes | None], paths: Callable[[], Iterable[str]] = lambda: ()) -> None:
         self.files = files
+        self.paths = paths
         self.sessions: dict[int, bytes] = {}
         self.requests = 0
         self.naks = 0
@@ -133,7 +161,20 @@ class FtpServer:
         elif op in WRITE_OPS:
             nak(ERR_FILE_PROTECTED)
         elif op == OP_LIST:
-            nak(ERR_FILE_NOT_FOUND)
+            folder = r.data.split(b"\0", 1)[0].decode(errors="replace")
+            entries = listing(self.paths(), self.files, folder)
+            if entries is None:
+                nak(ERR_FILE_NOT_FOUND)
+            else:
+                data = b""
+                for e in entries[r.offset:]:
+                    if len(data) + len(e) + 2 > DATA_MAX:
+                        break
+                    data += e + b"\0"
+                if data:
+                    ack(data, offset=r.offset)
+                else:
+                    nak(ERR_EOF)
         else:
             nak(ERR_UNKNOWN_COMMAND)
         return [mav.file_transfer_protocol_encode(0, dst[0], dst[1], p) for p in out]

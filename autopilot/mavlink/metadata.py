@@ -24,7 +24,7 @@ GROUPS = {  # name prefix -> QGC's parameter group
     "MIS": "Mission", "MPC": "Multicopter Position Control", "RTL": "Return Mode", "NAV": "Mission",
     "COM": "Commander", "CTL": "Tracking law (Theorems 4.1, 4.2)", "VEH": "Vehicle model", "SIM": "Simulation",
     "BAT": "Battery", "TEL": "Telemetry", "SYS": "System", "CAL": "Sensor Calibration", "GF": "Geofence",
-    "FORM": "Formation",
+    "FORM": "Formation", "MC": "Multicopter Attitude Control", "MAN": "Manual Control",
 }
 
 

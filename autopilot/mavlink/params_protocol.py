@@ -93,6 +93,9 @@ class ParamProtocol:
         """PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET from ``link``."""
         t = msg.get_type()
         if t == "PARAM_REQUEST_LIST":
+            # PX4 sends _HASH_CHECK first: QGroundControl's newest loader waits for it as the first
+            # PARAM_VALUE (within 1 s) and loads its cache on a match; older ones take it anywhere
+            link.send(self.hash_message(link.mav))
             for name in self.names:
                 link.send(self.value_message(link.mav, name))
         elif t == "PARAM_REQUEST_READ":

@@ -11,7 +11,8 @@ from __future__ import annotations
 from autopilot.flight.modes import Mode
 
 # PX4 main modes and AUTO sub modes (px4_custom_mode.h)
-PX4_MAIN_MANUAL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 1, 3, 4, 6
+PX4_MAIN_MANUAL, PX4_MAIN_ALTCTL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO, PX4_MAIN_ACRO, PX4_MAIN_OFFBOARD = 1, 2, 3, 4, 5, 6
+PX4_MAIN_STABILIZED = 7
 PX4_SUB_READY, PX4_SUB_TAKEOFF, PX4_SUB_LOITER, PX4_SUB_MISSION, PX4_SUB_RTL, PX4_SUB_LAND = 1, 2, 3, 4, 5, 6
 PX4_SUB_FORMATION = 20  # ours: an AUTO sub mode PX4 does not use
 # what the heartbeat says: on the ground PX4 reports AUTO.LOITER (no PX4 state is AUTO.READY, which
@@ -25,6 +26,11 @@ PX4_MODES: dict[Mode, tuple[int, int]] = {
     Mode.LAND: (PX4_MAIN_AUTO, PX4_SUB_LAND),
     Mode.OFFBOARD: (PX4_MAIN_OFFBOARD, 0),
     Mode.FORMATION: (PX4_MAIN_AUTO, PX4_SUB_FORMATION),
+    Mode.POSCTL: (PX4_MAIN_POSCTL, 0),
+    Mode.ALTCTL: (PX4_MAIN_ALTCTL, 0),
+    Mode.STABILIZED: (PX4_MAIN_STABILIZED, 0),
+    Mode.ACRO: (PX4_MAIN_ACRO, 0),
+    Mode.MANUAL: (PX4_MAIN_MANUAL, 0),
 }
 
 
@@ -41,8 +47,13 @@ DECODE: dict[tuple[int, int], Mode] = {
 }
 
 # AVAILABLE_MODES, in QGroundControl's order: (name, MAV_STANDARD_MODE, mode); PX4's standard-mode
-# mapping (RTL is SAFE_RECOVERY)
+# mapping (RTL is SAFE_RECOVERY, Position POSITION_HOLD, Altitude ALTITUDE_HOLD)
 AVAILABLE: tuple[tuple[str, int, Mode], ...] = (
+    ("Manual", 0, Mode.MANUAL),
+    ("Altitude", 4, Mode.ALTCTL),
+    ("Position", 1, Mode.POSCTL),
+    ("Acro", 0, Mode.ACRO),
+    ("Stabilized", 0, Mode.STABILIZED),
     ("Hold", 0, Mode.HOLD),
     ("Takeoff", 8, Mode.TAKEOFF),
     ("Mission", 6, Mode.MISSION),
@@ -54,13 +65,12 @@ AVAILABLE: tuple[tuple[str, int, Mode], ...] = (
 
 
 def mode_from_px4(main: int, sub: int, exact: bool = False) -> Mode | None:
-    """The mode a DO_SET_MODE / SET_MODE asks for; POSCTL (the joystick mode) maps to HOLD unless
-    ``exact`` (decoding a heartbeat: only the table's own pairs)."""
-    if main == PX4_MAIN_POSCTL and not exact:
-        return Mode.HOLD
-    if main == PX4_MAIN_OFFBOARD:
-        return Mode.OFFBOARD
-    return DECODE.get((main, sub))
+    """The mode a DO_SET_MODE / SET_MODE or a heartbeat means (``exact``: only the table's own pairs;
+    otherwise a main mode with no sub modes takes any sub mode, as PX4 ignores it)."""
+    mode = DECODE.get((main, sub))
+    if mode is None and not exact and main != PX4_MAIN_AUTO:
+        mode = DECODE.get((main, 0))
+    return mode
 
 
 def custom_mode_parts(custom_mode: int) -> tuple[int, int]:
@@ -78,7 +88,8 @@ def mode_name(custom_mode: int) -> str:
 
 
 ALIASES = {"LOITER": "HOLD", "AUTO.LOITER": "HOLD", "AUTO.RTL": "RTL", "AUTO.LAND": "LAND",
-           "AUTO.MISSION": "MISSION", "AUTO.TAKEOFF": "TAKEOFF", "AUTO.READY": "READY"}
+           "AUTO.MISSION": "MISSION", "AUTO.TAKEOFF": "TAKEOFF", "AUTO.READY": "READY", "POSITION": "POSCTL",
+           "ALTITUDE": "ALTCTL", "STABILIZE": "STABILIZED"}
 
 
 def mode_by_name(name: str) -> tuple[int, int]:

@@ -1,7 +1,7 @@
 """The vehicle's MAVLink side: every message its links bring, each kind to its handler (a table,
 not an if-chain); the command acknowledgements, STATUSTEXT in chunks, the telemetry streams sent
 in one datagram per link and pass, MAVLink 2 signing, REQUEST_MESSAGE's replies and the offboard
-setpoints (SET_POSITION_TARGET_LOCAL_NED).
+setpoints (SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT, SET_ATTITUDE_TARGET: :mod:`.offboard`).
 
 The server acts on the vehicle it serves (the state the streams encode, the commander the
 commands reach): :class:`MavlinkServer` is built with it.
@@ -16,9 +16,10 @@ from collections.abc import Callable
 import numpy as np
 
 from autopilot.dialect import vtol_formation as m
+from autopilot.flight.manual import sticks_from_manual_control
 
 from ..swarm.auth import write_key_file
-from . import commands, streams
+from . import commands, offboard, streams
 from .link import MavLink
 from .px4_modes import custom_mode_parts, mode_from_px4
 from .signing import SigningKey
@@ -38,6 +39,9 @@ class MavlinkServer:
             "COMMAND_LONG": self._command, "COMMAND_INT": self._command,
             "PARAM_REQUEST_LIST": self._param, "PARAM_REQUEST_READ": self._param, "PARAM_SET": self._param,
             "SET_POSITION_TARGET_LOCAL_NED": lambda msg, link, now: self._setpoint(msg),
+            "SET_POSITION_TARGET_GLOBAL_INT": lambda msg, link, now: self._setpoint(msg),
+            "SET_ATTITUDE_TARGET": lambda msg, link, now: self._setpoint(msg),
+            "MANUAL_CONTROL": lambda msg, link, now: self._manual_control(msg),
             "SET_MODE": self._set_mode, "TIMESYNC": self._timesync,
             "SETUP_SIGNING": lambda msg, link, now: self._setup_signing(msg, link),
             "FILE_TRANSFER_PROTOCOL": self._ftp, "HEARTBEAT": self._heartbeat,
@@ -190,31 +194,50 @@ class MavlinkServer:
         this vehicle sends). AVAILABLE_MODES takes the mode index in param2 (0: all)."""
         if msg_id == m.MAVLINK_MSG_ID_COMPONENT_METADATA:
             return self.v.metadata.message(link.mav, self.v.time_boot_ms())
+        if msg_id == m.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+            return self.message_interval(link, args[0] if args else math.nan)
         if msg_id == m.MAVLINK_MSG_ID_AVAILABLE_MODES:
             index = int(args[0]) if args and math.isfinite(args[0]) else 0
             return streams.available_modes(self.v, link.mav, index) or None
         return streams.encode(self.v, link.mav, msg_id)
 
-    def _setpoint(self, msg) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED: position and/or velocity in LOCAL_NED; bad ones are dropped."""
-        mask = msg.type_mask
-        if msg.coordinate_frame != m.MAV_FRAME_LOCAL_NED:
-            self.v.rejected_setpoints += 1
+    def message_interval(self, link: MavLink, msg_id: float):
+        """MESSAGE_INTERVAL of ``msg_id`` on ``link`` (QGroundControl asks with REQUEST_MESSAGE 244):
+        the interval in us, -1 for a message not streamed (as PX4 answers, for any id)."""
+        mid = int(msg_id) if math.isfinite(msg_id) and 0 <= msg_id < 2 ** 24 else 0
+        iv = self.v.streams.interval_s(link, mid)
+        return link.mav.message_interval_encode(mid, int(round(iv * 1e6)) if iv >= 0 else -1)
+
+    def _manual_control(self, msg) -> None:
+        """MANUAL_CONTROL (a joystick, QGroundControl's virtual one, MAVSDK's ManualControl) to this
+        vehicle or all, unless COM_RC_IN_MODE 4 disables manual control."""
+        if msg.target not in (0, self.v.sysid) or int(self.v.params["COM_RC_IN_MODE"]) == 4:
             return
-        pos = None if mask & 0b111 == 0b111 else np.array([msg.x, msg.y, msg.z], float)
-        vel = None if mask & 0b111000 == 0b111000 else np.array([msg.vx, msg.vy, msg.vz], float)
-        if pos is not None:
-            pos[[mask & 1 != 0, mask & 2 != 0, mask & 4 != 0]] = np.nan
-        if vel is not None:
-            vel[[mask & 8 != 0, mask & 16 != 0, mask & 32 != 0]] = 0.0
-        bad = (pos is not None and (np.any(np.isinf(pos)) or np.nanmax(np.abs(pos)) > 10000 or pos[2] > 0.5)) or (
-            vel is not None and (not np.all(np.isfinite(vel)) or np.max(np.abs(vel)) > 30)
-        )
-        if pos is not None and not bad and self.v.params["GF_ACTION"] > 1:
-            bad = self.v.fence_breach(np.where(np.isnan(pos), self.v.x[0:3], pos)) is not None  # beyond the fence
-        if bad or (pos is None and vel is None):
+        self.v.commander.manual.sticks = sticks_from_manual_control(msg.x, msg.y, msg.z, msg.r, self.v.sim_t)
+
+    def _setpoint(self, msg) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT, SET_ATTITUDE_TARGET (:mod:`.offboard`): a
+        valid one is the offboard stream's proof of life whatever the mode and what OFFBOARD flies; a
+        refused one is counted, reported at the 1st, 10th, 100th, 1000th, and changes nothing."""
+        kind = msg.get_type()
+        est = self.v.x
+        if kind == "SET_ATTITUDE_TARGET":
+            got = offboard.attitude_target(msg)
+        elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
+            got = offboard.global_int(msg, self.v.home, self.v.modes.home_ned_m)
+        else:
+            got = offboard.local_ned(msg, est[0:3], est[6:10])
+        if not isinstance(got, str):
+            pos = got[1][0:3]
+            if np.all(np.isnan(pos)):
+                pass
+            elif np.nan_to_num(pos[2], nan=-1.0) > self.v.modes.home_ned_m[2] + 0.5:
+                got = "position below the ground"
+            elif self.v.params["GF_ACTION"] > 1 and self.v.fence_breach(np.where(np.isnan(pos), est[0:3], pos)):
+                got = "position beyond the fence"
+        if isinstance(got, str):
             self.v.rejected_setpoints += 1
             if self.v.rejected_setpoints in (1, 10, 100, 1000):
-                self.v.say(m.MAV_SEVERITY_WARNING, f"setpoint rejected ({self.v.rejected_setpoints} so far)")
+                self.v.say(m.MAV_SEVERITY_WARNING, f"{kind} rejected: {got} ({self.v.rejected_setpoints} so far)")
             return
-        self.v.modes.offboard_setpoint(self.v.sim_t, pos, vel)
+        self.v.modes.offboard_setpoint(self.v.sim_t, *got)

@@ -13,7 +13,6 @@ The flight software here sees only sensors: the estimate is the complementary fi
 
 from __future__ import annotations
 
-import copy
 import time
 
 import numpy as np
@@ -21,7 +20,7 @@ import numpy as np
 from autopilot.control.estimator import InertialEstimator
 from autopilot.control.mixer import AIRFRAME_QUAD_X, quad_x_allocation
 from autopilot.dialect import vtol_formation as m
-from autopilot.plant import Airframe, Battery, run_periods
+from autopilot.plant import Airframe, Battery, PeriodByPeriod
 
 from . import hil
 from .geodesy import Home
@@ -38,7 +37,7 @@ class SimulatorLost(ConnectionError):
     """The simulator closed the stream or stopped sending."""
 
 
-class SimulatorPlant:
+class SimulatorPlant(PeriodByPeriod):
     """The plant behind a TCP stream of PX4's simulator protocol (the :class:`autopilot.plant.Plant`
     boundary). ``home``: the geodetic origin the fixes are converted about (the simulator's);
     ``rotors``: the airframe the simulator flies (quad-X, PX4's order); ``lockstep``: ask for it."""
@@ -176,19 +175,6 @@ class SimulatorPlant:
             got = self._read(left)
         while self._read(0.0):  # a real-time simulator may have sent more meanwhile: the newest counts
             pass
-
-    def run(self, controller, n: int) -> None:
-        run_periods(self, controller, n)
-
-    def hold(self, u: np.ndarray, n: int, dt_ctrl: float) -> None:
-        for _ in range(n):
-            self.actuate(u, dt_ctrl)
-
-    def warm_up(self, controller) -> None:
-        """Load the controller's compiled step on a copy (changes nothing)."""
-        c = copy.deepcopy(controller)
-        c.begin()
-        c.step(0, self.sample.copy())
 
     def idle(self) -> None:
         """Between batches (the clock waiting): keep the estimator on the stream's samples."""

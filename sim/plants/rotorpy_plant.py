@@ -20,13 +20,12 @@ Conventions converted here and nowhere else (docs/research/simulator-boundary.md
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
 
 from autopilot.control.mixer import AIRFRAME_QUAD_X, quad_x_allocation
-from autopilot.plant import Airframe, Battery, run_periods
+from autopilot.plant import Airframe, Battery, PeriodByPeriod
 from autopilot.scenario.physical import RigidBodyParams, initial_state
 
 ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # its own inverse
@@ -89,7 +88,7 @@ def state_from_ned(x: np.ndarray, rotor_speeds: np.ndarray) -> dict:
             "w": FLU_FRD @ x[10:13], "wind": np.zeros(3), "rotor_speeds": np.asarray(rotor_speeds, float).copy()}
 
 
-class RotorPyPlant:
+class RotorPyPlant(PeriodByPeriod):
     """RotorPy's Hummingbird under this project's flight software (the :class:`autopilot.plant.Plant`
     boundary): actuators are four normalised rotor thrusts in PX4's quad-X order; the sample is the
     true state converted to NED/FRD and the accelerometer's specific force. ``ground``: RotorPy's
@@ -180,18 +179,6 @@ class RotorPyPlant:
         self.crashes += 1
         self.crash_reason = why
         self.reset(initial_state(self.spawn_ned_m))
-
-    def run(self, controller, n: int) -> None:
-        run_periods(self, controller, n)
-
-    def hold(self, u: np.ndarray, n: int, dt_ctrl: float) -> None:
-        for _ in range(n):
-            self.actuate(u, dt_ctrl)
-
-    def warm_up(self, controller) -> None:
-        c = copy.deepcopy(controller)
-        c.begin()
-        c.step(0, self.sample.copy())
 
     def idle(self) -> None:
         """Nothing: time moves only when the flight software runs periods."""

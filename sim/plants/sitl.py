@@ -216,34 +216,37 @@ class SimPlant:
             self.sensors.scales(), self.sensors.gyro_bias, self.applied)
         self._after(dt_ctrl)
 
-    def _run_tracking(self, ctl: TrackingController, n: int, dry: bool) -> None:
+    def _batch_inputs(self, ctl, n: int, dry: bool) -> tuple:
+        """What a fused loop over ``n`` periods takes from the plant: (wind, drag, noise rows, physics
+        substeps, rotor thrusts, applied wrench, the actuators' output array); a dry run works on
+        copies, so that it changes nothing."""
         wind, drag, noise = self._environment(n, ctl.dt_ctrl, dry)
-        b = self.body
-        n_sub = self.n_sub(ctl.dt_ctrl)
-        mx = ctl.mixer
         rt = self.rotor_thrust_n.copy() if dry else self.rotor_thrust_n
         applied = self.applied.copy() if dry else self.applied
-        u = np.zeros(4)
-        x, aux, ref, cmd, margin, sat, landed, est, sample = vehicle_periods(
+        return wind, drag, noise, self.n_sub(ctl.dt_ctrl), rt, applied, np.zeros(4)
+
+    def _run_tracking(self, ctl: TrackingController, n: int, dry: bool) -> None:
+        wind, drag, noise, n_sub, rt, applied, u = self._batch_inputs(ctl, n, dry)
+        b = self.body
+        mx = ctl.mixer
+        x, aux, ref, cmd, margin, sat, landed, est, sample, mc_int = vehicle_periods(
             n, ctl.law_id, ctl.flying, ctl.idle_thrust_n, ctl.aux, self.x, ctl.ref, ctl.target_pos, ctl.target_vel,
-            ctl.limits, ctl.gain_row, ctl.inertia_kg_m2, ctl.inertia_inv, ctl.k_axis, mx.airframe, mx.inverse,
-            mx.rotor_max_n, b.mass_kg, b.inertia_kg_m2, b.inertia_inv, b.gravity_m_s2, wind, drag, ctl.dt_ctrl, n_sub,
-            self.rotors_on, rt, self.alloc, self.rotors.max_thrust_per_rotor_n, self._lag(ctl.dt_ctrl, n_sub),
-            self.sample, noise, self.sensors.scales(), self.sensors.gyro_bias, applied, self.landed, u,
+            ctl.level, ctl.sp, ctl.mc_gains, ctl.mc_int, ctl.limits, ctl.gain_row, ctl.inertia_kg_m2, ctl.inertia_inv,
+            ctl.k_axis, mx.airframe, mx.inverse, mx.rotor_max_n, b.mass_kg, b.inertia_kg_m2, b.inertia_inv,
+            b.gravity_m_s2, wind, drag, ctl.dt_ctrl, n_sub, self.rotors_on, rt, self.alloc,
+            self.rotors.max_thrust_per_rotor_n, self._lag(ctl.dt_ctrl, n_sub), self.sample, noise,
+            self.sensors.scales(), self.sensors.gyro_bias, applied, self.landed, u,
         )
         if dry:
             return
         self.x, self.sample, self.landed = x, sample, landed
         ctl.aux, ctl.ref, ctl.cmd, ctl.u, ctl.margin, ctl.saturated, ctl.est = aux, ref, cmd, u, margin, bool(sat), est
+        ctl.mc_int = mc_int
 
     def _run_formation(self, ctl: FormationController, n: int, dry: bool) -> None:
-        wind, drag, noise = self._environment(n, ctl.dt_ctrl, dry)
+        wind, drag, noise, n_sub, rt, applied, u = self._batch_inputs(ctl, n, dry)
         b = self.body
-        n_sub = self.n_sub(ctl.dt_ctrl)
         mx = ctl.mixer
-        rt = self.rotor_thrust_n.copy() if dry else self.rotor_thrust_n
-        applied = self.applied.copy() if dry else self.applied
-        u = np.zeros(4)
         x, aux, cmd, margin, msgs, sat, landed, est, sample = formation_periods(
             n, ctl.law_id, ctl.aux, self.x, ctl.refs, ctl.weight, ctl.nb_offset, ctl.nb_msgs, ctl.gain_row,
             ctl.inertia_kg_m2, ctl.inertia_inv, ctl.k_axis, mx.airframe, mx.inverse, mx.rotor_max_n, b.mass_kg,

@@ -35,6 +35,47 @@ from ..physics.torque_body import spacecraft_period
 from ..physics.vtol import as13, drag_force, sense, store13, vtol_period
 
 
+@njit(inline=True)
+def _wrench_into(out: np.ndarray, thrust: float, torque) -> None:
+    out[0] = thrust
+    out[1] = torque[0]
+    out[2] = torque[1]
+    out[3] = torque[2]
+
+
+@njit(inline=True)
+def _plant_period(xt, u, force, body_mass_kg: float, j, j_inv, body_gravity: float, dt_phys: float, n_sub: int,
+                  rotors_on: bool, rotor_thrust: np.ndarray, alloc: np.ndarray, rotor_max_n: float, rotor_lag: float,
+                  ground_on: bool, noise_k: np.ndarray, noise_scales: np.ndarray, gyro_bias: np.ndarray,
+                  wind_ned_m_s: np.ndarray, drag_n_per_m_s: float, applied: np.ndarray, u_out: np.ndarray):
+    """The plant's part of a period: the physics with the actuators ``u`` held (``applied`` and
+    ``u_out`` (4,) written), then the sensors at the period's end (noise row ``noise_k``), what the
+    next period flies on. Returns (state, landed, sensor sample)."""
+    xt, thrust, torque, landed = vtol_period(
+        xt, u, force, body_mass_kg, j, j_inv, body_gravity, dt_phys, n_sub, rotors_on, rotor_thrust, alloc,
+        rotor_max_n, rotor_lag, ground_on, 0.0,
+    )
+    _wrench_into(applied, thrust, torque)
+    for c in range(4):
+        u_out[c] = u[c]
+    s = sense(xt, noise_k, noise_scales, gyro_bias, thrust, drag_force(xt, wind_ned_m_s, drag_n_per_m_s),
+              body_mass_kg, body_gravity, landed)
+    return xt, landed, s
+
+
+@njit(inline=True)
+def _outputs(xt, est_last, s):
+    """The loop's state (13,), last estimate (13,) and sensor sample (16,) as arrays."""
+    x_out = np.empty(13)
+    store13(x_out, xt)
+    est_out = np.empty(13)
+    store13(est_out, est_last)
+    sample = np.empty(16)
+    for c in range(16):
+        sample[c] = s[c]
+    return x_out, est_out, sample
+
+
 @njit
 def vehicle_periods(
     n: int,
@@ -46,6 +87,10 @@ def vehicle_periods(
     ref: np.ndarray,
     target_pos: np.ndarray,
     target_vel: np.ndarray,
+    level: int,
+    sp: np.ndarray,
+    mc_gains: np.ndarray,
+    mc_int: np.ndarray,
     limits: np.ndarray,
     gain_row: np.ndarray,
     inertia: np.ndarray,
@@ -74,7 +119,7 @@ def vehicle_periods(
     applied: np.ndarray,
     landed: int,
     u_out: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, int, int, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, int, int, np.ndarray, np.ndarray, np.ndarray]:
     """``n`` control periods of one vehicle in one call (the vehicle process's inner loop): the
     plant's sensors, the tracking controller step (:func:`autopilot.control.step.tracking_step`)
     on their estimate, the plant step with its actuators held.
@@ -83,11 +128,12 @@ def vehicle_periods(
     period), the controller step, the physics under a zero-order hold with the motors and the
     ground, then the sensors at the period's end (noise row ``noise[k]``, 12 standard normals; the
     accelerometer under the wrench acting), as :func:`actuate_period` does one period at a time.
-    ``limits`` = (vel_xy, vel_up, vel_down, acc, jerk). The law's model
+    ``limits`` = (vel_xy, vel_up, vel_down, acc, jerk); ``level``, ``sp``, ``mc_gains`` the control
+    level, the setpoint row and PX4's cascade's gains (:mod:`autopilot.control.multicopter`). The law's model
     (``gain_row``, ``inertia``) is the flight software's; the body's (``body_*``) the simulator's.
     ``rotor_thrust`` (4,), ``applied`` and ``u_out`` (4,, the last actuators) are updated in
     place. Returns (x, aux, ref, cmd (4,), min margin, mixer saturation seen, landed, the last
-    period's estimate (13,), the sensor sample at the end (16,)).
+    period's estimate (13,), the sensor sample at the end (16,), the cascade's integral (3,)).
     """
     g = unpack_gains(gain_row, inertia, k_omega_axis)
     j = mat3(body_inertia)
@@ -98,6 +144,7 @@ def vehicle_periods(
     sat_seen = 0
     dt_phys = dt_ctrl / n_sub
     aux = aux.copy()
+    mc_int = mc_int.copy()
     xt = as13(x)
     s = (sample_in[0], sample_in[1], sample_in[2], sample_in[3], sample_in[4], sample_in[5], sample_in[6],
          sample_in[7], sample_in[8], sample_in[9], sample_in[10], sample_in[11], sample_in[12], sample_in[13],
@@ -108,36 +155,17 @@ def vehicle_periods(
         force = drag_force(xt, wind_ned_m_s, drag_n_per_m_s)  # the airspeed's at the period's start, held
         ref, thrust_cmd, torque_cmd, u, m, sat = tracking_step(
             law_id, flying, idle_thrust_n, aux, ref, target_pos, target_vel, limits, g, nb, dt_ctrl, direct(s),
-            mix_airframe, mix_inverse, mix_max_n)
-        cmd[0] = thrust_cmd
-        cmd[1] = torque_cmd[0]
-        cmd[2] = torque_cmd[1]
-        cmd[3] = torque_cmd[2]
+            mix_airframe, mix_inverse, mix_max_n, level, sp, mc_gains, mc_int)
+        _wrench_into(cmd, thrust_cmd, torque_cmd)
         if m < margin:
             margin = m
         if sat:
             sat_seen = 1
-        xt, thrust, torque, landed = vtol_period(
-            xt, u, force, body_mass_kg, j, j_inv, body_gravity, dt_phys, n_sub, rotors_on, rotor_thrust, alloc,
-            rotor_max_n, rotor_lag, True, 0.0,
-        )
-        applied[0] = thrust
-        applied[1] = torque[0]
-        applied[2] = torque[1]
-        applied[3] = torque[2]
-        for c in range(4):
-            u_out[c] = u[c]
-        # the sensors at the period's end: what the next period flies on
-        s = sense(xt, noise[k], noise_scales, gyro_bias, thrust, drag_force(xt, wind_ned_m_s, drag_n_per_m_s),
-                  body_mass_kg, body_gravity, landed)
-    x_out = np.empty(13)
-    store13(x_out, xt)
-    est_out = np.empty(13)
-    store13(est_out, est_last)
-    sample = np.empty(16)
-    for c in range(16):
-        sample[c] = s[c]
-    return x_out, aux, ref, cmd, margin, sat_seen, landed, est_out, sample
+        xt, landed, s = _plant_period(xt, u, force, body_mass_kg, j, j_inv, body_gravity, dt_phys, n_sub, rotors_on,
+                                      rotor_thrust, alloc, rotor_max_n, rotor_lag, True, noise[k], noise_scales,
+                                      gyro_bias, wind_ned_m_s, drag_n_per_m_s, applied, u_out)
+    x_out, est_out, sample = _outputs(xt, est_last, s)
+    return x_out, aux, ref, cmd, margin, sat_seen, landed, est_out, sample, mc_int
 
 
 @njit
@@ -217,34 +245,15 @@ def formation_periods(
         nb = Neighbours(nb_weight, nb_offset, nb_msgs[k])
         thrust_cmd, torque_cmd, u, m, sat = formation_step(law_id, aux, e, r, nb, g, dt_ctrl, mix_airframe, mix_inverse,
                                                            mix_max_n)
-        cmd[0] = thrust_cmd
-        cmd[1] = torque_cmd[0]
-        cmd[2] = torque_cmd[1]
-        cmd[3] = torque_cmd[2]
+        _wrench_into(cmd, thrust_cmd, torque_cmd)
         if m < margin:
             margin = m
         if sat:
             sat_seen = 1
-        xt, thrust, torque, landed = vtol_period(
-            xt, u, force, body_mass_kg, j, j_inv, body_gravity, dt_phys, n_sub, rotors_on, rotor_thrust, alloc,
-            rotor_max_n, rotor_lag, ground_on, 0.0,
-        )
-        applied[0] = thrust
-        applied[1] = torque[0]
-        applied[2] = torque[1]
-        applied[3] = torque[2]
-        for c in range(4):
-            u_out[c] = u[c]
-        # the sensors at the period's end: what the next period flies on
-        s = sense(xt, noise[k], noise_scales, gyro_bias, thrust, drag_force(xt, wind_ned_m_s, drag_n_per_m_s),
-                  body_mass_kg, body_gravity, landed)
-    x_out = np.empty(13)
-    store13(x_out, xt)
-    est_out = np.empty(13)
-    store13(est_out, est_last)
-    sample = np.empty(16)
-    for c in range(16):
-        sample[c] = s[c]
+        xt, landed, s = _plant_period(xt, u, force, body_mass_kg, j, j_inv, body_gravity, dt_phys, n_sub, rotors_on,
+                                      rotor_thrust, alloc, rotor_max_n, rotor_lag, ground_on, noise[k], noise_scales,
+                                      gyro_bias, wind_ned_m_s, drag_n_per_m_s, applied, u_out)
+    x_out, est_out, sample = _outputs(xt, est_last, s)
     return x_out, aux, cmd, margin, out_msgs, sat_seen, landed, est_out, sample
 
 
@@ -261,10 +270,7 @@ def actuate_period(x: np.ndarray, u: np.ndarray, inertia: np.ndarray, inertia_in
     xt, thrust, torque, landed = vtol_period(
         x, (u[0], u[1], u[2], u[3]), force, mass_kg, mat3(inertia), mat3(inertia_inv), gravity, dt_ctrl / n_sub,
         n_sub, rotors_on, rotor_thrust, alloc, rotor_max_n, rotor_lag, ground_on, 0.0)
-    applied[0] = thrust
-    applied[1] = torque[0]
-    applied[2] = torque[1]
-    applied[3] = torque[2]
+    _wrench_into(applied, thrust, torque)
     s = sense(xt, noise, noise_scales, gyro_bias, thrust, drag_force(xt, wind_ned_m_s, drag_n_per_m_s), mass_kg,
               gravity, landed)
     x_out = np.empty(13)

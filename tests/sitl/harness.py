@@ -112,3 +112,15 @@ class Client:
 
 
 NAN = math.nan
+
+
+async def until(agen, pred, timeout: float):
+    """The first value of the async iterator ``agen`` (a MAVSDK subscription) for which ``pred``
+    holds, within ``timeout`` s (asyncio.TimeoutError otherwise)."""
+    import asyncio
+
+    async def first():
+        async for v in agen:
+            if pred(v):
+                return v
+    return await asyncio.wait_for(first(), timeout)

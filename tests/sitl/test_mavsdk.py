@@ -17,15 +17,7 @@ from mavsdk.plugins.mission import MissionItem, MissionPlan  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState  # noqa: E402
 
 from autopilot.mavlink.geodesy import Home
-from tests.sitl.harness import AutopilotProcess
-
-
-async def _until(agen, pred, timeout: float):
-    async def first():
-        async for v in agen:
-            if pred(v):
-                return v
-    return await asyncio.wait_for(first(), timeout)
+from tests.sitl.harness import AutopilotProcess, until
 
 
 async def _fly(api_port: int) -> dict:
@@ -38,19 +30,19 @@ async def _fly(api_port: int) -> dict:
         tel = TelemetryAsync(system)
         action = ActionAsync(system)
         mission = MissionAsync(system)
-        await _until(tel.subscribe_health_all_ok(), lambda ok: ok, 30)
+        await until(tel.subscribe_health_all_ok(), lambda ok: ok, 30)
         out["health_all_ok"] = True
         await action.set_takeoff_altitude(3.0)
         out["takeoff_alt"] = await action.get_takeoff_altitude()
         await action.arm()
-        await _until(tel.subscribe_armed(), lambda a: a, 10)
+        await until(tel.subscribe_armed(), lambda a: a, 10)
         await action.takeoff()
-        pos = await _until(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.7, 30)
+        pos = await until(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.7, 30)
         out["takeoff_position"] = (pos.latitude_deg, pos.longitude_deg, pos.relative_altitude_m)
-        att = await _until(tel.subscribe_attitude_euler(), lambda a: True, 5)
+        att = await until(tel.subscribe_attitude_euler(), lambda a: True, 5)
         out["attitude"] = (att.roll_deg, att.pitch_deg)
-        out["in_air"] = await _until(tel.subscribe_in_air(), lambda v: v, 10)
-        out["mode_after_takeoff"] = await _until(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 20)
+        out["in_air"] = await until(tel.subscribe_in_air(), lambda v: v, 10)
+        out["mode_after_takeoff"] = await until(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 20)
         # a mission: two waypoints north-east of home, then land there
         home = Home()
         items = []
@@ -67,11 +59,11 @@ async def _fly(api_port: int) -> dict:
         downloaded = await mission.download_mission()
         out["downloaded_items"] = len(downloaded.mission_items)
         await mission.start_mission()
-        prog = await _until(mission.subscribe_mission_progress(), lambda p: p.current == p.total and p.total > 0, 90)
+        prog = await until(mission.subscribe_mission_progress(), lambda p: p.current == p.total and p.total > 0, 90)
         out["mission_progress"] = (prog.current, prog.total)
-        await _until(tel.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 40)
-        out["disarmed"] = not await _until(tel.subscribe_armed(), lambda a: not a, 20)
-        pv = await _until(tel.subscribe_position_velocity_ned(), lambda p: True, 5)
+        await until(tel.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 40)
+        out["disarmed"] = not await until(tel.subscribe_armed(), lambda a: not a, 20)
+        pv = await until(tel.subscribe_position_velocity_ned(), lambda p: True, 5)
         out["final_ned"] = (pv.position.north_m, pv.position.east_m, pv.position.down_m)
     return out
 
@@ -105,7 +97,7 @@ async def _second_flights(api_port: int) -> dict:
         system = await sdk.first_autopilot(timeout_s=30.0)
         tel, action, mission = TelemetryAsync(system), ActionAsync(system), MissionAsync(system)
         param, offboard = ParamAsync(system), OffboardAsync(system)
-        await _until(tel.subscribe_health_all_ok(), lambda ok: ok, 30)
+        await until(tel.subscribe_health_all_ok(), lambda ok: ok, 30)
         # integer parameters are INT32 (PX4's bytewise encoding): get and set them as ints
         out["ctl_law"] = await param.get_param_int("CTL_LAW")
         await param.set_param_int("SIM_SEED", 3)
@@ -123,27 +115,27 @@ async def _second_flights(api_port: int) -> dict:
         await mission.upload_mission(MissionPlan(items))
         await action.arm()
         await mission.start_mission()
-        prog = await _until(mission.subscribe_mission_progress(), lambda p: p.current == p.total and p.total > 0, 120)
+        prog = await until(mission.subscribe_mission_progress(), lambda p: p.current == p.total and p.total > 0, 120)
         out["progress"] = (prog.current, prog.total)
         out["finished"] = await mission.is_mission_finished()
-        await _until(tel.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 60)
-        await _until(tel.subscribe_armed(), lambda a: not a, 20)
-        pv = await _until(tel.subscribe_position_velocity_ned(), lambda p: True, 5)
+        await until(tel.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 60)
+        await until(tel.subscribe_armed(), lambda a: not a, 20)
+        pv = await until(tel.subscribe_position_velocity_ned(), lambda p: True, 5)
         out["after_mission_ned"] = (pv.position.north_m, pv.position.east_m, pv.position.down_m)
         # the second flight: arm again (no instant auto-disarm from the old touchdown), offboard climb
         await action.arm()
         await asyncio.sleep(1.5)
-        out["armed_after_1_5_s"] = await _until(tel.subscribe_armed(), lambda a: True, 5)
+        out["armed_after_1_5_s"] = await until(tel.subscribe_armed(), lambda a: True, 5)
         await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, -1.0, 0.0))
         await offboard.start()
-        await _until(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.5, 20)
+        await until(tel.subscribe_position(), lambda p: p.relative_altitude_m > 2.5, 20)
         await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
         await offboard.stop()
-        out["mode_after_offboard"] = await _until(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 10)
+        out["mode_after_offboard"] = await until(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 10)
         await action.set_current_speed(1.5)  # DO_CHANGE_SPEED outside a mission
         out["speed_set"] = True
         await action.land()
-        await _until(tel.subscribe_armed(), lambda a: not a, 40)
+        await until(tel.subscribe_armed(), lambda a: not a, 40)
         out["landed_again"] = True
     return out
 

@@ -174,8 +174,10 @@ def test_parameter_protocol_types_sets_refusals_and_hash(make_vehicle):
     gcs, api = v.links
     gcs.feed(gcs.client.param_request_list_encode(1, 0))
     pump(v)
-    values = {p.param_id: p for p in gcs.sent("PARAM_VALUE")}
-    assert len(values) == len(TABLE)
+    sent = gcs.sent("PARAM_VALUE")
+    assert sent[0].param_id == "_HASH_CHECK"  # first, as PX4 sends it; then every parameter once
+    values = {p.param_id: p for p in sent[1:]}
+    assert len(values) == len(sent) - 1 == len(TABLE)
     law = values["CTL_LAW"]
     assert law.param_type == m.MAV_PARAM_TYPE_INT32 and from_wire(law.param_value, law.param_type) == 1
     assert values["MIS_TAKEOFF_ALT"].param_type == m.MAV_PARAM_TYPE_REAL32
@@ -309,6 +311,39 @@ def _ftp(v: Vehicle, seq: int, opcode: int, session: int = 0, offset: int = 0, d
     gcs.feed(gcs.client.file_transfer_protocol_encode(0, 1, 1, list(payload.ljust(ftp.PAYLOAD, b"\0"))))
     pump(v)
     return [ftp.parse(x.payload) for x in gcs.sent("FILE_TRANSFER_PROTOCOL")]
+
+
+def test_ftp_lists_directories_as_px4_does(make_vehicle):
+    v = make_vehicle()
+    (root,) = _ftp(v, 1, ftp.OP_LIST, data=b"/\0")
+    assert root.opcode == ftp.OP_ACK and root.data.split(b"\0")[:-1] == [b"Detc"]
+    (etc,) = _ftp(v, 3, ftp.OP_LIST, data=b"/etc\0")
+    entries = etc.data.split(b"\0")[:-1]
+    sizes = {e[1:].split(b"\t")[0].decode(): int(e.split(b"\t")[1]) for e in entries}
+    assert all(e.startswith(b"F") for e in entries)
+    assert sizes == {name.split("/")[1]: len(v.metadata.files[name]) for name in v.metadata.files}
+    (end,) = _ftp(v, 5, ftp.OP_LIST, offset=len(entries), data=b"/etc\0")  # past the last entry: EOF
+    assert end.opcode == ftp.OP_NAK and end.data[0] == ftp.ERR_EOF
+    (none,) = _ftp(v, 7, ftp.OP_LIST, data=b"/nothing\0")
+    assert none.opcode == ftp.OP_NAK and none.data[0] == ftp.ERR_FILE_NOT_FOUND
+    (timed,) = _ftp(v, 9, 16, data=b"/\0")  # MAVSDK's ListDirectoryWithTime: unknown, it falls back
+    assert timed.opcode == ftp.OP_NAK and timed.data[0] == ftp.ERR_UNKNOWN_COMMAND
+
+
+def test_message_interval_and_the_hash_first(make_vehicle):
+    v = make_vehicle()
+    assert send_command(v, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_MESSAGE_INTERVAL,
+                        m.MAVLINK_MSG_ID_ATTITUDE) == m.MAV_RESULT_ACCEPTED
+    (mi,) = v.links[0].sent("MESSAGE_INTERVAL")
+    assert mi.message_id == m.MAVLINK_MSG_ID_ATTITUDE and mi.interval_us == pytest.approx(1e6 / 15, abs=1)
+    assert send_command(v, m.MAV_CMD_GET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_GPS2_RAW) == m.MAV_RESULT_ACCEPTED
+    assert v.links[0].sent("MESSAGE_INTERVAL")[-1].interval_us == -1  # not streamed
+    gcs = v.links[0]
+    gcs.feed(gcs.client.param_request_list_encode(1, 1))
+    pump(v)
+    values = gcs.sent("PARAM_VALUE")
+    assert values[0].param_id == "_HASH_CHECK" and values[0].param_index == 65535
+    assert len(values) == 1 + len(v.params.values)
 
 
 def test_ftp_serves_the_metadata_and_refuses_what_it_has_not(make_vehicle):
