@@ -40,10 +40,14 @@ def _link(args: argparse.Namespace, recorder=None):
             key = SigningKey.from_file(Path(args.signing_key))
         except (ValueError, OSError) as e:
             raise SystemExit(f"gcs: {e}") from None
+    connect = getattr(args, "connect", None)
     try:
-        return GroundLink(args.port, recorder=recorder, signing_key=key)
+        return GroundLink(args.port, recorder=recorder, signing_key=key, connect=connect)
+    except ValueError as e:
+        raise SystemExit(f"gcs: {e}") from None
     except OSError as e:
-        raise SystemExit(f"gcs: cannot listen on 127.0.0.1:{args.port}: {e} (another ground station?)") from None
+        where = connect or f"udpin://127.0.0.1:{args.port}"
+        raise SystemExit(f"gcs: cannot open {where}: {e} (another ground station?)") from None
 
 
 # --all: a vehicle in real time heartbeats once a second, so this long after the last new one was
@@ -411,7 +415,11 @@ def _cmd_signing(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="gcs", description="VTOL formation ground station")
-    parser.add_argument("--port", type=int, default=14550, help="ground-station UDP port on 127.0.0.1")
+    parser.add_argument("--port", type=int, default=14550, help="ground-station UDP port on 127.0.0.1 (udpin)")
+    parser.add_argument("--connect", metavar="URL",
+                        help="a MAVLink connection string instead of --port, as MAVSDK and MAVProxy take them: "
+                             "udpin://HOST:PORT, udpout://HOST:PORT, tcp://HOST:PORT, tcpin://HOST:PORT, "
+                             "serial:///dev/ttyUSB0:57600")
     parser.add_argument("--signing-key", help="MAVLink 2 signing: a file (mode 0600) holding the passphrase")
     sub = parser.add_subparsers(dest="command", required=True)
 

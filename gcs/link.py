@@ -12,13 +12,14 @@ No threads: :meth:`GroundLink.poll` reads what has arrived; the commands poll wh
 
 from __future__ import annotations
 
-import socket
+import math
 import struct
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from autopilot.dialect import vtol_formation as m
+from autopilot.mavlink.connection import Transport, open_transport
 from autopilot.mavlink.px4_modes import mode_by_name, mode_name  # noqa: F401 (gcs.link's API)
 from autopilot.mavlink.signing import SigningKey, Verifier, advance, enable_outgoing, split_frames
 
@@ -82,21 +83,21 @@ def tlog_entry(t_wall_s: float, frame: bytes) -> bytes:
 
 
 class GroundLink:
-    """UDP MAVLink endpoint bound on ``host:port`` (127.0.0.1:14550 by default)."""
+    """The ground station's MAVLink endpoint: ``connect`` a connection string
+    (:mod:`autopilot.mavlink.connection`: ``udpin://``, ``udpout://``, ``tcp://``, ``tcpin://``,
+    ``serial://``), by default ``udpin://host:port`` (127.0.0.1:14550)."""
 
     def __init__(self, port: int = 14550, host: str = "127.0.0.1", sysid: int = GCS_SYSID,
                  recorder: Callable[[float, bytes], None] | None = None, bind: bool = True,
-                 signing_key: SigningKey | None = None) -> None:
-        """``bind=False``: no socket; datagrams come in through :meth:`ingest` (tests, replay).
+                 signing_key: SigningKey | None = None, connect: str | None = None) -> None:
+        """``bind=False``: no transport; datagrams come in through :meth:`ingest` (tests, replay).
         ``signing_key``: sign what is sent, and accept only frames signed with it (MAVLink 2 signing,
         verified by :mod:`autopilot.mavlink.signing`)."""
-        self.sock: socket.socket | None = None
+        self.conn: Transport | None = None
         self.port = port
         if bind:
-            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            self.sock.bind((host, port))
-            self.sock.setblocking(False)
-            self.port = self.sock.getsockname()[1]
+            self.conn = open_transport(connect or f"udpin://{host}:{port}")
+            self.port = self.conn.local[1] if hasattr(self.conn, "local") else 0
         self._out = m.MAVLink(None, srcSystem=sysid, srcComponent=GCS_COMPID)
         self.signing_key = signing_key
         if signing_key is not None:
@@ -109,6 +110,7 @@ class GroundLink:
         self.bad_packets = 0
         self._handlers: list[Callable[[object], None]] = []
         self.sent: list[tuple[tuple[str, int], bytes]] = []  # without a socket: what send() would have sent
+        self._heartbeat_s = -math.inf
 
     # ------------------------------------------------------------------------------ receive
     def poll(self, timeout: float = 0.0) -> list:
@@ -117,15 +119,20 @@ class GroundLink:
         import select
 
         out: list = []
-        if self.sock is None:
+        if self.conn is None:
             return out
-        ready = select.select([self.sock], [], [], max(0.0, timeout))[0]
-        while ready:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except BlockingIOError:
-                break
-            out += self.ingest(data, addr, time.time())
+        now = time.monotonic()
+        if self.conn.peer_fixed is not None and now - self._heartbeat_s >= 1.0:
+            # a peer we connect to (udpout, tcp, serial) learns where we are from what we send, as
+            # MAVSDK's udpout always heartbeats
+            self._heartbeat_s = now
+            self.conn.send(self._frame(self._out.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                                  m.MAV_STATE_ACTIVE)))
+        if self.conn.fileno() < 0 or not select.select([self.conn], [], [], max(0.0, timeout))[0]:
+            return out
+        t = time.time()
+        for data, addr in self.conn.read():
+            out += self.ingest(data, addr, t)
         return out
 
     def ingest(self, data: bytes, addr: tuple[str, int], t_rx: float) -> list:
@@ -149,7 +156,8 @@ class GroundLink:
         except Exception:  # a malformed datagram: counted, never fatal
             self.bad_packets += 1
             msgs = []
-        if len(p.buf) - p.buf_index > 0:  # a frame never spans UDP datagrams: the rest is garbage
+        stream = self.conn is not None and self.conn.stream  # TCP, serial: a frame spans reads
+        if not stream and len(p.buf) - p.buf_index > 0:  # a frame never spans UDP datagrams: the rest is garbage
             self.bad_packets += 1
             p.buf = bytearray()
             p.buf_index = 0
@@ -241,14 +249,19 @@ class GroundLink:
         v = self.vehicles.get(sysid)
         if v is None:
             raise KeyError(f"vehicle {sysid} not heard")
-        if self.signing_key is not None:
-            advance(self._out)
-        frame = msg.pack(self._out)
-        self._out.seq = (self._out.seq + 1) % 256
-        if self.sock is not None:
-            self.sock.sendto(frame, v.addr)
+        frame = self._frame(msg)
+        if self.conn is not None:
+            self.conn.send(frame, v.addr)
         else:
             self.sent.append((v.addr, bytes(frame)))
+
+    def _frame(self, msg) -> bytes:
+        """``msg`` packed with our ids and the next sequence number (signed with a key)."""
+        if self.signing_key is not None:
+            advance(self._out)
+        frame = bytes(msg.pack(self._out))
+        self._out.seq = (self._out.seq + 1) % 256
+        return frame
 
     @property
     def mav(self) -> m.MAVLink:
@@ -297,8 +310,8 @@ class GroundLink:
         return out
 
     def close(self) -> None:
-        if self.sock is not None:
-            self.sock.close()
+        if self.conn is not None:
+            self.conn.close()
 
 
 def result_name(result: int | None) -> str:

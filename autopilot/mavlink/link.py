@@ -11,6 +11,10 @@ frames of one loop pass can share a datagram (:meth:`MavLink.hold` / :meth:`MavL
 PX4 packs its UDP link, and frames are packed by :func:`pack_v2` (pymavlink's ``_pack`` with the
 same bytes, a fifth of the time). PX4's mode encoding is in :mod:`autopilot.mavlink.px4_modes`,
 the geodesy of the local frame in :mod:`autopilot.mavlink.geodesy`.
+
+A link may also be a byte stream (:class:`StreamLink`): a TCP server (``tcpin://HOST:PORT``, as
+ArduPilot SITL serves 5760) or a serial port (``serial:///dev/ttyUSB0:57600``); its frames are cut
+from the stream and then handled as datagrams are. :func:`open_link` picks the kind from the URL.
 """
 
 from __future__ import annotations
@@ -294,3 +298,77 @@ class MemoryLink(Link):
         out = [x for x in self._unread if kind is None or x.get_type() == kind]
         self._unread = [x for x in self._unread if not (kind is None or x.get_type() == kind)]
         return out
+
+
+def _frame_length(buf: bytearray, i: int) -> int:
+    """The length of the MAVLink frame starting at ``buf[i]`` (a magic byte), 0 if its header is not
+    all there yet."""
+    if buf[i] == 0xFD:
+        if len(buf) - i < 3:
+            return 0
+        return 12 + buf[i + 1] + (13 if buf[i + 2] & 0x01 else 0)
+    if len(buf) - i < 2:
+        return 0
+    return 8 + buf[i + 1]
+
+
+class StreamLink(Link):
+    """A vehicle's MAVLink link over a byte stream: a TCP server with one peer at a time
+    (``tcpin://HOST:PORT``) or a serial port (``serial://DEVICE:BAUD``). Frames are cut from the
+    stream at their magic bytes (bytes between frames are counted as bad and dropped) and each is
+    handled as a datagram (signature, parsing, counters)."""
+
+    def __init__(self, name: str, url: str, sysid: int, compid: int = mavlink2.MAV_COMP_ID_AUTOPILOT1) -> None:
+        from .connection import open_transport, parse_connection
+
+        super().__init__(name, sysid, compid)
+        ep = parse_connection(url)
+        if ep.kind not in ("tcpin", "serial"):
+            raise ValueError(f"a vehicle's stream link serves TCP (tcpin://) or a serial port, not {url!r}")
+        self.url = url
+        self.transport = open_transport(ep)
+        self.local_port = getattr(self.transport, "local", ("", 0))[1]
+        self._pending = bytearray()
+
+    def fileno(self) -> int:
+        return self.transport.fileno()
+
+    def targets(self) -> list:
+        return [] if self.transport.peer_fixed is None else [self.transport.peer_fixed]
+
+    def emit(self, buf: bytes) -> None:
+        self.transport.send(buf)
+        self.tx_bytes += len(buf)
+
+    def receive(self, now_wall: float, max_datagrams: int = 256) -> list[mavlink2.MAVLink_message]:
+        out: list[mavlink2.MAVLink_message] = []
+        for data, addr in self.transport.read():
+            buf = self._pending
+            buf += data
+            i = 0
+            while i < len(buf):
+                if buf[i] not in (0xFD, 0xFE):
+                    j = i
+                    while j < len(buf) and buf[j] not in (0xFD, 0xFE):
+                        j += 1
+                    self.stats.rx_bad += 1  # a run of bytes that is no frame
+                    i = j
+                    continue
+                n = _frame_length(buf, i)
+                if n == 0 or len(buf) - i < n:
+                    break  # the rest of this frame is still on its way
+                self.parse_datagram(bytes(buf[i:i + n]), addr, now_wall, out)
+                i += n
+            del buf[:i]
+        return out
+
+    def close(self) -> None:
+        self.transport.close()
+
+
+def open_link(name: str, url: str, sysid: int) -> Link:
+    """A vehicle's link for ``url``: UDP (``udp://``, ``udpout://``, ``udpin://``) or a stream
+    (``tcpin://``, ``serial://``)."""
+    if url.startswith(("tcpin:", "serial:", "/")):
+        return StreamLink(name, url, sysid)
+    return MavLink(name, url, sysid)

@@ -28,7 +28,7 @@ from autopilot.control.mixer import AIRFRAME_QUAD_X
 from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import ParamStore
 from autopilot.mavlink.geodesy import Home
-from autopilot.mavlink.link import MavLink
+from autopilot.mavlink.link import open_link
 from autopilot.mavlink.server import SIGNING_KEY_FILE
 from autopilot.mavlink.signing import SigningKey
 from autopilot.mavlink.simulator import SimulatorLost, SimulatorPlant
@@ -77,8 +77,8 @@ def build_vehicle(
         body = RigidBodyParams(p["VEH_MASS"], np.diag([p["VEH_JXX"], p["VEH_JYY"], p["VEH_JZZ"]]))
         plant = SimPlant(body, int(p["SIM_SEED"]) * 1000 + instance)
         plant.apply_params(p)
-    links = [MavLink("gcs", gcs_url or "udp://127.0.0.1:14550", sysid),
-             MavLink("api", api_url or f"udp://127.0.0.1:{14540 + instance}", sysid)]
+    links = [open_link("gcs", gcs_url or "udp://127.0.0.1:14550", sysid),
+             open_link("api", api_url or f"udp://127.0.0.1:{14540 + instance}", sysid)]
     try:
         return Vehicle(instance, plant, links, params, sysid, home, speed, state_dir, log)
     except Exception:
@@ -111,6 +111,13 @@ ROTORPY_HUMMINGBIRD_PARAMS = {"VEH_MASS": 0.5, "VEH_JXX": 0.00365, "VEH_JYY": 0.
                               "SIM_ROTOR_FMAX": 12.5325, "CTL_RATE_HZ": 250.0}
 
 
+def _link_text(link) -> str:
+    """``127.0.0.1:LOCAL -> HOST:PORT`` for a UDP link, its URL for a stream link."""
+    if not hasattr(link, "remote"):
+        return link.url
+    return f"127.0.0.1:{link.local_port} -> {link.remote[0]}:{link.remote[1]}"
+
+
 def preload(state_dir: Path) -> None:
     """Import and load everything a vehicle process needs before it flies (its compiled kernels
     from the disk cache, for tracking and for every formation law of both bodies: one kernel serves
@@ -141,7 +148,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="autopilot", description="one simulated VTOL behind MAVLink (PX4-style SITL)")
     ap.add_argument("--instance", type=int, default=0, help="instance N: API port 14540+N, sysid N+1")
     ap.add_argument("--sysid", type=int, help="MAVLink system id (default N+1)")
-    ap.add_argument("--gcs-url", default="udp://127.0.0.1:14550", help="ground-station link (default %(default)s)")
+    ap.add_argument("--gcs-url", default="udp://127.0.0.1:14550",
+                    help="ground-station link (default %(default)s; udpin://HOST:PORT to listen, tcpin://HOST:PORT "
+                         "to serve TCP as ArduPilot SITL's 5760, serial:///dev/DEVICE:BAUD)")
     ap.add_argument("--api-url", help="API link for MAVSDK-style clients (default udp://127.0.0.1:14540+N)")
     ap.add_argument("--home", type=parse_home, default=Home(), help="home LAT,LON,ALT (deg, deg, m AMSL)")
     ap.add_argument("--speed", type=float, default=1.0, help="simulation speed factor K")
@@ -300,8 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     if early:
         v.stop()
     gcs, api = v.links
-    print(f"autopilot instance {v.instance} sysid {v.sysid}: gcs link 127.0.0.1:{gcs.local_port} -> "
-          f"{gcs.remote[0]}:{gcs.remote[1]}, api link 127.0.0.1:{api.local_port} -> {api.remote[0]}:{api.remote[1]}, "
+    print(f"autopilot instance {v.instance} sysid {v.sysid}: gcs link {_link_text(gcs)}, api link {_link_text(api)}, "
           f"speed {v.speed:g}x, log {v.log_path}"
           + (f", signed links: {', '.join(v.signed_links)}" if v.signing_key else ""), flush=True)
     if args.lockstep:

@@ -71,18 +71,18 @@ def test_signing_refuses_unsigned_wrong_replayed_and_forged_frames(tmp_path):
         arm = good.mav.command_long_encode(1, 1, m.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         # unsigned, and signed with another key: ignored
         for frame in (arm.pack(_encoder()), arm.pack(_encoder(SigningKey.from_passphrase("wrong")))):
-            good.sock.sendto(frame, addr)
+            good.conn.send(frame, addr)
         time.sleep(0.5)
         good.poll(0.2)
         assert not good.vehicles[1].armed
         # a replay of a genuine frame is refused: the parameter keeps the newer value
         assert _param(good, "MPC_XY_VEL_MAX", 4.0) == 4.0
         replayed = good.mav.param_set_encode(1, 1, b"MPC_XY_VEL_MAX", 3.0, m.MAV_PARAM_TYPE_REAL32).pack(good.mav)
-        good.sock.sendto(replayed, addr)
+        good.conn.send(replayed, addr)
         time.sleep(0.3)
         assert _param(good, "MPC_XY_VEL_MAX") == 3.0
         assert _param(good, "MPC_XY_VEL_MAX", 4.5) == 4.5
-        good.sock.sendto(replayed, addr)
+        good.conn.send(replayed, addr)
         time.sleep(0.3)
         assert _param(good, "MPC_XY_VEL_MAX") == 4.5
         # a forged frame of the ground station's own stream (same system, component, link id) stamped
@@ -90,7 +90,7 @@ def test_signing_refuses_unsigned_wrong_replayed_and_forged_frames(tmp_path):
         forged = bytearray(arm.pack(good.mav))
         forged[-12:-6] = (2**47).to_bytes(6, "little")
         forged[-6:] = b"\0" * 6
-        good.sock.sendto(bytes(forged), addr)
+        good.conn.send(bytes(forged), addr)
         time.sleep(0.3)
         assert good.commands([1], m.MAV_CMD_COMPONENT_ARM_DISARM, [1])[1][0] == m.MAV_RESULT_ACCEPTED
         assert good.commands([1], m.MAV_CMD_COMPONENT_ARM_DISARM, [0])[1][0] == m.MAV_RESULT_ACCEPTED
