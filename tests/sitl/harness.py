@@ -124,3 +124,23 @@ async def until(agen, pred, timeout: float):
             if pred(v):
                 return v
     return await asyncio.wait_for(first(), timeout)
+
+
+def run_gcs(capsys, *argv: str) -> tuple[int, str]:
+    """``gcs ARGV`` in this process: (exit code, what it printed)."""
+    from gcs.cli import main as gcs
+
+    try:
+        code = gcs(list(argv))
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 2
+        print(e.code if not isinstance(e.code, int) else "")
+    return code, capsys.readouterr().out
+
+
+async def mavsdk_autopilot(sdk, api_port: int):
+    """The autopilot MAVSDK finds listening on ``api_port`` (``udpin://127.0.0.1``), within 30 s."""
+    await sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}")
+    system = await sdk.first_autopilot(timeout_s=30.0)
+    assert system is not None, "MAVSDK found no autopilot"
+    return system

@@ -8,17 +8,7 @@ from __future__ import annotations
 import json
 import socket
 
-from gcs.cli import main as gcs
-from tests.sitl.harness import AutopilotProcess, free_udp_port
-
-
-def _run(capsys, *argv: str) -> tuple[int, str]:
-    try:
-        code = gcs(list(argv))
-    except SystemExit as e:
-        code = e.code if isinstance(e.code, int) else 2
-        print(e.code if not isinstance(e.code, int) else "")
-    return code, capsys.readouterr().out
+from tests.sitl.harness import AutopilotProcess, free_udp_port, run_gcs
 
 
 def _free_tcp_port() -> int:
@@ -32,11 +22,11 @@ def test_gcs_drives_a_swarm_through_udpin(tmp_path, capsys):
     procs = [AutopilotProcess(tmp_path / "s", instance=i, gcs_port=port, extra=["--no-log"]) for i in range(2)]
     try:
         url = f"udpin://127.0.0.1:{port}"
-        code, out = _run(capsys, "--connect", url, "vehicles", "--wait", "3", "--json")
+        code, out = run_gcs(capsys, "--connect", url, "vehicles", "--wait", "3", "--json")
         assert code == 0 and sorted(v["sysid"] for v in json.loads(out)) == [1, 2], out
-        code, out = _run(capsys, "--connect", url, "arm", "--all")
+        code, out = run_gcs(capsys, "--connect", url, "arm", "--all")
         assert code == 0 and out.count("arm ACCEPTED") == 2, out
-        code, out = _run(capsys, "--connect", url, "disarm", "--all")
+        code, out = run_gcs(capsys, "--connect", url, "disarm", "--all")
         assert code == 0 and out.count("disarm ACCEPTED") == 2, out
     finally:
         for p in procs:
@@ -51,15 +41,15 @@ def test_gcs_drives_one_vehicle_through_tcp_and_udpout(tmp_path, capsys):
     try:
         assert f"tcpin://127.0.0.1:{tport}" in tcp_v.banner
         for url, sysid in ((f"tcp://127.0.0.1:{tport}", 1), (f"udpout://127.0.0.1:{uport}", 2)):
-            code, out = _run(capsys, "--connect", url, "vehicles", "--wait", "3", "--json")
+            code, out = run_gcs(capsys, "--connect", url, "vehicles", "--wait", "3", "--json")
             assert code == 0 and [v["sysid"] for v in json.loads(out)] == [sysid], (url, out)
-            code, out = _run(capsys, "--connect", url, "arm", "--sysid", str(sysid))
+            code, out = run_gcs(capsys, "--connect", url, "arm", "--sysid", str(sysid))
             assert code == 0 and "arm ACCEPTED" in out, (url, out)
-            code, out = _run(capsys, "--connect", url, "takeoff", "2", "--sysid", str(sysid))
+            code, out = run_gcs(capsys, "--connect", url, "takeoff", "2", "--sysid", str(sysid))
             assert code == 0 and "takeoff ACCEPTED" in out, (url, out)
-            code, out = _run(capsys, "--connect", url, "param", "get", "MPC_XY_VEL_MAX", "--sysid", str(sysid))
+            code, out = run_gcs(capsys, "--connect", url, "param", "get", "MPC_XY_VEL_MAX", "--sysid", str(sysid))
             assert code == 0 and "MPC_XY_VEL_MAX = 5" in out, (url, out)
-        code, out = _run(capsys, "--connect", f"tcp://127.0.0.1:{_free_tcp_port()}", "vehicles", "--wait", "1")
+        code, out = run_gcs(capsys, "--connect", f"tcp://127.0.0.1:{_free_tcp_port()}", "vehicles", "--wait", "1")
         assert code != 0 and "no MAVLink server" in out
     finally:
         tcp_v.stop()

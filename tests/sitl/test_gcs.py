@@ -11,8 +11,7 @@ import sys
 import pytest
 from pymavlink import mavutil
 
-from gcs.cli import main as gcs
-from tests.sitl.harness import AutopilotProcess, free_udp_port
+from tests.sitl.harness import AutopilotProcess, free_udp_port, run_gcs
 
 
 @pytest.fixture(scope="module")
@@ -27,17 +26,8 @@ def swarm(tmp_path_factory):
             p.stop()
 
 
-def _run(capsys, *argv: str) -> tuple[int, str]:
-    try:
-        code = gcs(list(argv))
-    except SystemExit as e:
-        code = e.code if isinstance(e.code, int) else 2
-        print(e.code if not isinstance(e.code, int) else "")
-    return code, capsys.readouterr().out
-
-
 def _vehicles(capsys, port: int) -> dict[int, dict]:
-    code, out = _run(capsys, "--port", str(port), "vehicles", "--wait", "2", "--json")
+    code, out = run_gcs(capsys, "--port", str(port), "vehicles", "--wait", "2", "--json")
     assert code == 0, out
     return {v["sysid"]: v for v in json.loads(out)}
 
@@ -52,27 +42,27 @@ def test_vehicles_commands_and_params(swarm, capsys, tmp_path):
         assert v["mode"] == "HOLD" and not v["armed"] and v["landed"] == "on ground"
         assert v["link_quality"] > 0.99 and v["battery_pct"] == 100 and abs(v["pos_ned_m"][2]) < 0.1
     # a vehicle that is not there: named, nothing sent
-    code, out = _run(capsys, "--port", p, "arm", "--sysid", "7", "--wait", "1")
+    code, out = run_gcs(capsys, "--port", p, "arm", "--sysid", "7", "--wait", "1")
     assert code != 0 and "vehicle(s) [7] not heard" in out
     # the whole swarm: every vehicle answers for itself
-    code, out = _run(capsys, "--port", p, "arm", "--all")
+    code, out = run_gcs(capsys, "--port", p, "arm", "--all")
     assert code == 0 and "vehicle 1: arm ACCEPTED" in out and "vehicle 2: arm ACCEPTED" in out, out
-    code, out = _run(capsys, "--port", p, "takeoff", "3", "--all")
+    code, out = run_gcs(capsys, "--port", p, "takeoff", "3", "--all")
     assert code == 0 and out.count("takeoff ACCEPTED") == 2, out
     # parameters: a good set, a refused one (Assumption 4.1) keeping the old value, a read
-    code, out = _run(capsys, "--port", p, "param", "set", "MPC_XY_VEL_MAX", "4", "--all")
+    code, out = run_gcs(capsys, "--port", p, "param", "set", "MPC_XY_VEL_MAX", "4", "--all")
     assert code == 0 and out.count("MPC_XY_VEL_MAX = 4 (set)") == 2, out
-    code, out = _run(capsys, "--port", p, "param", "set", "CTL_KP", "9", "--sysid", "1")
+    code, out = run_gcs(capsys, "--port", p, "param", "set", "CTL_KP", "9", "--sysid", "1")
     assert code == 1 and "CTL_KP refused, kept" in out, out
-    code, out = _run(capsys, "--port", p, "param", "get", "CTL_KP", "--sysid", "1", "2")
+    code, out = run_gcs(capsys, "--port", p, "param", "get", "CTL_KP", "--sysid", "1", "2")
     assert code == 0 and "vehicle 1: CTL_KP = " in out and "vehicle 2: CTL_KP = " in out, out
-    code, out = _run(capsys, "--port", p, "param", "list", "--sysid", "2", "--json")
+    code, out = run_gcs(capsys, "--port", p, "param", "list", "--sysid", "2", "--json")
     params = json.loads(out)["2"]
     from autopilot.flight.params import TABLE
 
     assert code == 0 and set(params) == {q.name for q in TABLE} and params["MPC_XY_VEL_MAX"] == 4.0
     # unknown mode: refused before anything is sent
-    code, out = _run(capsys, "--port", p, "mode", "WARP", "--all")
+    code, out = run_gcs(capsys, "--port", p, "mode", "WARP", "--all")
     assert code != 0 and "unknown mode 'WARP'" in out
 
 
@@ -81,8 +71,8 @@ def test_goto_hold_land_and_a_recorded_tlog(swarm, capsys, tmp_path):
     p = str(port)
     vs = _vehicles(capsys, port)
     if not all(v["armed"] for v in vs.values()):
-        _run(capsys, "--port", p, "arm", "--all")
-        _run(capsys, "--port", p, "takeoff", "3", "--all")
+        run_gcs(capsys, "--port", p, "arm", "--all")
+        run_gcs(capsys, "--port", p, "takeoff", "3", "--all")
     tlog = tmp_path / "flight.tlog"
     # a separate ground-station process (the port is its own while it records)
     rec = subprocess.run([sys.executable, "-m", "gcs.cli", "--port", p, "record", str(tlog), "--seconds", "4"],
@@ -95,10 +85,10 @@ def test_goto_hold_land_and_a_recorded_tlog(swarm, capsys, tmp_path):
         kinds.setdefault(msg.get_type(), set()).add(msg.get_srcSystem())
     assert kinds["HEARTBEAT"] == {1, 2} and kinds["LOCAL_POSITION_NED"] == {1, 2} and "ATTITUDE" in kinds
     assert kinds["ACTUATOR_OUTPUT_STATUS"] == {1, 2}
-    code, out = _run(capsys, "plot", str(tlog), "--out", str(tmp_path / "plots"))
+    code, out = run_gcs(capsys, "plot", str(tlog), "--out", str(tmp_path / "plots"))
     assert code == 0 and (tmp_path / "plots" / "trajectories_3d.png").stat().st_size > 10000, out
     assert (tmp_path / "plots" / "thrust.png").is_file()
-    code, out = _run(capsys, "--port", p, "goto", "--ned", "5", "2", "-4", "--sysid", "1")
+    code, out = run_gcs(capsys, "--port", p, "goto", "--ned", "5", "2", "-4", "--sysid", "1")
     assert code == 0 and "vehicle 1: goto ACCEPTED" in out, out
     import time
 
@@ -109,7 +99,7 @@ def test_goto_hold_land_and_a_recorded_tlog(swarm, capsys, tmp_path):
         if abs(pos[0] - 5) < 0.3 and abs(pos[1] - 2) < 0.3 and abs(pos[2] + 4) < 0.3:
             break
     assert abs(pos[0] - 5) < 0.3 and abs(pos[1] - 2) < 0.3 and abs(pos[2] + 4) < 0.3, pos
-    code, out = _run(capsys, "--port", p, "mode", "HOLD", "--sysid", "2")
+    code, out = run_gcs(capsys, "--port", p, "mode", "HOLD", "--sysid", "2")
     assert code == 0 and "vehicle 2: mode HOLD ACCEPTED" in out, out
-    code, out = _run(capsys, "--port", p, "land", "--all")
+    code, out = run_gcs(capsys, "--port", p, "land", "--all")
     assert code == 0 and out.count("land ACCEPTED") == 2, out

@@ -17,16 +17,14 @@ from mavsdk.plugins.mission import MissionItem, MissionPlan  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState  # noqa: E402
 
 from autopilot.mavlink.geodesy import Home
-from tests.sitl.harness import AutopilotProcess, until
+from tests.sitl.harness import AutopilotProcess, mavsdk_autopilot, until
 
 
 async def _fly(api_port: int) -> dict:
     out: dict = {}
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as sdk:
-        await sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-        system = await sdk.first_autopilot(timeout_s=30.0)
-        assert system is not None, "MAVSDK found no autopilot"
+        system = await mavsdk_autopilot(sdk, api_port)
         tel = TelemetryAsync(system)
         action = ActionAsync(system)
         mission = MissionAsync(system)
@@ -93,8 +91,7 @@ async def _second_flights(api_port: int) -> dict:
     out: dict = {}
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as sdk:
-        await sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-        system = await sdk.first_autopilot(timeout_s=30.0)
+        system = await mavsdk_autopilot(sdk, api_port)
         tel, action, mission = TelemetryAsync(system), ActionAsync(system), MissionAsync(system)
         param, offboard = ParamAsync(system), OffboardAsync(system)
         await until(tel.subscribe_health_all_ok(), lambda ok: ok, 30)

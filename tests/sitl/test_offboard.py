@@ -25,7 +25,7 @@ from mavsdk.plugins.offboard import (
 from mavsdk.plugins.telemetry import FlightMode
 
 from autopilot.mavlink.geodesy import Home
-from tests.sitl.harness import AutopilotProcess, until
+from tests.sitl.harness import AutopilotProcess, mavsdk_autopilot, until
 
 
 async def _latest(agen):
@@ -36,8 +36,7 @@ async def _fly(api_port: int) -> dict:
     out: dict = {}
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as sdk:
-        await sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-        system = await sdk.first_autopilot(timeout_s=30.0)
+        system = await mavsdk_autopilot(sdk, api_port)
         tel, action, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
         await until(tel.subscribe_health_all_ok(), lambda ok: ok, 30)
         await action.set_takeoff_altitude(8.0)
