@@ -22,11 +22,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
+
+from autopilot.cli_args import stop_on_signals
 
 
 def _link(args: argparse.Namespace, recorder=None):
@@ -246,13 +246,10 @@ def _cmd_record(args: argparse.Namespace) -> int:
         n["packets"] += 1
 
     link = _link(args, recorder=record)
-    stop = {"flag": False}
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, lambda *_: stop.__setitem__("flag", True))
-        signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
+    stopped = stop_on_signals()
     end = None if args.seconds is None else time.monotonic() + args.seconds
     try:
-        while not stop["flag"] and (end is None or time.monotonic() < end):
+        while not stopped() and (end is None or time.monotonic() < end):
             link.poll(0.1)
             f.flush()
     finally:

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from pathlib import Path
+
+from autopilot.cli_args import stop_on_signals
 
 
 def _cmd_scenario(args: argparse.Namespace) -> int:
@@ -281,16 +282,10 @@ def _cmd_up(args: argparse.Namespace) -> int:
         stop_pids([p.pid for p in procs])
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
-    stop = {"flag": False}
-
-    def on_signal(*_):
-        stop["flag"] = True
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stopped = stop_on_signals()
     end = None if args.duration is None else time.monotonic() + args.duration
     try:
-        while not stop["flag"] and (end is None or time.monotonic() < end):
+        while not stopped() and (end is None or time.monotonic() < end):
             for note in supervisor.poll():
                 print(f"sitl up: {note}", flush=True)
             if len(supervisor.gave_up) == len(supervisor.members):
@@ -308,11 +303,9 @@ def _cmd_supervise(args: argparse.Namespace) -> int:
     """The background supervisor of ``sitl up --detach --respawn`` (stopped by ``sitl down``)."""
     from .swarm.supervisor import Supervisor
 
-    stop = {"flag": False}
-    signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))
-    signal.signal(signal.SIGINT, lambda *_: stop.__setitem__("flag", True))
+    stopped = stop_on_signals()
     supervisor = Supervisor(Path(args.state_dir))
-    while not stop["flag"] and len(supervisor.gave_up) < len(supervisor.members):
+    while not stopped() and len(supervisor.gave_up) < len(supervisor.members):
         for note in supervisor.poll():
             print(f"sitl supervise: {note}", flush=True)
         time.sleep(0.2)

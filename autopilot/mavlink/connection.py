@@ -25,6 +25,7 @@ import re
 import select
 import socket
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 KINDS = ("udpin", "udpout", "tcp", "tcpin", "serial")
@@ -88,28 +89,32 @@ def parse_connection(url: str) -> Endpoint:
     return Endpoint(kind, host or "0.0.0.0", port)
 
 
-class Transport:
-    """A connection's bytes (module docstring). ``stream``: pieces of a byte stream, else datagrams."""
+class Transport(ABC):
+    """A connection's bytes (module docstring). ``stream``: pieces of a byte stream, else datagrams.
+    Its kinds are the classes below; :func:`open_transport` picks one."""
 
     stream = False
     peer_fixed: tuple | None = None  # the one peer there is (udpout, tcp, serial), else None
 
+    @abstractmethod
     def fileno(self) -> int:
-        raise NotImplementedError
+        """The descriptor to wait on in ``select`` (-1: none now)."""
 
+    @abstractmethod
     def read(self) -> list[tuple[bytes, tuple]]:
         """What has arrived, without waiting: (bytes, peer) pairs."""
-        raise NotImplementedError
 
+    @abstractmethod
     def send(self, frame: bytes, peer: tuple | None = None) -> None:
-        raise NotImplementedError
+        """Write ``frame`` to ``peer`` (or the one peer there is); a failure drops it."""
 
     def wait(self, timeout_s: float) -> bool:
         """Block until something is readable or ``timeout_s`` has passed."""
         return bool(select.select([self], [], [], max(0.0, timeout_s))[0])
 
+    @abstractmethod
     def close(self) -> None:
-        pass
+        """Release the socket or port."""
 
 
 class UdpTransport(Transport):

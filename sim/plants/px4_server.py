@@ -33,7 +33,6 @@ import argparse
 import csv
 import math
 import select
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -284,7 +283,7 @@ def build_served_plant(params: dict[str, float], seed: int, spawn_ned_m: np.ndar
 def cmd_plant(args: argparse.Namespace) -> int:
     """``sitl plant --listen tcp://HOST:PORT ...``: serve one vehicle's physics to every autopilot that
     connects, one at a time (``--once``: the first), until a signal or ``--duration``; 2 if refused."""
-    from autopilot.cli_args import parse_home, parse_param, parse_spawn
+    from autopilot.cli_args import parse_home, parse_param, parse_spawn, stop_on_signals
     from autopilot.flight.params import ParamStore
     from autopilot.mavlink.tcp import listen
     from autopilot.scenario import ScenarioError, load_scenario
@@ -316,25 +315,19 @@ def cmd_plant(args: argparse.Namespace) -> int:
     except (ValueError, OSError, ScenarioError, argparse.ArgumentTypeError) as e:
         print(f"sitl plant: {e}", file=sys.stderr)
         return 2
-    stop = {"flag": False}
-
-    def on_signal(*_):
-        stop["flag"] = True
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stopped = stop_on_signals()
     end = math.inf if args.duration is None else time.monotonic() + args.duration
     print(f"sitl plant: serving quad-X physics on {args.listen} at {opts.rate_hz:g} Hz, "
           f"{'real time' if args.realtime else 'lockstep when the autopilot asks'}"
           + (f", {scn.name} vehicle {args.vehicle_id}" if scn else ""), flush=True)
     try:
-        while not stop["flag"] and time.monotonic() < end:
+        while not stopped() and time.monotonic() < end:
             if not select.select([srv], [], [], 0.2)[0]:
                 continue
             conn, addr = srv.accept()
             stream = MavStream(conn)
             print(f"sitl plant: autopilot connected from {addr[0]}:{addr[1]}", flush=True)
-            rep = server.serve_connection(stream, lambda: stop["flag"], end)
+            rep = server.serve_connection(stream, stopped, end)
             stream.close()
             print(f"sitl plant: {rep.reason}: {rep.steps} steps, {rep.sim_time_s:.2f} s simulated in "
                   f"{rep.wall_s:.2f} s ({rep.sim_time_s / max(rep.wall_s, 1e-9):.2f}x), "
