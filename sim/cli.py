@@ -248,11 +248,16 @@ def _cmd_up(args: argparse.Namespace) -> int:
                                             ids=ids, epoch=args.epoch, first_instance=args.first_instance,
                                             latency=args.latency, start=args.start, spawn=args.spawn,
                                             spacing_m=args.spacing, bus_key=bus_key,
-                                            bus_credentials=creds, zygote=not args.no_zygote, laws=args.law)
+                                            bus_credentials=creds, zygote=not args.no_zygote, laws=args.law,
+                                            companions=args.companions, companion_start_s=args.companion_start)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
     print_table(members, epoch)
+    if args.companions:
+        cmd = members[0].companion_cmd
+        print(f"companions (log: {state}/companion-ID.out) arm, take off and fly the formation from "
+              f"t = {float(cmd[cmd.index('--start-at') + 1]):g} s")
     if args.lockstep:
         from .swarm.launcher import run_clock
 
@@ -369,6 +374,11 @@ def main(argv: list[str] | None = None) -> int:
     up.add_argument("--law", action="append", default=[], metavar="FILE.py:NAME",
                     help="a law from outside the package that every vehicle loads, so that a formation of it can "
                          "be uploaded (gcs formation upload); a file or an entry point of vtol_sitl.laws; repeatable")
+    up.add_argument("--companions", action="store_true",
+                    help="with --formation: each vehicle a plain PX4-style vehicle, and one autopilot-companion "
+                         "process per vehicle flies the law through OFFBOARD attitude setpoints")
+    up.add_argument("--companion-start", type=float, metavar="S",
+                    help="with --companions: the formation's start on the swarm's clock (default: time to take off)")
     up.add_argument("--no-log", action="store_true")
     up.add_argument("--no-zygote", action="store_true",
                     help="start each vehicle as an interpreter of its own (default: forked from one warmed-up "

@@ -92,7 +92,8 @@ class FormationController:
     ``nb_msgs`` (n, L, msg_dim) what the vehicle holds of each neighbour for each period (already
     delayed). Outputs: ``msgs`` (n, msg_dim) the values to publish, period k's computed from the
     estimate at its start; ``cmd``, ``u``, ``margin``, ``saturated``, ``est`` as
-    :class:`TrackingController`'s."""
+    :class:`TrackingController`'s; ``quat_d_xyzw`` (4,) the last period's extracted attitude q_d
+    (Lemma 4.1; with ``cmd[0]``, the attitude and thrust setpoint a companion sends)."""
 
     law_id: int
     gain_row: np.ndarray
@@ -113,6 +114,7 @@ class FormationController:
     margin: float = math.inf
     saturated: bool = False
     est: np.ndarray = _zeros(13)
+    quat_d_xyzw: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
 
     def begin(self) -> None:
         self.margin = math.inf
@@ -121,7 +123,7 @@ class FormationController:
 
     def step(self, k: int, sample: np.ndarray) -> np.ndarray:
         mx = self.mixer
-        self.cmd, self.u, margin, sat = formation_once(
+        self.cmd, self.u, margin, sat, self.quat_d_xyzw = formation_once(
             self.law_id, self.aux, sample, self.refs[k], self.weight, self.nb_offset, self.nb_msgs[k],
             self.gain_row, self.inertia_kg_m2, self.k_axis, self.dt_ctrl, self.msgs[k], mx.airframe,
             mx.inverse, mx.rotor_max_n)

@@ -77,11 +77,12 @@ def formation_step(law_id: int, aux: np.ndarray, est, ref, nb, gains, dt_ctrl: f
                    mix_inverse: np.ndarray, rotor_max_n: float):
     """One period of formation law ``law_id`` on ``est`` with the neighbours' (already delayed) data
     ``nb`` and the reference ``ref`` (a Reference); ``aux`` integrated in place. Returns (thrust N,
-    torque (3 floats), actuators (4 floats), extraction margin, mixer saturation)."""
+    torque (3 floats), actuators (4 floats), extraction margin, mixer saturation, the extracted
+    attitude q_d (4 floats, x, y, z, w; what a companion flies as an attitude setpoint))."""
     out = _laws.evaluate(law_id, unpack_aux(aux), est, ref, nb, gains)
     integrate_aux(aux, out.aux_rate, dt_ctrl)
     u, sat = mix(out.thrust_n, out.torque_frd_nm, mix_airframe, mix_inverse, rotor_max_n)
-    return out.thrust_n, out.torque_frd_nm, u, out.extraction_margin, sat
+    return out.thrust_n, out.torque_frd_nm, u, out.extraction_margin, sat, out.quat_d_xyzw
 
 
 @njit
@@ -118,7 +119,8 @@ def formation_once(law_id: int, aux: np.ndarray, sample: np.ndarray, ref: np.nda
                    mix_inverse: np.ndarray, rotor_max_n: float):
     """One period of a formation law on a sensor sample (16,) with the direct estimate, on arrays:
     the exchanged values into ``msg_out`` (d,) from the estimate, then :func:`formation_step`.
-    Returns (cmd (4,), actuators (4,), margin, saturation); ``aux`` integrated in place."""
+    Returns (cmd (4,), actuators (4,), margin, saturation, q_d (4,) x, y, z, w); ``aux`` integrated
+    in place."""
     g = unpack_gains(gain_row, inertia, k_omega_axis)
     e = direct(sample)
     r = unpack_ref(ref)
@@ -126,9 +128,10 @@ def formation_once(law_id: int, aux: np.ndarray, sample: np.ndarray, ref: np.nda
     for c in range(msg_out.shape[0]):
         msg_out[c] = row[c]
     nb = Neighbours(nb_weight, nb_offset, nb_msg)
-    thrust, torque, u, margin, sat = formation_step(law_id, aux, e, r, nb, g, dt_ctrl, mix_airframe, mix_inverse,
-                                                    rotor_max_n)
-    return _wrench_row(thrust, torque), _wrench_row(u[0], (u[1], u[2], u[3])), margin, sat
+    thrust, torque, u, margin, sat, q_d = formation_step(law_id, aux, e, r, nb, g, dt_ctrl, mix_airframe,
+                                                         mix_inverse, rotor_max_n)
+    return (_wrench_row(thrust, torque), _wrench_row(u[0], (u[1], u[2], u[3])), margin, sat,
+            _wrench_row(q_d[0], (q_d[1], q_d[2], q_d[3])))
 
 
 @njit(inline=True)

@@ -66,7 +66,12 @@ class FormationServer:
                 self.pending = None  # a start that not every vehicle accepted is called off
         elif stage in (m.FORMATION_STAGE_START, m.FORMATION_STAGE_STOP):
             active = rx.active[0] if rx.active is not None else (member.version if member.config is not None else 0)
-            if version not in (0, active) or member.config is None:
+            if stage == m.FORMATION_STAGE_STOP and self.companion_flown():
+                # a formation flown by a companion (autopilot-companion) in OFFBOARD: STOP hands the
+                # vehicle to HOLD at the common time, and the companion yields to the mode change
+                t_wall = msg.start_time_us * 1e-6 if msg.start_time_us else time.time()
+                self.pending = (stage, max(wall_to_sim(t_wall, time.time(), v.sim_t, v.speed), v.sim_t), 0)
+            elif version not in (0, active) or member.config is None:
                 result, why = m.FORMATION_RESULT_NO_SUCH_VERSION, f"active version is {active}"
             elif stage == m.FORMATION_STAGE_START and not v.modes.flying:
                 result, why = m.FORMATION_RESULT_DENIED, "not flying: take off first"
@@ -95,5 +100,9 @@ class FormationServer:
         if stage == m.FORMATION_STAGE_START:
             ok, why = v.engage_formation(t0=t_sim)
             v.say(m.MAV_SEVERITY_INFO if ok else m.MAV_SEVERITY_WARNING, why)
-        elif v.modes.mode == Mode.FORMATION:
+        elif v.modes.mode == Mode.FORMATION or self.companion_flown():
             v.commander.request_mode(Mode.HOLD)
+
+    def companion_flown(self) -> bool:
+        """OFFBOARD with no formation of the vehicle's own: a companion flies one through it."""
+        return self.v.modes.mode == Mode.OFFBOARD and self.v.member.config is None

@@ -243,8 +243,8 @@ def formation_periods(
         for c in range(msg_dim):
             out_msgs[k, c] = row[c]
         nb = Neighbours(nb_weight, nb_offset, nb_msgs[k])
-        thrust_cmd, torque_cmd, u, m, sat = formation_step(law_id, aux, e, r, nb, g, dt_ctrl, mix_airframe, mix_inverse,
-                                                           mix_max_n)
+        thrust_cmd, torque_cmd, u, m, sat, _ = formation_step(law_id, aux, e, r, nb, g, dt_ctrl, mix_airframe,
+                                                              mix_inverse, mix_max_n)
         _wrench_into(cmd, thrust_cmd, torque_cmd)
         if m < margin:
             margin = m

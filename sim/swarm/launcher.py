@@ -51,6 +51,8 @@ class Member:
     bus_endpoint: str
     cmd: list[str] | None = None  # the vehicle's command line (a respawn runs it again)
     respawns: int = 0
+    companion_pid: int | None = None  # its companion process (sitl up --companions)
+    companion_cmd: list[str] | None = None
 
 
 def write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
@@ -59,6 +61,7 @@ def write_swarm(state_dir: Path, info: dict, members: list[Member]) -> None:
 
 # a vehicle's command line: its own interpreter's, or (forked) its zygote's
 VEHICLE_MODULES = (b"sim.swarm.vehicle_process", b"sim.swarm.zygote")
+COMPANION_MODULE = b"autopilot.companion.cli"
 
 
 def is_vehicle(pid: int, state_dir: Path | None = None, module: bytes | tuple[bytes, ...] = VEHICLE_MODULES) -> bool:
@@ -98,7 +101,7 @@ def start_swarm(
     ids: list[int] | None = None, epoch: float | None = None, first_instance: int = 0,
     latency: str | None = None, start: str = "air", spawn: str = "line", spacing_m: float = SPAWN_SPACING_M,
     bus_key: Path | None = None, bus_credentials: Path | None = None, zygote: bool = True,
-    laws: list[str] | None = None,
+    laws: list[str] | None = None, companions: bool = False, companion_start_s: float | None = None,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
     """Start the processes; returns the members, their process objects (then the zygote's, if
     any: stop them all) and the formation epoch.
@@ -119,7 +122,13 @@ def start_swarm(
     vehicles spawn below their initial positions). ``laws``: laws from outside the package
     (``FILE.py:NAME``, relative to the current directory, or entry points) that every vehicle
     loads at start, so that formations of them can be uploaded; each is loaded here first, and a
-    bad one refused before any vehicle starts."""
+    bad one refused before any vehicle starts.
+
+    With ``companions`` each vehicle of the formation is a plain PX4-style vehicle (on the ground
+    below its initial position, no formation of its own) and one ``autopilot-companion`` process
+    flies the formation's law on it through OFFBOARD (:mod:`autopilot.companion`): it takes off to
+    the initial height and engages at ``companion_start_s`` on the swarm's clock (default:
+    :func:`companion_start_s`)."""
     laws = [law_reference(ref) for ref in laws or []]
     vids = list(range(1, (n or 0) + 1))
     scn = None
@@ -140,6 +149,14 @@ def start_swarm(
             raise ValueError(f"scenario {scn.name} has {len(vids)} vehicles, -n says {n}")
     if not vids:
         raise ValueError("nothing to start: give -n N or a formation")
+    if companions:
+        why = ("--companions needs --formation" if scn is None else
+               "--companions: a rigid-body formation (Chapter 3) has no thrust for a companion to command"
+               if scn.rigid_body else "--companions: not with --lockstep (a companion flies on the wall clock)"
+               if lockstep else "--companions: not with --router yet (the companions meet in a mesh)"
+               if router is not None else None)
+        if why:
+            raise ValueError(why)
     why = capacity_refusal(len(vids), speed, lockstep, zygote)
     if why:
         raise ValueError(why)
@@ -191,7 +208,10 @@ def start_swarm(
             cmd += ["--bus-credentials", str(bus_credentials)]
         for ref in laws:
             cmd += ["--law", ref]
-        if scenario is not None:
+        if companions:  # a plain vehicle below its initial position; the formation is its companion's
+            x0 = next(v.x0 for v in scn.vehicles if v.vid == vid)
+            cmd += ["--epoch", repr(epoch), "--spawn", f"{float(x0[0])!r},{float(x0[1])!r}"]
+        elif scenario is not None:
             if router is not None:  # clients of the router: they meet only through it
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--bus-connect", router,
                         "--bus-mode", "client"]
@@ -216,13 +236,38 @@ def start_swarm(
         procs.append(p)
         bus = router if router else endpoints[i]
         members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus, cmd))
+    if companions:
+        start_at = companion_start_s if companion_start_s is not None else default_companion_start_s(scn)
+        for i, mem in enumerate(members):
+            ccmd = [sys.executable, "-P", "-m", "autopilot.companion.cli", "--connect",
+                    f"udpin://127.0.0.1:{mem.api_port}", "--formation", scenario, "--id", str(mem.sysid),
+                    "--sysid", str(mem.sysid), "--epoch", repr(epoch), "--start-at", repr(start_at),
+                    "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i]), "--swarm", swarm,
+                    "--state-dir", str(state_dir)]
+            ccmd += (["--latency", latency] if latency is not None else []) + (
+                ["--bus-key", str(bus_key)] if bus_key is not None else [])
+            with (state_dir / f"companion-{mem.sysid}.out").open("w") as out:
+                cp = subprocess.Popen(ccmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+            procs.append(cp)
+            mem.companion_pid, mem.companion_cmd = cp.pid, ccmd
     write_swarm(state_dir, {"swarm": swarm, "scenario": scenario, "latency": latency, "start": start,
-                             "epoch": epoch, "lockstep": lockstep,
+                             "epoch": epoch, "lockstep": lockstep, "companions": companions,
                              "zygote": {"pid": zproc.pid, "socket": str(sock)} if zproc is not None else None},
                  members)
     if zproc is not None:
         procs.append(zproc)
     return members, procs, epoch
+
+
+def default_companion_start_s(scn: Scenario) -> float:
+    """When companions start the formation (s on the swarm's clock): time for every companion to start
+    and arm its vehicle (about 5 s on two busy cores) and for the vehicle to climb to its initial
+    height (MPC_Z_VEL_MAX_UP 2 m/s, jerk-limited: under 1 s per metre). A companion ready later
+    starts when it is ready, on the same reference time."""
+    from autopilot.companion.cli import takeoff_altitude
+
+    highest = max(takeoff_altitude(scn, v.vid) for v in scn.vehicles)
+    return round(6.0 + 1.0 * highest, 1)
 
 
 def law_reference(ref: str) -> str:
@@ -449,6 +494,9 @@ def stop_swarm(state_dir: Path) -> list[int]:
     info = json.loads(f.read_text()) if f.is_file() else {}  # (the pids a supervisor respawned last)
     pids = {m["pid"] for m in info.get("members", []) if is_vehicle(m["pid"])}
     pids |= set(swarm_vehicle_pids(state_dir))
+    companions = {m["companion_pid"] for m in info.get("members", [])
+                  if m.get("companion_pid") and is_vehicle(m["companion_pid"], state_dir, COMPANION_MODULE)}
+    stop_pids(sorted(companions | set(swarm_vehicle_pids(state_dir, COMPANION_MODULE))))  # (each hands back to HOLD)
     zygotes = {p for p in pids if is_zygote(p)}
     vehicles = sorted(pids - zygotes)
     stop_pids(vehicles)
@@ -462,11 +510,13 @@ def print_table(members: list[Member], epoch: float | None) -> None:
     from rich.table import Table
 
     t = Table(title="swarm")
-    for col in ("instance", "sysid", "pid", "API (MAVSDK)", "GCS", "bus"):
+    companions = any(m.companion_pid for m in members)
+    for col in ("instance", "sysid", "pid", "API (MAVSDK)", "GCS", "bus") + (("companion",) if companions else ()):
         t.add_column(col)
     for m in members:
         t.add_row(str(m.instance), str(m.sysid), str(m.pid), f"udp 127.0.0.1:{m.api_port}",
-                  f"udp 127.0.0.1:{m.gcs_port}", m.bus_endpoint or "-")
+                  f"udp 127.0.0.1:{m.gcs_port}", m.bus_endpoint or "-",
+                  *((f"pid {m.companion_pid}",) if companions else ()))
     console = Console()
     console.print(t)
     if epoch is not None:

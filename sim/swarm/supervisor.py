@@ -10,7 +10,7 @@ import time
 from collections import deque
 from pathlib import Path
 
-from .launcher import Member, is_vehicle, stop_pids, vehicle_command, write_swarm
+from .launcher import COMPANION_MODULE, Member, is_vehicle, stop_pids, vehicle_command, write_swarm
 from .zygote import ForkedProcess, is_zygote
 from .zygote import spawn as zygote_spawn
 
@@ -33,21 +33,27 @@ class Supervisor:
         self.procs: dict[int, subprocess.Popen] = {p.pid: p for p in procs or []}
         self.restarts: dict[int, deque] = {m.sysid: deque() for m in self.members}
         self.gave_up: set[int] = set()
+        self.companions_exited: set[int] = set()  # (a companion is not respawned: its vehicle holds)
         if self.info.get("lockstep") and respawn:
             raise ValueError("--respawn: a lockstep swarm cannot take a vehicle back mid-run")
         self._prefix, self._env = vehicle_command()
 
-    def _alive(self, pid: int) -> bool:
+    def _alive(self, pid: int, module=None) -> bool:
         p = self.procs.get(pid)
         if p is not None:
             return p.poll() is None
-        return is_vehicle(pid, self.state_dir)
+        return is_vehicle(pid, self.state_dir) if module is None else is_vehicle(pid, self.state_dir, module)
 
     def poll(self) -> list[str]:
         """Check every vehicle once; returns what happened (one line each)."""
         notes = []
         changed = False
         for mem in self.members:
+            cp = mem.companion_pid
+            if cp and mem.sysid not in self.companions_exited and not self._alive(cp, COMPANION_MODULE):
+                self.companions_exited.add(mem.sysid)
+                code = self.procs[cp].poll() if cp in self.procs else "?"
+                notes.append(f"companion of vehicle {mem.sysid} (pid {cp}) exited ({code})")
             if mem.sysid in self.gave_up or self._alive(mem.pid):
                 continue
             p = self.procs.get(mem.pid)
@@ -94,8 +100,9 @@ class Supervisor:
         return [m.pid for m in self.members]
 
     def stop(self, timeout_s: float = 10.0) -> None:
-        """Stop every vehicle, then the swarm's zygote (no respawn is asked of it meanwhile)."""
-        stop_pids(self.pids(), timeout_s)
+        """Stop every companion (each hands its vehicle back to HOLD) and every vehicle, then the
+        swarm's zygote (no respawn is asked of it meanwhile)."""
+        stop_pids([m.companion_pid for m in self.members if m.companion_pid] + self.pids(), timeout_s)
         z = self._zygote()
         if z:
             stop_pids([z["pid"]], timeout_s)
