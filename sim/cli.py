@@ -253,7 +253,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
-    print_table(members, epoch)
+    print_table(members, epoch, formation=args.formation is not None and not args.companions)
     if args.companions:
         cmd = members[0].companion_cmd
         print(f"companions (log: {state}/companion-ID.out) arm, take off and fly the formation from "
@@ -327,7 +327,9 @@ def _cmd_down(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sitl", description="VTOL formation SITL")
-    sub = parser.add_subparsers(dest="command", required=True)
+    # (the metavar lists the commands a user runs: supervise is sitl up --detach --respawn's own)
+    sub = parser.add_subparsers(dest="command", required=True,
+                                metavar="{scenario,batch,up,down,demo,router,credentials,plant}")
     sc = sub.add_parser("scenario", help="run a scenario in one process (built-in name or YAML file)")
     sc.add_argument("name", nargs="?", help="built-in name (thesis-5.1, ...) or a scenario YAML file")
     sc.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
@@ -438,7 +440,7 @@ def main(argv: list[str] | None = None) -> int:
     pl.add_argument("--truth-log", help="CSV of the true state at 100 Hz")
     pl.add_argument("--duration", type=float, help="stop after this many wall seconds")
     pl.add_argument("--once", action="store_true", help="exit when the first autopilot disconnects")
-    sv = sub.add_parser("supervise", help=argparse.SUPPRESS)
+    sv = sub.add_parser("supervise")  # no help: not listed (an internal command)
     sv.add_argument("--state-dir", default="sitl_state")
     args = parser.parse_args(argv)
     if args.command == "scenario":

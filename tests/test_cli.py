@@ -166,3 +166,20 @@ def test_a_bad_law_file_is_refused_before_any_vehicle_starts(tmp_path: Path):
         flat = " ".join(r.stdout.split())
         assert f"pd_consensus.py:{line}: pd_consensus, the law's evaluate: numba cannot compile it" in flat, r.stdout
         assert not (state / "swarm.json").exists() and not list(state.glob("vehicle-*")), list(state.iterdir())
+
+
+def test_help_lists_only_the_users_commands_and_the_swarm_table_fits_80_columns(capsys):
+    r = _sitl("--help", timeout=60)
+    assert r.returncode == 0 and "supervise" not in r.stdout and "SUPPRESS" not in r.stdout
+    assert "{scenario,batch,up,down,demo,router,credentials,plant}" in r.stdout
+    from sim.swarm.launcher import Member, print_table
+
+    members = [Member(i, i + 1, 4_000_000 + i, 14540 + i, 14550, f"tcp/127.0.0.1:{7447 + i}",
+                      companion_pid=4_100_000 + i) for i in range(16)]
+    print_table(members, None, width=80)
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert max(len(ln) for ln in lines) <= 80 and "…" not in out
+    for m in members:  # every pid and port whole
+        assert any(ln.split()[:6] == [str(m.instance), str(m.sysid), str(m.pid), str(m.api_port), "14550", "tcp"]
+                   and f"pid {m.companion_pid}" in ln for ln in lines)

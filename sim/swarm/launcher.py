@@ -505,19 +505,26 @@ def stop_swarm(state_dir: Path) -> list[int]:
     return vehicles
 
 
-def print_table(members: list[Member], epoch: float | None) -> None:
+def print_table(members: list[Member], epoch: float | None, formation: bool = True, width: int | None = None) -> None:
+    """The swarm's processes and ports, narrow enough for an 80-column terminal (every port is on
+    127.0.0.1: the ports alone), then when its clock starts."""
+    from rich import box
     from rich.console import Console
     from rich.table import Table
 
-    t = Table(title="swarm")
     companions = any(m.companion_pid for m in members)
-    for col in ("instance", "sysid", "pid", "API (MAVSDK)", "GCS", "bus") + (("companion",) if companions else ()):
-        t.add_column(col)
+    t = Table(title="swarm (MAVLink ports on 127.0.0.1)", box=box.SIMPLE_HEAD, pad_edge=False)
+    for col in ("inst", "sysid", "pid", "API udp (MAVSDK)", "GCS udp", "bus") + (("companion",) if companions else ()):
+        t.add_column(col, no_wrap=True)
     for m in members:
-        t.add_row(str(m.instance), str(m.sysid), str(m.pid), f"udp 127.0.0.1:{m.api_port}",
-                  f"udp 127.0.0.1:{m.gcs_port}", m.bus_endpoint or "-",
+        bus = m.bus_endpoint or "-"
+        if bus.startswith("tcp/127.0.0.1:"):
+            bus = "tcp " + bus.rsplit(":", 1)[1]
+        t.add_row(str(m.instance), str(m.sysid), str(m.pid), str(m.api_port), str(m.gcs_port), bus,
                   *((f"pid {m.companion_pid}",) if companions else ()))
-    console = Console()
+    console = Console(width=width)
     console.print(t)
     if epoch is not None:
-        console.print(f"formation starts in {max(0.0, epoch - time.time()):.1f} s")
+        wait = max(0.0, epoch - time.time())
+        console.print(f"formation starts in {wait:.1f} s" if formation else
+                      f"swarm clock starts in {wait:.1f} s (sim time 0 of every vehicle)")
