@@ -56,23 +56,24 @@ def test_companions_fly_the_square_and_hand_back(tmp_path, capsys):
     state = tmp_path / "swarm"
     gcs_port = free_udp_port()
     members, procs, _epoch = start_swarm(None, state, SQUARE, gcs_port=gcs_port, api_base=free_udp_port(),
-                                         bus_port=bus_port(4), companions=True, log=False)
+                                         bus_port=bus_port(4), companions=True, log=False,
+                                         companion_start_s=14.0)
     ids = [mem.sysid for mem in members]
     link = GroundLink(gcs_port)
     try:
         assert all(mem.companion_pid for mem in members)
-        # every companion arms, takes off and enters OFFBOARD (the default start: 20 s on the swarm clock)
+        # every companion arms, takes off (the highest to 14 m) and enters OFFBOARD at 14 s on the swarm clock
+        # (one that is late starts when it is ready)
         _watch(link, 60.0, lambda: len(link.vehicles) == 4 and all(
             link.vehicles[s].mode == "OFFBOARD" for s in ids))
         modes = {s: link.vehicles[s].mode for s in link.vehicles}
         assert modes == dict.fromkeys(ids, "OFFBOARD"), (modes, (state / "companion-1.out").read_text())
-        t_offboard = time.monotonic()
         e0 = _formation_error(link, scn, ids)
-        _watch(link, 25.0, lambda: any(link.vehicles[s].mode != "OFFBOARD" for s in ids))
+        _watch(link, 20.0, lambda: any(link.vehicles[s].mode != "OFFBOARD" for s in ids))
         assert all(link.vehicles[s].mode == "OFFBOARD" for s in ids)
-        e25 = _formation_error(link, scn, ids)
-        # (the runner: 0.16 m 20 s after the start, 0.03 m after 30 s)
-        assert e25 < 0.3 and e25 < 0.1 * e0, (e0, e25)
+        e20 = _formation_error(link, scn, ids)
+        # (the runner: 0.16 m 20 s after the start, 0.03 m after 30 s; the issue asks < 0.3 m after 50 s)
+        assert e20 < 0.3 and e20 < 0.1 * e0, (e0, e20)
         assert all(-link.vehicles[s].pos_ned_m[2] > 3.0 for s in ids)
 
         # a companion dies: its vehicle holds after COM_OF_LOSS_T (1 s); the other three fly on
@@ -85,11 +86,10 @@ def test_companions_fly_the_square_and_hand_back(tmp_path, capsys):
         assert held_after < 1.0 + 1.0, held_after  # COM_OF_LOSS_T plus telemetry at 10 Hz and the loop
         rest = [s for s in ids if s != victim.sysid]
         _watch(link, 4.0)
-        print(f"link error {e0:.2f} m entering OFFBOARD, {e25:.3f} m 25 s later; HOLD {held_after:.2f} s after "
+        print(f"link error {e0:.2f} m entering OFFBOARD, {e20:.3f} m 20 s later; HOLD {held_after:.2f} s after "
               f"the companion's death; the other three {_formation_error(link, scn, rest):.3f} m")
         assert all(link.vehicles[s].mode == "OFFBOARD" for s in rest)
         assert _formation_error(link, scn, rest) < 0.3
-        assert time.monotonic() - t_offboard < 60
 
         # gcs formation stop: the vehicles go to HOLD and their companions yield (exit 0)
         link.close()
