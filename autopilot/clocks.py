@@ -26,8 +26,8 @@ if TYPE_CHECKING:  # the composition imports this module; the type only is neede
     from .vehicle import Vehicle
 
 WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
-# in formation mode: shorter batches, since a neighbour's data are a batch old when they arrive
-FORMATION_WAKE_PERIOD_S = 0.002
+# (in formation mode: FormationMember.batch_wall_s, shorter when a link's delay is short, since a
+# neighbour's data are a batch old when they arrive)
 
 
 # a vehicle whose clock starts this long after the swarm's epoch says so (a formation flown from the
@@ -78,8 +78,8 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
             v.leave_formation()  # a command (land, RTL, reposition) took the vehicle out
             in_form = False
         dt = v.member.dt_ctrl if in_form else v.dt_ctrl
-        # formation: wake every control period (but not more often than every 2 ms wall)
-        wake = max(FORMATION_WAKE_PERIOD_S, dt / v.speed) if in_form else WAKE_PERIOD_S
+        # formation: batches as long as the links' delays allow (at least a control period)
+        wake = max(v.member.batch_wall_s(v.speed), dt / v.speed) if in_form else WAKE_PERIOD_S
         batch = max(1, int(round(wake * v.speed / dt)))
         target = sim0 + (now - wall0) * v.speed
         due = int((target - v.sim_t) / dt + 0.5)

@@ -55,6 +55,14 @@ class DelaySpec:
             return self.tau_s
         return max(0.0, self.offset_s + sum(abs(a) for a, _, _ in self.harmonics))
 
+    def floor_s(self) -> float:
+        """inf_t tau(t): the least delay a sample sees (0 for abs_sine)."""
+        if self.kind == "constant":
+            return self.tau_s
+        if self.kind == "abs_sine":
+            return 0.0
+        return max(0.0, self.offset_s - sum(abs(a) for a, _, _ in self.harmonics))
+
     def rate_bound(self) -> float:
         """sup_t |d tau/dt| (Theorem 6.2 needs it finite; it always is here)."""
         if self.kind == "constant":

@@ -35,6 +35,10 @@ from autopilot.plant import Plant
 WAITING, FRESH, STALE, LOST = "waiting", "fresh", "stale", "lost"
 LATE_NOTE_PERIOD_S = 5.0  # a link whose samples arrive later than its delay is reported this often at most
 LINKS_PERIOD_S = 0.05  # the links' states are updated this often (wall s): thresholds are 0.05 s and more
+# a formation's batches of periods (wall s): a neighbour's samples reach the others a batch after
+# their time, so a link's least delay allows batches of a fifth of it, between these two
+BATCH_MIN_S = 0.002  # (a zero-delay link of Chapter 5: extrapolated over the batch, kept short)
+BATCH_MAX_S = 0.01  # (a command waits at most a batch, as outside formation)
 
 Warn = Callable[[str], None]  # reports a warning to the ground station (STATUSTEXT)
 # open_bus(swarm, scenario, vehicle_id, law_id, msg_dim, emulations {sysid: LinkEmulation}, listen,
@@ -174,6 +178,7 @@ class FormationMember:
         self.announced: list[str] = []  # every link-state change said so far (loop_stats.json)
         self.attitude: AttitudeLinks | None = None  # a rigid body's links (Chapter 3)
         self.sync_error_rad = 0.0  # a rigid body: the largest relative angle to a neighbour, last batch
+        self.least_delay_s = math.inf  # the least delay over the links (s): how long a batch may be
 
     @property
     def active(self) -> bool:
@@ -183,6 +188,12 @@ class FormationMember:
     @property
     def dt_ctrl(self) -> float:
         return self.config.dt_ctrl
+
+    def batch_wall_s(self, speed: float) -> float:
+        """How long (wall s, at sim speed ``speed``) a batch of the law's periods may be: a fifth of
+        the least delay over the links (each neighbour's samples arrive a batch late, and the law
+        asks for them only that delay late), between BATCH_MIN_S and BATCH_MAX_S."""
+        return min(BATCH_MAX_S, max(BATCH_MIN_S, self.least_delay_s / 5.0 / speed))
 
     def load(self, scn, vehicle_id: int, endpoints: BusEndpoints | None = None):
         """Take vehicle ``vehicle_id``'s place in scenario ``scn`` (its law, gains, neighbours and a
@@ -233,6 +244,7 @@ class FormationMember:
                                  credentials_dir=e.credentials_dir, law_version=law_version(scn.law), **extra)
         self.scn = scn
         self.config = config
+        self.least_delay_s = min((e.delay.floor_s() for e in emus.values()), default=math.inf)
         b = me.body
         if scn.rigid_body:
             at = self.attitude

@@ -43,14 +43,6 @@ def _watch(link: GroundLink, seconds: float, check=None) -> None:
             return
 
 
-def _alive(pid: int) -> bool:
-    try:
-        done, _ = os.waitpid(pid, os.WNOHANG)
-        return done == 0
-    except ChildProcessError:
-        return False
-
-
 def test_companions_fly_the_square_and_hand_back(tmp_path, capsys):
     scn = load_scenario(SQUARE)
     state = tmp_path / "swarm"
@@ -107,4 +99,4 @@ def test_companions_fly_the_square_and_hand_back(tmp_path, capsys):
         assert by_pid[victim.companion_pid].wait(1) == -signal.SIGKILL
     finally:
         link.close()
-        stop_pids([p.pid for p in procs if _alive(p.pid)])
+        stop_pids([p.pid for p in procs])  # (the vehicles are the zygote's children: by pid, not by wait)
