@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from autopilot.dialect import vtol_formation as m
 from autopilot.mavlink.connection import Transport, open_transport
+from autopilot.mavlink.link import parse_frames
 from autopilot.mavlink.px4_modes import mode_by_name, mode_name  # noqa: F401 (gcs.link's API)
 from autopilot.mavlink.signing import SigningKey, Verifier, advance, enable_outgoing, split_frames
 
@@ -151,22 +152,11 @@ class GroundLink:
         if p is None:
             p = self._parsers[addr] = m.MAVLink(None)
             p.robust_parsing = True
-        try:
-            msgs = p.parse_buffer(data) or []
-        except Exception:  # a malformed datagram: counted, never fatal
-            self.bad_packets += 1
-            msgs = []
         stream = self.conn is not None and self.conn.stream  # TCP, serial: a frame spans reads
-        if not stream and len(p.buf) - p.buf_index > 0:  # a frame never spans UDP datagrams: the rest is garbage
-            self.bad_packets += 1
-            p.buf = bytearray()
-            p.buf_index = 0
-            p.expected_length = m.HEADER_LEN_V1 + 2
+        msgs, bad = parse_frames(p, data, datagram=not stream)  # (malformed bytes: counted, never fatal)
+        self.bad_packets += bad
         out = []
         for msg in msgs:
-            if msg.get_type() == "BAD_DATA":
-                self.bad_packets += 1
-                continue
             if self.recorder is not None:  # a frame at a time: a datagram may carry several (PX4 packs them)
                 self.recorder(t_rx, bytes(msg.get_msgbuf()))
             self._update(msg, addr)

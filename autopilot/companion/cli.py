@@ -25,10 +25,10 @@ from pathlib import Path
 from autopilot.cli_args import parse_param, stop_on_signals
 from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import write_durably
-from autopilot.scenario import ScenarioError, air_start_offset, load_scenario, translated
+from autopilot.scenario import ScenarioError, load_scenario
 from autopilot.swarm.auth import Secret
 
-from .companion import Companion, CompanionSetup, member_params
+from .companion import Companion, CompanionSetup, member_params, takeoff_altitude
 from .link import VehicleConnection
 
 LOOP_WAKE_S = 0.01  # the loop wakes at least this often (a sample arriving wakes it earlier)
@@ -46,14 +46,6 @@ def _triple(s: str) -> tuple[float, float, float]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected N,E,D in metres, got {s!r}") from None
     return n, e, d
-
-
-def takeoff_altitude(scn, vehicle_id: int) -> float:
-    """The height above a ground at D = 0 of the vehicle's initial position in the document's flight,
-    lifted as ``sitl up`` lifts an air start (:func:`autopilot.scenario.air_start_offset`)."""
-    lifted = translated(scn, air_start_offset(scn))
-    v = next(v for v in lifted.vehicles if v.vid == vehicle_id)
-    return round(-float(v.x0[2]), 2)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,8 +135,6 @@ def main(argv: list[str] | None = None) -> int:
                 select.select([fd] if fd >= 0 else [], [], [], LOOP_WAKE_S)
             except InterruptedError:
                 pass
-        if companion.phase.value == "released":
-            companion.conn.poll(time.monotonic())  # (the HOLD request is on its way; nothing to wait for)
     finally:
         report = companion.report()
         companion.close()

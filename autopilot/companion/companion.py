@@ -40,8 +40,9 @@ from autopilot.flight.modes import Mode
 from autopilot.flight.params import BY_NAME
 from autopilot.mavlink.px4_modes import PX4_MODES
 from autopilot.plant import Airframe, Battery, PeriodByPeriod
+from autopilot.scenario import air_start_offset, translated
 
-from .link import VehicleConnection
+from .link import VehicleConnection, level_sample
 
 # the attitude setpoint's type mask: body rates ignored (PX4 uses them only without a quaternion)
 ATTITUDE_ONLY_MASK = (m.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
@@ -99,8 +100,7 @@ class TelemetryPlant(PeriodByPeriod):
     airframe = Airframe.ideal()
 
     def __init__(self) -> None:
-        self.sample = np.zeros(16)
-        self.sample[9] = 1.0
+        self.sample = level_sample()
         self.landed = 0
         self.battery = Battery()
         self.crashes = 0
@@ -114,6 +114,20 @@ class TelemetryPlant(PeriodByPeriod):
 
     def close(self) -> None:
         pass
+
+
+def takeoff_altitude(scn, vehicle_id: int) -> float:
+    """The height above a ground at D = 0 of the vehicle's initial position in the document's flight,
+    lifted as ``sitl up`` lifts an air start (:func:`autopilot.scenario.air_start_offset`)."""
+    lifted = translated(scn, air_start_offset(scn))
+    v = next(v for v in lifted.vehicles if v.vid == vehicle_id)
+    return round(-float(v.x0[2]), 2)
+
+
+def mode_command(mode: Mode) -> list[float]:
+    """MAV_CMD_DO_SET_MODE's parameters for ``mode`` (PX4's custom main and sub mode)."""
+    main, sub = PX4_MODES[mode]
+    return [m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub]
 
 
 def member_params(overrides: dict[str, float] | None = None) -> dict[str, float]:
@@ -293,8 +307,7 @@ class Companion:
         self._request_offboard(now)
 
     def _request_offboard(self, now: float) -> None:
-        main, sub = PX4_MODES[Mode.OFFBOARD]
-        self.conn.command(m.MAV_CMD_DO_SET_MODE, [m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub], now_s=now)
+        self.conn.command(m.MAV_CMD_DO_SET_MODE, mode_command(Mode.OFFBOARD), now_s=now)
 
     def _offboard(self, now: float) -> None:
         t = self.conn.telemetry
@@ -362,10 +375,10 @@ class Companion:
         if self.phase == Phase.RELEASED:
             return
         if hold and self.conn.telemetry.sysid is not None and self.phase == Phase.OFFBOARD:
-            main, sub = PX4_MODES[Mode.HOLD]
+            # once: the loop ends, and a lost request leaves it to the vehicle's offboard-loss failsafe
             self.conn.send(self.conn.mav.command_long_encode(
                 self.conn.telemetry.sysid, m.MAV_COMP_ID_AUTOPILOT1, m.MAV_CMD_DO_SET_MODE, 0,
-                m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, 0, 0, 0, 0))
+                *mode_command(Mode.HOLD), 0, 0, 0, 0))
         self.member.leave()
         self.reason = reason
         self.ok = ok

@@ -22,6 +22,7 @@ import numpy as np
 
 from autopilot.dialect import vtol_formation as m
 from autopilot.mavlink.connection import Transport, open_transport
+from autopilot.mavlink.link import parse_frames
 from autopilot.mavlink.px4_modes import mode_name
 from autopilot.plant import SAMPLE_DIM
 
@@ -29,7 +30,8 @@ COMPANION_COMPID = m.MAV_COMP_ID_ONBOARD_COMPUTER
 COMMAND_RETRY_S = 0.5  # a command without its COMMAND_ACK is sent again after this long
 
 
-def _level_sample() -> np.ndarray:
+def level_sample() -> np.ndarray:
+    """A sensor sample (SAMPLE_DIM,) at rest at the origin, level (before any telemetry)."""
     s = np.zeros(SAMPLE_DIM)
     s[9] = 1.0  # level attitude (w)
     return s
@@ -53,7 +55,7 @@ class VehicleTelemetry:
     armed: bool = False
     heartbeat_s: float = -math.inf  # monotonic time of the last heartbeat
     landed_state: int = m.MAV_LANDED_STATE_UNDEFINED
-    sample: np.ndarray = field(default_factory=_level_sample)
+    sample: np.ndarray = field(default_factory=level_sample)
     pos_time_s: float = -math.inf
     att_time_s: float = -math.inf
     params: dict[str, float] = field(default_factory=dict)
@@ -97,23 +99,13 @@ class VehicleConnection:
         if self.transport is None:
             return out
         for data, peer in self.transport.read():
-            try:
-                msgs = self._parser.parse_buffer(data) or []
-            except Exception:  # noqa: BLE001 - a malformed frame is counted, never fatal
-                self.bad_frames += 1
-                continue
+            msgs, bad = parse_frames(self._parser, data, datagram=not self.transport.stream)
+            self.bad_frames += bad
             for msg in msgs:
-                if msg.get_type() == "BAD_DATA":
-                    self.bad_frames += 1
-                elif self._from_vehicle(msg):
+                if self._from_vehicle(msg):
                     self.peer = peer
                     self._update(msg, now_s)
                     out.append(msg)
-        if not self.transport.stream and len(self._parser.buf) - self._parser.buf_index > 0:
-            self.bad_frames += 1  # a UDP datagram's unfinished tail: garbage (a frame never spans two)
-            self._parser.buf = bytearray()
-            self._parser.buf_index = 0
-            self._parser.expected_length = m.HEADER_LEN_V1 + 2
         self._tick(now_s)
         return out
 

@@ -140,23 +140,11 @@ class Link:
             if not kept:
                 return 0
             data = b"".join(kept)
-        rx = self._rx
-        try:
-            msgs = rx.parse_buffer(data) or []
-        except Exception:  # a parser exception is one more malformed datagram
-            msgs = []
-            self.stats.rx_bad += 1
-        if len(rx.buf) - rx.buf_index > 0:
-            self.stats.rx_bad += 1  # a truncated frame at the end of the datagram
-        rx.buf = bytearray()
-        rx.buf_index = 0
-        rx.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        msgs, bad = parse_frames(self._rx, data)
+        self.stats.rx_bad += bad
         n0 = len(out)
         for msg in msgs:
-            t = msg.get_type()
-            if t == "BAD_DATA":
-                self.stats.rx_bad += 1
-            elif t == "UNKNOWN" or msg.get_msgId() < 0:
+            if msg.get_type() == "UNKNOWN" or msg.get_msgId() < 0:
                 self.stats.rx_unknown += 1
             else:
                 self.stats.rx_packets += 1
@@ -298,6 +286,26 @@ class MemoryLink(Link):
         out = [x for x in self._unread if kind is None or x.get_type() == kind]
         self._unread = [x for x in self._unread if not (kind is None or x.get_type() == kind)]
         return out
+
+
+def parse_frames(parser: mavlink2.MAVLink, data: bytes, datagram: bool = True) -> tuple[list, int]:
+    """The messages pymavlink's ``parser`` finds in ``data``, and how many malformed pieces it held
+    (the parser raising, BAD_DATA frames, a datagram's unfinished frame). A datagram holds whole
+    frames: what is left of one is dropped; a stream's rest stays in the parser for the next read.
+    The vehicle's links, the ground station's and the companion's share it."""
+    bad = 0
+    try:
+        msgs = parser.parse_buffer(data) or []
+    except Exception:  # noqa: BLE001 - a parser exception is one more malformed piece
+        msgs, bad = [], 1
+    if datagram:
+        if len(parser.buf) - parser.buf_index > 0:
+            bad += 1  # a truncated frame at the end of the datagram
+        parser.buf = bytearray()
+        parser.buf_index = 0
+        parser.expected_length = mavlink2.HEADER_LEN_V1 + 2
+    good = [x for x in msgs if x.get_type() != "BAD_DATA"]
+    return good, bad + len(msgs) - len(good)
 
 
 def _frame_length(buf: bytearray, i: int) -> int:

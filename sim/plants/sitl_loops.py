@@ -64,16 +64,22 @@ def _plant_period(xt, u, force, body_mass_kg: float, j, j_inv, body_gravity: flo
 
 
 @njit(inline=True)
+def _sample_array(s):
+    """A sensor sample (16 floats) as an array (16,)."""
+    sample = np.empty(16)
+    for c in range(16):
+        sample[c] = s[c]
+    return sample
+
+
+@njit(inline=True)
 def _outputs(xt, est_last, s):
     """The loop's state (13,), last estimate (13,) and sensor sample (16,) as arrays."""
     x_out = np.empty(13)
     store13(x_out, xt)
     est_out = np.empty(13)
     store13(est_out, est_last)
-    sample = np.empty(16)
-    for c in range(16):
-        sample[c] = s[c]
-    return x_out, est_out, sample
+    return x_out, est_out, _sample_array(s)
 
 
 @njit
@@ -275,10 +281,7 @@ def actuate_period(x: np.ndarray, u: np.ndarray, inertia: np.ndarray, inertia_in
               gravity, landed)
     x_out = np.empty(13)
     store13(x_out, xt)
-    sample = np.empty(16)
-    for c in range(16):
-        sample[c] = s[c]
-    return x_out, landed, sample
+    return x_out, landed, _sample_array(s)
 
 
 @njit

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import autopilot
+from autopilot.companion.companion import takeoff_altitude
 from autopilot.control.jit import cache_root
 from autopilot.flight.params import write_durably
 from autopilot.scenario import Scenario, load_scenario
@@ -264,8 +265,6 @@ def default_companion_start_s(scn: Scenario) -> float:
     and arm its vehicle (about 5 s on two busy cores) and for the vehicle to climb to its initial
     height (MPC_Z_VEL_MAX_UP 2 m/s, jerk-limited: under 1 s per metre). A companion ready later
     starts when it is ready, on the same reference time."""
-    from autopilot.companion.cli import takeoff_altitude
-
     highest = max(takeoff_altitude(scn, v.vid) for v in scn.vehicles)
     return round(6.0 + 1.0 * highest, 1)
 
@@ -494,9 +493,8 @@ def stop_swarm(state_dir: Path) -> list[int]:
     info = json.loads(f.read_text()) if f.is_file() else {}  # (the pids a supervisor respawned last)
     pids = {m["pid"] for m in info.get("members", []) if is_vehicle(m["pid"])}
     pids |= set(swarm_vehicle_pids(state_dir))
-    companions = {m["companion_pid"] for m in info.get("members", [])
-                  if m.get("companion_pid") and is_vehicle(m["companion_pid"], state_dir, COMPANION_MODULE)}
-    stop_pids(sorted(companions | set(swarm_vehicle_pids(state_dir, COMPANION_MODULE))))  # (each hands back to HOLD)
+    # the companions first (each hands its vehicle back to HOLD); their command lines name the folder
+    stop_pids(swarm_vehicle_pids(state_dir, COMPANION_MODULE))
     zygotes = {p for p in pids if is_zygote(p)}
     vehicles = sorted(pids - zygotes)
     stop_pids(vehicles)

@@ -9,8 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.companion.cli import takeoff_altitude
-from autopilot.companion.companion import ATTITUDE_ONLY_MASK, TelemetryPlant, member_params
+from autopilot.companion.companion import ATTITUDE_ONLY_MASK, TelemetryPlant, member_params, takeoff_altitude
 from autopilot.companion.link import COMPANION_COMPID, VehicleConnection
 from autopilot.control.controllers import FormationController
 from autopilot.control.mixer import ideal
