@@ -23,6 +23,7 @@ import numpy as np
 
 from autopilot.control import attitude_sync as sync
 from autopilot.control.controllers import FormationController, SyncController
+from autopilot.control.delay_line import warm_kernels as warm_delay_lines
 from autopilot.control.laws import law_version
 from autopilot.control.mixer import Mixer, ideal
 from autopilot.control.packed import exchange_all, pack_gains
@@ -142,6 +143,7 @@ def warm_formation_kernels(plant: Plant, reference, law_id: int, msg_dim: int, d
     """Load (or compile) the kernels a formation member runs -- the exchange, the reference, the
     formation periods -- on copies: one set serves every law. aux (AUX_ROWS, 3), x (13,),
     nb_offset (L, 3) NED m."""
+    warm_delay_lines()
     ref0 = reference.array(0.0)
     exchange_all(law_id, aux[None], x[None], ref0, gain_row[None], inertia_kg_m2[None], k_axis[None], msg_dim)
     reference.arrays(np.zeros(2))
@@ -332,17 +334,17 @@ class FormationMember:
         nb_msgs = np.zeros((n, len(f.nb_sysids), f.msg_dim))
         weight = f.nb_weight.copy()
         stale_s = self.params["FORM_NB_STALE_T"]
+        t_last = float(ts[-1])
         for r, j in enumerate(f.nb_sysids):
             nbr = self.bus.neighbours[j]
-            if ts[-1] - nbr.emu.bound_s() - min(nbr.newest, newest_s) > stale_s:
+            if t_last - nbr.emu.bound_s() - min(nbr.newest, newest_s) > stale_s:
                 weight[r] = 0.0
                 continue
-            for k in range(n):
-                v = nbr.delayed(float(ts[k]), newest_s)
-                if v is None:
-                    weight[r] = 0.0  # nothing received yet: the link is not used
-                    break
-                nb_msgs[k, r] = v
+            v = nbr.delayed_many(ts, newest_s)
+            if v is None:
+                weight[r] = 0.0  # nothing received yet: the link is not used
+                continue
+            nb_msgs[:, r] = v
         return weight, nb_msgs
 
     def periods(self, plant: Plant, n: int, sim_t: float, aux: np.ndarray, speed: float, wall_now: float,
@@ -446,6 +448,7 @@ class FormationMember:
         """Load the compiled kernels of this law (from the disk cache) on copies, before the clock runs."""
         f = self.config
         if self.attitude is not None:
+            warm_delay_lines()
             at = self.attitude
             n_links = len(f.nb_sysids)
             ctl = dataclasses.replace(self.sync_controller, aux=aux, link_qbar=at.link_qbar,

@@ -34,7 +34,7 @@ from autopilot.scenario import LinkEmulation
 from autopilot.swarm.auth import BusAuthError, Secret
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 from autopilot.swarm.emulation import LinkEmulator, link_rng
-from autopilot.swarm.packet import BusFormatError, Packet, encode, parse, plausible
+from autopilot.swarm.packet import BusFormatError, Packet, encode, parse_body, plausible_body
 
 BUS_BASE_PORT = 7447
 # log-spaced bins (ms) of the latency histogram in loop_stats.json, poolable over vehicles
@@ -107,17 +107,16 @@ class Neighbour:
         self.newest_raw = -math.inf  # newest stamp the transport delivered, lost or not (lockstep)
 
     def accept(self, s: Packet, now_wall: float, speed: float) -> None:
-        self.receive(s.wall_t, s.sim_t.tolist(), list(s.values), now_wall, speed)
+        self.receive(s.wall_t, np.column_stack((s.sim_t, s.values)), now_wall, speed)
 
-    def receive(self, wall_t: float, stamps: list[float] | tuple[float, ...], rows, now_wall: float,
-                speed: float) -> None:
-        """A packet's samples (stamps (k,) sim s, rows k x (d,)) sent at wall_t, received at now_wall."""
+    def receive(self, wall_t: float, samples: np.ndarray, now_wall: float, speed: float) -> None:
+        """A packet's samples (k, 1 + d: sim s, then the values) sent at wall_t, received at now_wall."""
         st = self.stats
         st.last_rx_wall = now_wall  # the transport delivered: the neighbour is alive
-        t_last = stamps[-1]
+        t_last = float(samples[-1, 0])
         if t_last > self.newest_raw:
             self.newest_raw = t_last
-        shift = self.emulator.admit(stamps[0], t_last)
+        shift = self.emulator.admit(float(samples[0, 0]), t_last)
         if shift is None:
             st.lost_emulated += 1
             return
@@ -131,13 +130,12 @@ class Neighbour:
         if t_last > 0.0 and latency * speed > self.emu.delay(t_last) + shift:
             st.late += 1
         # the jitter is applied by stamping the packet's samples later in simulation time
-        push = self.line.push
-        for t, v in zip(stamps, rows, strict=True):
-            push(t + shift, v)
+        self.line.push_many(samples, shift)
         st.received += 1
 
-    def delayed(self, t_sim: float, newest_s: float = math.inf) -> np.ndarray | None:
-        return self.line.delayed(t_sim, self.emu.delay, newest_s)
+    def delayed_many(self, ts_sim: np.ndarray, newest_s: float = math.inf) -> np.ndarray | None:
+        """x_j(t - tau_ij(t)) at each of ts_sim (n,): (n, d); None before the first sample."""
+        return self.line.delayed_many(ts_sim, self.emu.delay, newest_s)
 
     @property
     def newest(self) -> float:
@@ -246,7 +244,7 @@ class FormationBus:
                     self.rx_unauth += 1
                     continue
             try:
-                law_id, law_version, sysid, _seq, wall_t, k, d, f = parse(payload)
+                law_id, law_version, sysid, _seq, wall_t, k, d, body = parse_body(payload)
             except BusFormatError:
                 self.rx_bad += 1
                 continue
@@ -259,14 +257,11 @@ class FormationBus:
                 self.other_versions[sysid] = law_version
                 nb.stats.dropped_bad += 1
                 continue
-            w = d + 1
-            stamps = f[0::w]
-            rows = [f[i + 1:i + w] for i in range(0, k * w, w)]
-            if law_id != self.law_id or d != self.msg_dim or not plausible(stamps, rows):
+            if law_id != self.law_id or d != self.msg_dim or not plausible_body(body):
                 self.rx_invalid += 1
                 nb.stats.dropped_bad += 1
                 continue
-            if stamps[-1] > now_sim + FUTURE_BOUND_S or wall_t > t_rx + FUTURE_WALL_S:
+            if body[-1, 0] > now_sim + FUTURE_BOUND_S or wall_t > t_rx + FUTURE_WALL_S:
                 self.rx_future += 1
                 nb.stats.dropped_bad += 1
                 continue
@@ -274,7 +269,7 @@ class FormationBus:
                 self.rx_replay += 1
                 continue
             self._last_wall[sysid] = wall_t
-            nb.receive(wall_t, stamps, rows, t_rx, speed)
+            nb.receive(wall_t, body, t_rx, speed)
             kept += 1
         return kept
 

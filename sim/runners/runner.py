@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from autopilot.control.controllers import FormationController
+from autopilot.control.delay_line import warm_kernels as warm_delay_lines
 from autopilot.control.packed import exchange_all
 from autopilot.scenario import Scenario
 from autopilot.scenario.checks import thrust_bound_n
@@ -74,6 +75,7 @@ class Runner:
     def warm_up(self) -> None:
         """Compile (or load from the disk cache) the kernels on copies of the state, so that a first
         run's compile time is not counted as simulation time. Changes nothing."""
+        warm_delay_lines()
         ref = self.scn.reference.array(0.0)
         msgs = exchange_all(self.scn.law.law_id, self.aux.copy(), self.x.copy(), ref, self.gain_rows,
                                    self.inertia, self.k_omega_axis, self.msg_dim)

@@ -51,7 +51,7 @@ def test_independent_and_bursty_loss():
     assert bursty.stats.lost_emulated / 20000 == pytest.approx(0.2, abs=0.04)
     assert bursty.stats.received + bursty.stats.lost_emulated == 20000
     assert bursty.newest_raw == pytest.approx(0.01 * 19999)  # lost packets still count as delivered
-    stamps = np.array(bursty.line._t)
+    stamps = bursty.line.stamps
     gaps = np.diff(stamps)
     runs = np.round(gaps[gaps > 0.015] / 0.01) - 1  # lost packets per gap
     assert runs.mean() == pytest.approx(8.0, rel=0.25)
@@ -88,7 +88,7 @@ def test_link_emulation_refuses_bad_numbers():
 
 def test_jitter_delays_the_stamps_and_late_samples_are_counted():
     nb = _feed(LinkEmulation(delay=DelaySpec("constant", 0.05), jitter_s=0.02), n=200)
-    stamps = np.array(nb.line._t)
+    stamps = nb.line.stamps
     original = 0.01 * np.arange(200)
     assert len(stamps) == 200 and nb.stats.late == 0
     # each sample is held back by a uniform extra delay in [0, 20 ms]: 10 ms on average
