@@ -25,9 +25,24 @@ from .swarm.bus import wake
 if TYPE_CHECKING:  # the composition imports this module; the type only is needed here
     from .vehicle import Vehicle
 
-WAKE_PERIOD_S = 0.01  # wall-clock batching of control periods (commands wait at most this long)
-# (in formation mode: FormationMember.batch_wall_s, shorter when a link's delay is short, since a
-# neighbour's data are a batch old when they arrive)
+# Wall-clock batching of control periods: the loop wakes as often as its fastest telemetry stream
+# asks (TEL_RATE_HZ, 50 Hz by default: every 20 ms; SET_MESSAGE_INTERVAL may ask for more), within
+# these bounds. A MAVLink message wakes it at once (select), so commands and setpoints do not wait
+# for the batch. In formation mode a batch is also no longer than FormationMember.batch_wall_s (a
+# neighbour's data are a batch old when they arrive). Each wake-up costs a vehicle its fixed Python
+# (serving the links, the mode logic, the bus's packet): 10 ms batches instead of 20 took a hovering
+# vehicle from 3.9 to 5.9 % of a core, a Theorem 6.1 ring's from 4.0 to 9.0 % (bench/fleet.py, rings.py).
+WAKE_MIN_S = 0.002
+WAKE_MAX_S = 0.02
+
+
+def wake_period_s(v: Vehicle, in_formation: bool) -> float:
+    """How long (wall s) the loop sleeps between batches: its fastest stream's interval, bounded by
+    WAKE_MIN_S and WAKE_MAX_S; in formation mode at most the member's batch, and at least a period."""
+    wake = min(WAKE_MAX_S, max(WAKE_MIN_S, v.streams.fastest_s))
+    if in_formation:
+        wake = max(min(wake, v.member.batch_wall_s(v.speed)), v.member.dt_ctrl / v.speed)
+    return wake
 
 
 # a vehicle whose clock starts this long after the swarm's epoch says so (a formation flown from the
@@ -78,8 +93,7 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
             v.leave_formation()  # a command (land, RTL, reposition) took the vehicle out
             in_form = False
         dt = v.member.dt_ctrl if in_form else v.dt_ctrl
-        # formation: batches as long as the links' delays allow (at least a control period)
-        wake = max(v.member.batch_wall_s(v.speed), dt / v.speed) if in_form else WAKE_PERIOD_S
+        wake = wake_period_s(v, in_form)
         batch = max(1, int(round(wake * v.speed / dt)))
         target = sim0 + (now - wall0) * v.speed
         due = int((target - v.sim_t) / dt + 0.5)

@@ -39,7 +39,7 @@ LINKS_PERIOD_S = 0.05  # the links' states are updated this often (wall s): thre
 # a formation's batches of periods (wall s): a neighbour's samples reach the others a batch after
 # their time, so a link's least delay allows batches of a fifth of it, between these two
 BATCH_MIN_S = 0.002  # (a zero-delay link of Chapter 5: extrapolated over the batch, kept short)
-BATCH_MAX_S = 0.01  # (a command waits at most a batch, as outside formation)
+BATCH_MAX_S = 0.02  # (the loop's longest batch: autopilot.clocks.WAKE_MAX_S)
 
 Warn = Callable[[str], None]  # reports a warning to the ground station (STATUSTEXT)
 # open_bus(swarm, scenario, vehicle_id, law_id, msg_dim, emulations {sysid: LinkEmulation}, listen,

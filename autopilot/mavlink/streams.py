@@ -309,6 +309,9 @@ class StreamScheduler:
                         if (iv := self.interval_s(link, mid)) >= 0]
             for link in self.links
         }
+        # the shortest interval of any stream on any link (wall s; inf: nothing streams): the
+        # vehicle's loop wakes at least this often
+        self.fastest_s = min((iv for rows in self.schedule.values() for _, iv, _ in rows if iv > 0), default=math.inf)
         self.next_due = 0.0
 
     def restart(self) -> None:
