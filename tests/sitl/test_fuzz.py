@@ -1,4 +1,4 @@
-"""A fuzzer at a flying vehicle for 60 s: CRC-valid frames of every message id of the dialect with
+"""A fuzzer at a flying vehicle for 30 s at 600 frames/s: CRC-valid frames of every message id of the dialect with
 random fields (commands and setters included, aimed at the vehicle, at broadcast and at other
 system ids), random bytes, and frames with bad CRCs. The vehicle keeps flying where it was, its loop
 does not slip, its mode, armed state and parameters do not change, and its counters show the drops."""
@@ -18,8 +18,9 @@ from autopilot.mavlink.geodesy import Home
 from autopilot.mavlink.px4_modes import custom_mode_parts, mode_from_px4
 from tests.sitl.harness import NAN, AutopilotProcess, Client, M
 
-FUZZ_S = 60.0
-RATE_HZ = 300  # frames per second (of the fuzzer's own CPU on a 2-core machine, about a third of a core)
+FUZZ_S = 30.0
+# frames per second: 18 000 in all (the fuzzer's own CPU on a 2-core machine, about two thirds of a core)
+RATE_HZ = 600
 INT_RANGES = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767), "uint16_t": (0, 65535),
               "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1), "int64_t": (-2**63, 2**63 - 1),
               "uint64_t": (0, 2**64 - 1)}
