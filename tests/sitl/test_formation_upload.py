@@ -93,6 +93,9 @@ def test_upload_start_fly_stop_and_an_upload_that_one_vehicle_misses(tmp_path, c
         # START before take-off is refused, and called off everywhere
         code, out = _run(capsys, "--port", port, "formation", "start")
         assert code == 1 and "not flying" in out and "CALLED OFF" in out, out
+        # the estimates' own error (SIM_NOISE 1: 1 cm, correlated) is about the bound checked below: the
+        # law's convergence is read without it
+        assert _run(capsys, "--port", port, "param", "set", "SIM_NOISE", "0", "--all")[0] == 0
         assert _run(capsys, "--port", port, "arm", "--all")[0] == 0
         assert _run(capsys, "--port", port, "takeoff", "3", "--all")[0] == 0
         end = time.monotonic() + 20
@@ -107,6 +110,8 @@ def test_upload_start_fly_stop_and_an_upload_that_one_vehicle_misses(tmp_path, c
         time.sleep(34.0 / speed)
         w = _watch(capsys, port)
         f = w["formation"]
+        with capsys.disabled():
+            print(f"formation error after 34 s: {f['max_error_m']:.4f} m")
         assert f["max_error_m"] < 0.05, (w0["formation"]["max_error_m"], f)  # from about 7 m in HOLD
         assert max(f["velocity_error_m_s"].values()) < 0.05, f
         code, out = _run(capsys, "--port", port, "formation", "stop", "--delay", "0.5")
