@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -224,6 +225,7 @@ def matched_rate_gain(k_omega: float, inertia_diag: np.ndarray, dt_s: float) -> 
     return np.where(a < 1e-9, k_omega, j * (-np.expm1(-a)) / dt_s)
 
 
+@functools.lru_cache(maxsize=4096)  # pure, of floats: a formation's vehicles share their airframe
 def attitude_loop_radius(
     k_q: float, k_omega_axis: float, k_beta: float, inertia_axis: float, dt_s: float, gain_scale: float = 1.0
 ) -> float:

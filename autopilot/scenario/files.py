@@ -37,6 +37,9 @@ from .sections import (
 )
 from .user_laws import is_file_reference, load_law
 
+# libyaml's safe loader where PyYAML has it (its wheels do): the same documents, five times
+# faster than the Python one (a vehicle parses every uploaded formation)
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 BUILTIN_PACKAGE = "autopilot.scenario.builtin"
 VEHICLE_TYPES = ("vtol", "rigid-body")
 
@@ -74,7 +77,7 @@ def read_text(name_or_file: str) -> str:
 def parse_yaml(text: str, source: str = "scenario") -> Any:
     """YAML text -> the mapping (ScenarioError on a syntax error or binary data)."""
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=SAFE_LOADER)  # noqa: S506 - a safe loader
     except yaml.YAMLError as e:
         raise ScenarioError("scenario", f"{source} is not valid YAML: {e}") from None
 

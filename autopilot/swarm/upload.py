@@ -21,6 +21,9 @@ from autopilot.scenario import ScenarioError, parse_text
 
 REQUEST_RETRY_S = 0.25
 MAX_RETRIES = 12
+# chunks asked for ahead of the one that arrived (the mission protocol asks for one at a time: a
+# round trip per 200 bytes, for every vehicle of a swarm at once, was most of an upload's time)
+REQUEST_WINDOW = 8
 _CHUNK_FIELDS = m.MAVLink_formation_chunk_message
 # bytes of formation text per FORMATION_CHUNK: the dialect's data[] length (vtol_formation.xml)
 CHUNK_BYTES = dict(zip(_CHUNK_FIELDS.ordered_fieldnames, _CHUNK_FIELDS.array_lengths, strict=True))["data"]
@@ -47,12 +50,25 @@ class Transfer:
     chunks: dict[int, bytes] = field(default_factory=dict)
     next_retry: float = 0.0
     retries: int = 0
+    asked: int = 0  # chunks 0..asked-1 have been requested
 
     def missing(self) -> int | None:
         for k in range(self.count):
             if k not in self.chunks:
                 return k
         return None
+
+    def ask_more(self) -> list:
+        """FORMATION_REQUESTs for the next chunks not yet asked for, up to REQUEST_WINDOW ahead of
+        the first missing one."""
+        first = self.missing()
+        if first is None:
+            return []
+        out = []
+        while self.asked < min(self.count, first + REQUEST_WINDOW):
+            out.append(m.MAVLink_formation_request_message(255, 0, self.version, self.asked))
+            self.asked += 1
+        return out
 
 
 class FormationReceiver:
@@ -71,7 +87,7 @@ class FormationReceiver:
             return [self._ack(msg.version, m.FORMATION_STAGE_UPLOAD, m.FORMATION_RESULT_INVALID,
                               "bad upload header")]
         self.transfer = Transfer(msg.version, msg.size, msg.crc32, msg.count, next_retry=now + REQUEST_RETRY_S)
-        return [m.MAVLink_formation_request_message(255, 0, msg.version, 0)]
+        return self.transfer.ask_more()
 
     def on_chunk(self, msg, now: float) -> list:
         t = self.transfer
@@ -80,9 +96,8 @@ class FormationReceiver:
         t.chunks[msg.seq] = bytes(msg.data[: msg.len])
         t.retries = 0
         t.next_retry = now + REQUEST_RETRY_S
-        nxt = t.missing()
-        if nxt is not None:
-            return [m.MAVLink_formation_request_message(255, 0, t.version, nxt)]
+        if t.missing() is not None:
+            return t.ask_more()
         self.transfer = None
         text = b"".join(t.chunks[k] for k in range(t.count))
         if len(text) != t.size or zlib.crc32(text) != t.crc32:
@@ -113,7 +128,8 @@ class FormationReceiver:
         return m.FORMATION_RESULT_ACCEPTED, "", scn
 
     def tick(self, now: float) -> list:
-        """Re-request a missing chunk; give the transfer up after MAX_RETRIES."""
+        """Re-request the missing chunks (those asked for, REQUEST_WINDOW at most); give the transfer
+        up after MAX_RETRIES."""
         t = self.transfer
         if t is None or now < t.next_retry:
             return []
@@ -122,8 +138,8 @@ class FormationReceiver:
             self.transfer = None
             return [self._ack(t.version, m.FORMATION_STAGE_UPLOAD, m.FORMATION_RESULT_TIMEOUT, "upload stalled")]
         t.next_retry = now + REQUEST_RETRY_S
-        nxt = t.missing()
-        return [] if nxt is None else [m.MAVLink_formation_request_message(255, 0, t.version, nxt)]
+        lost = [k for k in range(t.asked) if k not in t.chunks][:REQUEST_WINDOW]
+        return [m.MAVLink_formation_request_message(255, 0, t.version, k) for k in lost] + t.ask_more()
 
     def commit(self, version: int) -> tuple[int, str]:
         if self.active is not None and self.active[0] == version and (self.staged is None

@@ -26,7 +26,7 @@ from autopilot.mavlink.params_protocol import from_wire, params_hash, to_wire
 from autopilot.mavlink.px4_modes import px4_custom_mode
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.scenario import builtin_path, read_text
-from autopilot.swarm.upload import CHUNK_BYTES, FormationReceiver, chunk_message, split_chunks
+from autopilot.swarm.upload import CHUNK_BYTES, REQUEST_WINDOW, FormationReceiver, chunk_message, split_chunks
 from autopilot.vehicle import Vehicle
 from gcs.link import GroundLink
 from tests.unit.drive import fly, pump, send_command
@@ -398,6 +398,27 @@ def test_upload_receiver_chunks_crc_membership_and_stall():
     results = [o for k in range(1, 40) for o in rx.tick(k * 0.3)]
     assert results[-1].get_type() == "FORMATION_ACK" and results[-1].result == m.FORMATION_RESULT_TIMEOUT
     assert rx.transfer is None and rx.active[0] == 7  # the active formation is kept
+
+
+def test_upload_receiver_asks_a_window_ahead_and_asks_again_for_a_lost_chunk():
+    text = read_text(str(builtin_path("thesis-6.1"))).encode() + b"\n# " + b"x" * 3000 + b"\n"
+    chunks = split_chunks(text)
+    assert len(chunks) > REQUEST_WINDOW + 2
+    a = m.MAVLink(None, 255, 190)
+    rx = FormationReceiver(1)
+    out = rx.on_upload(a.formation_upload_encode(1, 1, 7, len(text), zlib.crc32(text), len(chunks)), 0.0)
+    assert [o.seq for o in out] == list(range(REQUEST_WINDOW))
+    # chunk 1 is lost: every other arrival asks for one more, up to the window past the hole
+    asked = [o.seq for k in [0] + list(range(2, REQUEST_WINDOW + 1)) for o in rx.on_chunk(
+        chunk_message(1, 7, k, chunks[k]), 0.1)]
+    assert asked == [REQUEST_WINDOW]  # chunk 0 moved the window by one; the hole at 1 holds it
+    assert [o.seq for o in rx.tick(0.4)] == [1]  # asked again
+    out = rx.on_chunk(chunk_message(1, 7, 1, chunks[1]), 0.5)
+    assert [o.seq for o in out] == list(range(REQUEST_WINDOW + 1, min(len(chunks), 1 + 2 * REQUEST_WINDOW)))
+    for k in range(REQUEST_WINDOW + 1, len(chunks)):
+        out = rx.on_chunk(chunk_message(1, 7, k, chunks[k]), 0.6)
+    assert out[-1].get_type() == "FORMATION_ACK" and out[-1].result == m.FORMATION_RESULT_ACCEPTED
+    assert rx.transfer is None
 
 
 # ------------------------------------------------------------------------------------ ground link
