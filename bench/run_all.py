@@ -38,6 +38,8 @@ BENCHES = {
     "startup": ("startup.py", ["--sizes", "16"], ["--sizes", "16", "--repeat", "1"]),
     "peer": ("peer_rotorpy.py", [], ["--seconds", "5"]),
     "chapter3": ("chapter3.py", [], ["--quick"]),
+    "rings": ("rings.py", ["--sizes", "16,32,64", "--rates", "1000,250"], ["--sizes", "16", "--rates", "1000",
+                                                                          "--seconds", "8"]),
 }
 
 
@@ -133,6 +135,22 @@ def rows_for(name: str, data: list[dict]) -> list[tuple]:
             elif d.get("as_shipped"):
                 out.append((f"{d['scenario']} time to 1 deg relative attitude (files as shipped)",
                             d["time_to_1deg_s"], "s", "", None))
+    elif name == "rings":
+        for d in data:
+            if "vehicles" not in d:
+                continue
+            ring = f"ring of {d['vehicles']} at {d['rate_hz']:g} Hz (Theorem 6.1, 0.1 s delays)"
+            if "refused" in d:
+                out.append((f"{ring}: refused by the launcher ({d['refused']})", None, "", "runs", False))
+                continue
+            first = d["vehicles"] == 16 and d["rate_hz"] == 1000
+            held = d["sim_over_wall_min"] >= 0.99 and d["loop_slips"] == 0
+            out += [(f"{ring}: vehicle CPU (median)", 100 * d["cpu_share_median"], "% core",
+                     "<= 2" if first else "", 100 * d["cpu_share_median"] <= 2 if first else None),
+                    (f"{ring}: sim over wall (least), slips", f"{d['sim_over_wall_min']:.3f}, {d['loop_slips']}", "",
+                     ">= 0.99, 0", held),
+                    (f"{ring}: bus p99", d["bus_p99_ms"], "ms", "< 1" if d["vehicles"] == 16 else "",
+                     d["bus_p99_ms"] < 1 if d["vehicles"] == 16 else None)]
     return out
 
 
