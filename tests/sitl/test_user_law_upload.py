@@ -80,6 +80,9 @@ def test_a_file_law_is_uploaded_by_name_and_version_and_another_version_is_refus
         code, out = _run(capsys, "--port", port, "formation", "upload", str(square))
         assert code == 0 and out.count("active") == 4 and "uploaded: pd-consensus version" in out, out
         version = int(out.split("version ")[-1].split()[0])
+        # the estimates' own error (SIM_NOISE 1: 1 cm, correlated) is about the bound checked below: the
+        # law's convergence is read without it (as tests/sitl/test_formation_upload.py does)
+        assert _run(capsys, "--port", port, "param", "set", "SIM_NOISE", "0", "--all")[0] == 0
         assert _run(capsys, "--port", port, "arm", "--all")[0] == 0
         assert _run(capsys, "--port", port, "takeoff", "3", "--all")[0] == 0
         end = time.monotonic() + 20
@@ -92,8 +95,9 @@ def test_a_file_law_is_uploaded_by_name_and_version_and_another_version_is_refus
         w = _watch(capsys, port, square)
         assert {v["mode"] for v in w["vehicles"]} == {"FORMATION"}
         f = w["formation"]
-        print(f"file law uploaded and flown from HOLD: formation error {w0['formation']['max_error_m']:.2f} m -> "
-              f"{f['max_error_m']:.3f} m after 60 s")
+        with capsys.disabled():
+            print(f"file law uploaded and flown from HOLD: formation error {w0['formation']['max_error_m']:.2f} m -> "
+                  f"{f['max_error_m']:.4f} m after 60 s")
         assert f["max_error_m"] < 0.05, (w0["formation"]["max_error_m"], f)
         assert max(f["velocity_error_m_s"].values()) < 0.05, f
     finally:
