@@ -230,6 +230,41 @@ def _batch_rigid_outputs(args: argparse.Namespace, scn, res, duration: float, ou
     return 0
 
 
+class KernelProgress:
+    """``sitl up``'s progress bar while the zygote loads or compiles the flight kernels (a cold
+    cache: a minute of compiling, silent before). Drawn on stderr once the zygote has taken
+    SHOW_AFTER_S, with a bar when the last preload's count is known, else a count; gone when done."""
+
+    SHOW_AFTER_S = 1.0
+
+    def __init__(self) -> None:
+        self.progress = None
+        self.task = None
+
+    def __call__(self, report: dict) -> None:
+        if self.progress is None:
+            if report.get("done") or report.get("elapsed_s", 0.0) < self.SHOW_AFTER_S:
+                return
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.progress = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[counts]}"),
+                                     TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+            self.progress.start()
+            self.task = self.progress.add_task("flight kernels", total=report.get("expected"), counts="")
+        done = report["loaded"] + report["compiled"]
+        what = "compiling" if report["compiled"] else "loading"
+        self.progress.update(self.task, completed=done, description=f"{what} the flight kernels",
+                             counts=f"{report['loaded']} loaded, {report['compiled']} compiled")
+        if report.get("done"):
+            self.close()
+
+    def close(self) -> None:
+        if self.progress is not None:
+            self.progress.stop()
+            self.progress = None
+
+
 def _cmd_up(args: argparse.Namespace) -> int:
     from .swarm.launcher import print_table, start_swarm, stop_pids
 
@@ -237,6 +272,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
     key = None
     bus_key = Path(args.bus_key).resolve() if args.bus_key else None
     creds = Path(args.bus_credentials).resolve() if args.bus_credentials else None
+    kernels = KernelProgress()
     try:
         if bus_key is not None:
             from autopilot.swarm.auth import Secret
@@ -249,10 +285,13 @@ def _cmd_up(args: argparse.Namespace) -> int:
                                             latency=args.latency, start=args.start, spawn=args.spawn,
                                             spacing_m=args.spacing, bus_key=bus_key,
                                             bus_credentials=creds, zygote=not args.no_zygote, laws=args.law,
-                                            companions=args.companions, companion_start_s=args.companion_start)
+                                            companions=args.companions, companion_start_s=args.companion_start,
+                                            progress=kernels)
     except (ValueError, OSError) as e:
         print(f"sitl up: {e}", file=sys.stderr)
         return 2
+    finally:
+        kernels.close()
     print_table(members, epoch, formation=args.formation is not None and not args.companions)
     if args.companions:
         cmd = members[0].companion_cmd

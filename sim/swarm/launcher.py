@@ -33,7 +33,7 @@ from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 
 from .vehicle_process import build_vehicle
-from .zygote import ForkedProcess, is_zygote, start_time, wait_ready
+from .zygote import PROGRESS_FILE, ForkedProcess, is_zygote, start_time, wait_ready
 from .zygote import spawn as zygote_spawn
 
 BUS_PORT = 7447
@@ -103,6 +103,7 @@ def start_swarm(
     latency: str | None = None, start: str = "air", spawn: str = "line", spacing_m: float = SPAWN_SPACING_M,
     bus_key: Path | None = None, bus_credentials: Path | None = None, zygote: bool = True,
     laws: list[str] | None = None, companions: bool = False, companion_start_s: float | None = None,
+    progress=None,
 ) -> tuple[list[Member], list[subprocess.Popen], float | None]:
     """Start the processes; returns the members, their process objects (then the zygote's, if
     any: stop them all) and the formation epoch.
@@ -129,7 +130,11 @@ def start_swarm(
     below its initial position, no formation of its own) and one ``autopilot-companion`` process
     flies the formation's law on it through OFFBOARD (:mod:`autopilot.companion`): it takes off to
     the initial height and engages at ``companion_start_s`` on the swarm's clock (default:
-    :func:`companion_start_s`)."""
+    :func:`companion_start_s`).
+
+    ``progress`` is called with the zygote's reports while it loads, or on a cold cache compiles,
+    the kernels (:func:`sim.swarm.zygote.read_progress`: loaded, compiled, expected, elapsed_s,
+    done): ``sitl up`` draws them as a progress bar."""
     laws = [law_reference(ref) for ref in laws or []]
     vids = list(range(1, (n or 0) + 1))
     scn = None
@@ -184,7 +189,7 @@ def start_swarm(
             # the vehicles load it from the disk cache before the epoch
             precompile(scn if scn is not None else "thesis-6.1", state_dir)
         sock = zygote_socket_path(first_instance)
-        zproc = start_zygote(state_dir, sock, prefix, env)
+        zproc = start_zygote(state_dir, sock, prefix, env, progress=progress)
     else:
         # compile (or load) every kernel here once, so that no vehicle misses the start compiling
         # (the kernels serve every law: any formation warms them)
@@ -298,15 +303,17 @@ def default_start_delay_s(n: int, zygote: bool) -> float:
 
 
 def start_zygote(state_dir: Path, sock: Path, prefix: list[str], env: dict[str, str],
-                 timeout_s: float = 180.0) -> subprocess.Popen:
+                 timeout_s: float = 180.0, progress=None) -> subprocess.Popen:
     """The swarm's zygote (``python -m sim.swarm.zygote``, with the vehicles' interpreter options from their
-    command ``prefix`` and their environment), ready to fork vehicles."""
+    command ``prefix`` and their environment), ready to fork vehicles. ``progress`` is called with
+    its reports while it loads or compiles the kernels (:func:`sim.swarm.zygote.read_progress`)."""
     out = (state_dir / "zygote.out").open("w")
+    (state_dir / PROGRESS_FILE).unlink(missing_ok=True)  # an earlier zygote's reports are not this one's
     p = subprocess.Popen([*prefix[:-1], "sim.swarm.zygote", str(sock), "--state-dir", str(state_dir)], stdout=out,
                          stderr=subprocess.STDOUT, env=env, start_new_session=True)
     out.close()
     try:
-        wait_ready(sock, p, timeout_s)
+        wait_ready(sock, p, timeout_s, progress, state_dir)
     except (OSError, TimeoutError) as e:
         stop_pids([p.pid])
         raise OSError(f"{e}: see {state_dir / 'zygote.out'}") from None

@@ -27,12 +27,16 @@ import os
 import signal
 import socket
 import sys
+import threading
 import time
 from pathlib import Path
 
 from . import vehicle_process
 
 EXITS_FILE = "zygote-exits.txt"
+PROGRESS_FILE = "zygote-progress.json"  # the kernels loaded and compiled so far, while it prepares
+PROGRESS_PERIOD_S = 0.25
+EXPECTED_FILE = "zygote-kernels.json"  # (in the kernel cache) how many kernels the last preload took
 READY = "zygote ready"
 ZYGOTE_NAME = "sitl-zygote"  # /proc/PID/comm of the parent; a forked vehicle is "autopilot-SYSID"
 
@@ -133,17 +137,25 @@ def spawn(sock_path: Path, argv: list[str], out_path: Path, timeout_s: float = 1
     return int(reply["pid"])
 
 
-def wait_ready(sock_path: Path, proc, timeout_s: float = 120.0) -> None:
-    """Until the zygote listens (it first loads, perhaps compiles, every kernel)."""
+def wait_ready(sock_path: Path, proc, timeout_s: float = 120.0, progress=None, state_dir: Path | None = None) -> None:
+    """Until the zygote listens (it first loads, perhaps compiles, every kernel). ``progress``
+    (with ``state_dir``, the zygote's) is called with each of its progress reports
+    (:func:`read_progress`), the last one once it is ready."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if proc.poll() is not None:
             raise OSError(f"the zygote exited ({proc.returncode}) before it was ready")
+        if progress is not None and state_dir is not None:
+            report = read_progress(state_dir)
+            if report is not None:
+                progress(report)
         if sock_path.exists():
             with contextlib.suppress(OSError), socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
                 s.connect(str(sock_path))
                 s.sendall(b'{"ping": 1}\n')
                 if s.recv(64).startswith(b'{"ready"'):
+                    if progress is not None and state_dir is not None and (report := read_progress(state_dir)):
+                        progress(report)  # its final report: written before it listens
                     return
         time.sleep(0.05)
     raise TimeoutError(f"the zygote did not become ready within {timeout_s:g} s")
@@ -184,15 +196,77 @@ def _child(conn: socket.socket, srv: socket.socket, req: dict) -> None:
         os._exit(code)
 
 
+def _write_json(path: Path, data: dict) -> None:
+    """Replace ``path`` by ``data`` at once (a reader never sees half of it)."""
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data))
+    os.replace(tmp, path)
+
+
+def _expected_kernels() -> int | None:
+    from autopilot.control.jit import kernel_cache_dir
+
+    try:
+        return int(json.loads((kernel_cache_dir() / EXPECTED_FILE).read_text())["kernels"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def preload_reporting(state_dir: Path) -> dict:
+    """:func:`vehicle_process.preload`, writing its progress to ``state_dir/PROGRESS_FILE`` every
+    PROGRESS_PERIOD_S: kernels loaded from the disk cache and compiled so far, seconds, and how many
+    the last preload took ("expected", None the first time); the last report says "done". A cold
+    cache takes a minute of compiling here, and ``sitl up`` shows it (:func:`read_progress`)."""
+    import tempfile
+
+    from autopilot.control.jit import cache_counts, kernel_cache_dir
+
+    path = state_dir / PROGRESS_FILE
+    expected = _expected_kernels()
+    t0 = time.monotonic()
+    done = threading.Event()
+
+    def report(final: bool = False) -> dict:
+        loaded, compiled = cache_counts()
+        data = {"loaded": loaded, "compiled": compiled, "expected": expected, "elapsed_s": time.monotonic() - t0,
+                "done": final}
+        with contextlib.suppress(OSError):
+            _write_json(path, data)
+        return data
+
+    def reporter() -> None:
+        while not done.wait(PROGRESS_PERIOD_S):
+            report()
+
+    thread = threading.Thread(target=reporter, name="zygote-progress", daemon=True)
+    thread.start()
+    try:
+        # a folder of its own for the warm-up vehicle (two zygotes may share a state folder)
+        with tempfile.TemporaryDirectory(prefix="sitl-zygote-") as tmp:
+            vehicle_process.preload(Path(tmp))
+    finally:
+        done.set()
+        thread.join()
+    final = report(final=True)
+    with contextlib.suppress(OSError):
+        kernel_cache_dir().mkdir(parents=True, exist_ok=True)
+        _write_json(kernel_cache_dir() / EXPECTED_FILE, {"kernels": final["loaded"] + final["compiled"]})
+    return final
+
+
+def read_progress(state_dir: Path) -> dict | None:
+    """The zygote's last progress report (:func:`preload_reporting`), None before the first."""
+    try:
+        return json.loads((Path(state_dir) / PROGRESS_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def serve(sock_path: Path, state_dir: Path) -> int:
     """Load everything a vehicle needs, then fork vehicles on request until SIGTERM."""
     state_dir = Path(state_dir)
     set_process_name(ZYGOTE_NAME)
-    import tempfile
-
-    # a folder of its own for the warm-up vehicle (two zygotes may share a state folder)
-    with tempfile.TemporaryDirectory(prefix="sitl-zygote-") as tmp:
-        vehicle_process.preload(Path(tmp))
+    preload_reporting(state_dir)
     gc.collect()
     gc.freeze()
     exits = state_dir / EXITS_FILE

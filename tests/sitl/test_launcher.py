@@ -142,3 +142,35 @@ def test_vehicles_heartbeat_before_the_swarms_start(tmp_path):
     finally:
         stop_pids([p.pid for p in procs])
         conn.close()
+
+
+def test_the_zygote_reports_its_kernels_while_it_prepares(tmp_path):
+    """The zygote's progress (what `sitl up` draws as a bar on a cold cache): reports of the kernels
+    loaded and compiled, the last one "done" once it is ready, and the count kept for the next start."""
+    from autopilot.control.jit import kernel_cache_dir
+    from sim.cli import KernelProgress
+    from sim.swarm.launcher import start_swarm, stop_pids
+    from sim.swarm.zygote import EXPECTED_FILE
+    from tests.sitl.harness import bus_port, free_udp_port
+
+    reports: list[dict] = []
+    bar = KernelProgress()
+
+    def seen(report: dict) -> None:
+        reports.append(report)
+        bar(report)
+
+    members, procs, _ = start_swarm(2, tmp_path / "s", gcs_port=free_udp_port(), api_base=free_udp_port(),
+                                    bus_port=bus_port(2), swarm=f"zp{bus_port(0)}", log=False, start_delay_s=1.0,
+                                    progress=seen)
+    try:
+        assert len(members) == 2
+    finally:
+        bar.close()
+        stop_pids([p.pid for p in procs])
+    assert reports and reports[-1]["done"], reports
+    last = reports[-1]
+    assert last["loaded"] + last["compiled"] > 10 and last["elapsed_s"] > 0
+    assert all(r["loaded"] + r["compiled"] <= last["loaded"] + last["compiled"] for r in reports)
+    kept = json.loads((kernel_cache_dir() / EXPECTED_FILE).read_text())
+    assert kept["kernels"] == last["loaded"] + last["compiled"]
