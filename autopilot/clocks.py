@@ -30,8 +30,9 @@ if TYPE_CHECKING:  # the composition imports this module; the type only is neede
 # these bounds. A MAVLink message wakes it at once (select), so commands and setpoints do not wait
 # for the batch. In formation mode a batch is also no longer than FormationMember.batch_wall_s (a
 # neighbour's data are a batch old when they arrive). Each wake-up costs a vehicle its fixed Python
-# (serving the links, the mode logic, the bus's packet): 10 ms batches instead of 20 took a hovering
-# vehicle from 3.9 to 5.9 % of a core, a Theorem 6.1 ring's from 4.0 to 9.0 % (bench/fleet.py, rings.py).
+# (serving the links, the mode logic, the bus's packet): with 10 ms batches instead of 20 a hovering
+# vehicle took 5.9 % of a core instead of 3.9, a Theorem 6.1 ring's 9.0 % instead of 4.0-5.0
+# (bench/fleet.py, bench/rings.py).
 WAKE_MIN_S = 0.002
 WAKE_MAX_S = 0.02
 
