@@ -54,6 +54,10 @@ except ImportError:  # pragma: no cover - exercised only without numba
 # laws): those loaded or written in the last KEEP_DAYS days, at most KEEP_VERSIONS of them
 KEEP_VERSIONS = 12
 KEEP_DAYS = 14.0
+try:  # SITL_KERNEL_VERSIONS: a smaller cache (a version of a kernel is 9-850 kB on disk)
+    KEEP_VERSIONS = max(1, int(os.environ.get("SITL_KERNEL_VERSIONS", KEEP_VERSIONS)))
+except ValueError:
+    pass  # not a number: the default
 # every kernel made by njit, in definition order
 KERNELS: list[Any] = []
 

@@ -73,11 +73,11 @@ def _write(root: Path) -> None:
         p.write_text(text)
 
 
-def _run(pkg: Path, xdg: Path) -> dict:
+def _run(pkg: Path, xdg: Path, **extra_env: str) -> dict:
     # no bytecode: the edits below keep a file's size within one second, which Python's own .pyc
     # check (mtime in seconds and size) cannot tell from the old file
     env = dict(os.environ, XDG_CACHE_HOME=str(xdg), PYTHONPATH=os.pathsep.join([str(pkg), str(ROOT)]),
-               PYTHONDONTWRITEBYTECODE="1")
+               PYTHONDONTWRITEBYTECODE="1", **extra_env)
     env.pop("PYTHONPYCACHEPREFIX", None)
     env.pop("SITL_NO_JIT", None)
     out = subprocess.run([sys.executable, "-c", RUN], env=env, capture_output=True, text=True, timeout=120,
@@ -125,17 +125,18 @@ def test_a_copy_of_the_same_sources_loads_what_the_first_compiled(tmp_path):
 def test_older_versions_are_pruned(tmp_path):
     pkg, xdg = tmp_path / "src", tmp_path / "xdg"
     _write(pkg)
-    for k in range(jit.KEEP_VERSIONS + 3):
+    keep = 3  # SITL_KERNEL_VERSIONS (default jit.KEEP_VERSIONS, 12): the same pruning in fewer runs
+    for k in range(keep + 3):
         (pkg / "kpkg/consts.py").write_text(f"GAIN = {k + 2}.0\n")
-        assert _run(pkg, xdg)["value"][0] == 2.0 * (k + 2)
+        assert _run(pkg, xdg, SITL_KERNEL_VERSIONS=str(keep))["value"][0] == 2.0 * (k + 2)
     indexes = list((xdg / "vtol-sitl" / "kernels").rglob("caller.outer-*.nbi"))
-    assert 1 <= len(indexes) <= jit.KEEP_VERSIONS, [p.name for p in indexes]
+    assert 1 <= len(indexes) <= keep, [p.name for p in indexes]
     # one unused for longer than KEEP_DAYS goes at the next save, the ones in use stay
     stale = sorted(indexes, key=lambda p: p.stat().st_mtime)[0]
     month_ago = time.time() - 30 * 86400
     os.utime(stale, (month_ago, month_ago))
     (pkg / "kpkg/consts.py").write_text("GAIN = 100.0\n")
-    assert _run(pkg, xdg)["value"][0] == 200.0
+    assert _run(pkg, xdg, SITL_KERNEL_VERSIONS=str(keep))["value"][0] == 200.0
     assert not stale.exists() and not list(stale.parent.glob(stale.name[:-4] + ".*.nbc"))
 
 
