@@ -80,7 +80,7 @@ def _watch(capsys, port: str) -> dict:
 def test_upload_start_fly_stop_and_an_upload_that_one_vehicle_misses(tmp_path, capsys):
     gport = free_udp_port()
     port = str(gport)
-    speed = 3.0
+    speed = 4.0
     members, procs, epoch = start_swarm(4, tmp_path / "swarm", None, speed, swarm=f"u{bus_port(0)}",
                                         bus_port=bus_port(4), gcs_port=gport, api_base=free_udp_port(),
                                         start_delay_s=2.0)

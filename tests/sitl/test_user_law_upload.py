@@ -63,7 +63,7 @@ def test_a_file_law_is_uploaded_by_name_and_version_and_another_version_is_refus
     assert code == 0 and json.loads(out)["passed"], out
     gport = free_udp_port()
     port = str(gport)
-    speed = 3.0
+    speed = 4.0
     members, procs, epoch = start_swarm(4, tmp_path / "swarm", None, speed, swarm=f"ul{bus_port(0)}",
                                         bus_port=bus_port(4), gcs_port=gport, api_base=free_udp_port(),
                                         start_delay_s=2.0, laws=[f"{law / 'pd_consensus.py'}:PDConsensus"])
