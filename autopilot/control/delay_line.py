@@ -82,17 +82,18 @@ class DelaySpec:
         p = self.__dict__.get("_packed")
         if p is None:
             h = np.array(self.harmonics, dtype=float).reshape(-1, 3)
-            p = (_KINDS[self.kind], float(self.tau_s), float(self.omega_rad_s), float(self.offset_s), h)
+            p = (DELAY_KINDS[self.kind], float(self.tau_s), float(self.omega_rad_s), float(self.offset_s), h)
             object.__setattr__(self, "_packed", p)
         return p
 
 
-_KINDS = {"constant": 0, "abs_sine": 1, "periodic": 2}
+DELAY_KINDS = {"constant": 0, "abs_sine": 1, "periodic": 2}  # DelaySpec.kind -> the kernels' code
 
 
 @njit(inline=True)
 def delay_at(kind: int, tau_s: float, omega_rad_s: float, offset_s: float, harmonics: np.ndarray, t: float) -> float:
-    """DelaySpec.__call__ on its packed form (the same arithmetic, in the same order)."""
+    """DelaySpec.__call__ on its packed form (the same arithmetic, in the same order): kind a
+    DELAY_KINDS code, harmonics (H, 3) rows (a_k, w_k, phi_k)."""
     if kind == 0:
         return tau_s
     if kind == 1:
@@ -232,15 +233,6 @@ def _sample1(t: np.ndarray, x: np.ndarray, st: np.ndarray, kk: int, tq: float, e
 
 
 @njit
-def line_sample(t: np.ndarray, x: np.ndarray, st: np.ndarray, t_query: np.ndarray, newest_s: float,
-                extrapolate_s: float, out: np.ndarray) -> None:
-    """out[q] (d,) = x(t_query[q]) (the line is not empty)."""
-    kk = _upto(t, st, newest_s)
-    for q in range(t_query.shape[0]):
-        _sample1(t, x, st, kk, t_query[q], extrapolate_s, out[q])
-
-
-@njit
 def line_sample_one(t: np.ndarray, x: np.ndarray, st: np.ndarray, tq: float, newest_s: float,
                     extrapolate_s: float) -> np.ndarray:
     """x(tq) (d,) (the line is not empty)."""
@@ -341,17 +333,6 @@ class DelayLine:
             return None
         return line_sample_one(self._t, self._x, self._st, float(t_query), float(newest_s), self.extrapolate_s)
 
-    def sample_many(self, t_query: np.ndarray, newest_s: float = math.inf,
-                    out: np.ndarray | None = None) -> np.ndarray | None:
-        """x at each of t_query (n,): (n, dim) (into ``out`` if given); None if nothing has been
-        received yet."""
-        if self._st[HI] == self._st[LO]:
-            return None
-        if out is None:
-            out = np.empty((len(t_query), self.dim))
-        line_sample(self._t, self._x, self._st, t_query, float(newest_s), self.extrapolate_s, out)
-        return out
-
     def delayed(self, t: float, spec: DelaySpec, newest_s: float = math.inf) -> np.ndarray | None:
         """x(t - tau(t)) for the link's delay spec."""
         return self.sample(t - spec(t), newest_s)
@@ -377,5 +358,4 @@ def warm_kernels() -> None:
     line.push(0.0, np.zeros(2))
     line.push_many(np.array([[0.01, 1.0, 1.0], [0.02, 2.0, 2.0]]), 0.0)
     line.sample(0.015)
-    line.sample_many(np.array([0.005, 0.03]))
     line.delayed_many(np.array([0.02, 0.03]), DelaySpec("abs_sine", 0.01))

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.control import laws as _laws  # _laws.exchange_row: the dispatch of every registered law
+from autopilot.control.delay_line import DELAY_KINDS, delay_at
 from autopilot.control.jit import njit
 from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref
 from autopilot.scenario import Scenario
@@ -38,7 +39,6 @@ from . import engine
 from .common import progress_bar
 from .engine import control_period_into
 
-DELAY_KINDS = {"constant": 0, "abs_sine": 1, "periodic": 2}
 MAX_HARMONICS = 4
 
 
@@ -55,19 +55,6 @@ def _uniform(seed: int, link: int, k: int, stream: int) -> float:
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
     z = z ^ (z >> np.uint64(31))
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@njit
-def _tau(kind: int, tau: float, omega: float, offset: float, harm: np.ndarray, n_harm: int, t: float) -> float:
-    """tau(t) of autopilot.control.delay_line.DelaySpec."""
-    if kind == 0:
-        return tau
-    if kind == 1:
-        return tau * abs(math.sin(omega * t))
-    v = offset
-    for h in range(n_harm):
-        v += harm[h, 0] * math.sin(harm[h, 1] * t + harm[h, 2])
-    return v if v > 0.0 else 0.0
 
 
 @njit
@@ -243,7 +230,7 @@ def batch_periods(
                 link_counts[lnk, 0] += 1
                 for c in range(msg_dim):
                     last_val[lnk, c] = hist[slot, j, c]
-            tq = t - _tau(d_kind[lnk], d_tau[lnk], d_omega[lnk], d_offset[lnk], d_harm[lnk], d_nharm[lnk], t)
+            tq = t - delay_at(d_kind[lnk], d_tau[lnk], d_omega[lnk], d_offset[lnk], d_harm[lnk, :d_nharm[lnk]], t)
             link_counts[lnk, 2] += _sample(stamps, hist, last_val, lnk, j, k, tq, cursor, nb_msg[lnk], msg_dim)
         # the laws and the physics, every vehicle, in place
         control_period_into(law_id, aux, x, x, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
