@@ -1,14 +1,15 @@
-"""Benchmark of the batch runner (issue target: a 1000-vehicle Theorem 5.1 formation, law and physics
-at 1 kHz, at 1x real time or faster on one core; 10 000 measured).
+"""Benchmark of the batch runner (targets: a 1000-vehicle Theorem 5.1 formation, law and physics at
+1 kHz, at 1x real time or faster on one core and 3x on two; 10 000 at 0.3x on two).
 
 For each size N it generates a ring on a circle from thesis-5.1 (the document's law, gains,
 reference and pattern of initial errors; N = 4 is thesis-5.1 itself), compiles the pass outside
 the timing, and flies it for a simulated time that keeps the run a few seconds long. It prints the
 real-time factor, the wall cost per vehicle-step, and how that splits into the law (one call, in
 a compiled loop), the physics (one RK4 step, in a compiled loop) and the rest (exchange, links,
-statistics), and the final formation error. The pass runs on one thread.
+statistics), and the final formation error. Each size runs on each of ``--threads`` (default: one
+thread, then every core; the components are one thread's).
 
-    python bench/batch.py [--sizes 4,100,1000,10000] [--json out.json]
+    python bench/batch.py [--sizes 4,100,1000,10000] [--threads 1,2] [--json out.json]
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from proc import emit, save  # noqa: E402
 
-from autopilot.control.jit import njit  # noqa: E402
+from autopilot.control.jit import max_threads, njit  # noqa: E402
 from autopilot.control.laws import LAWS, evaluate  # noqa: E402
 from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref  # noqa: E402
 from autopilot.control.types import Neighbours  # noqa: E402
@@ -88,21 +89,22 @@ def component_costs() -> dict:
     return {"law_us_per_call": law_us, "physics_rk4_us_per_step": phys_us}
 
 
-def run(n: int, parts: dict) -> dict:
+def run(n: int, parts: dict, threads: int | None = None) -> dict:
     base = load_scenario("thesis-5.1")
     scn = base if n == base.n else generate(base, n, "ring", "circle", 3.0)
     seconds = SECONDS.get(n, max(0.5, 3000.0 / n))
-    runner = BatchRunner(scn, trajectory_every_s=0.0)
+    runner = BatchRunner(scn, trajectory_every_s=0.0, threads=threads)
     res = runner.run(seconds)
     s = res.summary
     per = s["cost_per_vehicle_step_us"]
     return {
-        "bench": "batch", "vehicles": n, "links": s["links"], "simulated_s": seconds,
+        "bench": "batch", "vehicles": n, "links": s["links"], "simulated_s": seconds, "threads": s["threads"],
         "control_rate_hz": scn.control_rate_hz, "physics_rate_hz": scn.physics_rate_hz,
         "wall_s": s["wall_time_s"], "real_time_factor": s["real_time_factor"],
         "cost_per_vehicle_step_us": per, "law_us": parts["law_us_per_call"],
         "physics_us": parts["physics_rk4_us_per_step"] * int(round(scn.physics_rate_hz / scn.control_rate_hz)),
-        "overhead_us": per - parts["law_us_per_call"] - parts["physics_rk4_us_per_step"],
+        # thread time per vehicle-step, less the law and the physics
+        "overhead_us": per * s["threads"] - parts["law_us_per_call"] - parts["physics_rk4_us_per_step"],
         "final_formation_error_m": s["final_formation_error_m"],
     }
 
@@ -110,13 +112,16 @@ def run(n: int, parts: dict) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="4,100,1000,10000")
+    ap.add_argument("--threads", help="threads of the pass, a list (default: 1 and every core)")
     ap.add_argument("--json")
     args = ap.parse_args()
     parts = component_costs()
     out: list[dict] = []
     emit(out, {"bench": "batch_components", **parts})
+    threads = [int(v) for v in args.threads.split(",")] if args.threads else sorted({1, max_threads()})
     for n in [int(v) for v in args.sizes.split(",") if v]:
-        emit(out, run(n, parts))
+        for k in threads:
+            emit(out, run(n, parts, k))
     save(args.json, out)
 
 

@@ -68,12 +68,20 @@ def rows_for(name: str, data: list[dict]) -> list[tuple]:
             if d.get("bench") != "batch":
                 continue
             n = d["vehicles"]
-            target = ">= 1" if n == 1000 else ""
-            out += [(f"batch {n} vehicles real-time factor (ring, 1 kHz, one core)", d["real_time_factor"], "x",
-                     target, d["real_time_factor"] >= 1 if n == 1000 else None),
-                    (f"batch {n} vehicles cost per vehicle-step", d["cost_per_vehicle_step_us"], "us", "", None),
-                    (f"batch {n} vehicles: of it law / physics / rest (exchange, links, statistics)",
-                     f"{d['law_us']:.3f} / {d['physics_us']:.3f} / {d['overhead_us']:.3f}", "us", "", None)]
+            th = d.get("threads", 1)
+            if th == 1:
+                target = {1000: 1.0}.get(n)
+                where, cost = "one core", ""
+            else:  # the figures of one core keep their names (the history); these are new
+                target = {1000: 3.0, 10000: 0.3}.get(n)
+                where, cost = f"{th} cores", f", {th} cores"
+            out += [(f"batch {n} vehicles real-time factor (ring, 1 kHz, {where})", d["real_time_factor"], "x",
+                     f">= {target:g}" if target else "", d["real_time_factor"] >= target if target else None),
+                    (f"batch {n} vehicles cost per vehicle-step{cost}", d["cost_per_vehicle_step_us"], "us", "",
+                     None)]
+            if th == 1:
+                out.append((f"batch {n} vehicles: of it law / physics / rest (exchange, links, statistics)",
+                            f"{d['law_us']:.3f} / {d['physics_us']:.3f} / {d['overhead_us']:.3f}", "us", "", None))
     elif name == "vehicle":
         held = [d["vehicles"] for d in data if d.get("real_time")]
         for d in data:

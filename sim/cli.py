@@ -140,7 +140,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         else:
             sel = [int(v) - 1 for v in args.log_vehicles.split(",")] if args.log_vehicles else None
             runner = BatchRunner(scn, check=not args.unchecked, log_vehicles=sel,
-                                 trajectory_every_s=args.trajectory_every)
+                                 trajectory_every_s=args.trajectory_every, threads=args.threads)
     except (ScenarioError, ValueError, ScenarioRefused) as e:
         console.print(f"[red]refused:[/] {e}")
         return 2
@@ -395,6 +395,8 @@ def main(argv: list[str] | None = None) -> int:
     bt.add_argument("--trajectory-every", type=float, default=1.0,
                     help="every vehicle's state every this many s (0: statistics only; default 1)")
     bt.add_argument("--out", help="output directory (default: runs/NAME)")
+    bt.add_argument("--threads", type=int,
+                    help="threads of the pass (default: every core from 16 vehicles, one below; same results)")
     bt.add_argument("--unchecked", action="store_true", help="run even if a condition of the theorem fails")
     bt.add_argument("--no-plots", action="store_true")
     bt.add_argument("--quiet", action="store_true", help="no progress bar")

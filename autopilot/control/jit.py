@@ -74,23 +74,59 @@ def kernel_cache_dir() -> Path:
     return cache_root() / "kernels" / f"py{sys.version_info[0]}{sys.version_info[1]}-numba{numba_version}"
 
 
-def njit(fn: Callable[..., Any] | None = None, *, inline: bool = False) -> Callable[..., Any]:
+def njit(fn: Callable[..., Any] | None = None, *, inline: bool = False,
+         parallel: bool = False) -> Callable[..., Any]:
     """Compile ``fn`` in nopython mode, cached by its stamp (module docstring), or return it unchanged.
 
     ``inline``: numba inlines the function into each compiled caller (a step of the flight software
     that a plant's loop composes: the law's dispatch on its id is then hoisted out of the loop, as
-    when the loop called the law itself)."""
+    when the loop called the law itself). ``parallel``: its :data:`prange` loops run on
+    :func:`set_threads` threads (only the batch pass: a vehicle process stays on one thread)."""
     if fn is None:
-        return functools.partial(njit, inline=inline)
+        return functools.partial(njit, inline=inline, parallel=parallel)
     if not JIT_ENABLED:
         return fn
     # nogil: zenoh callbacks (other threads) run while a kernel computes
-    disp = _numba.njit(cache=False, fastmath=False, error_model="numpy", nogil=True,
+    disp = _numba.njit(cache=False, fastmath=False, error_model="numpy", nogil=True, parallel=parallel,
                        inline="always" if inline else "never")(fn)
     # numba's per-dispatcher cache hook (what cache=True fills with its file-stamped FunctionCache)
     disp._cache = _KernelCache(disp.py_func)
     KERNELS.append(disp)
     return disp
+
+
+# the loop of a parallel kernel (numba.prange): a plain range without numba, and in a serial kernel
+prange = _numba.prange if JIT_ENABLED else range
+
+
+def parallel_twin(fn: Any) -> Any:
+    """The parallel kernel of ``fn`` (an njit kernel whose loops are :data:`prange`), beside the
+    serial one: a parallel region costs a few microseconds even on one thread, which small
+    fleets feel. The twin is a copy of the function named ``<name>_parallel`` (its own cache
+    files, the same stamp: the same source)."""
+    py = getattr(fn, "py_func", fn)
+    twin = types.FunctionType(py.__code__, py.__globals__, py.__name__ + "_parallel", py.__defaults__,
+                              py.__closure__)
+    twin.__qualname__ = py.__qualname__ + "_parallel"
+    twin.__module__ = py.__module__
+    twin.__doc__ = py.__doc__
+    twin.__annotations__ = py.__annotations__
+    return njit(twin, parallel=True)
+
+
+def max_threads() -> int:
+    """Threads a parallel kernel may use: NUMBA_NUM_THREADS (default: the cores), 1 without numba."""
+    return int(_numba.config.NUMBA_NUM_THREADS) if JIT_ENABLED else 1
+
+
+def set_threads(n: int | None) -> int:
+    """Run the parallel kernels of this process on ``n`` threads (None: :func:`max_threads`), at
+    most max_threads(); returns the number set."""
+    m = max_threads()
+    k = m if n is None else max(1, min(int(n), m))
+    if JIT_ENABLED:
+        _numba.set_num_threads(k)
+    return k
 
 
 def cache_counts() -> tuple[int, int]:

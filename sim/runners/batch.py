@@ -30,14 +30,14 @@ import numpy as np
 
 from autopilot.control import laws as _laws  # _laws.exchange_row: the dispatch of every registered law
 from autopilot.control.delay_line import DELAY_KINDS, delay_at
-from autopilot.control.jit import njit
+from autopilot.control.jit import max_threads, njit, parallel_twin, prange, set_threads
 from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref
 from autopilot.scenario import Scenario
 from autopilot.scenario.checks import failed, thrust_bound_n
 
 from . import engine
 from .common import progress_bar
-from .engine import control_period_into
+from .engine import vehicle_period_into
 
 MAX_HARMONICS = 4
 
@@ -60,13 +60,13 @@ def _uniform(seed: int, link: int, k: int, stream: int) -> float:
 @njit
 def _sample(stamps: np.ndarray, hist: np.ndarray, last_val: np.ndarray, lnk: int, src: int, k: int, tq: float,
             cursor: np.ndarray, out: np.ndarray, d: int) -> int:
-    """x_src(tq) for link ``lnk`` from the samples it holds (stamps[lnk, m % H], NaN if lost, of
+    """x_src(tq) for link ``lnk`` from the samples it holds (stamps[m % H, lnk], NaN if lost, of
     the periods m still in the ring), as DelayLine.sample: hold the first held sample before it,
     interpolate between the two around tq, hold the newest past it (returns 1: starved); with
     nothing held in the ring (a long loss burst), the last sample ever received (``last_val``).
     ``cursor[lnk]`` remembers the period of the last sample found at or before tq, so that the
     search is O(1) per period while tq = t - tau(t) moves forward."""
-    h = stamps.shape[1]
+    h = stamps.shape[0]
     oldest = k - h + 1
     if oldest < 0:
         oldest = 0
@@ -75,11 +75,11 @@ def _sample(stamps: np.ndarray, hist: np.ndarray, last_val: np.ndarray, lnk: int
         m = oldest
     if m > k:
         m = k
-    while m > oldest and (math.isnan(stamps[lnk, m % h]) or stamps[lnk, m % h] > tq):
+    while m > oldest and (math.isnan(stamps[m % h, lnk]) or stamps[m % h, lnk] > tq):
         m -= 1
-    s0 = stamps[lnk, m % h]
+    s0 = stamps[m % h, lnk]
     if math.isnan(s0) or s0 > tq:  # nothing held at or before tq: the first held sample after it
-        while m <= k and math.isnan(stamps[lnk, m % h]):
+        while m <= k and math.isnan(stamps[m % h, lnk]):
             m += 1
         if m > k:
             for c in range(d):
@@ -92,7 +92,7 @@ def _sample(stamps: np.ndarray, hist: np.ndarray, last_val: np.ndarray, lnk: int
     nxt = -1
     j = m + 1
     while j <= k:
-        s = stamps[lnk, j % h]
+        s = stamps[j % h, lnk]
         if not math.isnan(s):
             if s <= tq:
                 m = j
@@ -101,15 +101,65 @@ def _sample(stamps: np.ndarray, hist: np.ndarray, last_val: np.ndarray, lnk: int
                 break
         j += 1
     cursor[lnk] = m
-    s0 = stamps[lnk, m % h]
+    s0 = stamps[m % h, lnk]
     if nxt < 0:  # at or past the newest held sample
         for c in range(d):
             out[c] = hist[m % h, src, c]
         return 1 if tq > s0 else 0
-    w = (tq - s0) / (stamps[lnk, nxt % h] - s0)
+    w = (tq - s0) / (stamps[nxt % h, lnk] - s0)
     for c in range(d):
         out[c] = (1.0 - w) * hist[m % h, src, c] + w * hist[nxt % h, src, c]
     return 0
+
+
+@njit(inline=True)
+def _publish(j: int, law_id: int, aux: np.ndarray, x: np.ndarray, ref: np.ndarray, gain_rows: np.ndarray,
+             inertia: np.ndarray, k_omega_axis: np.ndarray, hist: np.ndarray, slot: int, msg_dim: int) -> None:
+    """Vehicle j's exchanged variables at this period (from its state) into ``hist[slot, j]``."""
+    g = unpack_gains(gain_rows[j], inertia[j], k_omega_axis[j])
+    m = _laws.exchange_row(law_id, unpack_aux(aux[j]), unpack_est(x[j]), unpack_ref(ref), g)
+    for c in range(msg_dim):
+        hist[slot, j, c] = m[c]
+
+
+@njit(inline=True)
+def _deliver(lnk: int, k: int, t: float, slot: int, seed: int, nb_src: np.ndarray, d_kind: np.ndarray,
+             d_tau: np.ndarray, d_omega: np.ndarray, d_offset: np.ndarray, d_harm: np.ndarray, d_nharm: np.ndarray,
+             jitter: np.ndarray, loss: np.ndarray, burst: np.ndarray, hist: np.ndarray, stamps: np.ndarray,
+             cursor: np.ndarray, bad: np.ndarray, t_prev: np.ndarray, arrival_prev: np.ndarray,
+             link_counts: np.ndarray, last_val: np.ndarray, nb_msg: np.ndarray, msg_dim: int) -> None:
+    """Link ``lnk`` at period k: admit this period's sample (loss, jitter, in order), then read the
+    sender at t - tau(t) into ``nb_msg[lnk]`` (it touches only row lnk of the link arrays)."""
+    j = nb_src[lnk]
+    lost = False
+    if k > 0 and loss[lnk] > 0.0:  # the first sample always arrives (the bus's hello)
+        u = _uniform(seed, lnk, k, 0)
+        if burst[lnk] <= 0.0:
+            lost = u < loss[lnk]
+        else:  # the Gilbert-Elliott chain of autopilot.swarm.emulation
+            dtp = t - t_prev[lnk] if t_prev[lnk] > -1e300 else 1e300
+            good_s = burst[lnk] * (1.0 - loss[lnk]) / loss[lnk]
+            decay = math.exp(-dtp * (1.0 / burst[lnk] + 1.0 / good_s))
+            p_bad = loss[lnk] + (1.0 - loss[lnk]) * decay if bad[lnk] else loss[lnk] * (1.0 - decay)
+            bad[lnk] = u < p_bad
+            lost = bad[lnk]
+    t_prev[lnk] = t
+    if lost:
+        stamps[slot, lnk] = np.nan
+        link_counts[lnk, 1] += 1
+    else:
+        shift = 0.0
+        if k > 0 and jitter[lnk] > 0.0:
+            shift = _uniform(seed, lnk, k, 1) * jitter[lnk]
+            if shift < arrival_prev[lnk] + 1e-9 - t:  # in order
+                shift = arrival_prev[lnk] + 1e-9 - t
+            arrival_prev[lnk] = t + shift
+        stamps[slot, lnk] = t + shift
+        link_counts[lnk, 0] += 1
+        for c in range(msg_dim):
+            last_val[lnk, c] = hist[slot, j, c]
+    tq = t - delay_at(d_kind[lnk], d_tau[lnk], d_omega[lnk], d_offset[lnk], d_harm[lnk, :d_nharm[lnk]], t)
+    link_counts[lnk, 2] += _sample(stamps, hist, last_val, lnk, j, k, tq, cursor, nb_msg[lnk], msg_dim)
 
 
 @njit
@@ -136,12 +186,13 @@ def batch_periods(
     x (N, 13), aux (N, 8, 3): the states; refs (n_periods, 5, 3) the reference at each period.
     Links (L, receiver-grouped CSR ``nb_ptr``): src, dst, weight, offset (L, 3), their delay
     (kind, tau, omega, offset, harmonics (L, MAX_HARMONICS, 3)), jitter, loss, burst; their
-    state: stamps (L, H) (NaN: lost), cursor, the loss chain (bad, t_prev), arrival_prev, counts
-    (L, 3) = passed, lost, starved. hist (H, N, msg_dim) holds what every vehicle published in the
-    last H periods. Every ``log_every`` periods (before the step) it writes one row of log_t,
-    log_fe (max over links of |p_i - p_j - delta_ij|), log_ve (max |v_i - v_d|), log_thrust (the
-    largest commanded thrust since the last row), log_x (the selected vehicles' states) and
-    log_applied (their applied thrust and torque, from the step before); every
+    state: stamps (H, L) (NaN: lost; one period's row is contiguous), cursor, the loss chain
+    (bad, t_prev), arrival_prev, counts (L, 3) = passed, lost, starved. hist (H, N, msg_dim)
+    holds what every vehicle published in the last H periods. Every ``log_every`` periods (before
+    the step) it writes one row of log_t, log_fe (max over links of |p_i - p_j - delta_ij|),
+    log_ve (max |v_i - v_d|), log_thrust (the largest commanded thrust since the last row),
+    log_x (the selected vehicles' states) and log_applied (their applied thrust and torque, from
+    the step before); every
     ``traj_every`` periods (0: never) every vehicle's state into traj. ``peaks`` = [max thrust,
     min extraction margin, rotor saturation seen, max thrust since the last row] over the run,
     ``sat_seen`` (N,) the vehicles whose rotors saturated. Returns the number of log rows
@@ -154,7 +205,6 @@ def batch_periods(
         k = k0 + kk
         t = k * dt_ctrl
         ref = refs[kk]
-        r = unpack_ref(ref)
         if k % log_every == 0:
             row = k // log_every
             if row < log_t.shape[0]:
@@ -189,54 +239,32 @@ def batch_periods(
                 rows += 1
         if traj_every > 0 and k % traj_every == 0 and k // traj_every < traj.shape[0]:
             traj[k // traj_every, :, :] = x
-        # every vehicle publishes (from its state at t)
+        # every vehicle publishes (from its state at t): here at the chunk's first period, after
+        # its step below for the others (one pass over the vehicles instead of two)
         slot = k % h
-        for j in range(n):
-            g = unpack_gains(gain_rows[j], inertia[j], k_omega_axis[j])
-            m = _laws.exchange_row(law_id, unpack_aux(aux[j]), unpack_est(x[j]), r, g)
-            for c in range(msg_dim):
-                hist[slot, j, c] = m[c]
+        if kk == 0:
+            for j in prange(n):
+                _publish(j, law_id, aux, x, ref, gain_rows, inertia, k_omega_axis, hist, slot, msg_dim)
         # every link delivers
-        for lnk in range(n_links):
-            j = nb_src[lnk]
-            if not delayed:
+        if not delayed:
+            for lnk in prange(n_links):
                 for c in range(msg_dim):
-                    nb_msg[lnk, c] = hist[slot, j, c]
-                continue
-            lost = False
-            if k > 0 and loss[lnk] > 0.0:  # the first sample always arrives (the bus's hello)
-                u = _uniform(seed, lnk, k, 0)
-                if burst[lnk] <= 0.0:
-                    lost = u < loss[lnk]
-                else:  # the Gilbert-Elliott chain of autopilot.swarm.emulation
-                    dtp = t - t_prev[lnk] if t_prev[lnk] > -1e300 else 1e300
-                    good_s = burst[lnk] * (1.0 - loss[lnk]) / loss[lnk]
-                    decay = math.exp(-dtp * (1.0 / burst[lnk] + 1.0 / good_s))
-                    p_bad = loss[lnk] + (1.0 - loss[lnk]) * decay if bad[lnk] else loss[lnk] * (1.0 - decay)
-                    bad[lnk] = u < p_bad
-                    lost = bad[lnk]
-            t_prev[lnk] = t
-            if lost:
-                stamps[lnk, slot] = np.nan
-                link_counts[lnk, 1] += 1
-            else:
-                shift = 0.0
-                if k > 0 and jitter[lnk] > 0.0:
-                    shift = _uniform(seed, lnk, k, 1) * jitter[lnk]
-                    if shift < arrival_prev[lnk] + 1e-9 - t:  # in order
-                        shift = arrival_prev[lnk] + 1e-9 - t
-                    arrival_prev[lnk] = t + shift
-                stamps[lnk, slot] = t + shift
-                link_counts[lnk, 0] += 1
-                for c in range(msg_dim):
-                    last_val[lnk, c] = hist[slot, j, c]
-            tq = t - delay_at(d_kind[lnk], d_tau[lnk], d_omega[lnk], d_offset[lnk], d_harm[lnk, :d_nharm[lnk]], t)
-            link_counts[lnk, 2] += _sample(stamps, hist, last_val, lnk, j, k, tq, cursor, nb_msg[lnk], msg_dim)
-        # the laws and the physics, every vehicle, in place
-        control_period_into(law_id, aux, x, x, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
-                            nb_weight, nb_offset, nb_msg, force_ext, dt_ctrl, n_sub, mix_airframe, mix_inverse,
-                            mix_max_n, rotors_on, rotor_thrust, alloc, rotor_max_n, rotor_lag, ground_on,
-                            ground_down_m, x, cmd, applied, margin, flags)
+                    nb_msg[lnk, c] = hist[slot, nb_src[lnk], c]
+        for lnk in prange(n_links if delayed else 0):
+            _deliver(lnk, k, t, slot, seed, nb_src, d_kind, d_tau, d_omega, d_offset, d_harm, d_nharm, jitter, loss,
+                     burst, hist, stamps, cursor, bad, t_prev, arrival_prev, link_counts, last_val, nb_msg, msg_dim)
+        # the laws and the physics, every vehicle, in place (engine.control_period_into's rows)
+        consts = (dt_ctrl, n_sub, mix_airframe, mix_max_n, rotors_on, rotor_max_n, rotor_lag, ground_on, ground_down_m)
+        # the next period's publication overwrites the oldest slot, which no link reads after this one
+        nxt = kk + 1 < n_periods
+        ref_next = refs[kk + 1] if nxt else ref
+        slot_next = (k + 1) % h
+        for i in prange(n):
+            vehicle_period_into(i, law_id, aux, x, x, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
+                                nb_weight, nb_offset, nb_msg, force_ext, mix_inverse, rotor_thrust, alloc, x, cmd,
+                                applied, margin, flags, consts)
+            if nxt:
+                _publish(i, law_id, aux, x, ref_next, gain_rows, inertia, k_omega_axis, hist, slot_next, msg_dim)
         for i in range(n):
             if cmd[i, 0] > peaks[0]:
                 peaks[0] = cmd[i, 0]
@@ -248,6 +276,11 @@ def batch_periods(
                 peaks[2] = 1.0
                 sat_seen[i] = True
     return rows
+
+
+# the same pass with its vehicles and links on several threads (PARALLEL_MIN vehicles and more)
+batch_periods_parallel = parallel_twin(batch_periods)
+PARALLEL_MIN = 16
 
 
 # ------------------------------------------------------------------------------------ the runner
@@ -271,11 +304,13 @@ class BatchRunner:
     """Holds the state of a large formation; :meth:`run` advances it.
 
     ``log_vehicles``: indices logged at the log rate in full (default: the first four);
-    ``trajectory_every_s``: also keep every vehicle's state this often (0: only the statistics).
+    ``trajectory_every_s``: also keep every vehicle's state this often (0: only the statistics);
+    ``threads``: threads of the pass (None: every core from PARALLEL_MIN vehicles, one below;
+    the results are the same, bit for bit, on any number).
     Wind and sensor noise are refused here (they are per-vehicle processes of the runner)."""
 
     def __init__(self, scn: Scenario, check: bool = True, log_vehicles: list[int] | None = None,
-                 trajectory_every_s: float = 0.0, chunk_s: float = 0.1) -> None:
+                 trajectory_every_s: float = 0.0, chunk_s: float = 0.1, threads: int | None = None) -> None:
         bad = failed(scn.verdicts)
         if check and bad:
             raise ValueError(f"scenario {scn.name!r} breaks its theorem's conditions: "
@@ -311,7 +346,7 @@ class BatchRunner:
         horizon = scn.delay_bound_s + float(self.jitter.max(initial=0.0)) + 4 * self.dt + 0.1
         h = int(math.ceil(horizon / self.dt)) + 2 if self.delayed else 1
         self.hist = np.zeros((h, n, self.msg_dim))
-        self.stamps = np.full((n_links, h), np.nan)
+        self.stamps = np.full((h, n_links), np.nan)
         self.cursor = np.zeros(n_links, dtype=np.int64)
         self.bad = np.zeros(n_links, dtype=np.bool_)
         self.t_prev = np.full(n_links, -np.inf)
@@ -335,10 +370,17 @@ class BatchRunner:
             raise ValueError(f"log_vehicles: indices 0..{n - 1}")
         self.traj_every = int(round(trajectory_every_s / self.dt)) if trajectory_every_s > 0 else 0
         self.chunk = max(1, int(round(chunk_s / self.dt)))
+        if threads is not None and threads < 1:
+            raise ValueError("threads: 1 or more")
+        self.threads = min(threads, max_threads()) if threads else (max_threads() if n >= PARALLEL_MIN else 1)
 
     def _call(self, n_periods: int, refs, log_t, log_fe, log_ve, log_thr, log_x, log_a, traj) -> int:
         rz = self.scn.realism
-        return batch_periods(
+        kernel = batch_periods
+        if self.threads > 1:
+            set_threads(self.threads)
+            kernel = batch_periods_parallel
+        return kernel(
             n_periods, self.k, self.scn.law.law_id, self.msg_dim, self.delayed, int(rz.seed),
             self.x, self.aux, refs, self.gain_rows, self.inertia, self.inertia_inv, self.k_axis,
             self.nb_ptr, self.nb_src, self.nb_dst, self.nb_weight, self.nb_offset,
@@ -459,5 +501,6 @@ class BatchRunner:
             "wall_time_s": wall,
             "real_time_factor": float(duration / wall) if wall > 0 else None,
             "cost_per_vehicle_step_us": float(wall / max(1, steps * scn.n) * 1e6),
+            "threads": self.threads,
             "conditions_passed": not failed(scn.verdicts),
         }

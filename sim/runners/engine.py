@@ -78,6 +78,71 @@ def rotor_arrays(scn, dt_ctrl: float, n_sub: int) -> tuple[Mixer, np.ndarray, fl
             np.repeat(hover[:, None], 4, axis=1), r.max_thrust_per_rotor_n)
 
 
+@njit(inline=True)
+def vehicle_period_into(
+    i: int,
+    law_id: int,
+    aux: np.ndarray,
+    x: np.ndarray,
+    est: np.ndarray,
+    ref: np.ndarray,
+    gain_rows: np.ndarray,
+    inertia: np.ndarray,
+    inertia_inv: np.ndarray,
+    k_omega_axis: np.ndarray,
+    nb_ptr: np.ndarray,
+    nb_weight: np.ndarray,
+    nb_offset: np.ndarray,
+    nb_msg: np.ndarray,
+    force_ext: np.ndarray,
+    mix_inverse: np.ndarray,
+    rotor_thrust: np.ndarray,
+    alloc: np.ndarray,
+    x_out: np.ndarray,
+    cmd: np.ndarray,
+    applied: np.ndarray,
+    margin: np.ndarray,
+    flags: np.ndarray,
+    consts: tuple[float, int, int, float, bool, float, float, bool, float],
+) -> None:
+    """Vehicle ``i``'s row of :func:`control_period_into` (it reads and writes only row i of each
+    array, and row i's neighbour rows: the batch pass runs the vehicles on several threads).
+    ``consts`` = (dt_ctrl, n_sub, mix_airframe, mix_max_n, rotors_on, rotor_max_n, rotor_lag,
+    ground_on, ground_down_m): a tuple keeps the call under 31 arguments, past which Python 3.11
+    passes them as *args, which numba cannot inline (a tuple of arrays would do, but a parallel
+    loop then writes to copies of them: numba 0.68)."""
+    dt_ctrl, n_sub, mix_airframe, mix_max_n, rotors_on, rotor_max_n, rotor_lag, ground_on, ground_down_m = consts
+    r = unpack_ref(ref)
+    dt_phys = dt_ctrl / n_sub
+    g = unpack_gains(gain_rows[i], inertia[i], k_omega_axis[i])
+    a0 = nb_ptr[i]
+    a1 = nb_ptr[i + 1]
+    nb = Neighbours(nb_weight[a0:a1], nb_offset[a0:a1], nb_msg[a0:a1])
+    # the controller step of autopilot.control.step.formation_step, written out: called as a
+    # function it costs the batch pass 5-8 % (the law's dispatch is no longer hoisted)
+    out = _laws.evaluate(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, nb, g)
+    integrate_aux(aux[i], out.aux_rate, dt_ctrl)
+    thrust_cmd = out.thrust_n
+    torque_cmd = out.torque_frd_nm
+    u, sat = mix(thrust_cmd, torque_cmd, mix_airframe, mix_inverse, mix_max_n)
+    margin[i] = out.extraction_margin
+    cmd[i, 0] = thrust_cmd
+    cmd[i, 1] = torque_cmd[0]
+    cmd[i, 2] = torque_cmd[1]
+    cmd[i, 3] = torque_cmd[2]
+    xi, thrust, torque, landed = vtol_period(
+        x[i], u, force_ext[i], g.mass_kg, mat3(inertia[i]), mat3(inertia_inv[i]), g.gravity_m_s2, dt_phys,
+        n_sub, rotors_on, rotor_thrust[i], alloc, rotor_max_n, rotor_lag, ground_on, ground_down_m,
+    )
+    flags[i, 0] = sat
+    flags[i, 1] = landed
+    store13(x_out[i], xi)
+    applied[i, 0] = thrust
+    applied[i, 1] = torque[0]
+    applied[i, 2] = torque[1]
+    applied[i, 3] = torque[2]
+
+
 @njit
 def control_period_into(
     law_id: int,
@@ -120,34 +185,8 @@ def control_period_into(
     vehicle's row is read before it is written), cmd (N, 4) = commanded [T, Gx, Gy, Gz], applied
     (N, 4) = what the motors delivered at the end of the period, margin (N,) = extraction gamma2,
     flags (N, 2) = [mixer saturation, landed]."""
-    n = x.shape[0]
-    r = unpack_ref(ref)
-    dt_phys = dt_ctrl / n_sub
-    for i in range(n):
-        g = unpack_gains(gain_rows[i], inertia[i], k_omega_axis[i])
-        a0 = nb_ptr[i]
-        a1 = nb_ptr[i + 1]
-        nb = Neighbours(nb_weight[a0:a1], nb_offset[a0:a1], nb_msg[a0:a1])
-        # the controller step of autopilot.control.step.formation_step, written out: called as a
-        # function it costs the batch pass 5-8 % (the law's dispatch is no longer hoisted)
-        out = _laws.evaluate(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, nb, g)
-        integrate_aux(aux[i], out.aux_rate, dt_ctrl)
-        thrust_cmd = out.thrust_n
-        torque_cmd = out.torque_frd_nm
-        u, sat = mix(thrust_cmd, torque_cmd, mix_airframe, mix_inverse, mix_max_n)
-        margin[i] = out.extraction_margin
-        cmd[i, 0] = thrust_cmd
-        cmd[i, 1] = torque_cmd[0]
-        cmd[i, 2] = torque_cmd[1]
-        cmd[i, 3] = torque_cmd[2]
-        xi, thrust, torque, landed = vtol_period(
-            x[i], u, force_ext[i], g.mass_kg, mat3(inertia[i]), mat3(inertia_inv[i]), g.gravity_m_s2, dt_phys,
-            n_sub, rotors_on, rotor_thrust[i], alloc, rotor_max_n, rotor_lag, ground_on, ground_down_m,
-        )
-        flags[i, 0] = sat
-        flags[i, 1] = landed
-        store13(x_out[i], xi)
-        applied[i, 0] = thrust
-        applied[i, 1] = torque[0]
-        applied[i, 2] = torque[1]
-        applied[i, 3] = torque[2]
+    consts = (dt_ctrl, n_sub, mix_airframe, mix_max_n, rotors_on, rotor_max_n, rotor_lag, ground_on, ground_down_m)
+    for i in range(x.shape[0]):
+        vehicle_period_into(i, law_id, aux, x, est, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
+                            nb_weight, nb_offset, nb_msg, force_ext, mix_inverse, rotor_thrust, alloc, x_out, cmd,
+                            applied, margin, flags, consts)

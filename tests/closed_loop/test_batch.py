@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from autopilot.control.jit import max_threads
 from autopilot.scenario import load_scenario
 from sim.runners import Runner
 from sim.runners.batch import BatchRunner
@@ -89,3 +90,22 @@ def test_a_file_generates_its_formation(tmp_path):
     data["generate"] = {"n": 1}
     f.write_text(yaml.safe_dump(data))
     assert main(["batch", str(f), "--quiet"]) == 2  # refused with the field named
+
+
+@pytest.mark.parametrize("latency", ["0.1,jitter=0.005,loss=0.1,burst=0.05", "abs_sine:0.1:0.5,loss=0.05"])
+def test_the_parallel_pass_is_the_serial_pass_bit_for_bit(latency):
+    # each vehicle's and each link's row is computed by one thread from the same inputs, and the
+    # random draws are counter-based (seed, link, period): the threads change nothing
+    scn = generate(load_scenario("thesis-6.2", latency=latency), 24, "ring", "circle")
+    runs = []
+    for threads in (1, 2):
+        br = BatchRunner(scn, threads=threads, log_vehicles=[0, 5, 23], trajectory_every_s=1.0)
+        runs.append((br, br.run(4.0)))
+    (b1, r1), (b2, r2) = runs
+    assert b1.threads == 1 and b2.threads == min(2, max_threads())
+    assert r1.summary["link_samples_lost"] > 0 and r1.summary["link_samples_lost"] == r2.summary["link_samples_lost"]
+    for name in ("t", "formation_error_m", "velocity_error_m_s", "thrust_max_n", "x_selected", "applied_selected",
+                 "traj"):
+        np.testing.assert_array_equal(getattr(r1, name), getattr(r2, name), err_msg=name)
+    for name in BatchRunner._STATE:
+        np.testing.assert_array_equal(getattr(b1, name), getattr(b2, name), err_msg=name)
