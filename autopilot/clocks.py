@@ -7,11 +7,13 @@ The scheduling a swarm on a few cores needs is :mod:`autopilot.scheduling`'s.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import select
 import time
 from collections import deque
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from autopilot.dialect import vtol_formation as m
@@ -145,6 +147,53 @@ def run_realtime(v: Vehicle, duration_s: float | None = None) -> None:
         except InterruptedError:
             readable = []
     v.close()
+
+INITIALISING_WAKE_S = 0.05
+
+
+def run_initialising(v: Vehicle, start_file: Path, progress_file: Path | None = None) -> dict | None:
+    """Before the flight kernels exist (a cold cache: the swarm's zygote compiles them), serve
+    MAVLink as PX4 does while it boots: HEARTBEAT with MAV_STATE_BOOT, SYS_STATUS without the
+    pre-arm bit, parameters, and commands, with arming refused for "initialising: ..." (the
+    kernels compiled so far, from ``progress_file``, the zygote's reports). No period is flown and
+    nothing compiled is called. Returns what the launcher wrote to ``start_file`` once the kernels
+    are in the disk cache ({"epoch": time.time() of the swarm's sim time 0, or None}), or None if
+    the vehicle was stopped first."""
+    t_boot = time.monotonic()
+    next_check = 0.0
+    readable: list = []
+    try:
+        while not v.stop_requested:
+            now = time.monotonic()
+            if now >= next_check:
+                next_check = now + 0.25
+                start = _read_json(start_file)
+                if start is not None:
+                    return start
+                report = _read_json(progress_file) if progress_file is not None else None
+                done = (report or {}).get("loaded", 0) + (report or {}).get("compiled", 0)
+                expected = (report or {}).get("expected")
+                v.initialising = ("initialising: compiling the flight kernels"
+                                  + (f" ({done} of {expected})" if expected else f" ({done} so far)" if done else ""))
+            v.serve(readable, now)
+            v.send_streams((now - t_boot) * v.speed)
+            try:
+                readable = select.select(v.links, [], [], INITIALISING_WAKE_S)[0]
+            except InterruptedError:
+                readable = []
+        return None
+    finally:
+        v.initialising = None
+        v.streams.restart()
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
 
 SIMULATOR_BATCH_S = 0.01  # sim time between two passes of MAVLink and telemetry on a simulator's clock
 

@@ -121,6 +121,8 @@ class Vehicle:
         self.rejected_setpoints = 0
         self.loop_faults = 0  # faults caught in the mode logic (each reported)
         self.stop_requested = False  # stop(): the clock's loop ends (one that came before it started, too)
+        # why it cannot fly yet while it boots (clocks.run_initialising): a pre-arm failure, MAV_STATE_BOOT
+        self.initialising: str | None = None
         self.signing_key: SigningKey | None = None
         self.signed_links: tuple[str, ...] = ("gcs", "api")
         self.scn = None  # the formation's scenario (None: not a formation member)
@@ -223,6 +225,8 @@ class Vehicle:
         return None
 
     def pre_arm_ok(self) -> tuple[bool, str]:
+        if self.initialising:
+            return False, self.initialising
         # the loop-rate check takes eigenvalues: evaluate once per set of parameter values, not at
         # every SYS_STATUS (a swarm sending those together stalled both cores for milliseconds)
         key = tuple(self.params.values.items())

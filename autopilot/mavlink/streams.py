@@ -100,7 +100,7 @@ def heartbeat(v: VehicleView, mav: m.MAVLink):
     base |= m.MAV_MODE_FLAG_STABILIZE_ENABLED
     if fm.armed:
         base |= m.MAV_MODE_FLAG_SAFETY_ARMED
-    state = m.MAV_STATE_ACTIVE if fm.armed else m.MAV_STATE_STANDBY
+    state = m.MAV_STATE_ACTIVE if fm.armed else m.MAV_STATE_BOOT if v.initialising else m.MAV_STATE_STANDBY
     kind = m.MAV_TYPE_SPACECRAFT_ORBITER if v.rigid_body else m.MAV_TYPE_QUADROTOR
     return mav.heartbeat_encode(kind, m.MAV_AUTOPILOT_PX4, base, px4_custom_mode(fm.mode), state)
 

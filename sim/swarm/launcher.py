@@ -33,7 +33,7 @@ from autopilot.swarm.bus import zenoh_config
 from autopilot.swarm.credentials import BusCredentials, vehicle_identity
 
 from .vehicle_process import build_vehicle
-from .zygote import PROGRESS_FILE, ForkedProcess, is_zygote, start_time, wait_ready
+from .zygote import PROGRESS_FILE, ForkedProcess, compile_kernels, is_zygote, start_time, wait_ready
 from .zygote import spawn as zygote_spawn
 
 BUS_PORT = 7447
@@ -182,6 +182,7 @@ def start_swarm(
             BusCredentials(bus_credentials, vehicle_identity(vid)).check([], [router])
     prefix, env = vehicle_command()
     zproc = sock = None
+    cold = False
     if zygote:  # it loads (or compiles) every kernel before it forks the first vehicle
         if laws or (scn is not None and scn.law.source != "document"):
             # a law from a file: the zygote preloads the document's dispatch, each vehicle takes the
@@ -189,13 +190,20 @@ def start_swarm(
             # the vehicles load it from the disk cache before the epoch
             precompile(scn if scn is not None else "thesis-6.1", state_dir)
         sock = zygote_socket_path(first_instance)
-        zproc = start_zygote(state_dir, sock, prefix, env, progress=progress)
+        zproc, cold = start_zygote(state_dir, sock, prefix, env, progress=progress)
     else:
         # compile (or load) every kernel here once, so that no vehicle misses the start compiling
         # (the kernels serve every law: any formation warms them)
         precompile(scn if scn is not None else "thesis-6.1", state_dir)
-    if not lockstep and epoch is None:  # one clock for the swarm, formation or not (one may be uploaded)
+    start_file = state_dir / START_FILE
+    start_file.unlink(missing_ok=True)  # an earlier swarm's start is not this one's
+    # a cold zygote compiles after it has forked the vehicles, which initialise meanwhile (MAVLink,
+    # arming refused): the epoch is set once the kernels are in the disk cache
+    epoch_given = epoch
+    if not lockstep and epoch is None and not cold:  # one clock for the swarm, formation or not
         epoch = time.time() + (start_delay_s if start_delay_s is not None else default_start_delay_s(len(vids), zygote))
+    wait_args = ["--start-file", str(start_file), "--kernel-progress", str(state_dir / PROGRESS_FILE)]
+    when = (lambda: wait_args) if cold else (lambda: ["--epoch", repr(epoch)])
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
@@ -216,7 +224,7 @@ def start_swarm(
             cmd += ["--law", ref]
         if companions:  # a plain vehicle below its initial position; the formation is its companion's
             x0 = next(v.x0 for v in scn.vehicles if v.vid == vid)
-            cmd += ["--epoch", repr(epoch), "--spawn", f"{float(x0[0])!r},{float(x0[1])!r}"]
+            cmd += [*when(), "--spawn", f"{float(x0[0])!r},{float(x0[1])!r}"]
         elif scenario is not None:
             if router is not None:  # clients of the router: they meet only through it
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--bus-connect", router,
@@ -224,10 +232,10 @@ def start_swarm(
             else:
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid),
                         "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])]
-            cmd += ["--lockstep"] if lockstep else ["--epoch", repr(epoch)]
+            cmd += ["--lockstep", *(wait_args if cold else [])] if lockstep else when()
             cmd += ["--start", start] + (["--latency", latency] if latency is not None else [])
         else:  # bus endpoints for a formation that gcs uploads later
-            cmd += ["--epoch", repr(epoch), "--spawn", f"{spots[i][0]!r},{spots[i][1]!r}"]
+            cmd += [*when(), "--spawn", f"{spots[i][0]!r},{spots[i][1]!r}"]
             cmd += (["--bus-connect", router, "--bus-mode", "client"] if router is not None else
                     ["--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])])
         out_path = state_dir / f"vehicle-{vid}.out"
@@ -242,6 +250,17 @@ def start_swarm(
         procs.append(p)
         bus = router if router else endpoints[i]
         members.append(Member(inst, vid, p.pid, api_base + inst, gcs_port, bus, cmd))
+    if cold:
+        try:
+            compile_kernels(sock, zproc, state_dir, progress=progress)
+        except (OSError, TimeoutError) as e:
+            stop_pids([*(p.pid for p in procs), zproc.pid])
+            raise OSError(f"{e}: see {state_dir / 'zygote.out'}") from None
+        if not lockstep and epoch_given is None:
+            # each vehicle now loads the kernels from the disk cache itself (a copy of its own)
+            delay = start_delay_s if start_delay_s is not None else default_start_delay_s(len(vids), zygote)
+            epoch = time.time() + delay + COLD_LOAD_S * len(vids) / max(1, os.cpu_count() or 1)
+        write_durably(start_file, json.dumps({"epoch": epoch}))
     if companions:
         start_at = companion_start_s if companion_start_s is not None else default_companion_start_s(scn)
         for i, mem in enumerate(members):
@@ -295,6 +314,10 @@ def zygote_socket_path(first_instance: int = 0) -> Path:
     return d / f"{os.getpid()}-{first_instance}-{time.monotonic_ns() % 10**9}.sock"
 
 
+START_FILE = "swarm-start.json"  # the epoch, written once a cold zygote's kernels are compiled
+COLD_LOAD_S = 1.0  # a vehicle's load of the kernels from the disk cache after a cold start (0.7 s, 2 cores)
+
+
 def default_start_delay_s(n: int, zygote: bool) -> float:
     """Wall seconds from the launch to a swarm's epoch, enough for ``n`` vehicles to be up: forked
     from a ready zygote each is flying its loop 0.1-0.55 s after the launch (4 vehicles, this
@@ -303,21 +326,22 @@ def default_start_delay_s(n: int, zygote: bool) -> float:
 
 
 def start_zygote(state_dir: Path, sock: Path, prefix: list[str], env: dict[str, str],
-                 timeout_s: float = 180.0, progress=None) -> subprocess.Popen:
+                 timeout_s: float = 180.0, progress=None) -> tuple[subprocess.Popen, bool]:
     """The swarm's zygote (``python -m sim.swarm.zygote``, with the vehicles' interpreter options from their
-    command ``prefix`` and their environment), ready to fork vehicles. ``progress`` is called with
-    its reports while it loads or compiles the kernels (:func:`sim.swarm.zygote.read_progress`)."""
+    command ``prefix`` and their environment), ready to fork vehicles, and whether it is cold (it
+    compiles when asked: :func:`sim.swarm.zygote.compile_kernels`). ``progress`` is called with
+    its reports while it loads the kernels (:func:`sim.swarm.zygote.read_progress`)."""
     out = (state_dir / "zygote.out").open("w")
     (state_dir / PROGRESS_FILE).unlink(missing_ok=True)  # an earlier zygote's reports are not this one's
     p = subprocess.Popen([*prefix[:-1], "sim.swarm.zygote", str(sock), "--state-dir", str(state_dir)], stdout=out,
                          stderr=subprocess.STDOUT, env=env, start_new_session=True)
     out.close()
     try:
-        wait_ready(sock, p, timeout_s, progress, state_dir)
+        cold = wait_ready(sock, p, timeout_s, progress, state_dir)
     except (OSError, TimeoutError) as e:
         stop_pids([p.pid])
         raise OSError(f"{e}: see {state_dir / 'zygote.out'}") from None
-    return p
+    return p, cold
 
 
 VEHICLE_MEMORY_GB = 0.25  # resident memory of one vehicle process (bench/fleet.py: 236 MB RSS)
@@ -368,6 +392,39 @@ def bytecode_cache_dir() -> Path:
     return cache_root() / "pycache"
 
 
+def seed_bytecode_cache(prefix: Path | None = None) -> int:
+    """Copy into the bytecode cache ``prefix`` (default :func:`bytecode_cache_dir`) the compiled
+    bytecode of every module this process has imported that has it beside its sources (what pip
+    compiled in site-packages): under PYTHONPYCACHEPREFIX Python looks only there, and a new cache
+    would otherwise compile numpy, numba and pymavlink again (3.5 s more before the first
+    heartbeat of a cold start, on this 2-core machine). Returns how many it copied."""
+    import importlib.util
+    import shutil
+
+    prefix = Path(prefix or bytecode_cache_dir())
+    copied = 0
+    old = sys.pycache_prefix
+    try:
+        for mod in list(sys.modules.values()):
+            src, cached = getattr(mod, "__file__", None), getattr(mod, "__cached__", None)
+            if not src or not cached or not src.endswith(".py") or "__pycache__" not in cached:
+                continue
+            sys.pycache_prefix = str(prefix)
+            dest = Path(importlib.util.cache_from_source(src))
+            sys.pycache_prefix = old
+            if dest.exists() or not os.path.isfile(cached):
+                continue
+            try:
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(cached, dest)  # its header holds the source's mtime and size: still valid
+                copied += 1
+            except OSError:
+                pass  # a cache we cannot write: the vehicles compile it
+    finally:
+        sys.pycache_prefix = old
+    return copied
+
+
 def vehicle_command() -> tuple[list[str], dict[str, str]]:
     """The command (without its options) and environment of a vehicle process.
 
@@ -381,6 +438,8 @@ def vehicle_command() -> tuple[list[str], dict[str, str]]:
     # instead of 0.70 s where the environment says PYTHONDONTWRITEBYTECODE (many containers do)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     env.setdefault("PYTHONPYCACHEPREFIX", str(bytecode_cache_dir()))
+    if env["PYTHONPYCACHEPREFIX"] == str(bytecode_cache_dir()):
+        seed_bytecode_cache()
     root = Path(autopilot.__file__).resolve().parents[1]
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
     return [sys.executable, "-P", "-m", "sim.swarm.vehicle_process"], env

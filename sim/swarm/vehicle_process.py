@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.cli_args import parse_home, parse_param, parse_spawn
-from autopilot.clocks import run_lockstep, run_realtime, run_simulated
+from autopilot.clocks import run_initialising, run_lockstep, run_realtime, run_simulated
 from autopilot.control.mixer import AIRFRAME_QUAD_X
+from autopilot.dialect.vtol_formation import MAV_SEVERITY_NOTICE
 from autopilot.flight.member import BusEndpoints
 from autopilot.flight.params import ParamStore
 from autopilot.mavlink.geodesy import Home
@@ -194,6 +195,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plant", choices=("sim", "rotorpy"), default="sim",
                     help="the in-process physics: this project's (default) or RotorPy 3.0's Hummingbird (the rotorpy "
                          "extra; its body, rotors and 250 Hz unless --param says otherwise)")
+    ap.add_argument("--start-file", type=Path,
+                    help="initialise until this file exists (a cold start: the swarm's kernels are being compiled): "
+                         "serve MAVLink with arming refused, then fly from the epoch it holds")
+    ap.add_argument("--kernel-progress", type=Path,
+                    help="with --start-file: the zygote's progress reports, for the pre-arm reason")
     args = ap.parse_args(argv)
     if args.instance < 0 or args.instance > 249:
         ap.error("--instance must be in 0..249")
@@ -264,6 +270,19 @@ def main(argv: list[str] | None = None) -> int:
             print(f"autopilot: --param {' '.join(f'{n}={x:g}' for n, x in args.param)} fails the pre-arm check: "
                   f"{why}; nothing saved", file=sys.stderr)
             return 2
+    if args.start_file is not None:
+        if early:
+            v.close()
+            return 0
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, v.stop)
+        v.say(MAV_SEVERITY_NOTICE, "initialising: compiling the flight kernels")
+        start = run_initialising(v, args.start_file, args.kernel_progress)
+        if start is None:  # stopped while it initialised
+            v.close()
+            return 0
+        if start.get("epoch") is not None:
+            args.epoch = float(start["epoch"])
     # a swarm member: one clock from the epoch, and bus endpoints for a formation uploaded later
     v.epoch = args.epoch
     try:

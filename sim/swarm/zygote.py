@@ -137,10 +137,12 @@ def spawn(sock_path: Path, argv: list[str], out_path: Path, timeout_s: float = 1
     return int(reply["pid"])
 
 
-def wait_ready(sock_path: Path, proc, timeout_s: float = 120.0, progress=None, state_dir: Path | None = None) -> None:
-    """Until the zygote listens (it first loads, perhaps compiles, every kernel). ``progress``
-    (with ``state_dir``, the zygote's) is called with each of its progress reports
-    (:func:`read_progress`), the last one once it is ready."""
+def wait_ready(sock_path: Path, proc, timeout_s: float = 120.0, progress=None, state_dir: Path | None = None) -> bool:
+    """Until the zygote listens. A warm zygote first loads every kernel; a cold one (its kernels'
+    sources changed since its last preload, or the cache is new) listens at once and compiles
+    when asked (:func:`compile_kernels`). Returns whether it is cold. ``progress`` (with
+    ``state_dir``, the zygote's) is called with each of its progress reports (:func:`read_progress`),
+    the last one once it is ready."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if proc.poll() is not None:
@@ -153,12 +155,37 @@ def wait_ready(sock_path: Path, proc, timeout_s: float = 120.0, progress=None, s
             with contextlib.suppress(OSError), socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
                 s.connect(str(sock_path))
                 s.sendall(b'{"ping": 1}\n')
-                if s.recv(64).startswith(b'{"ready"'):
-                    if progress is not None and state_dir is not None and (report := read_progress(state_dir)):
+                answer = s.recv(64)
+                if answer.startswith(b'{"ready"'):
+                    cold = bool(json.loads(answer).get("cold"))
+                    if not cold and progress is not None and state_dir is not None and (
+                            report := read_progress(state_dir)):
                         progress(report)  # its final report: written before it listens
-                    return
+                    return cold
         time.sleep(0.05)
     raise TimeoutError(f"the zygote did not become ready within {timeout_s:g} s")
+
+
+def compile_kernels(sock_path: Path, proc, state_dir: Path, timeout_s: float = 300.0, progress=None) -> None:
+    """Ask a cold zygote to load and compile its kernels now (its vehicles forked first, serving
+    MAVLink while they wait), and wait until it has: ``progress`` as in :func:`wait_ready`."""
+    (Path(state_dir) / PROGRESS_FILE).unlink(missing_ok=True)
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        s.settimeout(10.0)
+        s.connect(str(sock_path))
+        s.sendall(b'{"compile": 1}\n')
+        s.recv(64)
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        report = read_progress(state_dir)
+        if report is not None and progress is not None:
+            progress(report)
+        if report is not None and report.get("done"):
+            return
+        if proc.poll() is not None:
+            raise OSError(f"the zygote exited ({proc.returncode}) while it compiled")
+        time.sleep(0.1)
+    raise TimeoutError(f"the zygote did not compile its kernels within {timeout_s:g} s")
 
 
 def _child(conn: socket.socket, srv: socket.socket, req: dict) -> None:
@@ -203,16 +230,34 @@ def _write_json(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
-def _expected_kernels() -> int | None:
+def _last_preload() -> dict:
+    """What the last preload recorded: {"kernels": N, "digest": D} ({} if none)."""
     from autopilot.control.jit import kernel_cache_dir
 
     try:
-        return int(json.loads((kernel_cache_dir() / EXPECTED_FILE).read_text())["kernels"])
-    except (OSError, ValueError, KeyError, TypeError):
+        data = json.loads((kernel_cache_dir() / EXPECTED_FILE).read_text())
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _expected_kernels() -> int | None:
+    try:
+        return int(_last_preload()["kernels"])
+    except (KeyError, ValueError, TypeError):
         return None
 
 
-def preload_reporting(state_dir: Path) -> dict:
+def kernels_digest() -> str:
+    """A digest of the sources of every kernel this process has defined (the stamps of the cache:
+    an edit to a law changes it): a zygote whose digest is the last preload's loads its kernels
+    from the disk cache; any other compiles some."""
+    from autopilot.control.jit import KERNELS, source_digest
+
+    return source_digest(*KERNELS)
+
+
+def preload_reporting(state_dir: Path, digest: str | None = None) -> dict:
     """:func:`vehicle_process.preload`, writing its progress to ``state_dir/PROGRESS_FILE`` every
     PROGRESS_PERIOD_S: kernels loaded from the disk cache and compiled so far, seconds, and how many
     the last preload took ("expected", None the first time); the last report says "done". A cold
@@ -250,7 +295,8 @@ def preload_reporting(state_dir: Path) -> dict:
     final = report(final=True)
     with contextlib.suppress(OSError):
         kernel_cache_dir().mkdir(parents=True, exist_ok=True)
-        _write_json(kernel_cache_dir() / EXPECTED_FILE, {"kernels": final["loaded"] + final["compiled"]})
+        _write_json(kernel_cache_dir() / EXPECTED_FILE, {"kernels": final["loaded"] + final["compiled"],
+                                                         "digest": digest})
     return final
 
 
@@ -263,12 +309,25 @@ def read_progress(state_dir: Path) -> dict | None:
 
 
 def serve(sock_path: Path, state_dir: Path) -> int:
-    """Load everything a vehicle needs, then fork vehicles on request until SIGTERM."""
+    """Load everything a vehicle needs, then fork vehicles on request until SIGTERM.
+
+    Cold (:func:`kernels_digest` is not the last preload's: there is something to compile, a
+    minute on a new cache), it listens at once instead: the vehicles it forks then serve MAVLink
+    while they wait ("initialising", as PX4 does while it boots), it compiles on a "compile"
+    request (:func:`compile_kernels`), and each of them loads the kernels from the disk cache
+    (a copy of its own: the price of a cold start). The vehicles forked after that share its."""
     state_dir = Path(state_dir)
     set_process_name(ZYGOTE_NAME)
-    preload_reporting(state_dir)
-    gc.collect()
-    gc.freeze()
+    digest = kernels_digest()
+    cold = _last_preload().get("digest") != digest
+
+    def prepare() -> None:
+        preload_reporting(state_dir, digest)
+        gc.collect()
+        gc.freeze()
+
+    if not cold:
+        prepare()
     exits = state_dir / EXITS_FILE
     parent = os.getppid()
     children: set[int] = set()
@@ -323,7 +382,18 @@ def serve(sock_path: Path, state_dir: Path) -> int:
                         data += chunk
                     req = json.loads(data)
                     if "ping" in req:
-                        conn.sendall(b'{"ready": 1}\n')
+                        conn.sendall(json.dumps({"ready": 1, "cold": cold}).encode() + b"\n")
+                        continue
+                    if "compile" in req:
+                        conn.sendall(b'{"compiling": 1}\n')
+                        conn.close()
+                        if cold:
+                            prepare()
+                            cold = False
+                        else:  # nothing to do: say so the way compile_kernels reads it
+                            with contextlib.suppress(OSError):
+                                _write_json(state_dir / PROGRESS_FILE, {**(read_progress(state_dir) or {}),
+                                                                        "done": True})
                         continue
                     if not isinstance(req.get("argv"), list) or not isinstance(req.get("out"), str):
                         raise ValueError("a request holds argv (list) and out (path)")

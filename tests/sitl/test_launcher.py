@@ -174,3 +174,82 @@ def test_the_zygote_reports_its_kernels_while_it_prepares(tmp_path):
     assert all(r["loaded"] + r["compiled"] <= last["loaded"] + last["compiled"] for r in reports)
     kept = json.loads((kernel_cache_dir() / EXPECTED_FILE).read_text())
     assert kept["kernels"] == last["loaded"] + last["compiled"]
+
+
+def test_a_cold_zygote_forks_first_and_its_vehicles_initialise_until_the_kernels_are_compiled(tmp_path,
+                                                                                              monkeypatch):
+    """On a cold kernel cache (here: the delay lines' kernels gone, and no record of a preload) the
+    zygote forks the vehicles before it compiles: each heartbeats in MAV_STATE_BOOT while it
+    compiles, arming is refused with "initialising", and once the kernels are in the disk cache the
+    vehicles load them, stand by, and arm."""
+    import shutil
+    import threading
+
+    from pymavlink.dialects.v20 import common as M
+
+    from autopilot.control.jit import cache_root, kernel_cache_dir
+    from sim.swarm.launcher import start_swarm, stop_pids
+    from sim.swarm.zygote import EXPECTED_FILE, read_progress
+    from tests.sitl.harness import Client, bus_port, free_udp_port
+
+    cold = tmp_path / "cache"
+    if kernel_cache_dir().is_dir():
+        shutil.copytree(kernel_cache_dir(), cold / "vtol-sitl" / kernel_cache_dir().relative_to(cache_root()),
+                        ignore=shutil.ignore_patterns(EXPECTED_FILE, "autopilot.control.delay_line"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(cold))
+    gcs_port, api_base = free_udp_port(), free_udp_port()
+    gcs, api = Client(gcs_port), Client(api_base)  # api_base + 0: vehicle 1's API link
+    seen: dict[int, list[tuple[float, int]]] = {}
+    texts: list[str] = []
+    arm_while_booting: list[int | None] = []
+    done = threading.Event()
+
+    def watch() -> None:  # the ground-station link: every vehicle's heartbeats and texts
+        end = time.monotonic() + 240
+        while not done.is_set() and time.monotonic() < end:
+            msg = gcs.conn.recv_match(type=["HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=0.2)
+            if msg is not None and msg.get_type() == "HEARTBEAT":
+                seen.setdefault(msg.get_srcSystem(), []).append((time.monotonic(), msg.system_status))
+            elif msg is not None:
+                texts.append(msg.text)
+
+    def arm_early() -> None:  # vehicle 1's API link: an arm command while it boots
+        hb = api.recv("HEARTBEAT", 120, cond=lambda h: h.system_status == M.MAV_STATE_BOOT)
+        if hb is not None:
+            api.target = hb.get_srcSystem()
+            arm_while_booting.append(api.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+
+    threads = [threading.Thread(target=watch, daemon=True), threading.Thread(target=arm_early, daemon=True)]
+    for t in threads:
+        t.start()
+    procs: list = []
+    try:
+        members, procs, _ = start_swarm(2, tmp_path / "s", gcs_port=gcs_port, api_base=api_base,
+                                        bus_port=bus_port(2), swarm=f"zc{bus_port(0)}", log=False,
+                                        start_delay_s=1.0)
+        compiled_at = time.monotonic()
+        report = read_progress(tmp_path / "s")
+        assert report and report["done"] and report["compiled"] > 0, report
+        threads[1].join(30)
+        # both heartbeated, in BOOT, before the compile was over; vehicle 1 refused to arm then
+        assert set(seen) == {1, 2}, seen
+        for sysid, beats in seen.items():
+            assert beats[0][1] == M.MAV_STATE_BOOT and beats[0][0] < compiled_at, (sysid, beats[:3])
+        assert arm_while_booting and arm_while_booting[0] not in (None, M.MAV_RESULT_ACCEPTED), arm_while_booting
+        assert any("initialising" in t for t in texts), texts
+        # then they load the kernels, stand by and arm
+        hb = api.recv("HEARTBEAT", 60, cond=lambda h: h.system_status == M.MAV_STATE_STANDBY)
+        assert hb is not None, "vehicle 1 never left BOOT"
+        assert api.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not all(b[-1][1] in (M.MAV_STATE_STANDBY, M.MAV_STATE_ACTIVE)
+                                                 for b in seen.values()):
+            time.sleep(0.1)
+        assert all(b[-1][1] in (M.MAV_STATE_STANDBY, M.MAV_STATE_ACTIVE) for b in seen.values()), seen
+    finally:
+        done.set()
+        stop_pids([p.pid for p in procs])
+        for t in threads:
+            t.join(5)
+        gcs.close()
+        api.close()
