@@ -185,7 +185,7 @@ def test_a_cold_zygote_forks_first_and_its_vehicles_initialise_until_the_kernels
     import shutil
     import threading
 
-    from pymavlink.dialects.v20 import common as M
+    from autopilot.dialect import vtol_formation as mav
 
     from autopilot.control.jit import cache_root, kernel_cache_dir
     from sim.swarm.launcher import start_swarm, stop_pids
@@ -214,10 +214,10 @@ def test_a_cold_zygote_forks_first_and_its_vehicles_initialise_until_the_kernels
                 texts.append(msg.text)
 
     def arm_early() -> None:  # vehicle 1's API link: an arm command while it boots
-        hb = api.recv("HEARTBEAT", 120, cond=lambda h: h.system_status == M.MAV_STATE_BOOT)
+        hb = api.recv("HEARTBEAT", 120, cond=lambda h: h.system_status == mav.MAV_STATE_BOOT)
         if hb is not None:
             api.target = hb.get_srcSystem()
-            arm_while_booting.append(api.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+            arm_while_booting.append(api.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1))
 
     threads = [threading.Thread(target=watch, daemon=True), threading.Thread(target=arm_early, daemon=True)]
     for t in threads:
@@ -234,18 +234,18 @@ def test_a_cold_zygote_forks_first_and_its_vehicles_initialise_until_the_kernels
         # both heartbeated, in BOOT, before the compile was over; vehicle 1 refused to arm then
         assert set(seen) == {1, 2}, seen
         for sysid, beats in seen.items():
-            assert beats[0][1] == M.MAV_STATE_BOOT and beats[0][0] < compiled_at, (sysid, beats[:3])
-        assert arm_while_booting and arm_while_booting[0] not in (None, M.MAV_RESULT_ACCEPTED), arm_while_booting
+            assert beats[0][1] == mav.MAV_STATE_BOOT and beats[0][0] < compiled_at, (sysid, beats[:3])
+        assert arm_while_booting and arm_while_booting[0] not in (None, mav.MAV_RESULT_ACCEPTED), arm_while_booting
         assert any("initialising" in t for t in texts), texts
         # then they load the kernels, stand by and arm
-        hb = api.recv("HEARTBEAT", 60, cond=lambda h: h.system_status == M.MAV_STATE_STANDBY)
+        hb = api.recv("HEARTBEAT", 60, cond=lambda h: h.system_status == mav.MAV_STATE_STANDBY)
         assert hb is not None, "vehicle 1 never left BOOT"
-        assert api.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        assert api.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
         end = time.monotonic() + 30
-        while time.monotonic() < end and not all(b[-1][1] in (M.MAV_STATE_STANDBY, M.MAV_STATE_ACTIVE)
+        while time.monotonic() < end and not all(b[-1][1] in (mav.MAV_STATE_STANDBY, mav.MAV_STATE_ACTIVE)
                                                  for b in seen.values()):
             time.sleep(0.1)
-        assert all(b[-1][1] in (M.MAV_STATE_STANDBY, M.MAV_STATE_ACTIVE) for b in seen.values()), seen
+        assert all(b[-1][1] in (mav.MAV_STATE_STANDBY, mav.MAV_STATE_ACTIVE) for b in seen.values()), seen
     finally:
         done.set()
         stop_pids([p.pid for p in procs])
