@@ -185,9 +185,8 @@ def test_a_cold_zygote_forks_first_and_its_vehicles_initialise_until_the_kernels
     import shutil
     import threading
 
-    from autopilot.dialect import vtol_formation as mav
-
     from autopilot.control.jit import cache_root, kernel_cache_dir
+    from autopilot.dialect import vtol_formation as mav
     from sim.swarm.launcher import start_swarm, stop_pids
     from sim.swarm.zygote import EXPECTED_FILE, read_progress
     from tests.sitl.harness import Client, bus_port, free_udp_port
