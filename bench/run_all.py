@@ -35,7 +35,7 @@ BENCHES = {
     "memory": ("memory.py", ["--sizes", "16"], ["--sizes", "16", "--window", "5"]),
     "bus": ("bus.py", ["--sizes", "4,16"], ["--sizes", "4,16", "--seconds", "10", "--no-floor"]),
     "gcs": ("gcs.py", ["--sizes", "4,16"], ["--sizes", "4,16", "--repeat", "2"]),
-    "startup": ("startup.py", ["--sizes", "16"], ["--sizes", "16", "--repeat", "1"]),
+    "startup": ("startup.py", ["--sizes", "16", "--cold", "4"], ["--sizes", "16", "--repeat", "1"]),
     "peer": ("peer_rotorpy.py", [], ["--seconds", "5"]),
     "chapter3": ("chapter3.py", [], ["--quick"]),
     "rings": ("rings.py", ["--sizes", "16,32,64", "--rates", "1000,250"], ["--sizes", "16", "--rates", "1000",
@@ -117,6 +117,15 @@ def rows_for(name: str, data: list[dict]) -> list[tuple]:
             out.append((f"formation upload, {d['vehicles']} vehicles (median)", d["upload_s_median"], "s", "", None))
     elif name == "startup":
         for d in data:
+            if d["bench"] == "startup_cold":
+                n = d["vehicles"]
+                out += [(f"cold start (no caches), sitl up -n {n}: every vehicle's first heartbeat",
+                         d["first_heartbeat_s_max"], "s", "< 5", d["first_heartbeat_s_max"] < 5),
+                        (f"cold start, sitl up -n {n}: the compile over (the command returns)",
+                         d["command_returned_s"], "s", "", None),
+                        (f"cold start, sitl up -n {n}: every vehicle standing by (kernels loaded)",
+                         d["standby_s_max"], "s", "", None)]
+                continue
             how = "forked from the zygote" if d["zygote"] else "an interpreter each"
             out.append((f"sitl up -n {d['vehicles']} until every heartbeat ({how})", d["heartbeats_s_median"], "s",
                         "< 10" if d["zygote"] else "", d["heartbeats_s_median"] < 10 if d["zygote"] else None))
