@@ -92,6 +92,17 @@ def test_a_file_generates_its_formation(tmp_path):
     assert main(["batch", str(f), "--quiet"]) == 2  # refused with the field named
 
 
+def test_the_parallel_pass_goes_stale_with_the_serial_one():
+    # one source: an edit that reaches either reaches both (the edited-law test flies the serial one)
+    from autopilot.control import jit
+    from sim.runners.batch import batch_periods, batch_periods_parallel
+
+    assert jit.kernel_sources(batch_periods_parallel) == jit.kernel_sources(batch_periods)
+    if jit.JIT_ENABLED:
+        assert jit.kernel_stamp(batch_periods_parallel) == jit.kernel_stamp(batch_periods)
+        assert batch_periods_parallel.targetoptions.get("parallel") and not batch_periods.targetoptions.get("parallel")
+
+
 @pytest.mark.parametrize("latency", ["0.1,jitter=0.005,loss=0.1,burst=0.05", "abs_sine:0.1:0.5,loss=0.05"])
 def test_the_parallel_pass_is_the_serial_pass_bit_for_bit(latency):
     # each vehicle's and each link's row is computed by one thread from the same inputs, and the

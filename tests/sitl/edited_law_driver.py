@@ -33,7 +33,9 @@ def main(state: Path, bus_port: int, gcs_port: int, api_base: int) -> dict:
     out["runner_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    res = BatchRunner(generate(load_scenario("thesis-5.1"), 100, "ring", "circle")).run(5.0)
+    # on one thread: the serial pass the runner compiled above (its parallel twin has the same
+    # stamp, so it goes stale with it: tests/closed_loop/test_batch.py)
+    res = BatchRunner(generate(load_scenario("thesis-5.1"), 100, "ring", "circle"), threads=1).run(5.0)
     out["batch_error_m"] = float(res.summary["final_formation_error_m"])
     out["batch_s"] = time.perf_counter() - t0
 

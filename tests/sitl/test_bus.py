@@ -56,10 +56,11 @@ def _fly(tmp_path: Path, name: str, sim_seconds: float, speed: float, gcs_port: 
 # (scenario, simulated seconds, speed, checkpoint times) -- the bus run must match the runner at
 # the checkpoints within 10 % + 5 mm and end below 1 cm.
 CASES = [
-    # the zero-delay formations at 1x: at 1 kHz their vehicles need the CPU time (a vehicle more than
-    # 50 ms behind the swarm's clock is held, not predicted, by its neighbours)
-    ("thesis-5.1", 22, 1.0, (10, 15, 20)),
-    ("thesis-5.3", 32, 1.0, (20, 26, 30)),
+    # the zero-delay formations at 2x (a vehicle more than 50 ms behind the swarm's clock is held, not
+    # predicted, by its neighbours): at 1 kHz a vehicle takes 4-5 % of a core at 1x since issue 24
+    # (13-26 % before); at 2x the bus run is within 0.2 % of its tolerance of the runner at every check
+    ("thesis-5.1", 22, 2.0, (10, 15, 20)),
+    ("thesis-5.3", 32, 2.0, (20, 26, 30)),
     # the delayed formations faster than real time: their links are 0.1 s or more behind, which the
     # transport never is; 6.1, the most delay-sensitive, at 2x (at 4x its vehicles use 1.7 of 2 cores)
     ("thesis-6.1", 40, 2.0, (10, 20, 30, 40)),
