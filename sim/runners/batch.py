@@ -67,7 +67,7 @@ def _sample(stamps: np.ndarray, hist: np.ndarray, last_val: np.ndarray, lnk: int
     ``cursor[lnk]`` remembers the period of the last sample found at or before tq, so that the
     search is O(1) per period while tq = t - tau(t) moves forward."""
     h = stamps.shape[0]
-    oldest = k - h + 1
+    oldest = k - h + 2  # the ring's spare slot, (k + 1) % H, is the next period's, being written
     if oldest < 0:
         oldest = 0
     m = cursor[lnk]
@@ -188,12 +188,11 @@ def batch_periods(
     (kind, tau, omega, offset, harmonics (L, MAX_HARMONICS, 3)), jitter, loss, burst; their
     state: stamps (H, L) (NaN: lost; one period's row is contiguous), cursor, the loss chain
     (bad, t_prev), arrival_prev, counts (L, 3) = passed, lost, starved. hist (H, N, msg_dim)
-    holds what every vehicle published in the last H periods. Every ``log_every`` periods (before
-    the step) it writes one row of log_t, log_fe (max over links of |p_i - p_j - delta_ij|),
-    log_ve (max |v_i - v_d|), log_thrust (the largest commanded thrust since the last row),
-    log_x (the selected vehicles' states) and log_applied (their applied thrust and torque, from
-    the step before); every
-    ``traj_every`` periods (0: never) every vehicle's state into traj. ``peaks`` = [max thrust,
+    holds what every vehicle published in the last H - 1 periods (and in the next, once published).
+    Every ``log_every`` periods (before the step) it writes one row of log_t, log_fe (max over
+    links of |p_i - p_j - delta_ij|), log_ve (max |v_i - v_d|), log_thrust (the largest commanded
+    thrust since the last row), log_x (the selected vehicles' states) and log_applied (their
+    applied thrust and torque, from the step before); every ``traj_every`` periods (0: never) every vehicle's state into traj. ``peaks`` = [max thrust,
     min extraction margin, rotor saturation seen, max thrust since the last row] over the run,
     ``sat_seen`` (N,) the vehicles whose rotors saturated. Returns the number of log rows
     written (their index is (k0 + k) // log_every)."""
@@ -245,21 +244,23 @@ def batch_periods(
         if kk == 0:
             for j in prange(n):
                 _publish(j, law_id, aux, x, ref, gain_rows, inertia, k_omega_axis, hist, slot, msg_dim)
-        # every link delivers
-        if not delayed:
-            for lnk in prange(n_links):
-                for c in range(msg_dim):
-                    nb_msg[lnk, c] = hist[slot, nb_src[lnk], c]
-        for lnk in prange(n_links if delayed else 0):
-            _deliver(lnk, k, t, slot, seed, nb_src, d_kind, d_tau, d_omega, d_offset, d_harm, d_nharm, jitter, loss,
-                     burst, hist, stamps, cursor, bad, t_prev, arrival_prev, link_counts, last_val, nb_msg, msg_dim)
-        # the laws and the physics, every vehicle, in place (engine.control_period_into's rows)
+        # every vehicle, in place: its links deliver (the rows nb_ptr[i]:nb_ptr[i+1] are the links it
+        # hears), then its law and physics (engine.control_period_into's row), then it publishes for
+        # the next period into the ring's spare slot, which no link reads in this one: one parallel
+        # loop a period
         consts = (dt_ctrl, n_sub, mix_airframe, mix_max_n, rotors_on, rotor_max_n, rotor_lag, ground_on, ground_down_m)
-        # the next period's publication overwrites the oldest slot, which no link reads after this one
         nxt = kk + 1 < n_periods
         ref_next = refs[kk + 1] if nxt else ref
         slot_next = (k + 1) % h
         for i in prange(n):
+            for lnk in range(nb_ptr[i], nb_ptr[i + 1]):
+                if delayed:
+                    _deliver(lnk, k, t, slot, seed, nb_src, d_kind, d_tau, d_omega, d_offset, d_harm, d_nharm, jitter,
+                             loss, burst, hist, stamps, cursor, bad, t_prev, arrival_prev, link_counts, last_val,
+                             nb_msg, msg_dim)
+                else:
+                    for c in range(msg_dim):
+                        nb_msg[lnk, c] = hist[slot, nb_src[lnk], c]
             vehicle_period_into(i, law_id, aux, x, x, ref, gain_rows, inertia, inertia_inv, k_omega_axis, nb_ptr,
                                 nb_weight, nb_offset, nb_msg, force_ext, mix_inverse, rotor_thrust, alloc, x, cmd,
                                 applied, margin, flags, consts)
@@ -344,7 +345,8 @@ class BatchRunner:
         self.delayed = scn.has_delays
         self.msg_dim = scn.law.msg_dim
         horizon = scn.delay_bound_s + float(self.jitter.max(initial=0.0)) + 4 * self.dt + 0.1
-        h = int(math.ceil(horizon / self.dt)) + 2 if self.delayed else 1
+        # + 1: the spare slot the next period is published into (_sample never reads it)
+        h = int(math.ceil(horizon / self.dt)) + 3 if self.delayed else 2
         self.hist = np.zeros((h, n, self.msg_dim))
         self.stamps = np.full((h, n_links), np.nan)
         self.cursor = np.zeros(n_links, dtype=np.int64)
