@@ -192,7 +192,8 @@ def batch_periods(
     Every ``log_every`` periods (before the step) it writes one row of log_t, log_fe (max over
     links of |p_i - p_j - delta_ij|), log_ve (max |v_i - v_d|), log_thrust (the largest commanded
     thrust since the last row), log_x (the selected vehicles' states) and log_applied (their
-    applied thrust and torque, from the step before); every ``traj_every`` periods (0: never) every vehicle's state into traj. ``peaks`` = [max thrust,
+    applied thrust and torque, from the step before); every ``traj_every`` periods (0: never)
+    every vehicle's state into traj. ``peaks`` = [max thrust,
     min extraction margin, rotor saturation seen, max thrust since the last row] over the run,
     ``sat_seen`` (N,) the vehicles whose rotors saturated. Returns the number of log rows
     written (their index is (k0 + k) // log_every)."""
