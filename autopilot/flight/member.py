@@ -30,6 +30,7 @@ from autopilot.control.packed import exchange_all, pack_gains
 from autopilot.control.reference import SpinReference
 from autopilot.control.types import Estimate
 from autopilot.plant import Plant
+from autopilot.swarm.bus import session_key
 
 # a link's state: nothing received yet since the law started, data in use, data too old (left out
 # of the law: FORM_NB_STALE_T past the link's delay bound), nothing received for FORM_NB_LOST_T
@@ -236,9 +237,14 @@ class FormationMember:
             )
         if endpoints is not None:
             self.endpoints = endpoints
-        self.close()
         e = self.endpoints
         extra = {}
+        old = self.bus
+        if old is not None and getattr(old, "session_key", None) == session_key(e.listen, e.connect, e.mode,
+                                                                                e.credentials_dir):
+            extra["session"] = old.release()  # the same endpoints: the session carries on
+            self.bus = None
+        self.close()
         if not scn.law.predict_neighbours:  # held, not predicted (Theorems 3.1-3.2: the declaration says why)
             extra["extrapolate_s"] = 0.0
         self.bus = self.open_bus(e.swarm, scn.name, vehicle_id, bus_law_id, config.msg_dim, emus, e.listen,

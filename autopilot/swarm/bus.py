@@ -82,6 +82,11 @@ def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer", cred
     return c
 
 
+def session_key(listen: list[str], connect: list[str], mode: str, credentials_dir: Path | None) -> tuple:
+    """What a bus's zenoh session is made of (two buses with the same key may share one)."""
+    return (tuple(listen), tuple(connect), mode, None if credentials_dir is None else str(credentials_dir))
+
+
 @dataclass
 class NeighbourStats:
     received: int = 0
@@ -153,9 +158,13 @@ class FormationBus:
         self, swarm: str, formation: str, sysid: int, law_id: int, msg_dim: int,
         neighbours: dict[int, LinkEmulation], listen: list[str], connect: list[str], horizon_s: float,
         seed: int = 0, mode: str = "peer", key: Secret | None = None, credentials_dir: Path | None = None,
-        extrapolate_s: float = EXTRAPOLATE_S, law_version: int = 0,
+        extrapolate_s: float = EXTRAPOLATE_S, law_version: int = 0, session=None,
     ) -> None:
-        """``law_version``: this vehicle's version of the law's code
+        """``session``: a zenoh session to declare on, one :meth:`release` gave back (its endpoints,
+        mode and credentials those of :func:`session_key`): a new formation on the same endpoints
+        then needs no new session, whose open waits out the connects to peers that are reopening
+        theirs at the same moment (0.6 s of a 16-vehicle upload's commit).
+        ``law_version``: this vehicle's version of the law's code
         (autopilot.control.laws.law_version); packets of the law at another version are refused
         (``rx_other_version``). ``key``: the swarm's key; every packet then carries its MAC and packets without a valid
         one are refused (``rx_unauth``). ``credentials_dir``: the swarm's credentials directory
@@ -185,7 +194,8 @@ class FormationBus:
         self._queue: deque = deque()
         self.wakeup_fd: int | None = None  # a pipe written on every sample (lockstep waits on it)
         creds = None if credentials_dir is None else BusCredentials(credentials_dir, vehicle_identity(sysid))
-        self.session = zenoh.open(zenoh_config(listen, connect, mode, creds))
+        self.session_key = session_key(listen, connect, mode, credentials_dir)
+        self.session = session if session is not None else zenoh.open(zenoh_config(listen, connect, mode, creds))
         self.publisher = self.session.declare_publisher(
             f"{self.prefix}/{sysid}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
         )
@@ -290,7 +300,22 @@ class FormationBus:
         return {"p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)), "n": len(lat),
                 "max_ms": float(a.max()), "histogram": counts.tolist()}
 
+    def release(self):
+        """Undeclare this bus's publisher and subscribers and give its session back, open (for the
+        next formation's bus: ``session=``); this bus then neither sends nor receives."""
+        for entity in [self.publisher, *self.subscribers]:
+            try:
+                entity.undeclare()
+            except Exception:  # noqa: BLE001 - an entity the session has already dropped
+                pass
+        self.subscribers = []
+        self._queue.clear()
+        session, self.session = self.session, None
+        return session
+
     def close(self) -> None:
+        if self.session is None:  # released
+            return
         try:
             self.session.close()
         except Exception:

@@ -198,3 +198,28 @@ def test_formation_start_on_the_ground_is_refused(make_vehicle):
     ack = gcs.sent("FORMATION_ACK")[-1]
     assert ack.result == m.FORMATION_RESULT_DENIED and "not flying" in ack.text
     assert v.engage_formation() == (False, "formation refused: not flying")
+
+
+def test_a_new_formation_on_the_same_endpoints_keeps_the_zenoh_session(vehicle):
+    """A reload (a committed upload) declares the new formation's publisher and subscribers on the
+    session the old one had: opening a new session waits for its peers (0.6 s of a 16-vehicle
+    commit). The old bus no longer hears anything; the new one hears through the same session."""
+    v = vehicle
+    old = v.member.bus
+    session = old.session
+    v.formation.setup_formation(load_scenario("thesis-5.1"), 2, start="air")
+    new = v.member.bus
+    assert new is not old and new.session is session and old.session is None and old.subscribers == []
+    stamps = np.array([0.0, 0.01])
+    session.put(f"{new.prefix}/1", _packet(new.law_id, 1, stamps, np.zeros((2, new.msg_dim))))
+    end = time.monotonic() + 5.0
+    while not new._queue and time.monotonic() < end:  # zenoh delivers a session's own puts locally
+        time.sleep(0.01)
+    assert new.drain(1.0) == 1 and not old._queue
+    old.close()  # released: closing it leaves the session open
+    assert new.drain(1.0) == 0
+    session.put(f"{new.prefix}/3", _packet(new.law_id, 3, stamps + 0.02, np.zeros((2, new.msg_dim))))
+    end = time.monotonic() + 5.0
+    while not new._queue and time.monotonic() < end:
+        time.sleep(0.01)
+    assert new.drain(1.0) == 1
