@@ -114,7 +114,11 @@ def rows_for(name: str, data: list[dict]) -> list[tuple]:
                             d["real_time_factor"], "x", "", None))
     elif name == "gcs":
         for d in data:
-            out.append((f"formation upload, {d['vehicles']} vehicles (median)", d["upload_s_median"], "s", "", None))
+            big = d["vehicles"] == 16
+            out += [(f"formation upload, {d['vehicles']} vehicles (median)", d["upload_s_median"], "s",
+                     "<= 0.5" if big else "", d["upload_s_median"] <= 0.5 if big else None),
+                    (f"formation upload, {d['vehicles']} vehicles (slowest: the first opens the bus sessions)",
+                     d["upload_s_max"], "s", "", None)]
     elif name == "startup":
         for d in data:
             if d["bench"] == "startup_cold":
