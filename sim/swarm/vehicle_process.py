@@ -119,11 +119,17 @@ def _link_text(link) -> str:
     return f"127.0.0.1:{link.local_port} -> {link.remote[0]}:{link.remote[1]}"
 
 
-def preload(state_dir: Path) -> None:
+PRELOAD_PARTS = ("tracking", "formation", "rigid")
+
+
+def preload(state_dir: Path, parts: tuple[str, ...] = PRELOAD_PARTS) -> None:
     """Import and load everything a vehicle process needs before it flies (its compiled kernels
     from the disk cache, for tracking and for every formation law of both bodies: one kernel serves
     each body's laws),
-    without keeping a socket or opening a bus session: what the zygote does before it forks."""
+    without keeping a socket or opening a bus session: what the zygote does before it forks.
+    ``parts``: of PRELOAD_PARTS, the tracking loop (every law's dispatch: the largest), a formation
+    member's kernels and a rigid body's (Chapter 3), which share fewer kernels with the others
+    (a cold zygote compiles them in a second process meanwhile)."""
     import zenoh  # noqa: F401 (the module only: its runtime starts with a session, in each child)
     from pymavlink import mavutil  # noqa: F401
 
@@ -134,11 +140,14 @@ def preload(state_dir: Path) -> None:
     v = build_vehicle(0, sysid=1, state_dir=state_dir, log=False, gcs_url="udp://127.0.0.1:9",
                       api_url="udp://127.0.0.1:9")
     try:
-        v.load_kernels()
-        warm_formation_kernels(v.plant, scn.reference, scn.law.law_id, scn.law.msg_dim, v.dt_ctrl,
-                               np.zeros((AUX_ROWS, 3)), scn.vehicles[0].x0, v.gain_row, v.k_axis,
-                               v.body.inertia_kg_m2, np.zeros((2, 3)), v.current_mixer())
-        warm_rigid_body_kernels()  # and a rigid body's (Chapter 3)
+        if "tracking" in parts:
+            v.load_kernels()
+        if "formation" in parts:
+            warm_formation_kernels(v.plant, scn.reference, scn.law.law_id, scn.law.msg_dim, v.dt_ctrl,
+                                   np.zeros((AUX_ROWS, 3)), scn.vehicles[0].x0, v.gain_row, v.k_axis,
+                                   v.body.inertia_kg_m2, np.zeros((2, 3)), v.current_mixer())
+        if "rigid" in parts:
+            warm_rigid_body_kernels()
     finally:
         v.close()
 

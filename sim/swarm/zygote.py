@@ -257,11 +257,31 @@ def kernels_digest() -> str:
     return source_digest(*KERNELS)
 
 
-def preload_reporting(state_dir: Path, digest: str | None = None) -> dict:
+# a cold zygote compiles the tracking loop, which holds every law's dispatch (two thirds of the
+# compile); its second process meanwhile the rigid body's kernels (few shared), then, once the
+# dispatch is in the disk cache, the formation member's (which call it)
+OWN_PARTS = ("tracking",)
+HELPER_PARTS = ("rigid", "formation")
+
+
+def _dispatch_ready() -> bool:
+    """Every law's dispatch (autopilot.control.laws.evaluate) is compiled, hence in the disk cache."""
+    from autopilot.control import laws
+
+    return bool(getattr(laws.evaluate, "signatures", None))
+
+
+def preload_reporting(state_dir: Path, digest: str | None = None, helper: bool = False) -> dict:
     """:func:`vehicle_process.preload`, writing its progress to ``state_dir/PROGRESS_FILE`` every
     PROGRESS_PERIOD_S: kernels loaded from the disk cache and compiled so far, seconds, and how many
     the last preload took ("expected", None the first time); the last report says "done". A cold
-    cache takes a minute of compiling here, and ``sitl up`` shows it (:func:`read_progress`)."""
+    cache takes a minute of compiling here, and ``sitl up`` shows it (:func:`read_progress`).
+
+    ``helper`` (a cold cache): a second process (``--compile-part``) compiles HELPER_PARTS into the
+    disk cache on the other core meanwhile, and this one loads them after it; its count is in the
+    reports (a cold start of 4 vehicles: the compile over after 42 s instead of 54-59)."""
+    import shutil
+    import subprocess
     import tempfile
 
     from autopilot.control.jit import cache_counts, kernel_cache_dir
@@ -270,11 +290,22 @@ def preload_reporting(state_dir: Path, digest: str | None = None) -> dict:
     expected = _expected_kernels()
     t0 = time.monotonic()
     done = threading.Event()
+    tmp_root = Path(tempfile.mkdtemp(prefix="sitl-zygote-"))  # the warm-up vehicles' folders (two zygotes
+    helper_file = tmp_root / "helper-progress.json"  # may share a state folder)
+    proc = None
+    if helper:
+        proc = subprocess.Popen([sys.executable, "-P", "-m", "sim.swarm.zygote", "--compile-part",
+                                 ",".join(HELPER_PARTS), "--state-dir", str(tmp_root), "--after-dispatch", str(path)],
+                                stdin=subprocess.DEVNULL)
+
+    own_done = False
 
     def report(final: bool = False) -> dict:
         loaded, compiled = cache_counts()
+        compiled += (read_json(helper_file) or {}).get("compiled", 0)
+        # dispatch_ready: compiled here (loaded with the tracking loop, it is in the cache already)
         data = {"loaded": loaded, "compiled": compiled, "expected": expected, "elapsed_s": time.monotonic() - t0,
-                "done": final}
+                "done": final, "dispatch_ready": own_done or _dispatch_ready()}
         with contextlib.suppress(OSError):
             _write_json(path, data)
         return data
@@ -286,18 +317,78 @@ def preload_reporting(state_dir: Path, digest: str | None = None) -> dict:
     thread = threading.Thread(target=reporter, name="zygote-progress", daemon=True)
     thread.start()
     try:
-        # a folder of its own for the warm-up vehicle (two zygotes may share a state folder)
-        with tempfile.TemporaryDirectory(prefix="sitl-zygote-") as tmp:
-            vehicle_process.preload(Path(tmp))
+        try:
+            if proc is None:
+                vehicle_process.preload(tmp_root / "all")
+            else:
+                vehicle_process.preload(tmp_root / "own", OWN_PARTS)
+                own_done = True
+                report()  # the dispatch is in the cache: the helper may go on
+                try:
+                    proc.wait(600)
+                except subprocess.TimeoutExpired:
+                    proc.kill()  # whatever it did not compile, the preload below compiles
+                vehicle_process.preload(tmp_root / "helped", HELPER_PARTS)  # from the disk cache, now
+        finally:
+            done.set()
+            thread.join()
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+        final = report(final=True)  # (with the helper's count, from its folder)
     finally:
-        done.set()
-        thread.join()
-    final = report(final=True)
+        shutil.rmtree(tmp_root, ignore_errors=True)
     with contextlib.suppress(OSError):
         kernel_cache_dir().mkdir(parents=True, exist_ok=True)
         _write_json(kernel_cache_dir() / EXPECTED_FILE, {"kernels": final["loaded"] + final["compiled"],
                                                          "digest": digest})
     return final
+
+
+def compile_part(parts: tuple[str, ...], state_dir: Path, after_dispatch: Path | None = None) -> int:
+    """``python -m sim.swarm.zygote --compile-part PART,... --state-dir DIR [--after-dispatch FILE]``:
+    a cold zygote's helper compiles those parts of the preload into the disk cache, reporting its
+    count to ``DIR/helper-progress.json`` every PROGRESS_PERIOD_S; the formation part only once the
+    zygote's reports in FILE say the laws' dispatch is compiled (it calls it: compiling it twice at
+    once would cost what the helper saves)."""
+    from autopilot.control.jit import cache_counts
+
+    with contextlib.suppress(OSError, AttributeError):  # it dies with the zygote (Linux)
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    done = threading.Event()
+
+    def reporter() -> None:
+        while not done.wait(PROGRESS_PERIOD_S):
+            with contextlib.suppress(OSError):
+                _write_json(state_dir / "helper-progress.json", {"compiled": cache_counts()[1]})
+
+    thread = threading.Thread(target=reporter, daemon=True)
+    thread.start()
+    try:
+        for part in parts:
+            if part == "formation" and after_dispatch is not None:
+                end = time.monotonic() + 120.0
+                while time.monotonic() < end:
+                    report = read_json(after_dispatch) or {}
+                    if report.get("dispatch_ready") or report.get("done") or os.getppid() == 1:
+                        break
+                    time.sleep(0.1)
+            vehicle_process.preload(state_dir / f"helper-{part}", (part,))
+    finally:
+        done.set()
+        thread.join()
+        with contextlib.suppress(OSError):
+            _write_json(state_dir / "helper-progress.json", {"compiled": cache_counts()[1]})
+    return 0
+
+
+def read_json(path: Path) -> dict | None:
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
 
 
 def read_progress(state_dir: Path) -> dict | None:
@@ -321,8 +412,8 @@ def serve(sock_path: Path, state_dir: Path) -> int:
     digest = kernels_digest()
     cold = _last_preload().get("digest") != digest
 
-    def prepare() -> None:
-        preload_reporting(state_dir, digest)
+    def prepare(helper: bool = False) -> None:
+        preload_reporting(state_dir, digest, helper)
         gc.collect()
         gc.freeze()
 
@@ -388,7 +479,7 @@ def serve(sock_path: Path, state_dir: Path) -> int:
                         conn.sendall(b'{"compiling": 1}\n')
                         conn.close()
                         if cold:
-                            prepare()
+                            prepare(helper=True)
                             cold = False
                         else:  # nothing to do: say so the way compile_kernels reads it
                             with contextlib.suppress(OSError):
@@ -423,9 +514,18 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="sim.swarm.zygote",
                                  description="fork vehicle processes from one warmed-up parent")
-    ap.add_argument("socket", type=Path, help="the Unix socket the launcher asks for vehicles on")
+    ap.add_argument("socket", type=Path, nargs="?", help="the Unix socket the launcher asks for vehicles on")
     ap.add_argument("--state-dir", type=Path, default=Path("sitl_state"))
+    ap.add_argument("--compile-part", help=argparse.SUPPRESS)  # a cold zygote's helper: PART,...
+    ap.add_argument("--after-dispatch", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.compile_part:
+        parts = tuple(p for p in args.compile_part.split(",") if p)
+        if set(parts) - set(vehicle_process.PRELOAD_PARTS):
+            ap.error(f"--compile-part: of {', '.join(vehicle_process.PRELOAD_PARTS)}")
+        return compile_part(parts, args.state_dir, args.after_dispatch)
+    if args.socket is None:
+        ap.error("the socket is required")
     return serve(args.socket, args.state_dir)
 
 
