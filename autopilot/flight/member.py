@@ -30,7 +30,6 @@ from autopilot.control.packed import exchange_all, pack_gains
 from autopilot.control.reference import SpinReference
 from autopilot.control.types import Estimate
 from autopilot.plant import Plant
-from autopilot.swarm.bus import session_key
 
 # a link's state: nothing received yet since the law started, data in use, data too old (left out
 # of the law: FORM_NB_STALE_T past the link's delay bound), nothing received for FORM_NB_LOST_T
@@ -240,8 +239,8 @@ class FormationMember:
         e = self.endpoints
         extra = {}
         old = self.bus
-        if old is not None and getattr(old, "session_key", None) == session_key(e.listen, e.connect, e.mode,
-                                                                                e.credentials_dir):
+        same = getattr(old, "same_endpoints", None)  # (a FormationBus; tests may give other buses)
+        if same is not None and same(e.listen, e.connect, e.mode, e.credentials_dir):
             extra["session"] = old.release()  # the same endpoints: the session carries on
             self.bus = None
         self.close()

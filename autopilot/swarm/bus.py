@@ -300,6 +300,10 @@ class FormationBus:
         return {"p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)), "n": len(lat),
                 "max_ms": float(a.max()), "histogram": counts.tolist()}
 
+    def same_endpoints(self, listen: list[str], connect: list[str], mode: str, credentials_dir: Path | None) -> bool:
+        """A bus on these would be on this one's session (:meth:`release`, ``session=``)."""
+        return self.session is not None and self.session_key == session_key(listen, connect, mode, credentials_dir)
+
     def release(self):
         """Undeclare this bus's publisher and subscribers and give its session back, open (for the
         next formation's bus: ``session=``); this bus then neither sends nor receives."""
