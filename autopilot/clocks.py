@@ -167,10 +167,10 @@ def run_initialising(v: Vehicle, start_file: Path, progress_file: Path | None = 
             now = time.monotonic()
             if now >= next_check:
                 next_check = now + 0.25
-                start = _read_json(start_file)
+                start = read_json(start_file)
                 if start is not None:
                     return start
-                report = _read_json(progress_file) if progress_file is not None else None
+                report = read_json(progress_file) if progress_file is not None else None
                 done = (report or {}).get("loaded", 0) + (report or {}).get("compiled", 0)
                 expected = (report or {}).get("expected")
                 v.initialising = ("initialising: compiling the flight kernels"
@@ -187,7 +187,8 @@ def run_initialising(v: Vehicle, start_file: Path, progress_file: Path | None = 
         v.streams.restart()
 
 
-def _read_json(path: Path) -> dict | None:
+def read_json(path: Path) -> dict | None:
+    """The JSON object in ``path``, None if it is missing, unreadable or not an object."""
     try:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError):

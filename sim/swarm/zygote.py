@@ -31,6 +31,8 @@ import threading
 import time
 from pathlib import Path
 
+from autopilot.clocks import read_json
+
 from . import vehicle_process
 
 EXITS_FILE = "zygote-exits.txt"
@@ -381,14 +383,6 @@ def compile_part(parts: tuple[str, ...], state_dir: Path, after_dispatch: Path |
         with contextlib.suppress(OSError):
             _write_json(state_dir / "helper-progress.json", {"compiled": cache_counts()[1]})
     return 0
-
-
-def read_json(path: Path) -> dict | None:
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
 
 
 def read_progress(state_dir: Path) -> dict | None:
