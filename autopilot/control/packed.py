@@ -97,6 +97,17 @@ def unpack_ref(r: np.ndarray) -> Reference:
     return Reference(_r3(r, 0), _r3(r, 1), _r3(r, 2), _r3(r, 3), _r3(r, 4))
 
 
+@njit(inline=True)
+def exchange_row_into(i: int, law_id: int, aux: np.ndarray, est: np.ndarray, ref: np.ndarray, gain_rows: np.ndarray,
+                      inertia: np.ndarray, k_omega_axis: np.ndarray, out: np.ndarray, msg_dim: int) -> None:
+    """Vehicle ``i``'s published variables into ``out`` (msg_dim,); aux (N, 8, 3), est (N, 13),
+    ref (5, 3). It reads only row i (the batch pass calls it on several threads)."""
+    g = unpack_gains(gain_rows[i], inertia[i], k_omega_axis[i])
+    m = _laws.exchange_row(law_id, unpack_aux(aux[i]), unpack_est(est[i]), unpack_ref(ref), g)
+    for k in range(msg_dim):
+        out[k] = m[k]
+
+
 @njit
 def exchange_all(
     law_id: int,
@@ -111,12 +122,8 @@ def exchange_all(
     """Every vehicle's published variables, (N, msg_dim)."""
     n = est.shape[0]
     out = np.zeros((n, msg_dim))
-    r = unpack_ref(ref)
     for i in range(n):
-        g = unpack_gains(gain_rows[i], inertia[i], k_omega_axis[i])
-        m = _laws.exchange_row(law_id, unpack_aux(aux[i]), unpack_est(est[i]), r, g)
-        for k in range(msg_dim):
-            out[i, k] = m[k]
+        exchange_row_into(i, law_id, aux, est, ref, gain_rows, inertia, k_omega_axis, out[i], msg_dim)
     return out
 
 

@@ -28,10 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control import laws as _laws  # _laws.exchange_row: the dispatch of every registered law
 from autopilot.control.delay_line import DELAY_KINDS, delay_at
 from autopilot.control.jit import max_threads, njit, parallel_twin, prange, set_threads
-from autopilot.control.packed import unpack_aux, unpack_est, unpack_gains, unpack_ref
+from autopilot.control.packed import exchange_row_into
 from autopilot.scenario import Scenario
 from autopilot.scenario.checks import failed, thrust_bound_n
 
@@ -110,16 +109,6 @@ def _sample(stamps: np.ndarray, hist: np.ndarray, last_val: np.ndarray, lnk: int
     for c in range(d):
         out[c] = (1.0 - w) * hist[m % h, src, c] + w * hist[nxt % h, src, c]
     return 0
-
-
-@njit(inline=True)
-def _publish(j: int, law_id: int, aux: np.ndarray, x: np.ndarray, ref: np.ndarray, gain_rows: np.ndarray,
-             inertia: np.ndarray, k_omega_axis: np.ndarray, hist: np.ndarray, slot: int, msg_dim: int) -> None:
-    """Vehicle j's exchanged variables at this period (from its state) into ``hist[slot, j]``."""
-    g = unpack_gains(gain_rows[j], inertia[j], k_omega_axis[j])
-    m = _laws.exchange_row(law_id, unpack_aux(aux[j]), unpack_est(x[j]), unpack_ref(ref), g)
-    for c in range(msg_dim):
-        hist[slot, j, c] = m[c]
 
 
 @njit(inline=True)
@@ -244,7 +233,7 @@ def batch_periods(
         slot = k % h
         if kk == 0:
             for j in prange(n):
-                _publish(j, law_id, aux, x, ref, gain_rows, inertia, k_omega_axis, hist, slot, msg_dim)
+                exchange_row_into(j, law_id, aux, x, ref, gain_rows, inertia, k_omega_axis, hist[slot, j], msg_dim)
         # every vehicle, in place: its links deliver (the rows nb_ptr[i]:nb_ptr[i+1] are the links it
         # hears), then its law and physics (engine.control_period_into's row), then it publishes for
         # the next period into the ring's spare slot, which no link reads in this one: one parallel
@@ -266,7 +255,8 @@ def batch_periods(
                                 nb_weight, nb_offset, nb_msg, force_ext, mix_inverse, rotor_thrust, alloc, x, cmd,
                                 applied, margin, flags, consts)
             if nxt:
-                _publish(i, law_id, aux, x, ref_next, gain_rows, inertia, k_omega_axis, hist, slot_next, msg_dim)
+                exchange_row_into(i, law_id, aux, x, ref_next, gain_rows, inertia, k_omega_axis, hist[slot_next, i],
+                                  msg_dim)
         for i in range(n):
             if cmd[i, 0] > peaks[0]:
                 peaks[0] = cmd[i, 0]
