@@ -200,10 +200,11 @@ def start_swarm(
     # a cold zygote compiles after it has forked the vehicles, which initialise meanwhile (MAVLink,
     # arming refused): the epoch is set once the kernels are in the disk cache
     epoch_given = epoch
+    delay = start_delay_s if start_delay_s is not None else default_start_delay_s(len(vids), zygote)
     if not lockstep and epoch is None and not cold:  # one clock for the swarm, formation or not
-        epoch = time.time() + (start_delay_s if start_delay_s is not None else default_start_delay_s(len(vids), zygote))
+        epoch = time.time() + delay
     wait_args = ["--start-file", str(start_file), "--kernel-progress", str(state_dir / PROGRESS_FILE)]
-    when = (lambda: wait_args) if cold else (lambda: ["--epoch", repr(epoch)])
+    clock_args = wait_args if cold else ["--epoch", repr(epoch)]  # how each vehicle learns the epoch
     members: list[Member] = []
     procs: list[subprocess.Popen] = []
     endpoints = [f"tcp/127.0.0.1:{bus_port + first_instance + i}" for i in range(len(vids))]
@@ -224,7 +225,7 @@ def start_swarm(
             cmd += ["--law", ref]
         if companions:  # a plain vehicle below its initial position; the formation is its companion's
             x0 = next(v.x0 for v in scn.vehicles if v.vid == vid)
-            cmd += [*when(), "--spawn", f"{float(x0[0])!r},{float(x0[1])!r}"]
+            cmd += [*clock_args, "--spawn", f"{float(x0[0])!r},{float(x0[1])!r}"]
         elif scenario is not None:
             if router is not None:  # clients of the router: they meet only through it
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid), "--bus-connect", router,
@@ -232,10 +233,10 @@ def start_swarm(
             else:
                 cmd += ["--scenario", scenario, "--vehicle-id", str(vid),
                         "--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])]
-            cmd += ["--lockstep", *(wait_args if cold else [])] if lockstep else when()
+            cmd += ["--lockstep", *(wait_args if cold else [])] if lockstep else clock_args
             cmd += ["--start", start] + (["--latency", latency] if latency is not None else [])
         else:  # bus endpoints for a formation that gcs uploads later
-            cmd += [*when(), "--spawn", f"{spots[i][0]!r},{spots[i][1]!r}"]
+            cmd += [*clock_args, "--spawn", f"{spots[i][0]!r},{spots[i][1]!r}"]
             cmd += (["--bus-connect", router, "--bus-mode", "client"] if router is not None else
                     ["--bus-listen", endpoints[i], "--bus-connect", ",".join(endpoints[:i])])
         out_path = state_dir / f"vehicle-{vid}.out"
@@ -258,7 +259,6 @@ def start_swarm(
             raise OSError(f"{e}: see {state_dir / 'zygote.out'}") from None
         if not lockstep and epoch_given is None:
             # each vehicle now loads the kernels from the disk cache itself (a copy of its own)
-            delay = start_delay_s if start_delay_s is not None else default_start_delay_s(len(vids), zygote)
             epoch = time.time() + delay + COLD_LOAD_S * len(vids) / max(1, os.cpu_count() or 1)
         write_durably(start_file, json.dumps({"epoch": epoch}))
     if companions:

@@ -38,6 +38,7 @@ from . import vehicle_process
 EXITS_FILE = "zygote-exits.txt"
 PROGRESS_FILE = "zygote-progress.json"  # the kernels loaded and compiled so far, while it prepares
 PROGRESS_PERIOD_S = 0.25
+HELPER_PROGRESS_FILE = "helper-progress.json"  # (in the helper's folder) what a cold zygote's helper compiled
 EXPECTED_FILE = "zygote-kernels.json"  # (in the kernel cache) how many kernels the last preload took
 READY = "zygote ready"
 ZYGOTE_NAME = "sitl-zygote"  # /proc/PID/comm of the parent; a forked vehicle is "autopilot-SYSID"
@@ -236,11 +237,7 @@ def _last_preload() -> dict:
     """What the last preload recorded: {"kernels": N, "digest": D} ({} if none)."""
     from autopilot.control.jit import kernel_cache_dir
 
-    try:
-        data = json.loads((kernel_cache_dir() / EXPECTED_FILE).read_text())
-        return data if isinstance(data, dict) else {}
-    except (OSError, ValueError):
-        return {}
+    return read_json(kernel_cache_dir() / EXPECTED_FILE) or {}
 
 
 def _expected_kernels() -> int | None:
@@ -293,7 +290,7 @@ def preload_reporting(state_dir: Path, digest: str | None = None, helper: bool =
     t0 = time.monotonic()
     done = threading.Event()
     tmp_root = Path(tempfile.mkdtemp(prefix="sitl-zygote-"))  # the warm-up vehicles' folders (two zygotes
-    helper_file = tmp_root / "helper-progress.json"  # may share a state folder)
+    helper_file = tmp_root / HELPER_PROGRESS_FILE  # may share a state folder)
     proc = None
     if helper:
         proc = subprocess.Popen([sys.executable, "-P", "-m", "sim.swarm.zygote", "--compile-part",
@@ -349,7 +346,7 @@ def preload_reporting(state_dir: Path, digest: str | None = None, helper: bool =
 def compile_part(parts: tuple[str, ...], state_dir: Path, after_dispatch: Path | None = None) -> int:
     """``python -m sim.swarm.zygote --compile-part PART,... --state-dir DIR [--after-dispatch FILE]``:
     a cold zygote's helper compiles those parts of the preload into the disk cache, reporting its
-    count to ``DIR/helper-progress.json`` every PROGRESS_PERIOD_S; the formation part only once the
+    count to ``DIR/HELPER_PROGRESS_FILE`` every PROGRESS_PERIOD_S; the formation part only once the
     zygote's reports in FILE say the laws' dispatch is compiled (it calls it: compiling it twice at
     once would cost what the helper saves)."""
     from autopilot.control.jit import cache_counts
@@ -360,10 +357,13 @@ def compile_part(parts: tuple[str, ...], state_dir: Path, after_dispatch: Path |
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
     done = threading.Event()
 
+    def report() -> None:
+        with contextlib.suppress(OSError):
+            _write_json(state_dir / HELPER_PROGRESS_FILE, {"compiled": cache_counts()[1]})
+
     def reporter() -> None:
         while not done.wait(PROGRESS_PERIOD_S):
-            with contextlib.suppress(OSError):
-                _write_json(state_dir / "helper-progress.json", {"compiled": cache_counts()[1]})
+            report()
 
     thread = threading.Thread(target=reporter, daemon=True)
     thread.start()
@@ -372,25 +372,21 @@ def compile_part(parts: tuple[str, ...], state_dir: Path, after_dispatch: Path |
             if part == "formation" and after_dispatch is not None:
                 end = time.monotonic() + 120.0
                 while time.monotonic() < end:
-                    report = read_json(after_dispatch) or {}
-                    if report.get("dispatch_ready") or report.get("done") or os.getppid() == 1:
+                    zygote_report = read_json(after_dispatch) or {}
+                    if zygote_report.get("dispatch_ready") or zygote_report.get("done") or os.getppid() == 1:
                         break
                     time.sleep(0.1)
             vehicle_process.preload(state_dir / f"helper-{part}", (part,))
     finally:
         done.set()
         thread.join()
-        with contextlib.suppress(OSError):
-            _write_json(state_dir / "helper-progress.json", {"compiled": cache_counts()[1]})
+        report()
     return 0
 
 
 def read_progress(state_dir: Path) -> dict | None:
     """The zygote's last progress report (:func:`preload_reporting`), None before the first."""
-    try:
-        return json.loads((Path(state_dir) / PROGRESS_FILE).read_text())
-    except (OSError, ValueError):
-        return None
+    return read_json(Path(state_dir) / PROGRESS_FILE)
 
 
 def serve(sock_path: Path, state_dir: Path) -> int:
